@@ -1,0 +1,112 @@
+# Many-lights renderer with Boolean Adaptive Matrix Completion of visibility.
+#
+#   make render    install missing Debian packages, build, render scenes/cornell-box.gltf
+#   make test      the same set-up, then every test; ends with "N passed, N failed"
+#   make           build every program into build/bin/
+#   make SANITIZE=address,undefined test   the same tests on a sanitizer build (build-san/)
+#   make clean     remove build outputs
+
+SHELL := /bin/bash
+.DEFAULT_GOAL := all
+VERSION := 0.1.0
+
+SANITIZE ?=
+ifeq ($(SANITIZE),)
+BUILD ?= build
+else
+BUILD ?= build-san
+endif
+BIN := $(BUILD)/bin
+OBJ := $(BUILD)/obj
+
+CXX ?= g++
+OPT ?= -O2
+CXXFLAGS ?=
+CXXFLAGS += -std=c++17 $(OPT) -g -Wall -Wextra -MMD -MP -pthread -DAMC_VERSION='"$(VERSION)"' \
+            -I. -I/usr/include/stb -I/usr/include/eigen3
+LDFLAGS ?=
+LDLIBS := -ltinygltf -lembree3 -lOpenImageIO -lOpenImageIO_Util -ltbb -lxxhash -lOpenCL -lpthread
+ifneq ($(SANITIZE),)
+CXXFLAGS += -fsanitize=$(SANITIZE) -fno-omit-frame-pointer -fno-sanitize-recover=all
+LDFLAGS += -fsanitize=$(SANITIZE)
+endif
+
+# Debian packages the build, the tests and the benchmarks need.
+DEB_PACKAGES := g++ make pkgconf libembree-dev libopenexr-dev libopenimageio-dev openimageio-tools libglm-dev \
+  libtinygltf-dev nlohmann-json3-dev libstb-dev opencl-headers ocl-icd-opencl-dev pocl-opencl-icd clinfo \
+  libtbb-dev libcli11-dev libxxhash-dev libeigen3-dev libgtest-dev gnuplot-nox python3
+
+# ---------------------------------------------------------------------------------------------
+# Sources
+
+FORMAT_SRC := $(wildcard formats/*.cpp)
+LIB_SRC := $(wildcard stages/lib/*.cpp)
+STAGES := $(patsubst stages/%/main.cpp,%,$(wildcard stages/*/main.cpp))
+# Each stage's algorithm sits beside its main.cpp as a library the tests link too.
+STAGE_LIB_SRC := $(filter-out %/main.cpp,$(foreach s,$(STAGES),$(wildcard stages/$(s)/*.cpp)))
+UNIT_SRC := $(wildcard tests/unit/*.cpp)
+
+obj = $(patsubst %.cpp,$(OBJ)/%.o,$(1))
+CORE_OBJ := $(call obj,$(FORMAT_SRC) $(LIB_SRC))
+STAGE_LIB_OBJ := $(call obj,$(STAGE_LIB_SRC))
+PROGRAMS := $(addprefix $(BIN)/,$(STAGES))
+
+.PHONY: all deps test unit-tests render clean help
+.DELETE_ON_ERROR:
+
+all: $(PROGRAMS) $(BIN)/unit_tests
+
+$(OBJ)/%.o: %.cpp
+	@mkdir -p $(@D)
+	$(CXX) $(CXXFLAGS) -c $< -o $@
+
+$(BUILD)/libamc.a: $(CORE_OBJ) $(STAGE_LIB_OBJ)
+	@mkdir -p $(@D)
+	rm -f $@ && ar rcs $@ $^
+
+# One rule per stage: its main.cpp plus the project library.
+define stage_rule
+$(BIN)/$(1): $(call obj,stages/$(1)/main.cpp) $(BUILD)/libamc.a
+	@mkdir -p $$(@D)
+	$$(CXX) $$(LDFLAGS) $$^ -o $$@ $$(LDLIBS)
+endef
+$(foreach s,$(STAGES),$(eval $(call stage_rule,$(s))))
+
+$(BIN)/unit_tests: $(call obj,$(UNIT_SRC)) $(BUILD)/libamc.a
+	@mkdir -p $(@D)
+	$(CXX) $(LDFLAGS) $^ -o $@ $(LDLIBS) -lgtest -lgtest_main
+
+-include $(shell find $(OBJ) -name '*.d' 2>/dev/null)
+
+# ---------------------------------------------------------------------------------------------
+# Set-up: install whatever Debian package is missing (as root, or through sudo).
+
+deps:
+	@missing=$$(for p in $(DEB_PACKAGES); do \
+	    dpkg-query -W -f='$${Status}\n' $$p 2>/dev/null | grep -q '^install ok installed$$' || echo $$p; done); \
+	if [ -z "$$missing" ]; then echo "deps: all Debian packages present"; exit 0; fi; \
+	echo "deps: installing" $$missing; \
+	if [ "$$(id -u)" = 0 ]; then SUDO=; elif command -v sudo >/dev/null; then SUDO=sudo; \
+	else echo "deps: error: not root and no sudo; install as root: apt-get install" $$missing >&2; exit 1; fi; \
+	$$SUDO env DEBIAN_FRONTEND=noninteractive apt-get update -q >/dev/null && \
+	$$SUDO env DEBIAN_FRONTEND=noninteractive apt-get install -y -q $$missing >/dev/null && \
+	echo "deps: installed" $$missing
+
+# ---------------------------------------------------------------------------------------------
+# Tests: GoogleTest units plus CLI tests of the programs; tests/run prints "N passed, N failed".
+
+test: deps
+	$(MAKE) --no-print-directory all
+	tests/run $(BUILD)
+
+# ---------------------------------------------------------------------------------------------
+
+render: deps
+	$(MAKE) --no-print-directory all
+	$(MAKE) --no-print-directory -f pipelines/render.mk render BIN=$(BIN)
+
+clean:
+	rm -rf build build-san
+
+help:
+	@sed -n '3,9p' Makefile

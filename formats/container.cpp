@@ -1,0 +1,357 @@
+#include "container.h"
+
+#include <cerrno>
+#include <cmath>
+#include <cstring>
+#include <sys/stat.h>
+#include <unistd.h>
+
+#include <xxhash.h>
+
+static_assert(__BYTE_ORDER__ == __ORDER_LITTLE_ENDIAN__, "the formats are little-endian; add byte swapping");
+
+namespace amc {
+
+namespace {
+
+// Header layout (40 bytes), see formats/README.md.
+constexpr uint8_t kMagic[8] = {0x89, 'A', 'M', 'C', '\r', '\n', 0x1a, '\n'};
+constexpr size_t kHeaderBytes = 40;
+constexpr uint64_t kHashSeed = 0x414d43u;  // "AMC"
+
+std::string offsetMessage(const std::string& file, uint64_t offset, const std::string& problem) {
+    return file + ": offset " + std::to_string(offset) + ": " + problem;
+}
+
+struct Hasher {
+    XXH64_state_t* s;
+    explicit Hasher(void* p) : s(static_cast<XXH64_state_t*>(p)) {}
+    void add(uint64_t v) { XXH64_update(s, &v, sizeof v); }
+};
+
+}  // namespace
+
+FormatError::FormatError(const std::string& file, uint64_t offset, const std::string& problem)
+    : std::runtime_error(offsetMessage(file, offset, problem)) {}
+FormatError::FormatError(const std::string& file, const std::string& problem)
+    : std::runtime_error(file + ": " + problem) {}
+IoError::IoError(const std::string& file, const std::string& problem) : std::runtime_error(file + ": " + problem) {}
+
+std::string fourccString(uint32_t tag) {
+    std::string s;
+    for (int i = 0; i < 4; ++i) {
+        char c = char((tag >> (8 * i)) & 0xff);
+        if (c >= 0x20 && c < 0x7f) s += c;
+        else {
+            char buf[8];
+            snprintf(buf, sizeof buf, "\\x%02x", unsigned(uint8_t(c)));
+            s += buf;
+        }
+    }
+    return s;
+}
+
+const char* kindName(Kind k) {
+    switch (k) {
+    case Kind::Vpls: return "vpls";
+    case Kind::Receivers: return "receivers";
+    case Kind::Slices: return "slices";
+    case Kind::Cuts: return "cuts";
+    case Kind::Visibility: return "visibility";
+    case Kind::Radiance: return "radiance";
+    }
+    return "unknown";
+}
+
+bool kindFromTag(uint32_t tag, Kind* out) {
+    for (Kind k : {Kind::Vpls, Kind::Receivers, Kind::Slices, Kind::Cuts, Kind::Visibility, Kind::Radiance})
+        if (uint32_t(k) == tag) {
+            *out = k;
+            return true;
+        }
+    return false;
+}
+
+uint64_t lineageId(Kind kind, const Json& parameters, const std::vector<uint64_t>& ids) {
+    XXH64_state_t* s = XXH64_createState();
+    XXH64_reset(s, kHashSeed);
+    uint16_t v[2] = {kFormatMajor, kFormatMinor};
+    XXH64_update(s, v, sizeof v);
+    uint32_t k = uint32_t(kind);
+    XXH64_update(s, &k, sizeof k);
+    std::string p = parameters.dump();  // nlohmann::json objects keep keys sorted
+    XXH64_update(s, p.data(), p.size());
+    for (uint64_t id : ids) XXH64_update(s, &id, sizeof id);
+    uint64_t h = XXH64_digest(s);
+    XXH64_freeState(s);
+    return h;
+}
+
+std::string idHex(uint64_t id) {
+    char buf[17];
+    snprintf(buf, sizeof buf, "%016llx", static_cast<unsigned long long>(id));
+    return buf;
+}
+
+Json makeMeta(const std::string& program, const Json& parameters, const std::vector<InputRef>& inputs) {
+    Json in = Json::array();
+    for (const auto& i : inputs) in.push_back({{"kind", i.kind}, {"id", idHex(i.id)}});
+    return {{"program", program}, {"program_version", AMC_VERSION}, {"parameters", parameters}, {"inputs", in}};
+}
+
+std::vector<uint64_t> inputIds(const std::vector<InputRef>& inputs) {
+    std::vector<uint64_t> ids;
+    for (const auto& i : inputs) ids.push_back(i.id);
+    return ids;
+}
+
+bool allFinite(const float* v, size_t n) {
+    for (size_t i = 0; i < n; ++i)
+        if (!std::isfinite(v[i])) return false;
+    return true;
+}
+
+// ---------------------------------------------------------------------------------------------
+// Writer
+
+ContainerWriter::ContainerWriter(const std::string& path, const Header& header) : path_(path) {
+    if (path == "-") {
+        f_ = stdout;
+        name_ = "<stdout>";
+    } else {
+        name_ = path;
+        tmpPath_ = path + ".tmp." + std::to_string(getpid());
+        f_ = fopen(tmpPath_.c_str(), "wb");
+        if (!f_) throw IoError(path, std::string("cannot create: ") + strerror(errno));
+        owned_ = true;
+    }
+    begin(header);
+}
+
+ContainerWriter::ContainerWriter(FILE* stream, const std::string& name, const Header& header)
+    : name_(name), f_(stream) {
+    begin(header);
+}
+
+ContainerWriter::~ContainerWriter() {
+    if (owned_ && f_) fclose(f_);
+    if (!finished_ && !tmpPath_.empty()) unlink(tmpPath_.c_str());
+    if (state_) XXH64_freeState(static_cast<XXH64_state_t*>(state_));
+}
+
+void ContainerWriter::put(const void* data, size_t size) {
+    if (size && fwrite(data, 1, size, f_) != size)
+        throw IoError(path_.empty() || path_ == "-" ? name_ : path_, std::string("write failed: ") + strerror(errno));
+}
+
+void ContainerWriter::begin(const Header& h) {
+    state_ = XXH64_createState();
+    XXH64_reset(static_cast<XXH64_state_t*>(state_), kHashSeed);
+    std::string meta = h.meta.dump();
+    if (meta.size() > kMaxMetadataBytes) throw IoError(name_, "metadata too large");
+    uint8_t b[kHeaderBytes] = {};
+    memcpy(b, kMagic, 8);
+    uint32_t kind = uint32_t(h.kind), flags = h.flags, metaLen = uint32_t(meta.size());
+    memcpy(b + 8, &kind, 4);
+    memcpy(b + 12, &h.major, 2);
+    memcpy(b + 14, &h.minor, 2);
+    memcpy(b + 16, &flags, 4);
+    memcpy(b + 20, &metaLen, 4);
+    memcpy(b + 24, &h.id, 8);
+    uint64_t hh = XXH64(b, 32, kHashSeed);
+    memcpy(b + 32, &hh, 8);
+    put(b, kHeaderBytes);
+    put(meta.data(), meta.size());
+    uint64_t mh = XXH64(meta.data(), meta.size(), kHashSeed);
+    put(&mh, 8);
+    Hasher st(state_);
+    st.add(hh);
+    st.add(mh);
+}
+
+void ContainerWriter::writeChunk(uint32_t tag, const void* data, size_t size) {
+    if (finished_) throw std::logic_error("writeChunk after finish");
+    if (tag == kTrailerTag) throw std::logic_error("chunk tag collides with the trailer");
+    if (size > kMaxChunkBytes) throw IoError(name_, "chunk larger than 4 GiB");
+    uint32_t reserved = 0;
+    uint64_t sz = size;
+    put(&tag, 4);
+    put(&reserved, 4);
+    put(&sz, 8);
+    put(data, size);
+    uint64_t h = XXH64(data, size, kHashSeed + chunks_);
+    put(&h, 8);
+    Hasher(state_).add(h);
+    ++chunks_;
+    // Streams are flushed per chunk, so a downstream stage sees each slice as it completes.
+    if (!owned_ && fflush(f_) != 0) throw IoError(name_, std::string("write failed: ") + strerror(errno));
+}
+
+void ContainerWriter::finish() {
+    Hasher st(state_);
+    st.add(chunks_);
+    uint64_t total = XXH64_digest(static_cast<XXH64_state_t*>(state_));
+    uint32_t tag = kTrailerTag, reserved = 0;
+    put(&tag, 4);
+    put(&reserved, 4);
+    put(&chunks_, 8);
+    put(&total, 8);
+    if (fflush(f_) != 0) throw IoError(owned_ ? path_ : name_, std::string("write failed: ") + strerror(errno));
+    if (owned_) {
+        if (fsync(fileno(f_)) != 0 && errno != EINVAL)
+            throw IoError(path_, std::string("write failed: ") + strerror(errno));
+        int rc = fclose(f_);
+        f_ = nullptr;
+        if (rc != 0) throw IoError(path_, std::string("write failed: ") + strerror(errno));
+        if (rename(tmpPath_.c_str(), path_.c_str()) != 0)
+            throw IoError(path_, std::string("cannot rename temporary file: ") + strerror(errno));
+    }
+    finished_ = true;
+}
+
+// ---------------------------------------------------------------------------------------------
+// Reader
+
+ContainerReader::ContainerReader(const std::string& path, std::optional<Kind> expected) {
+    if (path == "-") {
+        f_ = stdin;
+        name_ = "<stdin>";
+    } else {
+        name_ = path;
+        f_ = fopen(path.c_str(), "rb");
+        if (!f_) throw IoError(path, std::string("cannot open: ") + strerror(errno));
+        owned_ = true;
+        struct stat st;
+        if (fstat(fileno(f_), &st) == 0) {
+            if (S_ISDIR(st.st_mode)) {
+                fclose(f_);
+                f_ = nullptr;
+                throw IoError(path, "is a directory");
+            }
+            if (S_ISREG(st.st_mode)) fileSize_ = st.st_size;
+        }
+    }
+    begin(expected);
+}
+
+ContainerReader::ContainerReader(FILE* stream, const std::string& name, std::optional<Kind> expected) : name_(name), f_(stream) {
+    begin(expected);
+}
+
+ContainerReader::~ContainerReader() {
+    if (owned_ && f_) fclose(f_);
+    if (state_) XXH64_freeState(static_cast<XXH64_state_t*>(state_));
+}
+
+void ContainerReader::fail(uint64_t offset, const std::string& problem) const { throw FormatError(name_, offset, problem); }
+
+void ContainerReader::get(void* data, size_t size, const char* what) {
+    size_t got = size ? fread(data, 1, size, f_) : 0;
+    if (got != size) {
+        if (ferror(f_)) fail(offset_ + got, std::string("read error in ") + what + ": " + strerror(errno));
+        fail(offset_ + got, std::string("truncated: file ends inside the ") + what);
+    }
+    offset_ += size;
+}
+
+void ContainerReader::begin(std::optional<Kind> expected) {
+    state_ = XXH64_createState();
+    XXH64_reset(static_cast<XXH64_state_t*>(state_), kHashSeed);
+    uint8_t b[kHeaderBytes];
+    // The magic first, alone, so that a file of another type gets "not an AMC file" and not "truncated".
+    size_t got = fread(b, 1, 8, f_);
+    if (got < 8 ? memcmp(b, kMagic, got) != 0 : memcmp(b, kMagic, 8) != 0)
+        fail(0, "not an intermediate file of this project (wrong magic)");
+    if (got < 8) fail(got, "truncated: file ends inside the header");
+    offset_ = 8;
+    get(b + 8, kHeaderBytes - 8, "header");
+    uint64_t hh, stored;
+    hh = XXH64(b, 32, kHashSeed);
+    memcpy(&stored, b + 32, 8);
+    uint32_t kind, flags, metaLen;
+    memcpy(&kind, b + 8, 4);
+    memcpy(&header_.major, b + 12, 2);
+    memcpy(&header_.minor, b + 14, 2);
+    memcpy(&flags, b + 16, 4);
+    memcpy(&metaLen, b + 20, 4);
+    memcpy(&header_.id, b + 24, 8);
+    if (hh != stored) fail(32, "header checksum mismatch");
+    if (!kindFromTag(kind, &header_.kind)) fail(8, "unknown kind tag '" + fourccString(kind) + "'");
+    if (expected && header_.kind != *expected)
+        fail(8, std::string("wrong kind: this is a ") + kindName(header_.kind) + " file, expected " + kindName(*expected));
+    if (header_.major != kFormatMajor)
+        fail(12, "unsupported format version " + std::to_string(header_.major) + "." + std::to_string(header_.minor) +
+                     " (this program reads " + std::to_string(kFormatMajor) + ".x)");
+    header_.flags = flags;
+    if (metaLen > kMaxMetadataBytes) fail(20, "metadata length " + std::to_string(metaLen) + " is implausible");
+    if (fileSize_ >= 0 && uint64_t(fileSize_) < kHeaderBytes + uint64_t(metaLen) + 8)
+        fail(20, "truncated: metadata length " + std::to_string(metaLen) + " exceeds the file size");
+    std::string meta(metaLen, '\0');
+    uint64_t metaOffset = offset_;
+    get(meta.data(), metaLen, "metadata");
+    get(&stored, 8, "metadata checksum");
+    uint64_t mh = XXH64(meta.data(), meta.size(), kHashSeed);
+    if (mh != stored) fail(offset_ - 8, "metadata checksum mismatch");
+    try {
+        header_.meta = Json::parse(meta);
+    } catch (const std::exception& e) {
+        fail(metaOffset, std::string("metadata is not valid JSON: ") + e.what());
+    }
+    if (!header_.meta.is_object()) fail(metaOffset, "metadata is not a JSON object");
+    Hasher st(state_);
+    st.add(hh);
+    st.add(mh);
+}
+
+bool ContainerReader::next(Chunk& c) {
+    if (done_) return false;
+    uint64_t start = offset_;
+    uint32_t tag, reserved;
+    get(&tag, 4, "chunk header");
+    get(&reserved, 4, "chunk header");
+    if (reserved != 0) fail(start + 4, "reserved field is not zero");
+    if (tag == kTrailerTag) {
+        uint64_t count, total;
+        get(&count, 8, "trailer");
+        get(&total, 8, "trailer");
+        if (count != chunks_)
+            fail(start + 8, "trailer says " + std::to_string(count) + " chunks, file holds " + std::to_string(chunks_));
+        Hasher st(state_);
+        st.add(chunks_);
+        if (XXH64_digest(static_cast<XXH64_state_t*>(state_)) != total) fail(start + 16, "trailer checksum mismatch");
+        if (fgetc(f_) != EOF) fail(offset_, "trailing bytes after the trailer");
+        done_ = true;
+        return false;
+    }
+    uint64_t size;
+    get(&size, 8, "chunk header");
+    if (size > kMaxChunkBytes) fail(start + 8, "chunk size " + std::to_string(size) + " is implausible");
+    if (fileSize_ >= 0 && offset_ + size + 8 > uint64_t(fileSize_))
+        fail(start + 8, "truncated: chunk size " + std::to_string(size) + " exceeds the file size");
+    c.tag = tag;
+    c.index = chunks_;
+    c.offset = offset_;
+    c.data.resize(size);
+    get(c.data.data(), size, "chunk payload");
+    uint64_t stored;
+    get(&stored, 8, "chunk checksum");
+    uint64_t h = XXH64(c.data.data(), size, kHashSeed + chunks_);
+    if (h != stored) fail(offset_ - 8, "checksum mismatch in chunk " + std::to_string(chunks_));
+    Hasher(state_).add(h);
+    ++chunks_;
+    return true;
+}
+
+void ByteReader::getBytes(void* p, size_t n, const char* what) {
+    if (remaining() < n)
+        fail(std::string("chunk too short for the ") + what + " (" + std::to_string(remaining()) + " bytes left, " +
+             std::to_string(n) + " needed)");
+    memcpy(p, c_.data.data() + pos_, n);
+    pos_ += n;
+}
+
+void ByteReader::expectEnd(const char* what) {
+    if (remaining() != 0) fail(std::to_string(remaining()) + " unexpected bytes after the " + what);
+}
+
+}  // namespace amc

@@ -1,0 +1,177 @@
+// The container every intermediate file shares (formats/README.md has the byte layout):
+// header, JSON metadata, a sequence of checksummed chunks, a trailer.
+#pragma once
+
+#include <cstdint>
+#include <cstdio>
+#include <memory>
+#include <optional>
+#include <stdexcept>
+#include <string>
+#include <vector>
+
+#include <nlohmann/json.hpp>
+
+namespace amc {
+
+using Json = nlohmann::json;
+
+// A file that cannot be read as what it claims to be. what() is the one-line message
+// "FILE: offset N: problem" (offset omitted where it does not apply).
+class FormatError : public std::runtime_error {
+public:
+    FormatError(const std::string& file, uint64_t offset, const std::string& problem);
+    FormatError(const std::string& file, const std::string& problem);
+};
+
+// An input or output error that is not a format problem: missing file, full disk, ...
+class IoError : public std::runtime_error {
+public:
+    IoError(const std::string& file, const std::string& problem);
+};
+
+constexpr uint16_t kFormatMajor = 1;
+constexpr uint16_t kFormatMinor = 0;
+constexpr uint64_t kMaxChunkBytes = uint64_t(1) << 32;  // 4 GiB
+constexpr uint32_t kMaxMetadataBytes = 64u << 20;
+
+// Kind tags, four ASCII characters stored little-endian.
+constexpr uint32_t fourcc(const char (&s)[5]) {
+    return uint32_t(uint8_t(s[0])) | uint32_t(uint8_t(s[1])) << 8 | uint32_t(uint8_t(s[2])) << 16 |
+           uint32_t(uint8_t(s[3])) << 24;
+}
+std::string fourccString(uint32_t tag);
+
+enum class Kind : uint32_t {
+    Vpls = fourcc("VPLS"),
+    Receivers = fourcc("RCVR"),
+    Slices = fourcc("SLCS"),
+    Cuts = fourcc("CUTS"),
+    Visibility = fourcc("VISB"),
+    Radiance = fourcc("RADI"),
+};
+const char* kindName(Kind k);                     // "vpls", "receivers", ...
+bool kindFromTag(uint32_t tag, Kind* out);
+
+constexpr uint32_t kTrailerTag = fourcc("END!");
+
+// What a file says about itself, before its payload.
+struct Header {
+    Kind kind = Kind::Vpls;
+    uint16_t major = kFormatMajor, minor = kFormatMinor;
+    uint32_t flags = 0;
+    uint64_t id = 0;  // lineage id
+    Json meta = Json::object();
+};
+
+// Lineage id: xxHash64 over the format version, the kind, the parameters (canonical JSON,
+// keys sorted) and the input ids in order.
+uint64_t lineageId(Kind kind, const Json& parameters, const std::vector<uint64_t>& inputIds);
+std::string idHex(uint64_t id);
+
+// Builds the standard metadata block: program, version, parameters, inputs (kind + id hex).
+struct InputRef {
+    std::string kind;  // "vpls", "scene", ...
+    uint64_t id;
+};
+Json makeMeta(const std::string& program, const Json& parameters, const std::vector<InputRef>& inputs);
+std::vector<uint64_t> inputIds(const std::vector<InputRef>& inputs);
+
+// Writes a container. Path "-" is stdout; otherwise the bytes go to a temporary file beside
+// the target that finish() renames into place. Destroyed without finish(), it removes the
+// temporary, so a failed stage never leaves a file that looks complete.
+class ContainerWriter {
+public:
+    ContainerWriter(const std::string& path, const Header& header);
+    ContainerWriter(FILE* stream, const std::string& name, const Header& header);  // not owned
+    ~ContainerWriter();
+    ContainerWriter(const ContainerWriter&) = delete;
+    ContainerWriter& operator=(const ContainerWriter&) = delete;
+
+    void writeChunk(uint32_t tag, const void* data, size_t size);
+    void writeChunk(uint32_t tag, const std::vector<uint8_t>& bytes) { writeChunk(tag, bytes.data(), bytes.size()); }
+    void finish();  // trailer, flush, rename
+    uint64_t chunkCount() const { return chunks_; }
+    const std::string& name() const { return name_; }
+
+private:
+    void begin(const Header& header);
+    void put(const void* data, size_t size);
+    std::string path_, tmpPath_, name_;
+    FILE* f_ = nullptr;
+    bool owned_ = false, finished_ = false;
+    uint64_t chunks_ = 0;
+    void* state_ = nullptr;  // running XXH64 state over the structure hashes
+};
+
+struct Chunk {
+    uint32_t tag = 0;
+    uint64_t index = 0;   // position in the file, from 0
+    uint64_t offset = 0;  // byte offset of the payload in the file
+    std::vector<uint8_t> data;
+};
+
+// Reads a container one chunk at a time. Path "-" is stdin. Every problem throws FormatError
+// naming the file and the byte offset.
+class ContainerReader {
+public:
+    // expected: the kind the caller needs; nullopt accepts any kind (inspect).
+    ContainerReader(const std::string& path, std::optional<Kind> expected);
+    ContainerReader(FILE* stream, const std::string& name, std::optional<Kind> expected);  // not owned
+    ~ContainerReader();
+    ContainerReader(const ContainerReader&) = delete;
+    ContainerReader& operator=(const ContainerReader&) = delete;
+
+    const Header& header() const { return header_; }
+    // Next chunk, or false once the trailer has been read and verified.
+    bool next(Chunk& chunk);
+    const std::string& name() const { return name_; }
+    [[noreturn]] void fail(uint64_t offset, const std::string& problem) const;
+    uint64_t offset() const { return offset_; }
+
+private:
+    void begin(std::optional<Kind> expected);
+    void get(void* data, size_t size, const char* what);
+    std::string name_;
+    FILE* f_ = nullptr;
+    bool owned_ = false, done_ = false;
+    uint64_t offset_ = 0, chunks_ = 0;
+    int64_t fileSize_ = -1;  // known for regular files: bounds chunk sizes before allocation
+    Header header_;
+    void* state_ = nullptr;
+};
+
+// Little helpers for building and parsing payloads.
+class ByteWriter {
+public:
+    template <class T> void put(const T& v) { putBytes(&v, sizeof(T)); }
+    void putBytes(const void* p, size_t n) {
+        auto* b = static_cast<const uint8_t*>(p);
+        bytes.insert(bytes.end(), b, b + n);
+    }
+    std::vector<uint8_t> bytes;
+};
+
+class ByteReader {
+public:
+    ByteReader(const ContainerReader& r, const Chunk& c) : r_(r), c_(c) {}
+    template <class T> T get(const char* what) {
+        T v;
+        getBytes(&v, sizeof(T), what);
+        return v;
+    }
+    void getBytes(void* p, size_t n, const char* what);
+    size_t remaining() const { return c_.data.size() - pos_; }
+    uint64_t offset() const { return c_.offset + pos_; }
+    void expectEnd(const char* what);
+    [[noreturn]] void fail(const std::string& problem) const { r_.fail(offset(), problem); }
+
+private:
+    const ContainerReader& r_;
+    const Chunk& c_;
+    size_t pos_ = 0;
+};
+
+bool allFinite(const float* v, size_t n);
+
+}  // namespace amc

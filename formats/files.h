@@ -1,0 +1,167 @@
+// One reader/writer pair per file kind, on top of the container (container.h).
+// Byte layouts: formats/README.md.
+#pragma once
+
+#include <array>
+#include <cstdint>
+#include <functional>
+#include <string>
+#include <vector>
+
+#include "container.h"
+#include "../kernels/types.h"
+
+namespace amc {
+
+// What every file carries beside its payload. On write, meta holds program, program_version,
+// parameters and inputs (makeMeta); the writer adds "counts" and the kind's own keys.
+struct FileInfo {
+    uint64_t id = 0;
+    Json meta = Json::object();
+    std::string name;  // the path read from, for messages
+};
+
+// Metadata accessors that turn a missing or mistyped key into a FormatError.
+double metaNumber(const ContainerReader& r, const char* key);
+uint64_t metaCount(const ContainerReader& r, const char* key);
+uint64_t metaId(const ContainerReader& r, const char* key);  // a hex id string
+
+// ---- VPLs ('VPLS'): chunks 'VPLA' of AmcVpl records.
+struct VplFile {
+    FileInfo info;
+    uint64_t sceneId = 0;
+    float clampDistance = 0;  // d_min; 0: clamping off
+    uint64_t paths = 0;       // light paths traced
+    std::vector<AmcVpl> vpls;
+};
+void writeVpls(FILE* stream, const std::string& name, const VplFile& f);  // a pipe or stdout
+void writeVpls(const std::string& path, const VplFile& f);
+VplFile readVpls(ContainerReader& r);
+VplFile readVpls(FILE* stream, const std::string& name);
+VplFile readVpls(const std::string& path);
+
+// ---- Receivers ('RCVR'): chunks 'RCVA' of AmcReceiver records, pixel-major.
+struct ReceiverFile {
+    FileInfo info;
+    uint64_t sceneId = 0;
+    uint32_t width = 0, height = 0, spp = 0;
+    std::array<float, 3> sceneCenter{};  // bounding sphere of the scene
+    float sceneRadius = 0;
+    std::vector<AmcReceiver> receivers;  // width * height * spp
+};
+void writeReceivers(FILE* stream, const std::string& name, const ReceiverFile& f);  // a pipe or stdout
+void writeReceivers(const std::string& path, const ReceiverFile& f);
+ReceiverFile readReceivers(ContainerReader& r);
+ReceiverFile readReceivers(FILE* stream, const std::string& name);
+ReceiverFile readReceivers(const std::string& path);
+
+// ---- Slices ('SLCS'): one chunk 'SLCE' per slice.
+struct Slice {
+    std::array<float, 3> centroid{}, meanNormal{}, bmin{}, bmax{};
+    std::vector<uint32_t> receivers;  // indices into the receiver file, in spatially coherent order
+};
+struct SliceFile {
+    FileInfo info;
+    uint64_t receiversId = 0;
+    uint64_t receiverCount = 0;  // of the receiver file: bounds the indices
+    std::vector<Slice> slices;
+};
+void writeSlices(FILE* stream, const std::string& name, const SliceFile& f);  // a pipe or stdout
+void writeSlices(const std::string& path, const SliceFile& f);
+SliceFile readSlices(ContainerReader& r);
+SliceFile readSlices(FILE* stream, const std::string& name);
+SliceFile readSlices(const std::string& path);
+
+// ---- Cuts ('CUTS'): chunk 'TREE' (AmcLightNode[]), chunk 'VORD' (u32 VPL order of the
+// leaves), then one chunk 'CUTE' per slice (u32 node ids). A cluster's representative and
+// total intensity are its node's.
+struct CutFile {
+    FileInfo info;
+    uint64_t vplsId = 0, slicesId = 0;
+    uint64_t vplCount = 0;
+    std::vector<AmcLightNode> nodes;  // nodes[0] is the root
+    std::vector<uint32_t> vplOrder;   // node.firstVpl/vplCount index this
+    std::vector<std::vector<uint32_t>> cuts;  // per slice
+};
+void writeCuts(FILE* stream, const std::string& name, const CutFile& f);  // a pipe or stdout
+void writeCuts(const std::string& path, const CutFile& f);
+CutFile readCuts(ContainerReader& r);
+CutFile readCuts(FILE* stream, const std::string& name);
+CutFile readCuts(const std::string& path);
+
+// ---- Visibility ('VISB'): one chunk 'VSLC' per slice, in slice order, written as slices
+// complete so that a pipe streams them.
+struct SliceStats {
+    uint64_t raysSampled = 0, raysVerification = 0, raysFull = 0;
+    uint32_t columnsFull = 0, matches = 0, verificationFailures = 0;
+    float finalAlpha = 0;
+    uint64_t rays() const { return raysSampled + raysVerification + raysFull; }
+};
+struct SliceVisibility {
+    uint32_t slice = 0, rows = 0, cols = 0;
+    SliceStats stats;
+    std::vector<uint64_t> bits;  // column-major: column j's rows in words [j*W, (j+1)*W), W = ceil(rows/64)
+    std::vector<uint64_t> mask;  // same layout, traced entries; empty when not kept
+    uint32_t wordsPerColumn() const { return (rows + 63) / 64; }
+    bool get(uint32_t row, uint32_t col) const {
+        return (bits[size_t(col) * wordsPerColumn() + row / 64] >> (row % 64)) & 1u;
+    }
+    void set(uint32_t row, uint32_t col, bool v) {
+        uint64_t& w = bits[size_t(col) * wordsPerColumn() + row / 64];
+        uint64_t m = uint64_t(1) << (row % 64);
+        w = v ? (w | m) : (w & ~m);
+    }
+    void resize(uint32_t r, uint32_t c, bool withMask);
+};
+struct VisibilityInfo {
+    FileInfo info;
+    uint64_t cutsId = 0, receiversId = 0;
+    uint64_t sliceCount = 0;
+    std::string method;
+};
+// Streaming writer: the header is written at construction (totals go to the metadata,
+// which is known up front only for the counts; per-slice statistics live in the chunks).
+class VisibilityWriter {
+public:
+    VisibilityWriter(const std::string& path, const VisibilityInfo& v);
+    VisibilityWriter(FILE* stream, const std::string& name, const VisibilityInfo& v);
+    void write(const SliceVisibility& s);
+    void finish();
+private:
+    std::unique_ptr<ContainerWriter> w_;
+    uint64_t sliceCount_, written_ = 0;
+};
+class VisibilityReader {
+public:
+    explicit VisibilityReader(const std::string& path);
+    VisibilityReader(FILE* stream, const std::string& name);
+    explicit VisibilityReader(std::unique_ptr<ContainerReader> opened);  // header already read
+    const VisibilityInfo& info() const { return info_; }
+    bool next(SliceVisibility& s);  // false after the last slice (trailer verified)
+private:
+    void begin();
+    std::unique_ptr<ContainerReader> r_;
+    VisibilityInfo info_;
+    uint64_t read_ = 0;
+};
+
+// ---- Radiance ('RADI'): chunks 'RADA' of float RGB per receiver.
+struct RadianceFile {
+    FileInfo info;
+    uint64_t receiversId = 0;
+    std::vector<std::array<float, 3>> radiance;
+};
+void writeRadiance(FILE* stream, const std::string& name, const RadianceFile& f);  // a pipe or stdout
+void writeRadiance(const std::string& path, const RadianceFile& f);
+RadianceFile readRadiance(ContainerReader& r);
+RadianceFile readRadiance(FILE* stream, const std::string& name);
+RadianceFile readRadiance(const std::string& path);
+
+// The header a writer of this kind starts with: id and metadata from info.
+Header makeHeader(Kind kind, const FileInfo& info);
+
+// Summary of any file for inspect: kind-specific counts, read by walking every chunk, so
+// that a damaged file is reported exactly as the stage reading it would.
+Json summarize(const std::string& path, Header* header);
+
+}  // namespace amc

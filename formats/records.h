@@ -1,0 +1,52 @@
+// Internals shared by the per-kind readers and writers.
+#pragma once
+
+#include <cmath>
+#include <cstring>
+
+#include "files.h"
+
+namespace amc {
+
+void requireNoFlags(const ContainerReader& r);
+FileInfo infoOf(const ContainerReader& r);
+void expectEndOfFile(ContainerReader& r);
+Chunk expectChunk(ContainerReader& r, uint32_t tag, const char* what);
+
+constexpr size_t kRecordsPerChunk = 65536;
+
+// Fixed-size records split over chunks of kRecordsPerChunk.
+template <class T> void writeRecords(ContainerWriter& w, uint32_t tag, const std::vector<T>& v) {
+    for (size_t i = 0; i < v.size(); i += kRecordsPerChunk) {
+        size_t n = std::min(kRecordsPerChunk, v.size() - i);
+        w.writeChunk(tag, v.data() + i, n * sizeof(T));
+    }
+}
+
+// Reads `count` records; `check` validates one record (given its file offset) and throws
+// through r.fail on a bad value.
+template <class T, class Check>
+std::vector<T> readRecords(ContainerReader& r, uint32_t tag, uint64_t count, const char* what, Check check) {
+    std::vector<T> v;
+    Chunk c;
+    while (v.size() < count) {
+        uint64_t at = r.offset();
+        if (!r.next(c))
+            r.fail(at, "file holds " + std::to_string(v.size()) + " " + what + ", metadata says " + std::to_string(count));
+        if (c.tag != tag) r.fail(c.offset - 16, "unexpected chunk '" + fourccString(c.tag) + "' among the " + what);
+        if (c.data.size() % sizeof(T) != 0)
+            r.fail(c.offset - 8, "chunk size " + std::to_string(c.data.size()) + " is not a whole number of " + what);
+        size_t n = c.data.size() / sizeof(T);
+        if (n == 0 || n > kRecordsPerChunk || v.size() + n > count)
+            r.fail(c.offset - 8, "chunk of " + std::to_string(n) + " " + what + " does not fit the count " +
+                                     std::to_string(count));
+        size_t base = v.size();
+        v.resize(base + n);
+        memcpy(v.data() + base, c.data.data(), n * sizeof(T));
+        for (size_t i = 0; i < n; ++i) check(v[base + i], c.offset + i * sizeof(T));
+    }
+    expectEndOfFile(r);
+    return v;
+}
+
+}  // namespace amc

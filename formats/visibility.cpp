@@ -1,0 +1,136 @@
+#include "records.h"
+
+namespace amc {
+
+constexpr uint32_t kVisChunk = fourcc("VSLC");
+constexpr uint32_t kSliceHasMask = 1;
+
+// Per-slice chunk: u32 slice, rows, cols, flags; u64 raysSampled, raysVerification, raysFull;
+// u32 columnsFull, matches, verificationFailures; f32 finalAlpha; u64 bits[cols*W]; u64 mask[cols*W] if flags&1.
+constexpr size_t kVisHeadBytes = 16 + 24 + 16;
+
+void SliceVisibility::resize(uint32_t r, uint32_t c, bool withMask) {
+    rows = r;
+    cols = c;
+    bits.assign(size_t(c) * wordsPerColumn(), 0);
+    mask.assign(withMask ? bits.size() : 0, 0);
+}
+
+static Header visHeader(const VisibilityInfo& v) {
+    Header h = makeHeader(Kind::Visibility, v.info);
+    h.meta["counts"] = {{"slices", v.sliceCount}};
+    h.meta["cuts_id"] = idHex(v.cutsId);
+    h.meta["receivers_id"] = idHex(v.receiversId);
+    h.meta["method"] = v.method;
+    return h;
+}
+
+VisibilityWriter::VisibilityWriter(const std::string& path, const VisibilityInfo& v)
+    : w_(new ContainerWriter(path, visHeader(v))), sliceCount_(v.sliceCount) {}
+VisibilityWriter::VisibilityWriter(FILE* stream, const std::string& name, const VisibilityInfo& v)
+    : w_(new ContainerWriter(stream, name, visHeader(v))), sliceCount_(v.sliceCount) {}
+
+void VisibilityWriter::write(const SliceVisibility& s) {
+    if (s.slice != written_) throw std::logic_error("visibility slices must be written in order");
+    size_t words = size_t(s.cols) * s.wordsPerColumn();
+    if (s.bits.size() != words || (!s.mask.empty() && s.mask.size() != words))
+        throw std::logic_error("visibility bit matrix has the wrong size");
+    ByteWriter b;
+    b.put(s.slice);
+    b.put(s.rows);
+    b.put(s.cols);
+    b.put(uint32_t(s.mask.empty() ? 0 : kSliceHasMask));
+    b.put(s.stats.raysSampled);
+    b.put(s.stats.raysVerification);
+    b.put(s.stats.raysFull);
+    b.put(s.stats.columnsFull);
+    b.put(s.stats.matches);
+    b.put(s.stats.verificationFailures);
+    b.put(s.stats.finalAlpha);
+    b.putBytes(s.bits.data(), words * 8);
+    if (!s.mask.empty()) b.putBytes(s.mask.data(), words * 8);
+    w_->writeChunk(kVisChunk, b.bytes);
+    ++written_;
+}
+
+void VisibilityWriter::finish() {
+    if (written_ != sliceCount_) throw std::logic_error("visibility file finished before every slice was written");
+    w_->finish();
+}
+
+VisibilityReader::VisibilityReader(const std::string& path) : r_(new ContainerReader(path, Kind::Visibility)) { begin(); }
+VisibilityReader::VisibilityReader(FILE* stream, const std::string& name)
+    : r_(new ContainerReader(stream, name, Kind::Visibility)) {
+    begin();
+}
+
+VisibilityReader::VisibilityReader(std::unique_ptr<ContainerReader> opened) : r_(std::move(opened)) {
+    if (r_->header().kind != Kind::Visibility) r_->fail(8, "wrong kind: expected visibility");
+    begin();
+}
+
+void VisibilityReader::begin() {
+    requireNoFlags(*r_);
+    info_.info = infoOf(*r_);
+    info_.cutsId = metaId(*r_, "cuts_id");
+    info_.receiversId = metaId(*r_, "receivers_id");
+    info_.sliceCount = metaCount(*r_, "slices");
+    const Json& m = r_->header().meta;
+    if (!m.contains("method") || !m["method"].is_string()) r_->fail(40, "metadata lacks 'method'");
+    info_.method = m["method"].get<std::string>();
+}
+
+bool VisibilityReader::next(SliceVisibility& s) {
+    ContainerReader& r = *r_;
+    if (read_ == info_.sliceCount) {
+        expectEndOfFile(r);
+        return false;
+    }
+    Chunk c = expectChunk(r, kVisChunk, "slice visibility");
+    ByteReader b(r, c);
+    s.slice = b.get<uint32_t>("slice index");
+    if (s.slice != read_) r.fail(c.offset, "slice index " + std::to_string(s.slice) + ", expected " + std::to_string(read_));
+    s.rows = b.get<uint32_t>("row count");
+    s.cols = b.get<uint32_t>("column count");
+    uint32_t flags = b.get<uint32_t>("flags");
+    if (flags & ~kSliceHasMask) r.fail(c.offset + 12, "unknown slice flags");
+    s.stats.raysSampled = b.get<uint64_t>("statistics");
+    s.stats.raysVerification = b.get<uint64_t>("statistics");
+    s.stats.raysFull = b.get<uint64_t>("statistics");
+    s.stats.columnsFull = b.get<uint32_t>("statistics");
+    s.stats.matches = b.get<uint32_t>("statistics");
+    s.stats.verificationFailures = b.get<uint32_t>("statistics");
+    s.stats.finalAlpha = b.get<float>("statistics");
+    uint64_t entries = uint64_t(s.rows) * s.cols;
+    if (s.rows == 0 || s.cols == 0) r.fail(c.offset + 4, "empty slice matrix");
+    if (s.stats.rays() > entries + uint64_t(s.rows) * s.cols)
+        r.fail(c.offset + 16, "more rays traced than twice the entries");
+    if (!std::isfinite(s.stats.finalAlpha) || s.stats.finalAlpha < 0 || s.stats.finalAlpha > 1)
+        r.fail(c.offset + 52, "final alpha out of [0, 1]");
+    uint64_t words = uint64_t(s.cols) * ((uint64_t(s.rows) + 63) / 64);
+    uint64_t need = words * 8 * ((flags & kSliceHasMask) ? 2 : 1);
+    if (b.remaining() != need)
+        r.fail(c.offset - 8, "chunk size does not fit a " + std::to_string(s.rows) + " x " + std::to_string(s.cols) + " matrix");
+    s.bits.resize(words);
+    uint64_t at = b.offset();
+    b.getBytes(s.bits.data(), words * 8, "bits");
+    s.mask.clear();
+    if (flags & kSliceHasMask) {
+        s.mask.resize(words);
+        b.getBytes(s.mask.data(), words * 8, "sample mask");
+    }
+    // Padding bits past the last row of each column must be zero: a reader that counts bits relies on it.
+    if (s.rows % 64) {
+        uint64_t pad = ~((uint64_t(1) << (s.rows % 64)) - 1);
+        uint32_t W = s.wordsPerColumn();
+        for (uint32_t j = 0; j < s.cols; ++j) {
+            size_t k = size_t(j) * W + W - 1;
+            if ((s.bits[k] & pad) || (!s.mask.empty() && (s.mask[k] & pad)))
+                r.fail(at + 8 * k, "padding bits past the last row are set");
+        }
+    }
+    ++read_;
+    return true;
+}
+
+}  // namespace amc

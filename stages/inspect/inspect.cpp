@@ -1,0 +1,54 @@
+#include "inspect.h"
+
+#include <sstream>
+
+namespace amc {
+
+Json inspectFile(const std::string& path) {
+    Header h;
+    Json counts = summarize(path, &h);
+    Json report;
+    report["file"] = path;
+    report["kind"] = kindName(h.kind);
+    report["version"] = std::to_string(h.major) + "." + std::to_string(h.minor);
+    report["flags"] = h.flags;
+    report["id"] = idHex(h.id);
+    report["inputs"] = h.meta.value("inputs", Json::array());
+    report["program"] = h.meta.value("program", "");
+    report["program_version"] = h.meta.value("program_version", "");
+    report["parameters"] = h.meta.value("parameters", Json::object());
+    report["counts"] = counts;
+    report["metadata"] = h.meta;
+    return report;
+}
+
+static std::string scalar(const Json& v) { return v.is_string() ? v.get<std::string>() : v.dump(); }
+
+std::string inspectText(const Json& r) {
+    std::ostringstream o;
+    o << r["file"].get<std::string>() << "\n";
+    o << "  kind        " << scalar(r["kind"]) << "\n";
+    o << "  version     " << scalar(r["version"]) << "\n";
+    o << "  id          " << scalar(r["id"]) << "\n";
+    o << "  program     " << scalar(r["program"]) << " " << scalar(r["program_version"]) << "\n";
+    o << "  inputs     ";
+    if (r["inputs"].empty()) o << " (none)";
+    for (const auto& i : r["inputs"]) o << " " << scalar(i.value("kind", Json("?"))) << ":" << scalar(i.value("id", Json("?")));
+    o << "\n  parameters\n";
+    for (auto it = r["parameters"].begin(); it != r["parameters"].end(); ++it)
+        o << "    " << it.key() << " = " << scalar(it.value()) << "\n";
+    o << "  counts\n";
+    for (auto it = r["counts"].begin(); it != r["counts"].end(); ++it) {
+        std::string v = scalar(it.value());
+        if (v.size() > 200) v = v.substr(0, 200) + "... (" + std::to_string(it.value().size()) + " values; --json for all)";
+        o << "    " << it.key() << " = " << v << "\n";
+    }
+    o << "  metadata\n";
+    for (auto it = r["metadata"].begin(); it != r["metadata"].end(); ++it) {
+        if (it.key() == "parameters" || it.key() == "inputs" || it.key() == "program" || it.key() == "program_version") continue;
+        o << "    " << it.key() << " = " << scalar(it.value()) << "\n";
+    }
+    return o.str();
+}
+
+}  // namespace amc

@@ -1,0 +1,129 @@
+#include "cli.h"
+
+#include <atomic>
+#include <chrono>
+#include <cstdio>
+#include <mutex>
+#include <unistd.h>
+
+#include <tbb/global_control.h>
+
+#include "../../formats/container.h"
+
+namespace amc {
+
+int gVerbosity = 1;
+const char* gProgram = "amc";
+
+StageCli::StageCli(const char* program, const std::string& description) : app(description, program) {
+    gProgram = program;
+    app.set_version_flag("--version", std::string(program) + " " + AMC_VERSION);
+    app.add_flag_callback("-q,--quiet", [] { gVerbosity = 0; }, "Print nothing but errors");
+    app.add_flag_callback("-v,--verbose", [] { gVerbosity = 2; }, "Print parameters at start and elapsed time at the end");
+    app.get_formatter()->column_width(32);
+}
+
+void StageCli::addThreads() {
+    app.add_option("--threads", threads, "Worker threads (default: all cores); results do not depend on it")
+        ->check(CLI::Range(0, 4096));
+}
+
+void StageCli::addSeed() { app.add_option("--seed", seed, "Random seed")->capture_default_str(); }
+
+int StageCli::run(int argc, char** argv, const std::function<void()>& body) {
+    try {
+        app.parse(argc, argv);
+    } catch (const CLI::CallForHelp& e) {
+        return app.exit(e);
+    } catch (const CLI::CallForAllHelp& e) {
+        return app.exit(e);
+    } catch (const CLI::CallForVersion& e) {
+        return app.exit(e);
+    } catch (const CLI::ParseError& e) {
+        std::string msg = e.what();
+        fprintf(stderr, "%s: error: %s (see %s --help)\n", gProgram, msg.c_str(), gProgram);
+        return 2;
+    }
+    auto t0 = std::chrono::steady_clock::now();
+    try {
+        std::unique_ptr<tbb::global_control> gc;
+        if (threads > 0) gc.reset(new tbb::global_control(tbb::global_control::max_allowed_parallelism, size_t(threads)));
+        body();
+    } catch (const UsageError& e) {
+        fprintf(stderr, "%s: error: %s (see %s --help)\n", gProgram, e.what(), gProgram);
+        return 2;
+    } catch (const std::bad_alloc&) {
+        fprintf(stderr, "%s: error: out of memory\n", gProgram);
+        return 1;
+    } catch (const std::exception& e) {
+        fprintf(stderr, "%s: error: %s\n", gProgram, e.what());
+        return 1;
+    }
+    if (gVerbosity >= 2) fprintf(stderr, "%s: done in %.3f s\n", gProgram, secondsSince(t0));
+    return 0;
+}
+
+double secondsSince(const std::chrono::steady_clock::time_point& t0) {
+    return std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+}
+
+void note(const std::string& msg) {
+    if (gVerbosity >= 1) fprintf(stderr, "%s: %s\n", gProgram, msg.c_str());
+}
+void detail(const std::string& msg) {
+    if (gVerbosity >= 2) fprintf(stderr, "%s: %s\n", gProgram, msg.c_str());
+}
+void warn(const std::string& msg) {
+    if (gVerbosity >= 1) fprintf(stderr, "%s: warning: %s\n", gProgram, msg.c_str());
+}
+
+struct Progress::Impl {
+    std::string what;
+    uint64_t total;
+    std::atomic<uint64_t> count{0};
+    std::mutex m;
+    std::chrono::steady_clock::time_point t0 = std::chrono::steady_clock::now(), last = t0;
+    int lastDecile = 0;
+    bool tty = isatty(2), finished = false;
+};
+
+Progress::Progress(const std::string& what, uint64_t total) : p_(new Impl) {
+    p_->what = what;
+    p_->total = total ? total : 1;
+}
+
+Progress::~Progress() { done(); }
+
+void Progress::add(uint64_t n) {
+    uint64_t c = p_->count += n;
+    if (gVerbosity < 1) return;
+    auto now = std::chrono::steady_clock::now();
+    double frac = double(c) / double(p_->total);
+    if (p_->tty) {
+        if (now - p_->last < std::chrono::milliseconds(200)) return;
+        std::lock_guard<std::mutex> lock(p_->m);
+        p_->last = now;
+        double el = std::chrono::duration<double>(now - p_->t0).count();
+        double rate = el > 0 ? double(c) / el : 0;
+        double left = rate > 0 ? double(p_->total - std::min(c, p_->total)) / rate : 0;
+        fprintf(stderr, "\r%s: %s %5.1f %% (%.3g/s, %.0f s left)   ", gProgram, p_->what.c_str(), 100 * frac, rate, left);
+    } else {
+        int decile = int(frac * 10);
+        std::lock_guard<std::mutex> lock(p_->m);
+        if (decile > p_->lastDecile && decile < 10) {
+            p_->lastDecile = decile;
+            fprintf(stderr, "%s: %s %d %%\n", gProgram, p_->what.c_str(), decile * 10);
+        }
+    }
+}
+
+void Progress::done() {
+    if (p_->finished) return;
+    p_->finished = true;
+    if (gVerbosity < 1) return;
+    double el = secondsSince(p_->t0);
+    if (p_->tty) fprintf(stderr, "\r%s: %s 100.0 %% in %.2f s%30s\n", gProgram, p_->what.c_str(), el, "");
+    else fprintf(stderr, "%s: %s 100 %% in %.2f s\n", gProgram, p_->what.c_str(), el);
+}
+
+}  // namespace amc

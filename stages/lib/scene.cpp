@@ -1,0 +1,535 @@
+#include "scene.h"
+
+#include <algorithm>
+#include <cmath>
+#include <cstring>
+#include <fstream>
+#include <sstream>
+
+#include <embree3/rtcore.h>
+#include <glm/gtc/matrix_transform.hpp>
+#include <glm/gtc/quaternion.hpp>
+#include <glm/gtc/type_ptr.hpp>
+#include <tiny_gltf.h>
+#include <xxhash.h>
+
+#include "../../formats/container.h"
+
+namespace amc {
+
+namespace {
+
+[[noreturn]] void sceneError(const std::string& path, const std::string& problem) { throw IoError(path, problem); }
+
+float srgbToLinear(float c) { return c <= 0.04045f ? c / 12.92f : std::pow((c + 0.055f) / 1.055f, 2.4f); }
+
+glm::mat4 nodeMatrix(const tinygltf::Node& n) {
+    if (n.matrix.size() == 16) {
+        glm::mat4 m;
+        for (int i = 0; i < 16; ++i) glm::value_ptr(m)[i] = float(n.matrix[i]);  // column-major in both
+        return m;
+    }
+    glm::mat4 m(1.0f);
+    if (n.translation.size() == 3)
+        m = glm::translate(m, glm::vec3(float(n.translation[0]), float(n.translation[1]), float(n.translation[2])));
+    if (n.rotation.size() == 4) {
+        glm::quat q(float(n.rotation[3]), float(n.rotation[0]), float(n.rotation[1]), float(n.rotation[2]));
+        m = m * glm::mat4_cast(q);
+    }
+    if (n.scale.size() == 3) m = glm::scale(m, glm::vec3(float(n.scale[0]), float(n.scale[1]), float(n.scale[2])));
+    return m;
+}
+
+// Reads accessor elements as floats (positions, normals, UVs), with every bound checked.
+class AccessorReader {
+public:
+    AccessorReader(const std::string& path, const tinygltf::Model& m, int index, int components, const char* what)
+        : path_(path), what_(what) {
+        if (index < 0 || size_t(index) >= m.accessors.size()) fail("accessor index " + std::to_string(index) + " out of range");
+        const tinygltf::Accessor& a = m.accessors[index];
+        acc_ = &a;
+        count_ = a.count;
+        int nc = tinygltf::GetNumComponentsInType(a.type);
+        if (nc != components) fail("accessor " + std::to_string(index) + " has " + std::to_string(nc) + " components, expected " + std::to_string(components));
+        comps_ = nc;
+        ctype_ = a.componentType;
+        csize_ = tinygltf::GetComponentSizeInBytes(uint32_t(ctype_));
+        if (csize_ <= 0) fail("accessor " + std::to_string(index) + " has an unknown component type");
+        if (a.sparse.isSparse) fail("accessor " + std::to_string(index) + " is sparse (not supported)");
+        if (a.bufferView < 0 || size_t(a.bufferView) >= m.bufferViews.size())
+            fail("accessor " + std::to_string(index) + " has no buffer view");
+        const tinygltf::BufferView& bv = m.bufferViews[a.bufferView];
+        if (bv.buffer < 0 || size_t(bv.buffer) >= m.buffers.size()) fail("buffer view " + std::to_string(a.bufferView) + " names a missing buffer");
+        const tinygltf::Buffer& b = m.buffers[bv.buffer];
+        size_t elem = size_t(csize_) * size_t(comps_);
+        stride_ = bv.byteStride ? bv.byteStride : elem;
+        if (stride_ < elem) fail("buffer view " + std::to_string(a.bufferView) + " stride is smaller than an element");
+        uint64_t start = uint64_t(bv.byteOffset) + a.byteOffset;
+        uint64_t end = count_ ? start + uint64_t(stride_) * (count_ - 1) + elem : start;
+        if (uint64_t(bv.byteOffset) + bv.byteLength > b.data.size())
+            fail("buffer view " + std::to_string(a.bufferView) + " runs past the end of buffer " + std::to_string(bv.buffer) +
+                 " (" + std::to_string(b.data.size()) + " bytes; buffer missing or short)");
+        if (end > uint64_t(bv.byteOffset) + bv.byteLength)
+            fail("accessor " + std::to_string(index) + " runs past the end of its buffer view");
+        base_ = b.data.data() + start;
+    }
+    size_t count() const { return count_; }
+    float get(size_t i, int c) const {
+        const unsigned char* p = base_ + i * stride_ + size_t(c) * csize_;
+        switch (ctype_) {
+        case TINYGLTF_COMPONENT_TYPE_FLOAT: { float f; memcpy(&f, p, 4); return f; }
+        case TINYGLTF_COMPONENT_TYPE_UNSIGNED_BYTE: return acc_->normalized ? *p / 255.0f : float(*p);
+        case TINYGLTF_COMPONENT_TYPE_BYTE: return acc_->normalized ? std::max(int8_t(*p) / 127.0f, -1.0f) : float(int8_t(*p));
+        case TINYGLTF_COMPONENT_TYPE_UNSIGNED_SHORT: { uint16_t s; memcpy(&s, p, 2); return acc_->normalized ? s / 65535.0f : float(s); }
+        case TINYGLTF_COMPONENT_TYPE_SHORT: { int16_t s; memcpy(&s, p, 2); return acc_->normalized ? std::max(s / 32767.0f, -1.0f) : float(s); }
+        case TINYGLTF_COMPONENT_TYPE_UNSIGNED_INT: { uint32_t s; memcpy(&s, p, 4); return float(s); }
+        default: fail("unsupported component type");
+        }
+    }
+    uint32_t index(size_t i) const {
+        const unsigned char* p = base_ + i * stride_;
+        switch (ctype_) {
+        case TINYGLTF_COMPONENT_TYPE_UNSIGNED_BYTE: return *p;
+        case TINYGLTF_COMPONENT_TYPE_UNSIGNED_SHORT: { uint16_t s; memcpy(&s, p, 2); return s; }
+        case TINYGLTF_COMPONENT_TYPE_UNSIGNED_INT: { uint32_t s; memcpy(&s, p, 4); return s; }
+        default: fail("index accessor has a non-integer component type");
+        }
+    }
+    [[noreturn]] void fail(const std::string& problem) const { sceneError(path_, std::string(what_) + ": " + problem); }
+
+private:
+    std::string path_;
+    const char* what_;
+    const tinygltf::Accessor* acc_ = nullptr;
+    size_t count_ = 0, stride_ = 0;
+    int comps_ = 0, ctype_ = 0, csize_ = 0;
+    const unsigned char* base_ = nullptr;
+};
+
+double extNumber(const tinygltf::ExtensionMap& ext, const char* name, const char* key, double fallback) {
+    auto it = ext.find(name);
+    if (it == ext.end() || !it->second.IsObject() || !it->second.Has(key)) return fallback;
+    const tinygltf::Value& v = it->second.Get(key);
+    return v.IsNumber() ? v.GetNumberAsDouble() : fallback;
+}
+
+}  // namespace
+
+glm::vec4 Texture::sample(glm::vec2 uv) const {
+    float x = uv.x * width - 0.5f, y = uv.y * height - 0.5f;
+    float fx = std::floor(x), fy = std::floor(y);
+    float ax = x - fx, ay = y - fy;
+    auto wrap = [](int i, int n) { int r = i % n; return r < 0 ? r + n : r; };
+    int x0 = wrap(int(fx), width), x1 = wrap(int(fx) + 1, width);
+    int y0 = wrap(int(fy), height), y1 = wrap(int(fy) + 1, height);
+    auto t = [&](int xx, int yy) { return texels[size_t(yy) * width + xx]; };
+    return (t(x0, y0) * (1 - ax) + t(x1, y0) * ax) * (1 - ay) + (t(x0, y1) * (1 - ax) + t(x1, y1) * ax) * ay;
+}
+
+Scene::~Scene() {
+    if (scene_) rtcReleaseScene(static_cast<RTCScene>(scene_));
+    if (device_) rtcReleaseDevice(static_cast<RTCDevice>(device_));
+}
+
+float Scene::triangleArea(uint32_t tri) const {
+    const glm::vec3* p = &positions[3 * size_t(tri)];
+    return 0.5f * glm::length(glm::cross(p[1] - p[0], p[2] - p[0]));
+}
+
+SurfacePoint Scene::surface(uint32_t tri, float u, float v) const {
+    SurfacePoint s;
+    size_t b = 3 * size_t(tri);
+    float w = 1.0f - u - v;
+    const glm::vec3* p = &positions[b];
+    s.triangle = tri;
+    s.position = w * p[0] + u * p[1] + v * p[2];
+    glm::vec3 ng = glm::cross(p[1] - p[0], p[2] - p[0]);
+    float len = glm::length(ng);
+    s.geomNormal = len > 0 ? ng / len : glm::vec3(0, 0, 1);
+    glm::vec3 ns = w * normals[b] + u * normals[b + 1] + v * normals[b + 2];
+    float ln = glm::length(ns);
+    s.normal = ln > 1e-12f ? ns / ln : s.geomNormal;
+    s.uv = w * uvs[b] + u * uvs[b + 1] + v * uvs[b + 2];
+    const Material& m = materials[triMaterial[tri]];
+    s.albedo = m.baseColor;
+    if (m.baseColorTexture >= 0) s.albedo *= glm::vec3(textures[m.baseColorTexture].sample(s.uv));
+    s.roughness = m.roughness;
+    s.metallic = m.metallic;
+    if (m.metallicRoughnessTexture >= 0) {
+        glm::vec4 t = textures[m.metallicRoughnessTexture].sample(s.uv);
+        s.roughness *= t.g;
+        s.metallic *= t.b;
+    }
+    s.emission = m.emission;
+    if (m.emissiveTexture >= 0) s.emission *= glm::vec3(textures[m.emissiveTexture].sample(s.uv));
+    s.transmission = m.transmission;
+    s.ior = m.ior;
+    s.doubleSided = m.doubleSided;
+    return s;
+}
+
+glm::vec3 Scene::emitted(const SurfacePoint& sp, glm::vec3 w) const {
+    if (sp.doubleSided || glm::dot(sp.geomNormal, w) > 0) return sp.emission;
+    return glm::vec3(0.0f);
+}
+
+glm::vec3 Scene::offset(glm::vec3 p, glm::vec3 ng, glm::vec3 dir) const {
+    return p + (glm::dot(ng, dir) >= 0 ? rayEpsilon : -rayEpsilon) * ng;
+}
+
+Hit Scene::intersect(glm::vec3 o, glm::vec3 d, float tmax) const {
+    RTCIntersectContext ctx;
+    rtcInitIntersectContext(&ctx);
+    RTCRayHit rh;
+    rh.ray.org_x = o.x; rh.ray.org_y = o.y; rh.ray.org_z = o.z;
+    rh.ray.dir_x = d.x; rh.ray.dir_y = d.y; rh.ray.dir_z = d.z;
+    rh.ray.tnear = 0.0f;
+    rh.ray.tfar = tmax;
+    rh.ray.mask = 0xffffffffu;
+    rh.ray.flags = 0;
+    rh.ray.time = 0;
+    rh.hit.geomID = RTC_INVALID_GEOMETRY_ID;
+    rh.hit.instID[0] = RTC_INVALID_GEOMETRY_ID;
+    rtcIntersect1(static_cast<RTCScene>(scene_), &ctx, &rh);
+    Hit h;
+    if (rh.hit.geomID == RTC_INVALID_GEOMETRY_ID) return h;
+    h.valid = true;
+    h.t = rh.ray.tfar;
+    h.triangle = rh.hit.primID;
+    h.u = rh.hit.u;
+    h.v = rh.hit.v;
+    return h;
+}
+
+bool Scene::occluded(glm::vec3 o, glm::vec3 d, float tmax) const {
+    RTCIntersectContext ctx;
+    rtcInitIntersectContext(&ctx);
+    RTCRay r;
+    r.org_x = o.x; r.org_y = o.y; r.org_z = o.z;
+    r.dir_x = d.x; r.dir_y = d.y; r.dir_z = d.z;
+    r.tnear = 0.0f;
+    r.tfar = tmax;
+    r.mask = 0xffffffffu;
+    r.flags = 0;
+    r.time = 0;
+    rtcOccluded1(static_cast<RTCScene>(scene_), &ctx, &r);
+    return r.tfar < 0.0f;
+}
+
+bool Scene::visible(glm::vec3 a, glm::vec3 na, glm::vec3 b, glm::vec3 nb) const {
+    glm::vec3 d = b - a;
+    glm::vec3 oa = glm::dot(na, na) > 0 ? offset(a, na, d) : a;
+    glm::vec3 ob = glm::dot(nb, nb) > 0 ? offset(b, nb, -d) : b;
+    glm::vec3 s = ob - oa;
+    float len = glm::length(s);
+    if (len <= rayEpsilon) return true;
+    return !occluded(oa, s / len, len - rayEpsilon);
+}
+
+void Scene::buildEmbree() {
+    RTCDevice dev = rtcNewDevice(nullptr);
+    if (!dev) sceneError(path, "cannot create the Embree device (error " + std::to_string(int(rtcGetDeviceError(nullptr))) + ")");
+    device_ = dev;
+    RTCScene sc = rtcNewScene(dev);
+    scene_ = sc;
+    rtcSetSceneBuildQuality(sc, RTC_BUILD_QUALITY_HIGH);
+    rtcSetSceneFlags(sc, RTC_SCENE_FLAG_ROBUST);
+    RTCGeometry g = rtcNewGeometry(dev, RTC_GEOMETRY_TYPE_TRIANGLE);
+    size_t n = triangleCount();
+    auto* v = static_cast<float*>(rtcSetNewGeometryBuffer(g, RTC_BUFFER_TYPE_VERTEX, 0, RTC_FORMAT_FLOAT3, 12, 3 * n));
+    auto* idx = static_cast<uint32_t*>(rtcSetNewGeometryBuffer(g, RTC_BUFFER_TYPE_INDEX, 0, RTC_FORMAT_UINT3, 12, n));
+    if (!v || !idx) sceneError(path, "Embree could not allocate the geometry");
+    for (size_t i = 0; i < 3 * n; ++i) {
+        v[3 * i] = positions[i].x;
+        v[3 * i + 1] = positions[i].y;
+        v[3 * i + 2] = positions[i].z;
+        idx[i] = uint32_t(i);
+    }
+    rtcCommitGeometry(g);
+    rtcAttachGeometry(sc, g);
+    rtcReleaseGeometry(g);
+    rtcCommitScene(sc);
+    if (rtcGetDeviceError(dev) != RTC_ERROR_NONE) sceneError(path, "Embree failed to build the scene");
+}
+
+std::unique_ptr<Scene> loadScene(const std::string& path, const SceneOptions& opt) {
+    std::unique_ptr<Scene> sc(new Scene());
+    sc->path = path;
+    {
+        std::ifstream probe(path, std::ios::binary);
+        if (!probe) sceneError(path, std::string("cannot open: ") + strerror(errno));
+    }
+    tinygltf::TinyGLTF loader;
+    tinygltf::Model m;
+    std::string err, warn;
+    bool binary = path.size() >= 4 && (path.compare(path.size() - 4, 4, ".glb") == 0 || path.compare(path.size() - 4, 4, ".GLB") == 0);
+    bool ok = binary ? loader.LoadBinaryFromFile(&m, &err, &warn, path) : loader.LoadASCIIFromFile(&m, &err, &warn, path);
+    if (!ok) {
+        std::string e = err.empty() ? "not a valid glTF file" : err;
+        std::replace(e.begin(), e.end(), '\n', ' ');
+        while (!e.empty() && e.back() == ' ') e.pop_back();
+        sceneError(path, e);
+    }
+
+    // Content id: the file's bytes, the buffers and the decoded images.
+    {
+        std::ifstream in(path, std::ios::binary);
+        std::stringstream ss;
+        ss << in.rdbuf();
+        std::string bytes = ss.str();
+        XXH64_state_t* st = XXH64_createState();
+        XXH64_reset(st, 0);
+        XXH64_update(st, bytes.data(), bytes.size());
+        for (const auto& b : m.buffers) XXH64_update(st, b.data.data(), b.data.size());
+        for (const auto& im : m.images) XXH64_update(st, im.image.data(), im.image.size());
+        sc->id = XXH64_digest(st);
+        XXH64_freeState(st);
+    }
+
+    // Textures: decode once to linear float RGBA. Colour textures (base colour, emission) are sRGB.
+    std::vector<int> decoded(2 * m.images.size(), -1);  // (image, srgb) -> index into sc->textures
+    auto textureRef = [&](int tex, bool srgb) -> int {
+        if (tex < 0) return -1;
+        if (size_t(tex) >= m.textures.size()) sceneError(path, "texture index " + std::to_string(tex) + " out of range");
+        int src = m.textures[tex].source;
+        if (src < 0 || size_t(src) >= m.images.size()) sceneError(path, "texture " + std::to_string(tex) + " has no image");
+        int& cached = decoded[2 * size_t(src) + (srgb ? 1 : 0)];
+        if (cached >= 0) return cached;
+        const tinygltf::Image& im = m.images[src];
+        if (im.width <= 0 || im.height <= 0 || im.image.empty())
+            sceneError(path, "image " + std::to_string(src) + " ('" + im.uri + "') could not be decoded");
+        if (im.bits != 8 && im.bits != 16) sceneError(path, "image " + std::to_string(src) + " has " + std::to_string(im.bits) + "-bit channels");
+        size_t need = size_t(im.width) * im.height * im.component * (im.bits / 8);
+        if (im.image.size() < need) sceneError(path, "image " + std::to_string(src) + " data is short");
+        Texture t;
+        t.width = im.width;
+        t.height = im.height;
+        t.texels.resize(size_t(im.width) * im.height);
+        for (size_t i = 0; i < t.texels.size(); ++i) {
+            float c[4] = {0, 0, 0, 1};
+            for (int k = 0; k < im.component && k < 4; ++k) {
+                size_t o = (i * im.component + k) * (im.bits / 8);
+                c[k] = im.bits == 8 ? im.image[o] / 255.0f : (im.image[o] | im.image[o + 1] << 8) / 65535.0f;
+            }
+            if (im.component < 3) c[1] = c[2] = c[0];
+            if (srgb)
+                for (int k = 0; k < 3; ++k) c[k] = srgbToLinear(c[k]);
+            t.texels[i] = glm::vec4(c[0], c[1], c[2], c[3]);
+        }
+        sc->textures.push_back(std::move(t));
+        cached = int(sc->textures.size()) - 1;
+        return cached;
+    };
+
+    for (const auto& gm : m.materials) {
+        Material mat;
+        mat.name = gm.name;
+        const auto& pbr = gm.pbrMetallicRoughness;
+        if (pbr.baseColorFactor.size() == 4)
+            mat.baseColor = glm::vec3(float(pbr.baseColorFactor[0]), float(pbr.baseColorFactor[1]), float(pbr.baseColorFactor[2]));
+        mat.metallic = float(pbr.metallicFactor);
+        mat.roughness = float(pbr.roughnessFactor);
+        mat.baseColorTexture = textureRef(pbr.baseColorTexture.index, true);
+        mat.metallicRoughnessTexture = textureRef(pbr.metallicRoughnessTexture.index, false);
+        float strength = float(extNumber(gm.extensions, "KHR_materials_emissive_strength", "emissiveStrength", 1.0));
+        if (gm.emissiveFactor.size() == 3)
+            mat.emission = strength * glm::vec3(float(gm.emissiveFactor[0]), float(gm.emissiveFactor[1]), float(gm.emissiveFactor[2]));
+        mat.emissiveTexture = textureRef(gm.emissiveTexture.index, true);
+        mat.doubleSided = gm.doubleSided;
+        mat.transmission = float(extNumber(gm.extensions, "KHR_materials_transmission", "transmissionFactor", 0.0));
+        mat.ior = float(extNumber(gm.extensions, "KHR_materials_ior", "ior", 1.5));
+        if (!std::isfinite(mat.roughness) || !std::isfinite(mat.metallic) || !std::isfinite(mat.emission.x + mat.emission.y + mat.emission.z))
+            sceneError(path, "material '" + gm.name + "' holds a non-finite number");
+        mat.metallic = glm::clamp(mat.metallic, 0.0f, 1.0f);
+        mat.roughness = glm::clamp(mat.roughness, 0.0f, 1.0f);
+        sc->materials.push_back(mat);
+    }
+    const uint32_t defaultMaterial = uint32_t(sc->materials.size());
+    {
+        Material d;
+        d.name = "(default)";
+        d.metallic = 0.0f;  // a grey diffuse, as the glTF spec's default is metallic 1 which would be a black mirror here
+        d.baseColor = glm::vec3(0.8f);
+        sc->materials.push_back(d);
+    }
+
+    // Walk the default scene's node tree.
+    int sceneIndex = m.defaultScene >= 0 ? m.defaultScene : 0;
+    if (m.scenes.empty()) sceneError(path, "no scene in the file");
+    if (size_t(sceneIndex) >= m.scenes.size()) sceneError(path, "default scene index out of range");
+    bool cameraFound = false;
+    std::vector<std::string> cameraNames;
+    struct Item { int node; glm::mat4 parent; int depth; };
+    std::vector<Item> stack;
+    for (int n : m.scenes[sceneIndex].nodes) stack.push_back({n, glm::mat4(1.0f), 0});
+    size_t skipped = 0;
+    while (!stack.empty()) {
+        Item it = stack.back();
+        stack.pop_back();
+        if (it.node < 0 || size_t(it.node) >= m.nodes.size()) sceneError(path, "node index " + std::to_string(it.node) + " out of range");
+        if (it.depth > 256) sceneError(path, "node hierarchy deeper than 256 (a cycle?)");
+        const tinygltf::Node& node = m.nodes[it.node];
+        glm::mat4 M = it.parent * nodeMatrix(node);
+        for (int c : node.children) stack.push_back({c, M, it.depth + 1});
+        glm::mat3 M3(M);
+        glm::mat3 N3 = glm::transpose(glm::inverse(M3));
+        bool flip = glm::determinant(M3) < 0;
+
+        if (node.camera >= 0) {
+            if (size_t(node.camera) >= m.cameras.size()) sceneError(path, "camera index out of range");
+            const tinygltf::Camera& cam = m.cameras[node.camera];
+            std::string name = !node.name.empty() ? node.name : cam.name;
+            cameraNames.push_back(name);
+            bool wanted = opt.camera.empty() ? !cameraFound : (name == opt.camera || cam.name == opt.camera);
+            if (cam.type == "perspective" && wanted) {
+                Camera& c = sc->camera;
+                c.name = name;
+                c.position = glm::vec3(M * glm::vec4(0, 0, 0, 1));
+                c.forward = glm::normalize(M3 * glm::vec3(0, 0, -1));
+                c.up = glm::normalize(M3 * glm::vec3(0, 1, 0));
+                c.right = glm::normalize(glm::cross(c.forward, c.up));
+                c.up = glm::cross(c.right, c.forward);
+                c.yfov = float(cam.perspective.yfov);
+                c.aspect = float(cam.perspective.aspectRatio);
+                if (!(c.yfov > 0 && c.yfov < 3.14f)) sceneError(path, "camera '" + name + "' has an invalid yfov");
+                cameraFound = true;
+            }
+        }
+
+        auto le = node.extensions.find("KHR_lights_punctual");
+        if (le != node.extensions.end() && le->second.IsObject() && le->second.Has("light")) {
+            int li = le->second.Get("light").GetNumberAsInt();
+            if (li < 0 || size_t(li) >= m.lights.size()) sceneError(path, "light index " + std::to_string(li) + " out of range");
+            const tinygltf::Light& gl = m.lights[li];
+            if (gl.type == "directional")
+                sceneError(path, "directional light '" + gl.name + "' is not supported (VPLs need a position); use an emissive surface or a distant point light");
+            PunctualLight L;
+            L.type = gl.type == "spot" ? PunctualType::Spot : PunctualType::Point;
+            if (gl.type != "spot" && gl.type != "point") sceneError(path, "light '" + gl.name + "' has unknown type '" + gl.type + "'");
+            glm::vec3 col(1.0f);
+            if (gl.color.size() == 3) col = glm::vec3(float(gl.color[0]), float(gl.color[1]), float(gl.color[2]));
+            L.intensity = col * float(gl.intensity);
+            L.position = glm::vec3(M * glm::vec4(0, 0, 0, 1));
+            L.direction = glm::normalize(M3 * glm::vec3(0, 0, -1));
+            if (L.type == PunctualType::Spot) {
+                L.cosInner = std::cos(float(gl.spot.innerConeAngle));
+                L.cosOuter = std::cos(float(gl.spot.outerConeAngle));
+            }
+            if (!std::isfinite(L.intensity.x + L.intensity.y + L.intensity.z + L.position.x + L.position.y + L.position.z))
+                sceneError(path, "light '" + gl.name + "' holds a non-finite number");
+            if (std::max({L.intensity.x, L.intensity.y, L.intensity.z}) > 0) sc->lights.push_back(L);
+        }
+
+        if (node.mesh < 0) continue;
+        if (size_t(node.mesh) >= m.meshes.size()) sceneError(path, "mesh index " + std::to_string(node.mesh) + " out of range");
+        const tinygltf::Mesh& mesh = m.meshes[node.mesh];
+        for (size_t pi = 0; pi < mesh.primitives.size(); ++pi) {
+            const tinygltf::Primitive& prim = mesh.primitives[pi];
+            if (prim.mode != TINYGLTF_MODE_TRIANGLES && prim.mode != -1) {
+                ++skipped;
+                continue;
+            }
+            std::string what = "mesh '" + mesh.name + "' primitive " + std::to_string(pi);
+            auto pa = prim.attributes.find("POSITION");
+            if (pa == prim.attributes.end()) sceneError(path, what + ": no POSITION attribute");
+            AccessorReader pos(path, m, pa->second, 3, what.c_str());
+            std::unique_ptr<AccessorReader> nrm, uv;
+            auto na = prim.attributes.find("NORMAL");
+            if (na != prim.attributes.end()) nrm.reset(new AccessorReader(path, m, na->second, 3, what.c_str()));
+            auto ta = prim.attributes.find("TEXCOORD_0");
+            if (ta != prim.attributes.end()) uv.reset(new AccessorReader(path, m, ta->second, 2, what.c_str()));
+            if (nrm && nrm->count() != pos.count()) sceneError(path, what + ": NORMAL count differs from POSITION count");
+            if (uv && uv->count() != pos.count()) sceneError(path, what + ": TEXCOORD_0 count differs from POSITION count");
+            std::vector<uint32_t> idx;
+            if (prim.indices >= 0) {
+                AccessorReader ir(path, m, prim.indices, 1, what.c_str());
+                idx.resize(ir.count());
+                for (size_t i = 0; i < idx.size(); ++i) {
+                    idx[i] = ir.index(i);
+                    if (idx[i] >= pos.count())
+                        sceneError(path, what + ": index " + std::to_string(idx[i]) + " out of range (" + std::to_string(pos.count()) + " vertices)");
+                }
+            } else {
+                idx.resize(pos.count());
+                for (size_t i = 0; i < idx.size(); ++i) idx[i] = uint32_t(i);
+            }
+            if (idx.size() % 3 != 0) sceneError(path, what + ": index count is not a multiple of 3");
+            uint32_t matId = prim.material >= 0 ? uint32_t(prim.material) : defaultMaterial;
+            if (prim.material >= 0 && size_t(prim.material) >= m.materials.size()) sceneError(path, what + ": material index out of range");
+            for (size_t t = 0; t < idx.size(); t += 3) {
+                glm::vec3 p[3], n[3];
+                glm::vec2 w[3];
+                uint32_t order[3] = {idx[t], flip ? idx[t + 2] : idx[t + 1], flip ? idx[t + 1] : idx[t + 2]};
+                for (int k = 0; k < 3; ++k) {
+                    uint32_t i = order[k];
+                    glm::vec3 lp(pos.get(i, 0), pos.get(i, 1), pos.get(i, 2));
+                    if (!std::isfinite(lp.x) || !std::isfinite(lp.y) || !std::isfinite(lp.z))
+                        sceneError(path, what + ": vertex " + std::to_string(i) + " has a NaN or infinite position");
+                    p[k] = glm::vec3(M * glm::vec4(lp, 1.0f));
+                    n[k] = nrm ? N3 * glm::vec3(nrm->get(i, 0), nrm->get(i, 1), nrm->get(i, 2)) : glm::vec3(0.0f);
+                    if (!std::isfinite(n[k].x + n[k].y + n[k].z)) n[k] = glm::vec3(0.0f);
+                    w[k] = uv ? glm::vec2(uv->get(i, 0), uv->get(i, 1)) : glm::vec2(0.0f);
+                }
+                glm::vec3 ng = glm::cross(p[1] - p[0], p[2] - p[0]);
+                float area2 = glm::length(ng);
+                if (!(area2 > 0)) continue;  // degenerate: nothing to hit or emit
+                ng /= area2;
+                for (int k = 0; k < 3; ++k) {
+                    float l = glm::length(n[k]);
+                    n[k] = l > 1e-12f ? n[k] / l : ng;  // computed from the face when missing
+                }
+                for (int k = 0; k < 3; ++k) {
+                    sc->positions.push_back(p[k]);
+                    sc->normals.push_back(n[k]);
+                    sc->uvs.push_back(w[k]);
+                }
+                sc->triMaterial.push_back(matId);
+            }
+        }
+    }
+    sc->skippedPrimitives = skipped;
+    if (skipped) sc->warnings.push_back(std::to_string(skipped) + " primitive(s) not of mode TRIANGLES skipped");
+
+    if (sc->triangleCount() == 0) sceneError(path, "no geometry: the default scene holds no triangles");
+    for (uint32_t t = 0; t < sc->triangleCount(); ++t) {
+        const Material& mat = sc->materials[sc->triMaterial[t]];
+        if (std::max({mat.emission.x, mat.emission.y, mat.emission.z}) > 0) sc->emissiveTriangles.push_back(t);
+    }
+    if (opt.requireLight && sc->emissiveTriangles.empty() && sc->lights.empty())
+        sceneError(path, "no light source: no emissive material and no KHR_lights_punctual light");
+    sc->hasCamera = cameraFound;
+    if (!cameraFound && !opt.camera.empty()) {
+        std::string list;
+        for (const auto& n : cameraNames) list += (list.empty() ? "" : ", ") + ("'" + n + "'");
+        sceneError(path, "no perspective camera named '" + opt.camera + "' (cameras: " + (list.empty() ? "none" : list) + ")");
+    }
+    if (!cameraFound && opt.requireCamera) sceneError(path, "no perspective camera in the scene and none given with --camera");
+
+    auto ext = m.extras;
+    if (ext.IsObject() && ext.Has("film")) {
+        const tinygltf::Value& film = ext.Get("film");
+        if (film.IsObject() && film.Has("width") && film.Has("height") && film.Get("width").IsNumber() && film.Get("height").IsNumber()) {
+            sc->filmWidth = film.Get("width").GetNumberAsInt();
+            sc->filmHeight = film.Get("height").GetNumberAsInt();
+        }
+    }
+
+    glm::vec3 lo(1e30f), hi(-1e30f);
+    for (const auto& p : sc->positions) {
+        lo = glm::min(lo, p);
+        hi = glm::max(hi, p);
+    }
+    for (const auto& l : sc->lights) {
+        lo = glm::min(lo, l.position);
+        hi = glm::max(hi, l.position);
+    }
+    sc->boundsMin = lo;
+    sc->boundsMax = hi;
+    sc->sphereCenter = 0.5f * (lo + hi);
+    sc->sphereRadius = std::max(0.5f * glm::length(hi - lo), 1e-6f);
+    sc->rayEpsilon = 1e-4f * sc->sphereRadius;
+    sc->buildEmbree();
+    return sc;
+}
+
+}  // namespace amc

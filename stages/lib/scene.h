@@ -1,0 +1,129 @@
+// A glTF 2.0 scene flattened to world-space triangles, with materials, light sources, a camera
+// and an Embree 3 acceleration structure.
+//
+// Conventions (README "Scenes"):
+// - Surfaces are shaded on both sides: the shading normal is turned toward the incoming direction.
+// - Emission leaves the front face (counter-clockwise winding) only, unless the material is doubleSided.
+// - Ray offsets: a ray leaving a surface starts at p + eps * n_g (n_g turned to the side it leaves),
+//   eps = 1e-4 x the scene's bounding-sphere radius; shadow segments stop eps short of their end.
+#pragma once
+
+#include <cstdint>
+#include <memory>
+#include <string>
+#include <vector>
+
+#include <glm/glm.hpp>
+
+namespace amc {
+
+struct Texture {
+    int width = 0, height = 0;
+    std::vector<glm::vec4> texels;  // linear for colour textures (sRGB decoded), raw for data textures
+    glm::vec4 sample(glm::vec2 uv) const;  // bilinear, repeat
+};
+
+struct Material {
+    std::string name;
+    glm::vec3 baseColor{1.0f};
+    int baseColorTexture = -1;  // index into Scene::textures
+    float metallic = 1.0f, roughness = 1.0f;
+    int metallicRoughnessTexture = -1;  // G: roughness, B: metallic
+    glm::vec3 emission{0.0f};           // emissiveFactor x emissive_strength
+    int emissiveTexture = -1;
+    bool doubleSided = false;
+    float transmission = 0.0f;  // KHR_materials_transmission
+    float ior = 1.5f;
+};
+
+enum class PunctualType { Point, Spot };
+struct PunctualLight {
+    PunctualType type = PunctualType::Point;
+    glm::vec3 position{0.0f}, direction{0.0f, 0.0f, -1.0f};  // direction: spot axis, world space
+    glm::vec3 intensity{1.0f};                              // colour x intensity (W/sr)
+    float cosInner = 1.0f, cosOuter = 0.0f;
+};
+
+struct Camera {
+    std::string name;
+    glm::vec3 position{0.0f}, forward{0.0f, 0.0f, -1.0f}, up{0.0f, 1.0f, 0.0f}, right{1.0f, 0.0f, 0.0f};
+    float yfov = 0.8f;
+    float aspect = 0.0f;  // from the file; 0 when it gives none
+};
+
+// The surface at a hit, with textures applied.
+struct SurfacePoint {
+    glm::vec3 position, geomNormal, normal;  // normals unit length, not yet turned toward any side
+    glm::vec2 uv;
+    glm::vec3 albedo;
+    float roughness, metallic, transmission, ior;
+    glm::vec3 emission;  // emitted radiance leaving the front face (and the back when doubleSided)
+    bool doubleSided;
+    uint32_t triangle;
+};
+
+struct Hit {
+    bool valid = false;
+    float t = 0;
+    uint32_t triangle = 0;
+    float u = 0, v = 0;
+};
+
+struct SceneOptions {
+    std::string camera;  // --camera NAME; empty: the first perspective camera
+    bool requireCamera = true;
+    bool requireLight = true;
+};
+
+class Scene {
+public:
+    ~Scene();
+    Scene(const Scene&) = delete;
+    Scene& operator=(const Scene&) = delete;
+
+    std::string path;
+    uint64_t id = 0;  // content hash of the glTF file and its buffers and images
+    std::vector<glm::vec3> positions;   // world space, 3 per triangle
+    std::vector<glm::vec3> normals;     // world space, 3 per triangle
+    std::vector<glm::vec2> uvs;         // 3 per triangle
+    std::vector<uint32_t> triMaterial;  // per triangle
+    std::vector<Material> materials;
+    std::vector<Texture> textures;
+    std::vector<PunctualLight> lights;
+    std::vector<uint32_t> emissiveTriangles;
+    Camera camera;
+    bool hasCamera = false;
+    int filmWidth = 0, filmHeight = 0;  // extras.film, 0 when absent
+    glm::vec3 boundsMin{0.0f}, boundsMax{0.0f}, sphereCenter{0.0f};
+    float sphereRadius = 0;
+    float rayEpsilon = 0;
+    size_t skippedPrimitives = 0;  // non-TRIANGLES primitives
+    std::vector<std::string> warnings;
+
+    size_t triangleCount() const { return triMaterial.size(); }
+    float triangleArea(uint32_t tri) const;
+    SurfacePoint surface(uint32_t tri, float u, float v) const;
+    // Emitted radiance of a triangle's point toward direction w (unit, pointing away from the surface).
+    glm::vec3 emitted(const SurfacePoint& sp, glm::vec3 w) const;
+
+    Hit intersect(glm::vec3 origin, glm::vec3 dir, float tmax = 1e30f) const;
+    // True when the segment between two surface points is unoccluded. a and b are offset along
+    // their geometric normals toward each other.
+    bool visible(glm::vec3 a, glm::vec3 na, glm::vec3 b, glm::vec3 nb) const;
+    bool occluded(glm::vec3 origin, glm::vec3 dir, float tmax) const;
+    glm::vec3 offset(glm::vec3 p, glm::vec3 ng, glm::vec3 dir) const;  // p moved off the surface toward dir
+
+    void* embreeScene() const { return scene_; }
+
+private:
+    friend std::unique_ptr<Scene> loadScene(const std::string&, const SceneOptions&);
+    Scene() = default;
+    void buildEmbree();
+    void* device_ = nullptr;
+    void* scene_ = nullptr;
+};
+
+// Loads a .gltf or .glb file. Throws IoError / std::runtime_error with "FILE: problem".
+std::unique_ptr<Scene> loadScene(const std::string& path, const SceneOptions& options = {});
+
+}  // namespace amc
