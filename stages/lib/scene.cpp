@@ -472,8 +472,13 @@ std::unique_ptr<Scene> loadScene(const std::string& path, const SceneOptions& op
                 }
                 glm::vec3 ng = glm::cross(p[1] - p[0], p[2] - p[0]);
                 float area2 = glm::length(ng);
-                if (!(area2 > 0)) continue;  // degenerate: nothing to hit or emit
-                ng /= area2;
+                // Degenerate triangles are kept so counts match the file; they are never hit and,
+                // with zero area, never sampled as emitters.
+                if (area2 > 0) ng /= area2;
+                else {
+                    ng = glm::vec3(0, 0, 1);
+                    ++sc->degenerateTriangles;
+                }
                 for (int k = 0; k < 3; ++k) {
                     float l = glm::length(n[k]);
                     n[k] = l > 1e-12f ? n[k] / l : ng;  // computed from the face when missing

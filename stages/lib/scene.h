@@ -98,6 +98,7 @@ public:
     float sphereRadius = 0;
     float rayEpsilon = 0;
     size_t skippedPrimitives = 0;  // non-TRIANGLES primitives
+    size_t degenerateTriangles = 0;  // zero area: kept, never hit nor sampled
     std::vector<std::string> warnings;
 
     size_t triangleCount() const { return triMaterial.size(); }

@@ -1,0 +1,166 @@
+/* The BSDF, written once in the subset of C that OpenCL C and C++ both compile.
+ *
+ * Lambert + GGX microfacet specular (Cook-Torrance with separable Smith shadowing, Schlick
+ * Fresnel), glTF metallic-roughness parameters:
+ *   F0 = mix(0.04, baseColor, metallic), alpha = max(roughness^2, 1e-3)
+ *   f(wi, wo) = (1 - metallic) baseColor / pi (1 - Fs(n.wi)) (1 - Fs(n.wo))
+ *             + F(wo.h) D(h) G1(wi) G1(wo) / (4 |n.wi| |n.wo|)
+ * where Fs is the scalar Schlick Fresnel of max(F0) at the normal angle. The (1 - Fs) factors on
+ * both directions keep f reciprocal and the hemispherical reflectance at or below 1 at every angle
+ * (tests/unit/bsdf_test.cpp). Reflection only: both directions must lie on the side of n; glass and
+ * mirrors are delta surfaces handled by the path code.
+ *
+ * Directions are unit vectors pointing away from the surface.
+ */
+#ifndef AMC_KERNELS_BSDF_H
+#define AMC_KERNELS_BSDF_H
+
+#ifdef __OPENCL_C_VERSION__
+#define AMC_FN static inline
+#else
+#include <math.h>
+#define AMC_FN static inline
+#endif
+
+#define AMC_PI 3.14159265358979323846f
+#define AMC_INV_PI 0.31830988618379067154f
+
+typedef struct AmcV3 {
+    float x, y, z;
+} AmcV3;
+
+AMC_FN AmcV3 amcV3(float x, float y, float z) {
+    AmcV3 r;
+    r.x = x;
+    r.y = y;
+    r.z = z;
+    return r;
+}
+AMC_FN AmcV3 amcLoad3(const float* p) { return amcV3(p[0], p[1], p[2]); }
+AMC_FN AmcV3 amcAdd(AmcV3 a, AmcV3 b) { return amcV3(a.x + b.x, a.y + b.y, a.z + b.z); }
+AMC_FN AmcV3 amcSub(AmcV3 a, AmcV3 b) { return amcV3(a.x - b.x, a.y - b.y, a.z - b.z); }
+AMC_FN AmcV3 amcScale(AmcV3 a, float s) { return amcV3(a.x * s, a.y * s, a.z * s); }
+AMC_FN AmcV3 amcMul(AmcV3 a, AmcV3 b) { return amcV3(a.x * b.x, a.y * b.y, a.z * b.z); }
+AMC_FN float amcDot(AmcV3 a, AmcV3 b) { return a.x * b.x + a.y * b.y + a.z * b.z; }
+AMC_FN AmcV3 amcCross(AmcV3 a, AmcV3 b) {
+    return amcV3(a.y * b.z - a.z * b.y, a.z * b.x - a.x * b.z, a.x * b.y - a.y * b.x);
+}
+AMC_FN float amcLength(AmcV3 a) { return sqrt(amcDot(a, a)); }
+AMC_FN AmcV3 amcNormalize(AmcV3 a) {
+    float l = amcLength(a);
+    return l > 0.0f ? amcScale(a, 1.0f / l) : a;
+}
+AMC_FN float amcMax3(AmcV3 a) { return fmax(a.x, fmax(a.y, a.z)); }
+AMC_FN float amcLuminance(AmcV3 a) { return 0.2126f * a.x + 0.7152f * a.y + 0.0722f * a.z; }
+
+/* An orthonormal frame around n (Duff et al. 2017). */
+AMC_FN void amcFrame(AmcV3 n, AmcV3* t, AmcV3* b) {
+    float s = n.z >= 0.0f ? 1.0f : -1.0f;
+    float a = -1.0f / (s + n.z);
+    float c = n.x * n.y * a;
+    *t = amcV3(1.0f + s * n.x * n.x * a, s * c, -s * n.x);
+    *b = amcV3(c, s + n.y * n.y * a, -n.y);
+}
+AMC_FN AmcV3 amcToWorld(AmcV3 local, AmcV3 n) {
+    AmcV3 t, b;
+    amcFrame(n, &t, &b);
+    return amcAdd(amcAdd(amcScale(t, local.x), amcScale(b, local.y)), amcScale(n, local.z));
+}
+
+typedef struct AmcMaterial {
+    AmcV3 baseColor;
+    float roughness;
+    float metallic;
+} AmcMaterial;
+
+AMC_FN float amcAlpha(float roughness) { return fmax(roughness * roughness, 1e-3f); }
+
+AMC_FN AmcV3 amcF0(AmcMaterial m) {
+    float k = 0.04f * (1.0f - m.metallic);
+    return amcV3(k + m.baseColor.x * m.metallic, k + m.baseColor.y * m.metallic, k + m.baseColor.z * m.metallic);
+}
+
+AMC_FN float amcSchlick1(float f0, float c) {
+    float t = 1.0f - fmin(fmax(c, 0.0f), 1.0f);
+    float t2 = t * t;
+    return f0 + (1.0f - f0) * t2 * t2 * t;
+}
+
+AMC_FN float amcGgxD(float ch, float alpha) {
+    float a2 = alpha * alpha;
+    float d = ch * ch * (a2 - 1.0f) + 1.0f;
+    return a2 / (AMC_PI * d * d);
+}
+
+AMC_FN float amcSmithG1(float c, float alpha) {
+    float a2 = alpha * alpha;
+    return 2.0f * c / (c + sqrt(a2 + (1.0f - a2) * c * c));
+}
+
+/* f(wi, wo) for unit n, wi, wo. Zero unless both directions are on n's side. */
+AMC_FN AmcV3 amcBsdfEval(AmcMaterial m, AmcV3 n, AmcV3 wi, AmcV3 wo) {
+    float ci = amcDot(n, wi), co = amcDot(n, wo);
+    if (ci <= 0.0f || co <= 0.0f) return amcV3(0.0f, 0.0f, 0.0f);
+    AmcV3 f0 = amcF0(m);
+    float fs = amcMax3(f0);
+    float kd = (1.0f - m.metallic) * (1.0f - amcSchlick1(fs, ci)) * (1.0f - amcSchlick1(fs, co)) * AMC_INV_PI;
+    AmcV3 h = amcNormalize(amcAdd(wi, wo));
+    float ch = fmax(amcDot(n, h), 0.0f);
+    float oh = fmax(amcDot(wo, h), 0.0f);
+    float alpha = amcAlpha(m.roughness);
+    float spec = amcGgxD(ch, alpha) * amcSmithG1(ci, alpha) * amcSmithG1(co, alpha) / (4.0f * ci * co);
+    float t = 1.0f - oh;
+    float t5 = t * t * t * t * t;
+    return amcV3(kd * m.baseColor.x + spec * (f0.x + (1.0f - f0.x) * t5),
+                 kd * m.baseColor.y + spec * (f0.y + (1.0f - f0.y) * t5),
+                 kd * m.baseColor.z + spec * (f0.z + (1.0f - f0.z) * t5));
+}
+
+/* Probability of picking the specular lobe when sampling, from wo's Fresnel weight. */
+AMC_FN float amcSpecularProbability(AmcMaterial m, float co) {
+    if (m.metallic >= 1.0f) return 1.0f;
+    float fs = amcSchlick1(amcMax3(amcF0(m)), co);
+    float diffuse = (1.0f - m.metallic) * (1.0f - fs) * amcLuminance(m.baseColor);
+    float specular = fs + m.metallic * (1.0f - fs);
+    float p = specular / (specular + diffuse + 1e-6f);
+    return fmin(fmax(p, 0.1f), 0.9f);
+}
+
+/* Density (solid angle) of amcBsdfSample choosing wi, given wo. */
+AMC_FN float amcBsdfPdf(AmcMaterial m, AmcV3 n, AmcV3 wi, AmcV3 wo) {
+    float ci = amcDot(n, wi), co = amcDot(n, wo);
+    if (ci <= 0.0f || co <= 0.0f) return 0.0f;
+    float ps = amcSpecularProbability(m, co);
+    AmcV3 h = amcNormalize(amcAdd(wi, wo));
+    float ch = fmax(amcDot(n, h), 0.0f);
+    float oh = amcDot(wo, h);
+    float alpha = amcAlpha(m.roughness);
+    float pSpec = oh > 0.0f ? amcGgxD(ch, alpha) * ch / (4.0f * oh) : 0.0f;
+    return ps * pSpec + (1.0f - ps) * ci * AMC_INV_PI;
+}
+
+/* Samples wi given wo from two uniform numbers u1, u2 and a lobe choice u0. Returns the pdf
+ * (0 when the sample falls below the surface; *wi is then meaningless). */
+AMC_FN float amcBsdfSample(AmcMaterial m, AmcV3 n, AmcV3 wo, float u0, float u1, float u2, AmcV3* wi) {
+    float co = amcDot(n, wo);
+    if (co <= 0.0f) return 0.0f;
+    float ps = amcSpecularProbability(m, co);
+    if (u0 < ps) {
+        float alpha = amcAlpha(m.roughness);
+        float a2 = alpha * alpha;
+        float cosT = sqrt((1.0f - u1) / (1.0f + (a2 - 1.0f) * u1));
+        float sinT = sqrt(fmax(0.0f, 1.0f - cosT * cosT));
+        float phi = 2.0f * AMC_PI * u2;
+        AmcV3 h = amcToWorld(amcV3(sinT * cos(phi), sinT * sin(phi), cosT), n);
+        float oh = amcDot(wo, h);
+        *wi = amcSub(amcScale(h, 2.0f * oh), wo);
+    } else {
+        float r = sqrt(u1);
+        float phi = 2.0f * AMC_PI * u2;
+        *wi = amcToWorld(amcV3(r * cos(phi), r * sin(phi), sqrt(fmax(0.0f, 1.0f - u1))), n);
+    }
+    if (amcDot(n, *wi) <= 0.0f) return 0.0f;
+    return amcBsdfPdf(m, n, *wi, wo);
+}
+
+#endif

@@ -1,0 +1,63 @@
+# The render pipeline: one target per stage output under $(OUT), each depending on its
+# program, its input files and a parameter stamp that is rewritten only when that stage's
+# parameters change, so a changed parameter reruns only what depends on it.
+#
+#   make render [SCENE=scenes/x.gltf] [OUT=out/x] [WIDTH=] [HEIGHT=] [SPP=] [VPLS=] [SEED=] [THREADS=]
+#
+# METHOD=reference (the only one so far): every VPL with full visibility.
+
+SHELL := /bin/bash
+SCENE ?= scenes/cornell-box.gltf
+NAME := $(basename $(notdir $(SCENE)))
+OUT ?= out/$(NAME)
+BIN ?= build/bin
+WIDTH ?= 200
+HEIGHT ?= 150
+SPP ?= 4
+VPLS ?= 5000
+SEED ?= 1
+METHOD ?= reference
+THREADS ?=
+EXPOSURE ?= 0
+
+ifneq ($(METHOD),reference)
+$(error METHOD=$(METHOD) is not available yet; use METHOD=reference)
+endif
+
+threads := $(if $(THREADS),--threads $(THREADS))
+.DELETE_ON_ERROR:
+.PHONY: render FORCE
+
+render: $(OUT)/image.exr $(OUT)/image.png
+	@echo "render: $(OUT)/image.png"
+
+# $(call stamp,NAME,PARAMETERS): $(OUT)/.NAME.params holds the stage's parameters and changes
+# only when they do.
+define stamp
+$(OUT)/.$(1).params: FORCE
+	@mkdir -p $(OUT); printf '%s\n' '$(2)' | cmp -s - $$@ || printf '%s\n' '$(2)' > $$@
+endef
+$(eval $(call stamp,vplgen,$(SCENE) $(VPLS) $(SEED)))
+$(eval $(call stamp,receivergen,$(SCENE) $(WIDTH) $(HEIGHT) $(SPP) $(SEED)))
+$(eval $(call stamp,reference,$(SCENE)))
+$(eval $(call stamp,combine,$(EXPOSURE)))
+
+# $(call timed,STAGE,COMMAND): runs COMMAND and keeps its wall time in $(OUT)/.STAGE.seconds.
+timed = t0=$$(date +%s.%N); $(2) && awk "BEGIN { printf \"%.3f\n\", $$(date +%s.%N) - $$t0 }" > $(OUT)/.$(1).seconds
+
+$(OUT)/vpls.vpl: $(BIN)/vplgen $(SCENE) $(OUT)/.vplgen.params
+	$(call timed,vplgen,$(BIN)/vplgen $(SCENE) -o $@ --count $(VPLS) --seed $(SEED) $(threads))
+
+$(OUT)/receivers.rcv: $(BIN)/receivergen $(SCENE) $(OUT)/.receivergen.params
+	$(call timed,receivergen,$(BIN)/receivergen $(SCENE) -o $@ --width $(WIDTH) --height $(HEIGHT) --spp $(SPP) --seed $(SEED) $(threads))
+
+$(OUT)/radiance.rad: $(BIN)/reference $(SCENE) $(OUT)/vpls.vpl $(OUT)/receivers.rcv $(OUT)/.reference.params
+	$(call timed,reference,$(BIN)/reference $(SCENE) $(OUT)/vpls.vpl $(OUT)/receivers.rcv -o $@ $(threads))
+
+$(OUT)/timings.json: $(OUT)/radiance.rad
+	@printf '{' > $@; sep=; for s in vplgen receivergen reference; do \
+	  [ -f $(OUT)/.$$s.seconds ] && printf '%s"seconds_%s": %s' "$$sep" $$s "$$(cat $(OUT)/.$$s.seconds)" >> $@; sep=', '; done; \
+	printf '}\n' >> $@
+
+$(OUT)/image.exr $(OUT)/image.png &: $(BIN)/combine $(OUT)/receivers.rcv $(OUT)/radiance.rad $(OUT)/timings.json $(OUT)/.combine.params
+	$(BIN)/combine $(OUT)/receivers.rcv $(OUT)/radiance.rad -o $@ --png $(OUT)/image.png --exposure $(EXPOSURE) --attributes $(OUT)/timings.json

@@ -1,0 +1,96 @@
+#include "combine.h"
+
+#include <cmath>
+#include <cstdio>
+#include <unistd.h>
+
+#include <OpenImageIO/imageio.h>
+
+namespace amc {
+
+Image combineImage(const ReceiverFile& rcv, const RadianceFile& rad) {
+    if (rad.radiance.size() != rcv.receivers.size())
+        throw IoError(rad.info.name, "holds " + std::to_string(rad.radiance.size()) + " radiance values for " +
+                                         std::to_string(rcv.receivers.size()) + " receivers");
+    Image img;
+    img.width = rcv.width;
+    img.height = rcv.height;
+    img.rgb.assign(size_t(img.width) * img.height * 3, 0.0f);
+    std::vector<double> acc(img.rgb.size(), 0.0);
+    for (size_t i = 0; i < rcv.receivers.size(); ++i) {
+        const AmcReceiver& r = rcv.receivers[i];
+        size_t p = size_t(r.pixel) * 3;
+        for (int c = 0; c < 3; ++c) acc[p + c] += double(r.throughput[c]) * rad.radiance[i][c] + r.emission[c];
+    }
+    for (size_t k = 0; k < acc.size(); ++k) img.rgb[k] = float(acc[k] / rcv.spp);
+    return img;
+}
+
+namespace {
+
+// Writes through a temporary file beside the target, renamed at the end.
+void writeImage(const std::string& path, const OIIO::ImageSpec& spec, const void* data, OIIO::TypeDesc type) {
+    std::string ext = path.substr(path.find_last_of('.') == std::string::npos ? path.size() : path.find_last_of('.'));
+    std::string tmp = path + ".tmp." + std::to_string(getpid()) + ext;
+    auto out = OIIO::ImageOutput::create(path);
+    if (!out) throw IoError(path, "cannot write this image format: " + OIIO::geterror());
+    if (!out->open(tmp, spec)) throw IoError(path, "cannot create: " + out->geterror());
+    bool ok = out->write_image(type, data);
+    ok = out->close() && ok;
+    if (!ok) {
+        unlink(tmp.c_str());
+        throw IoError(path, "write failed: " + out->geterror());
+    }
+    if (rename(tmp.c_str(), path.c_str()) != 0) {
+        unlink(tmp.c_str());
+        throw IoError(path, "cannot rename temporary file");
+    }
+}
+
+}  // namespace
+
+void writeExr(const std::string& path, const Image& img, const Json& attributes) {
+    OIIO::ImageSpec spec(int(img.width), int(img.height), 3, OIIO::TypeDesc::FLOAT);
+    spec.attribute("compression", "zip");
+    spec.attribute("Software", "amc " AMC_VERSION);
+    spec.attribute("DateTime", "");  // no wall-clock date: the same inputs give the same file
+    for (auto it = attributes.begin(); it != attributes.end(); ++it) {
+        std::string key = "amc:" + it.key();
+        const Json& v = it.value();
+        if (v.is_number_integer()) spec.attribute(key, int(v.get<int64_t>()));
+        else if (v.is_number()) spec.attribute(key, v.get<float>());
+        else if (v.is_string()) spec.attribute(key, v.get<std::string>());
+        else spec.attribute(key, v.dump());
+    }
+    writeImage(path, spec, img.rgb.data(), OIIO::TypeDesc::FLOAT);
+}
+
+void writePng(const std::string& path, const Image& img, float exposure) {
+    float scale = std::exp2(exposure);
+    std::vector<uint8_t> px(img.rgb.size());
+    for (size_t i = 0; i < px.size(); ++i) {
+        float c = std::min(std::max(img.rgb[i] * scale, 0.0f), 1.0f);
+        float s = c <= 0.0031308f ? 12.92f * c : 1.055f * std::pow(c, 1.0f / 2.4f) - 0.055f;
+        px[i] = uint8_t(std::lround(s * 255.0f));
+    }
+    OIIO::ImageSpec spec(int(img.width), int(img.height), 3, OIIO::TypeDesc::UINT8);
+    writeImage(path, spec, px.data(), OIIO::TypeDesc::UINT8);
+}
+
+Image readImage(const std::string& path) {
+    auto in = OIIO::ImageInput::open(path);
+    if (!in) throw IoError(path, "cannot read image: " + OIIO::geterror());
+    const OIIO::ImageSpec& spec = in->spec();
+    if (spec.nchannels < 3) throw IoError(path, "image has fewer than 3 channels");
+    Image img;
+    img.width = uint32_t(spec.width);
+    img.height = uint32_t(spec.height);
+    std::vector<float> all(size_t(spec.width) * spec.height * spec.nchannels);
+    if (!in->read_image(0, 0, 0, spec.nchannels, OIIO::TypeDesc::FLOAT, all.data())) throw IoError(path, "cannot read image: " + in->geterror());
+    img.rgb.resize(size_t(spec.width) * spec.height * 3);
+    for (size_t p = 0; p < size_t(spec.width) * spec.height; ++p)
+        for (int c = 0; c < 3; ++c) img.rgb[p * 3 + c] = all[p * spec.nchannels + c];
+    return img;
+}
+
+}  // namespace amc

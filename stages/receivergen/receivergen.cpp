@@ -1,0 +1,112 @@
+#include "receivergen.h"
+
+#include <cmath>
+#include <cstring>
+
+#include <tbb/parallel_for.h>
+
+#include "../lib/bsdf_host.h"
+#include "../lib/cli.h"
+#include "../lib/sampling.h"
+
+namespace amc {
+
+Json receivergenParameters(const ReceivergenOptions& o) {
+    return {{"width", o.width}, {"height", o.height}, {"spp", o.spp}, {"max_specular", o.maxSpecular}, {"seed", o.seed}};
+}
+
+void resolveImageSize(const Scene& s, ReceivergenOptions& o) {
+    float aspect = s.camera.aspect > 0 ? s.camera.aspect : 4.0f / 3.0f;
+    if (o.width == 0 && o.height == 0 && s.filmWidth > 0 && s.filmHeight > 0) {
+        o.width = uint32_t(s.filmWidth);
+        o.height = uint32_t(s.filmHeight);
+    }
+    if (o.width == 0 && o.height == 0) o.width = 640;
+    if (o.height == 0) o.height = std::max(1u, uint32_t(std::lround(o.width / aspect)));
+    if (o.width == 0) o.width = std::max(1u, uint32_t(std::lround(o.height * aspect)));
+}
+
+namespace {
+
+AmcReceiver tracePixelSample(const Scene& s, const ReceivergenOptions& o, uint32_t k, uint32_t x, uint32_t y, uint32_t sample) {
+    AmcReceiver r;
+    memset(&r, 0, sizeof r);
+    r.pixel = y * o.width + x;
+    r.sample = sample;
+    Rng rng(o.seed, uint64_t(r.pixel) * o.spp + sample);
+    float u = (x + (float(sample % k) + 0.5f) / float(k)) / float(o.width);
+    float v = (y + (float(sample / k) + 0.5f) / float(k)) / float(o.height);
+    const Camera& c = s.camera;
+    float th = std::tan(0.5f * c.yfov);
+    float aspect = float(o.width) / float(o.height);
+    glm::vec3 dir = glm::normalize(c.forward + (2 * u - 1) * th * aspect * c.right + (1 - 2 * v) * th * c.up);
+    glm::vec3 origin = c.position, originNormal(0.0f);
+    glm::vec3 throughput(1.0f), emission(0.0f);
+    for (int bounce = 0; bounce <= o.maxSpecular; ++bounce) {
+        glm::vec3 start = glm::dot(originNormal, originNormal) > 0 ? s.offset(origin, originNormal, dir) : origin;
+        Hit h = s.intersect(start, dir);
+        if (!h.valid) break;
+        SurfacePoint sp = s.surface(h.triangle, h.u, h.v);
+        glm::vec3 wo = -dir;
+        emission += throughput * s.emitted(sp, wo);
+        if (isGlass(sp.transmission) || isMirror(sp.metallic, sp.roughness)) {
+            dir = deltaBounce(wo, sp.geomNormal, sp.albedo, sp.transmission, sp.ior, rng.uniform(), throughput);
+            origin = sp.position;
+            originNormal = sp.geomNormal;
+            continue;
+        }
+        glm::vec3 ng = glm::dot(sp.geomNormal, wo) < 0 ? -sp.geomNormal : sp.geomNormal;
+        glm::vec3 ns = glm::dot(sp.normal, wo) < 0 ? -sp.normal : sp.normal;
+        store3(r.pos, sp.position);
+        store3(r.normal, ns);
+        store3(r.geomNormal, ng);
+        store3(r.wo, wo);
+        store3(r.albedo, sp.albedo);
+        r.roughness = sp.roughness;
+        r.metallic = sp.metallic;
+        store3(r.throughput, throughput);
+        store3(r.emission, emission);
+        return r;
+    }
+    // Missed the scene, or too many specular bounces: a background receiver that keeps the emission seen.
+    r.flags = AMC_RCV_BACKGROUND;
+    store3(r.pos, origin);
+    store3(r.wo, -dir);
+    store3(r.emission, emission);
+    return r;
+}
+
+}  // namespace
+
+ReceiverFile generateReceivers(const Scene& s, const ReceivergenOptions& opt) {
+    ReceivergenOptions o = opt;
+    resolveImageSize(s, o);
+    uint32_t k = uint32_t(std::lround(std::sqrt(double(o.spp))));
+    if (o.spp == 0 || k * k != o.spp) throw UsageError("--spp must be a perfect square (1, 4, 9, 16, ...)");
+    if (!s.hasCamera) throw IoError(s.path, "no camera");
+    if (uint64_t(o.width) * o.height * o.spp > (uint64_t(1) << 31)) throw UsageError("too many receivers (width x height x spp above 2^31)");
+    ReceiverFile f;
+    f.width = o.width;
+    f.height = o.height;
+    f.spp = o.spp;
+    f.sceneId = s.id;
+    f.sceneCenter = {s.sphereCenter.x, s.sphereCenter.y, s.sphereCenter.z};
+    f.sceneRadius = s.sphereRadius;
+    f.receivers.resize(size_t(o.width) * o.height * o.spp);
+    Progress progress("camera rays", o.height);
+    tbb::parallel_for(uint32_t(0), o.height, [&](uint32_t y) {
+        for (uint32_t x = 0; x < o.width; ++x)
+            for (uint32_t sm = 0; sm < o.spp; ++sm)
+                f.receivers[(size_t(y) * o.width + x) * o.spp + sm] = tracePixelSample(s, o, k, x, y, sm);
+        progress.add(1);
+    });
+    progress.done();
+    Json params = receivergenParameters(o);
+    params["camera"] = s.camera.name;
+    std::vector<InputRef> inputs = {{"scene", s.id}};
+    f.info.id = lineageId(Kind::Receivers, params, inputIds(inputs));
+    f.info.meta = makeMeta("receivergen", params, inputs);
+    return f;
+}
+
+}  // namespace amc

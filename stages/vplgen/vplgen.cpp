@@ -1,0 +1,267 @@
+#include "vplgen.h"
+
+#include <algorithm>
+#include <atomic>
+#include <cstring>
+
+#include <tbb/parallel_for.h>
+
+#include "../../kernels/estimator.h"
+#include "../lib/bsdf_host.h"
+#include "../lib/cli.h"
+#include "../lib/sampling.h"
+
+namespace amc {
+
+namespace {
+
+// Emitters: emissive triangles (one entry per emitting side) and punctual lights, picked in
+// proportion to their flux.
+struct Emitter {
+    bool punctual;
+    uint32_t index;  // triangle or light
+    float side;      // +1 front face, -1 back face (double-sided emitters)
+};
+
+// Mean emitted radiance of a triangle: exact without a texture, 16 stratified samples with one.
+glm::vec3 meanEmission(const Scene& s, uint32_t tri) {
+    const Material& m = s.materials[s.triMaterial[tri]];
+    if (m.emissiveTexture < 0) return m.emission;
+    glm::vec3 sum(0.0f);
+    for (int i = 0; i < 4; ++i)
+        for (int j = 0; j < 4; ++j) {
+            glm::vec2 b = sampleTriangle((i + 0.5f) / 4, (j + 0.5f) / 4);
+            sum += s.surface(tri, b.x, b.y).emission;
+        }
+    return sum / 16.0f;
+}
+
+float coneSolidAngle(float cosOuter) { return 6.28318530718f * (1.0f - cosOuter); }
+
+struct EmitterSet {
+    std::vector<Emitter> list;
+    std::vector<glm::dvec3> flux;
+    Distribution1D dist;
+};
+
+EmitterSet buildEmitters(const Scene& s) {
+    EmitterSet e;
+    std::vector<double> w;
+    for (uint32_t t : s.emissiveTriangles) {
+        double area = s.triangleArea(t);
+        if (!(area > 0)) continue;
+        glm::dvec3 f = glm::dvec3(meanEmission(s, t)) * area * 3.14159265358979;
+        int sides = s.materials[s.triMaterial[t]].doubleSided ? 2 : 1;
+        for (int k = 0; k < sides; ++k) {
+            e.list.push_back({false, t, k == 0 ? 1.0f : -1.0f});
+            e.flux.push_back(f);
+            w.push_back(luminance(glm::vec3(f)));
+        }
+    }
+    for (uint32_t i = 0; i < s.lights.size(); ++i) {
+        const PunctualLight& L = s.lights[i];
+        double omega = L.type == PunctualType::Point ? 4 * 3.14159265358979 : coneSolidAngle(L.cosOuter);
+        glm::dvec3 f = glm::dvec3(L.intensity) * omega;  // spots: an upper bound, the falloff is sampled
+        e.list.push_back({true, i, 1.0f});
+        e.flux.push_back(f);
+        w.push_back(luminance(glm::vec3(f)));
+    }
+    e.dist = Distribution1D(w);
+    return e;
+}
+
+// One light path; its VPLs are appended to out with unnormalised power (divided by the path count later).
+void tracePath(const Scene& s, const EmitterSet& em, const VplgenOptions& o, uint64_t pathIndex, std::vector<AmcVpl>& out) {
+    Rng rng(o.seed, pathIndex);
+    size_t ei = em.dist.sample(rng.uniform());
+    const Emitter& e = em.list[ei];
+    float pe = float(em.dist.pmf(ei));
+    AmcVpl v;
+    memset(&v, 0, sizeof v);
+    glm::vec3 origin, dir, beta, originNormal;
+    if (!e.punctual) {
+        glm::vec2 b = sampleTriangle(rng.uniform(), rng.uniform());
+        SurfacePoint sp = s.surface(e.index, b.x, b.y);
+        glm::vec3 n = sp.geomNormal * e.side;
+        glm::vec3 P = sp.emission * (3.14159265f * s.triangleArea(e.index) / pe);
+        v.kind = AMC_VPL_AREA;
+        store3(v.pos, sp.position);
+        store3(v.normal, n);
+        store3(v.power, P);
+        store3(v.win, n);
+        store3(v.albedo, sp.albedo);
+        v.roughness = sp.roughness;
+        v.metallic = sp.metallic;
+        out.push_back(v);
+        origin = sp.position;
+        originNormal = n;
+        dir = sampleCosineHemisphere(n, rng.uniform(), rng.uniform());
+        beta = P;  // L cos / (pdf_A pdf_w) = L pi A / p_e
+    } else {
+        const PunctualLight& L = s.lights[e.index];
+        v.kind = L.type == PunctualType::Point ? AMC_VPL_POINT : AMC_VPL_SPOT;
+        store3(v.pos, L.position);
+        store3(v.normal, L.type == PunctualType::Spot ? L.direction : glm::vec3(0.0f));
+        store3(v.power, L.intensity / pe);
+        v.cosInner = L.cosInner;
+        v.cosOuter = L.cosOuter;
+        out.push_back(v);
+        origin = L.position;
+        originNormal = glm::vec3(0.0f);
+        if (L.type == PunctualType::Point) {
+            dir = sampleUniformSphere(rng.uniform(), rng.uniform());
+            beta = L.intensity * (4.0f * 3.14159265f / pe);
+        } else {
+            dir = sampleUniformCone(L.direction, L.cosOuter, rng.uniform(), rng.uniform());
+            float fall = amcSpotFalloff(glm::dot(dir, L.direction), L.cosInner, L.cosOuter);
+            beta = L.intensity * (fall * coneSolidAngle(L.cosOuter) / pe);
+        }
+    }
+    int depth = 0;
+    const int maxVertices = 4 * o.maxDepth + 16;  // delta bounces included
+    for (int vertex = 0; vertex < maxVertices && depth + 1 < o.maxDepth; ++vertex) {
+        glm::vec3 start = glm::dot(originNormal, originNormal) > 0 ? s.offset(origin, originNormal, dir) : origin;
+        Hit h = s.intersect(start, dir);
+        if (!h.valid) break;
+        SurfacePoint sp = s.surface(h.triangle, h.u, h.v);
+        glm::vec3 win = -dir;
+        if (isGlass(sp.transmission) || isMirror(sp.metallic, sp.roughness)) {
+            dir = deltaBounce(win, sp.geomNormal, sp.albedo, sp.transmission, sp.ior, rng.uniform(), beta);
+            origin = sp.position;
+            originNormal = sp.geomNormal;
+            continue;
+        }
+        glm::vec3 ng = glm::dot(sp.geomNormal, win) < 0 ? -sp.geomNormal : sp.geomNormal;
+        glm::vec3 ns = glm::dot(sp.normal, win) < 0 ? -sp.normal : sp.normal;
+        ++depth;
+        memset(&v, 0, sizeof v);
+        v.kind = AMC_VPL_SURFACE;
+        v.depth = uint32_t(depth);
+        store3(v.pos, sp.position);
+        store3(v.normal, ns);
+        store3(v.power, beta);
+        store3(v.win, win);
+        store3(v.albedo, sp.albedo);
+        v.roughness = sp.roughness;
+        v.metallic = sp.metallic;
+        out.push_back(v);
+        if (depth + 1 >= o.maxDepth) break;
+        AmcMaterial m = makeMaterial(sp.albedo, sp.roughness, sp.metallic);
+        AmcV3 wi;
+        float pdf = amcBsdfSample(m, toC(ns), toC(win), rng.uniform(), rng.uniform(), rng.uniform(), &wi);
+        if (!(pdf > 0)) break;
+        glm::vec3 nd = toGlm(wi);
+        if (glm::dot(nd, ng) <= 0) break;  // below the geometric surface
+        glm::vec3 f = toGlm(amcBsdfEval(m, toC(ns), toC(win), wi));
+        beta *= f * (std::fabs(glm::dot(nd, ns)) / pdf);
+        // Russian roulette after the first bounce.
+        float q = std::min(0.95f, std::max({sp.albedo.x, sp.albedo.y, sp.albedo.z}));
+        if (rng.uniform() >= q) break;
+        beta /= q;
+        if (!(std::max({beta.x, beta.y, beta.z}) > 0) || !std::isfinite(beta.x + beta.y + beta.z)) break;
+        origin = sp.position;
+        originNormal = ng;
+        dir = nd;
+    }
+}
+
+// d_min from probe rays around a subset of the VPLs (README "Clamping").
+float clampDistance(const Scene& s, const std::vector<AmcVpl>& vpls, const VplgenOptions& o, double* meanNear, double* meanFar) {
+    *meanNear = *meanFar = 0;
+    if (o.clamping <= 0 || vpls.empty()) return 0.0f;
+    uint32_t n = uint32_t(std::min<size_t>(vpls.size(), o.probeVpls));
+    std::vector<double> nearD(n, -1), farD(n, -1);
+    tbb::parallel_for(uint32_t(0), n, [&](uint32_t k) {
+        size_t idx = size_t(k) * vpls.size() / n;
+        const AmcVpl& v = vpls[idx];
+        Rng rng(o.seed ^ 0x636c616d70ull, idx);
+        glm::vec3 p = load3(v.pos), nrm = load3(v.normal);
+        bool oriented = v.kind == AMC_VPL_AREA || v.kind == AMC_VPL_SURFACE;
+        float lo = 1e30f, hi = -1.0f;
+        for (int r = 0; r < o.probeRays; ++r) {
+            glm::vec3 d = oriented ? sampleCosineHemisphere(nrm, rng.uniform(), rng.uniform()) : sampleUniformSphere(rng.uniform(), rng.uniform());
+            Hit h = s.intersect(oriented ? s.offset(p, nrm, d) : p, d);
+            if (!h.valid) continue;
+            lo = std::min(lo, h.t);
+            hi = std::max(hi, h.t);
+        }
+        if (hi >= 0) {
+            nearD[k] = lo;
+            farD[k] = hi;
+        }
+    });
+    double sn = 0, sf = 0;
+    size_t c = 0;
+    for (uint32_t k = 0; k < n; ++k)
+        if (farD[k] >= 0) {
+            sn += nearD[k];
+            sf += farD[k];
+            ++c;
+        }
+    if (!c) return 0.0f;
+    sn /= double(c);
+    sf /= double(c);
+    *meanNear = sn;
+    *meanFar = sf;
+    return float(sn + o.clamping * (sf - sn));
+}
+
+}  // namespace
+
+Json vplgenParameters(const VplgenOptions& o) {
+    return {{"count", o.count}, {"max_depth", o.maxDepth}, {"clamping", o.clamping}, {"seed", o.seed},
+            {"probe_rays", o.probeRays}, {"probe_vpls", o.probeVpls}};
+}
+
+glm::dvec3 emittedPower(const Scene& scene) {
+    EmitterSet e = buildEmitters(scene);
+    glm::dvec3 sum(0.0);
+    for (const auto& f : e.flux) sum += f;
+    return sum;
+}
+
+VplFile generateVpls(const Scene& scene, const VplgenOptions& o) {
+    if (o.count == 0) throw UsageError("--count must be at least 1");
+    if (o.maxDepth < 1) throw UsageError("--max-depth must be at least 1");
+    EmitterSet em = buildEmitters(scene);
+    if (em.dist.total() <= 0) throw IoError(scene.path, "the light sources emit no power");
+    std::vector<AmcVpl> vpls;
+    vpls.reserve(o.count);
+    uint64_t paths = 0;
+    Progress progress("light paths", o.count);
+    // Batches of paths traced in parallel, each path with its own random stream, concatenated in
+    // path order: the result is the same on any thread count.
+    while (vpls.size() < o.count) {
+        double perPath = paths ? double(vpls.size()) / double(paths) : 1.0;
+        uint64_t batch = std::max<uint64_t>(256, uint64_t(double(o.count - vpls.size()) / std::max(perPath, 0.05) * 1.05));
+        batch = std::min<uint64_t>(batch, 1u << 22);
+        std::vector<std::vector<AmcVpl>> per(batch);
+        tbb::parallel_for(uint64_t(0), batch, [&](uint64_t i) { tracePath(scene, em, o, paths + i, per[i]); });
+        for (uint64_t i = 0; i < batch && vpls.size() < o.count; ++i) {
+            ++paths;
+            size_t take = std::min<size_t>(per[i].size(), o.count - vpls.size());
+            vpls.insert(vpls.end(), per[i].begin(), per[i].begin() + take);
+            progress.add(take);
+        }
+        if (paths > 1000 * o.count + 1000000) throw IoError(scene.path, "light paths leave no VPLs (is every emitter facing away from all geometry?)");
+    }
+    progress.done();
+    float inv = 1.0f / float(paths);
+    for (auto& v : vpls)
+        for (float& p : v.power) p *= inv;
+    VplFile f;
+    f.sceneId = scene.id;
+    f.paths = paths;
+    double meanNear, meanFar;
+    f.clampDistance = clampDistance(scene, vpls, o, &meanNear, &meanFar);
+    f.vpls = std::move(vpls);
+    Json params = vplgenParameters(o);
+    std::vector<InputRef> inputs = {{"scene", scene.id}};
+    f.info.id = lineageId(Kind::Vpls, params, inputIds(inputs));
+    f.info.meta = makeMeta("vplgen", params, inputs);
+    f.info.meta["clamp_mean_near"] = meanNear;
+    f.info.meta["clamp_mean_far"] = meanFar;
+    return f;
+}
+
+}  // namespace amc

@@ -1,0 +1,546 @@
+// The data contract: every kind round-trips through a file and a pipe with every field
+// compared; truncation at every byte and a flipped bit in each region are rejected.
+#include <cstring>
+#include <fstream>
+#include <functional>
+#include <random>
+#include <thread>
+#include <unistd.h>
+
+#include <gtest/gtest.h>
+
+#include "formats/files.h"
+#include "test_util.h"
+
+using namespace amc;
+
+namespace {
+
+template <class T> void fillRandom(T& v, std::mt19937& rng) {
+    // Random finite floats in every float slot; integer slots are fixed up by the caller.
+    float* f = reinterpret_cast<float*>(&v);
+    std::uniform_real_distribution<float> u(0.0f, 10.0f);
+    for (size_t i = 0; i < sizeof(T) / 4; ++i) f[i] = u(rng);
+}
+
+FileInfo testInfo(const char* program) {
+    FileInfo i;
+    i.id = 0x0123456789abcdefull;
+    i.meta = makeMeta(program, {{"alpha", 0.025}, {"count", 3}}, {{"scene", 42}});
+    return i;
+}
+
+VplFile sampleVpls(size_t n) {
+    std::mt19937 rng(1);
+    VplFile f;
+    f.info = testInfo("vplgen");
+    f.sceneId = 0xfeedu;
+    f.clampDistance = 1.5f;
+    f.paths = 7;
+    f.vpls.resize(n);
+    for (size_t i = 0; i < n; ++i) {
+        fillRandom(f.vpls[i], rng);
+        f.vpls[i].kind = uint32_t(i % 4);
+        f.vpls[i].depth = uint32_t(i);
+        memset(f.vpls[i].pad, 0, sizeof f.vpls[i].pad);
+    }
+    return f;
+}
+
+ReceiverFile sampleReceivers() {
+    std::mt19937 rng(2);
+    ReceiverFile f;
+    f.info = testInfo("receivergen");
+    f.sceneId = 0xfeedu;
+    f.width = 2;
+    f.height = 1;
+    f.spp = 2;
+    f.sceneCenter = {1, 2, 3};
+    f.sceneRadius = 4;
+    f.receivers.resize(4);
+    for (size_t i = 0; i < 4; ++i) {
+        fillRandom(f.receivers[i], rng);
+        f.receivers[i].flags = i == 3 ? AMC_RCV_BACKGROUND : 0;
+        f.receivers[i].pixel = uint32_t(i / 2);
+        f.receivers[i].sample = uint32_t(i % 2);
+    }
+    return f;
+}
+
+SliceFile sampleSlices() {
+    SliceFile f;
+    f.info = testInfo("slice");
+    f.receiversId = 0xabcu;
+    f.receiverCount = 6;
+    Slice a, b;
+    a.centroid = {1, 2, 3};
+    a.meanNormal = {0, 1, 0};
+    a.bmin = {0, 0, 0};
+    a.bmax = {2, 3, 4};
+    a.receivers = {4, 0, 2};
+    b.centroid = {5, 6, 7};
+    b.meanNormal = {0, 0, 1};
+    b.bmin = {-1, -1, -1};
+    b.bmax = {1, 1, 1};
+    b.receivers = {1, 5};
+    f.slices = {a, b};
+    return f;
+}
+
+CutFile sampleCuts() {
+    std::mt19937 rng(3);
+    CutFile f;
+    f.info = testInfo("cluster");
+    f.vplsId = 0x111u;
+    f.slicesId = 0x222u;
+    f.vplCount = 2;
+    f.nodes.resize(3);
+    for (auto& n : f.nodes) {
+        fillRandom(n, rng);
+        n.pad[0] = n.pad[1] = 0;
+    }
+    f.nodes[0].child0 = 1;
+    f.nodes[0].child1 = 2;
+    f.nodes[0].firstVpl = 0;
+    f.nodes[0].vplCount = 2;
+    f.nodes[0].representative = 1;
+    for (uint32_t k = 1; k < 3; ++k) {
+        f.nodes[k].child0 = f.nodes[k].child1 = AMC_NO_CHILD;
+        f.nodes[k].firstVpl = k - 1;
+        f.nodes[k].vplCount = 1;
+        f.nodes[k].representative = k - 1;
+    }
+    f.vplOrder = {1, 0};
+    f.cuts = {{0}, {1, 2}};
+    return f;
+}
+
+VisibilityInfo sampleVisInfo() {
+    VisibilityInfo v;
+    v.info = testInfo("complete-vis");
+    v.cutsId = 0x333u;
+    v.receiversId = 0x444u;
+    v.sliceCount = 2;
+    v.method = "bamc";
+    return v;
+}
+
+std::vector<SliceVisibility> sampleVis() {
+    std::mt19937 rng(4);
+    std::vector<SliceVisibility> out(2);
+    out[0].resize(70, 3, true);  // rows past one word: padding checked
+    out[1].resize(5, 2, false);
+    for (uint32_t s = 0; s < 2; ++s) {
+        SliceVisibility& v = out[s];
+        v.slice = s;
+        for (uint32_t j = 0; j < v.cols; ++j)
+            for (uint32_t i = 0; i < v.rows; ++i) {
+                v.set(i, j, rng() & 1);
+                if (!v.mask.empty() && (rng() & 1)) v.mask[size_t(j) * v.wordsPerColumn() + i / 64] |= uint64_t(1) << (i % 64);
+            }
+        v.stats = s == 0 ? SliceStats{10, 3, 70, 1, 2, 0, 0.05f} : SliceStats{3, 1, 5, 1, 0, 1, 0.075f};
+    }
+    return out;
+}
+
+RadianceFile sampleRadiance() {
+    RadianceFile f;
+    f.info = testInfo("reference");
+    f.receiversId = 0x555u;
+    f.radiance = {{{0.5f, 1.0f, 2.0f}}, {{0, 0, 0}}, {{3, 2, 1}}};
+    return f;
+}
+
+void expectSameInfo(const FileInfo& a, const FileInfo& b) {
+    EXPECT_EQ(a.id, b.id);
+    EXPECT_EQ(a.meta["program"], b.meta["program"]);
+    EXPECT_EQ(a.meta["parameters"], b.meta["parameters"]);
+    EXPECT_EQ(a.meta["inputs"], b.meta["inputs"]);
+}
+
+template <class T> void expectSameBytes(const std::vector<T>& a, const std::vector<T>& b) {
+    ASSERT_EQ(a.size(), b.size());
+    EXPECT_EQ(0, memcmp(a.data(), b.data(), a.size() * sizeof(T)));
+}
+
+void compare(const VplFile& a, const VplFile& b) {
+    expectSameInfo(a.info, b.info);
+    EXPECT_EQ(a.sceneId, b.sceneId);
+    EXPECT_EQ(a.clampDistance, b.clampDistance);
+    EXPECT_EQ(a.paths, b.paths);
+    expectSameBytes(a.vpls, b.vpls);
+}
+void compare(const ReceiverFile& a, const ReceiverFile& b) {
+    expectSameInfo(a.info, b.info);
+    EXPECT_EQ(a.sceneId, b.sceneId);
+    EXPECT_EQ(a.width, b.width);
+    EXPECT_EQ(a.height, b.height);
+    EXPECT_EQ(a.spp, b.spp);
+    EXPECT_EQ(a.sceneCenter, b.sceneCenter);
+    EXPECT_EQ(a.sceneRadius, b.sceneRadius);
+    expectSameBytes(a.receivers, b.receivers);
+}
+void compare(const SliceFile& a, const SliceFile& b) {
+    expectSameInfo(a.info, b.info);
+    EXPECT_EQ(a.receiversId, b.receiversId);
+    EXPECT_EQ(a.receiverCount, b.receiverCount);
+    ASSERT_EQ(a.slices.size(), b.slices.size());
+    for (size_t i = 0; i < a.slices.size(); ++i) {
+        EXPECT_EQ(a.slices[i].centroid, b.slices[i].centroid);
+        EXPECT_EQ(a.slices[i].meanNormal, b.slices[i].meanNormal);
+        EXPECT_EQ(a.slices[i].bmin, b.slices[i].bmin);
+        EXPECT_EQ(a.slices[i].bmax, b.slices[i].bmax);
+        EXPECT_EQ(a.slices[i].receivers, b.slices[i].receivers);
+    }
+}
+void compare(const CutFile& a, const CutFile& b) {
+    expectSameInfo(a.info, b.info);
+    EXPECT_EQ(a.vplsId, b.vplsId);
+    EXPECT_EQ(a.slicesId, b.slicesId);
+    EXPECT_EQ(a.vplCount, b.vplCount);
+    expectSameBytes(a.nodes, b.nodes);
+    EXPECT_EQ(a.vplOrder, b.vplOrder);
+    EXPECT_EQ(a.cuts, b.cuts);
+}
+void compare(const RadianceFile& a, const RadianceFile& b) {
+    expectSameInfo(a.info, b.info);
+    EXPECT_EQ(a.receiversId, b.receiversId);
+    EXPECT_EQ(a.radiance, b.radiance);
+}
+
+// Writes through `write(FILE*)` on one end of a pipe in a thread, reads through `read(FILE*)` on the other.
+template <class R> R throughPipe(const std::function<void(FILE*)>& write, const std::function<R(FILE*)>& read) {
+    int fds[2];
+    EXPECT_EQ(0, pipe(fds));
+    FILE* w = fdopen(fds[1], "wb");
+    FILE* r = fdopen(fds[0], "rb");
+    std::thread t([&] {
+        write(w);
+        fclose(w);
+    });
+    R out = read(r);
+    t.join();
+    fclose(r);
+    return out;
+}
+
+struct KindCase {
+    const char* name;
+    std::function<void(const std::string&)> writeFile;
+    std::function<void(FILE*)> readStream;  // reads everything, throws on any problem
+};
+
+void readAllVis(FILE* f) {
+    VisibilityReader r(f, "<mem>");
+    SliceVisibility s;
+    while (r.next(s)) {
+    }
+}
+
+std::vector<KindCase> allKinds() {
+    return {
+        {"vpls", [](const std::string& p) { writeVpls(p, sampleVpls(3)); }, [](FILE* f) { readVpls(f, "<mem>"); }},
+        {"receivers", [](const std::string& p) { writeReceivers(p, sampleReceivers()); },
+         [](FILE* f) { readReceivers(f, "<mem>"); }},
+        {"slices", [](const std::string& p) { writeSlices(p, sampleSlices()); }, [](FILE* f) { readSlices(f, "<mem>"); }},
+        {"cuts", [](const std::string& p) { writeCuts(p, sampleCuts()); }, [](FILE* f) { readCuts(f, "<mem>"); }},
+        {"visibility",
+         [](const std::string& p) {
+             VisibilityWriter w(p, sampleVisInfo());
+             for (const auto& s : sampleVis()) w.write(s);
+             w.finish();
+         },
+         readAllVis},
+        {"radiance", [](const std::string& p) { writeRadiance(p, sampleRadiance()); }, [](FILE* f) { readRadiance(f, "<mem>"); }},
+    };
+}
+
+// Reads `bytes` through a memory stream (no file size known: the streaming path).
+void readBytes(const KindCase& k, std::vector<uint8_t> bytes) {
+    if (bytes.empty()) bytes.push_back(0), bytes.pop_back();
+    FILE* f = bytes.empty() ? fopen("/dev/null", "rb") : fmemopen(bytes.data(), bytes.size(), "rb");
+    ASSERT_NE(f, nullptr);
+    struct Closer { FILE* f; ~Closer() { fclose(f); } } c{f};
+    k.readStream(f);
+}
+
+}  // namespace
+
+TEST(Formats, VplsRoundTripFileAndPipe) {
+    TempDir d;
+    VplFile a = sampleVpls(70000);  // more than one chunk
+    writeVpls(d.path("a.vpl"), a);
+    compare(a, readVpls(d.path("a.vpl")));
+    VplFile b = throughPipe<VplFile>([&](FILE* w) { writeVpls(w, "<pipe>", a); }, [](FILE* r) { return readVpls(r, "<pipe>"); });
+    compare(a, b);
+}
+
+TEST(Formats, ReceiversRoundTripFileAndPipe) {
+    TempDir d;
+    ReceiverFile a = sampleReceivers();
+    writeReceivers(d.path("a.rcv"), a);
+    compare(a, readReceivers(d.path("a.rcv")));
+    compare(a, throughPipe<ReceiverFile>([&](FILE* w) { writeReceivers(w, "<pipe>", a); },
+                                         [](FILE* r) { return readReceivers(r, "<pipe>"); }));
+}
+
+TEST(Formats, SlicesRoundTripFileAndPipe) {
+    TempDir d;
+    SliceFile a = sampleSlices();
+    writeSlices(d.path("a.slc"), a);
+    compare(a, readSlices(d.path("a.slc")));
+    compare(a, throughPipe<SliceFile>([&](FILE* w) { writeSlices(w, "<pipe>", a); }, [](FILE* r) { return readSlices(r, "<pipe>"); }));
+}
+
+TEST(Formats, CutsRoundTripFileAndPipe) {
+    TempDir d;
+    CutFile a = sampleCuts();
+    writeCuts(d.path("a.cut"), a);
+    compare(a, readCuts(d.path("a.cut")));
+    compare(a, throughPipe<CutFile>([&](FILE* w) { writeCuts(w, "<pipe>", a); }, [](FILE* r) { return readCuts(r, "<pipe>"); }));
+}
+
+TEST(Formats, RadianceRoundTripFileAndPipe) {
+    TempDir d;
+    RadianceFile a = sampleRadiance();
+    writeRadiance(d.path("a.rad"), a);
+    compare(a, readRadiance(d.path("a.rad")));
+    compare(a, throughPipe<RadianceFile>([&](FILE* w) { writeRadiance(w, "<pipe>", a); },
+                                         [](FILE* r) { return readRadiance(r, "<pipe>"); }));
+}
+
+TEST(Formats, VisibilityRoundTripFileAndPipeSliceBySlice) {
+    TempDir d;
+    auto slices = sampleVis();
+    VisibilityInfo info = sampleVisInfo();
+    auto check = [&](VisibilityReader& r) {
+        expectSameInfo(info.info, r.info().info);
+        EXPECT_EQ(info.cutsId, r.info().cutsId);
+        EXPECT_EQ(info.receiversId, r.info().receiversId);
+        EXPECT_EQ(info.method, r.info().method);
+        SliceVisibility s;
+        for (const auto& e : slices) {
+            ASSERT_TRUE(r.next(s));
+            EXPECT_EQ(e.slice, s.slice);
+            EXPECT_EQ(e.rows, s.rows);
+            EXPECT_EQ(e.cols, s.cols);
+            EXPECT_EQ(e.bits, s.bits);
+            EXPECT_EQ(e.mask, s.mask);
+            EXPECT_EQ(e.stats.raysSampled, s.stats.raysSampled);
+            EXPECT_EQ(e.stats.raysVerification, s.stats.raysVerification);
+            EXPECT_EQ(e.stats.raysFull, s.stats.raysFull);
+            EXPECT_EQ(e.stats.columnsFull, s.stats.columnsFull);
+            EXPECT_EQ(e.stats.matches, s.stats.matches);
+            EXPECT_EQ(e.stats.verificationFailures, s.stats.verificationFailures);
+            EXPECT_EQ(e.stats.finalAlpha, s.stats.finalAlpha);
+        }
+        EXPECT_FALSE(r.next(s));
+    };
+    {
+        VisibilityWriter w(d.path("a.vis"), info);
+        for (const auto& s : slices) w.write(s);
+        w.finish();
+    }
+    VisibilityReader r(d.path("a.vis"));
+    check(r);
+    throughPipe<int>(
+        [&](FILE* f) {
+            VisibilityWriter w(f, "<pipe>", info);
+            for (const auto& s : slices) w.write(s);
+            w.finish();
+        },
+        [&](FILE* f) {
+            VisibilityReader pr(f, "<pipe>");
+            check(pr);
+            return 0;
+        });
+}
+
+TEST(Formats, TruncationAtEveryByteIsRejected) {
+    TempDir d;
+    for (const auto& k : allKinds()) {
+        std::string p = d.path(std::string(k.name) + ".bin");
+        k.writeFile(p);
+        std::vector<uint8_t> bytes = readFileBytes(p);
+        ASSERT_GT(bytes.size(), 64u) << k.name;
+        EXPECT_NO_THROW(readBytes(k, bytes)) << k.name;
+        for (size_t n = 0; n < bytes.size(); ++n) {
+            std::vector<uint8_t> cut(bytes.begin(), bytes.begin() + n);
+            EXPECT_THROW(readBytes(k, cut), FormatError) << k.name << " truncated to " << n << " bytes";
+            // The same through a real file, where the size is known up front.
+            std::string t = d.path("trunc");
+            writeFileBytes(t, cut);
+            FILE* f = fopen(t.c_str(), "rb");
+            EXPECT_THROW(k.readStream(f), FormatError) << k.name << " file truncated to " << n << " bytes";
+            fclose(f);
+        }
+    }
+}
+
+TEST(Formats, FlippedBitInEachRegionIsRejected) {
+    TempDir d;
+    for (const auto& k : allKinds()) {
+        std::string p = d.path(std::string(k.name) + ".bin");
+        k.writeFile(p);
+        std::vector<uint8_t> bytes = readFileBytes(p);
+        // Regions: header [0,40), metadata, each chunk (header, payload, checksum), trailer (last 24 bytes).
+        uint32_t metaLen;
+        memcpy(&metaLen, bytes.data() + 20, 4);
+        std::vector<std::pair<size_t, std::string>> where = {{9, "kind"}, {13, "version"}, {17, "flags"}, {26, "id"},
+                                                             {35, "header checksum"}, {40 + metaLen / 2, "metadata"},
+                                                             {40 + metaLen + 3, "metadata checksum"}};
+        size_t pos = 40 + metaLen + 8;
+        int chunk = 0;
+        while (pos + 24 <= bytes.size() - 24) {
+            uint64_t size;
+            memcpy(&size, bytes.data() + pos + 8, 8);
+            where.push_back({pos + 1, "chunk " + std::to_string(chunk) + " tag"});
+            where.push_back({pos + 9, "chunk " + std::to_string(chunk) + " size"});
+            if (size) where.push_back({pos + 16 + size / 2, "chunk " + std::to_string(chunk) + " payload"});
+            where.push_back({pos + 16 + size + 2, "chunk " + std::to_string(chunk) + " checksum"});
+            pos += 16 + size + 8;
+            ++chunk;
+        }
+        ASSERT_EQ(pos, bytes.size() - 24) << k.name << ": chunk walk did not land on the trailer";
+        for (size_t o : {size_t(0), size_t(5), size_t(8), size_t(12), size_t(18)})
+            where.push_back({bytes.size() - 24 + o, "trailer"});
+        for (const auto& [offset, region] : where)
+            for (int bit : {0, 3, 7}) {
+                std::vector<uint8_t> bad = bytes;
+                bad[offset] ^= uint8_t(1u << bit);
+                EXPECT_THROW(readBytes(k, bad), FormatError) << k.name << ": bit " << bit << " flipped in " << region;
+            }
+    }
+}
+
+TEST(Formats, ErrorsNameFileOffsetAndProblem) {
+    TempDir d;
+    std::string p = d.path("v.vpl");
+    writeVpls(p, sampleVpls(2));
+    try {
+        readReceivers(p);
+        FAIL() << "wrong kind accepted";
+    } catch (const FormatError& e) {
+        EXPECT_EQ(std::string(e.what()), p + ": offset 8: wrong kind: this is a vpls file, expected receivers");
+    }
+    writeFileBytes(d.path("text"), std::vector<uint8_t>{'h', 'e', 'l', 'l', 'o', ' ', 'w', 'o', 'r', 'l', 'd', '\n'});
+    try {
+        readVpls(d.path("text"));
+        FAIL();
+    } catch (const FormatError& e) {
+        EXPECT_NE(std::string(e.what()).find("wrong magic"), std::string::npos) << e.what();
+    }
+    EXPECT_THROW(readVpls(d.path("missing")), IoError);
+}
+
+TEST(Formats, NewerMajorVersionAndUnknownFlagsAreRefused) {
+    TempDir d;
+    VplFile v = sampleVpls(1);
+    Header h = makeHeader(Kind::Vpls, v.info);
+    h.major = 2;
+    {
+        ContainerWriter w(d.path("v2"), h);
+        w.finish();
+    }
+    try {
+        readVpls(d.path("v2"));
+        FAIL();
+    } catch (const FormatError& e) {
+        EXPECT_NE(std::string(e.what()).find("unsupported format version 2.0"), std::string::npos) << e.what();
+    }
+    h.major = kFormatMajor;
+    h.flags = 4;
+    h.meta["counts"] = {{"vpls", 0}, {"paths", 0}};
+    h.meta["scene_id"] = idHex(1);
+    h.meta["clamp_distance"] = 0;
+    {
+        ContainerWriter w(d.path("flags"), h);
+        w.finish();
+    }
+    try {
+        readVpls(d.path("flags"));
+        FAIL();
+    } catch (const FormatError& e) {
+        EXPECT_NE(std::string(e.what()).find("unknown flags"), std::string::npos) << e.what();
+    }
+}
+
+TEST(Formats, NonFiniteAndOutOfRangeValuesAreRefused) {
+    TempDir d;
+    VplFile v = sampleVpls(2);
+    v.vpls[1].power[1] = std::numeric_limits<float>::quiet_NaN();
+    writeVpls(d.path("nan.vpl"), v);
+    EXPECT_THROW(readVpls(d.path("nan.vpl")), FormatError);
+
+    SliceFile s = sampleSlices();
+    s.slices[1].receivers[0] = 99;  // out of range
+    writeSlices(d.path("oor.slc"), s);
+    try {
+        readSlices(d.path("oor.slc"));
+        FAIL();
+    } catch (const FormatError& e) {
+        EXPECT_NE(std::string(e.what()).find("receiver index 99 out of range"), std::string::npos) << e.what();
+    }
+
+    CutFile c = sampleCuts();
+    c.cuts[1][0] = 17;
+    writeCuts(d.path("oor.cut"), c);
+    EXPECT_THROW(readCuts(d.path("oor.cut")), FormatError);
+
+    ReceiverFile r = sampleReceivers();
+    r.receivers[2].pixel = 5;
+    writeReceivers(d.path("oor.rcv"), r);
+    EXPECT_THROW(readReceivers(d.path("oor.rcv")), FormatError);
+}
+
+TEST(Formats, CountsThatDoNotFitTheSizeAreRefused) {
+    TempDir d;
+    VplFile v = sampleVpls(3);
+    Header h = makeHeader(Kind::Vpls, v.info);
+    h.meta["counts"] = {{"vpls", 4}, {"paths", 1}};  // one more than stored
+    h.meta["scene_id"] = idHex(1);
+    h.meta["clamp_distance"] = 0;
+    {
+        ContainerWriter w(d.path("short.vpl"), h);
+        w.writeChunk(fourcc("VPLA"), v.vpls.data(), v.vpls.size() * sizeof(AmcVpl));
+        w.finish();
+    }
+    try {
+        readVpls(d.path("short.vpl"));
+        FAIL();
+    } catch (const FormatError& e) {
+        EXPECT_NE(std::string(e.what()).find("file holds 3 VPLs, metadata says 4"), std::string::npos) << e.what();
+    }
+    {
+        ContainerWriter w(d.path("ragged.vpl"), h);
+        w.writeChunk(fourcc("VPLA"), v.vpls.data(), v.vpls.size() * sizeof(AmcVpl) - 4);
+        w.finish();
+    }
+    EXPECT_THROW(readVpls(d.path("ragged.vpl")), FormatError);
+}
+
+TEST(Formats, WriterLeavesNoFileWhenNotFinished) {
+    TempDir d;
+    {
+        ContainerWriter w(d.path("x.vpl"), makeHeader(Kind::Vpls, testInfo("t")));
+        w.writeChunk(fourcc("VPLA"), "abcd", 4);
+        // destroyed without finish(), as when a stage throws
+    }
+    EXPECT_FALSE(fileExists(d.path("x.vpl")));
+    EXPECT_TRUE(listDir(d.dir).empty()) << "temporary file left behind";
+}
+
+TEST(Formats, LineageIdDependsOnParametersAndInputs) {
+    uint64_t a = lineageId(Kind::Vpls, {{"count", 10}}, {1, 2});
+    EXPECT_EQ(a, lineageId(Kind::Vpls, {{"count", 10}}, {1, 2}));
+    EXPECT_NE(a, lineageId(Kind::Vpls, {{"count", 11}}, {1, 2}));
+    EXPECT_NE(a, lineageId(Kind::Vpls, {{"count", 10}}, {2, 1}));
+    EXPECT_NE(a, lineageId(Kind::Receivers, {{"count", 10}}, {1, 2}));
+    // Key order does not matter: parameters are hashed in canonical (sorted) form.
+    Json p1 = Json::object(), p2 = Json::object();
+    p1["a"] = 1;
+    p1["b"] = 2;
+    p2["b"] = 2;
+    p2["a"] = 1;
+    EXPECT_EQ(lineageId(Kind::Vpls, p1, {}), lineageId(Kind::Vpls, p2, {}));
+}
