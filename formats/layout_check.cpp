@@ -18,6 +18,7 @@ AMC_CHECK(AmcVpl, metallic, 60);
 AMC_CHECK(AmcVpl, albedo, 64);
 AMC_CHECK(AmcVpl, cosInner, 76);
 AMC_CHECK(AmcVpl, cosOuter, 80);
+AMC_CHECK(AmcVpl, specular, 84);
 
 static_assert(sizeof(AmcReceiver) == 128, "AmcReceiver size");
 AMC_CHECK(AmcReceiver, pos, 0);
@@ -31,6 +32,7 @@ AMC_CHECK(AmcReceiver, roughness, 60);
 AMC_CHECK(AmcReceiver, albedo, 64);
 AMC_CHECK(AmcReceiver, metallic, 76);
 AMC_CHECK(AmcReceiver, throughput, 80);
+AMC_CHECK(AmcReceiver, specular, 92);
 AMC_CHECK(AmcReceiver, emission, 96);
 
 static_assert(sizeof(AmcLightNode) == 80, "AmcLightNode size");

@@ -1,11 +1,13 @@
 /* The BSDF, written once in the subset of C that OpenCL C and C++ both compile.
  *
  * Lambert + GGX microfacet specular (Cook-Torrance with separable Smith shadowing, Schlick
- * Fresnel), glTF metallic-roughness parameters:
- *   F0 = mix(0.04, baseColor, metallic), alpha = max(roughness^2, 1e-3)
+ * Fresnel), glTF metallic-roughness parameters plus the dielectric specular weight ks of
+ * KHR_materials_specular (1 by default; 0 gives a pure Lambertian surface):
+ *   F0 = mix(0.04 ks, baseColor, metallic), F90 = mix(ks, 1, metallic), alpha = max(roughness^2, 1e-3)
+ *   F(c) = F0 + (F90 - F0) (1 - c)^5
  *   f(wi, wo) = (1 - metallic) baseColor / pi (1 - Fs(n.wi)) (1 - Fs(n.wo))
  *             + F(wo.h) D(h) G1(wi) G1(wo) / (4 |n.wi| |n.wo|)
- * where Fs is the scalar Schlick Fresnel of max(F0) at the normal angle. The (1 - Fs) factors on
+ * where Fs is the scalar Schlick Fresnel of max(F0) and F90 at the normal angle. The (1 - Fs) factors on
  * both directions keep f reciprocal and the hemispherical reflectance at or below 1 at every angle
  * (tests/unit/bsdf_test.cpp). Reflection only: both directions must lie on the side of n; glass and
  * mirrors are delta surfaces handled by the path code.
@@ -71,19 +73,21 @@ typedef struct AmcMaterial {
     AmcV3 baseColor;
     float roughness;
     float metallic;
+    float specular; /* ks */
 } AmcMaterial;
 
 AMC_FN float amcAlpha(float roughness) { return fmax(roughness * roughness, 1e-3f); }
 
 AMC_FN AmcV3 amcF0(AmcMaterial m) {
-    float k = 0.04f * (1.0f - m.metallic);
+    float k = 0.04f * m.specular * (1.0f - m.metallic);
     return amcV3(k + m.baseColor.x * m.metallic, k + m.baseColor.y * m.metallic, k + m.baseColor.z * m.metallic);
 }
+AMC_FN float amcF90(AmcMaterial m) { return m.specular * (1.0f - m.metallic) + m.metallic; }
 
-AMC_FN float amcSchlick1(float f0, float c) {
+AMC_FN float amcSchlick1(float f0, float f90, float c) {
     float t = 1.0f - fmin(fmax(c, 0.0f), 1.0f);
     float t2 = t * t;
-    return f0 + (1.0f - f0) * t2 * t2 * t;
+    return f0 + (f90 - f0) * t2 * t2 * t;
 }
 
 AMC_FN float amcGgxD(float ch, float alpha) {
@@ -102,8 +106,8 @@ AMC_FN AmcV3 amcBsdfEval(AmcMaterial m, AmcV3 n, AmcV3 wi, AmcV3 wo) {
     float ci = amcDot(n, wi), co = amcDot(n, wo);
     if (ci <= 0.0f || co <= 0.0f) return amcV3(0.0f, 0.0f, 0.0f);
     AmcV3 f0 = amcF0(m);
-    float fs = amcMax3(f0);
-    float kd = (1.0f - m.metallic) * (1.0f - amcSchlick1(fs, ci)) * (1.0f - amcSchlick1(fs, co)) * AMC_INV_PI;
+    float f90 = amcF90(m), fs = amcMax3(f0);
+    float kd = (1.0f - m.metallic) * (1.0f - amcSchlick1(fs, f90, ci)) * (1.0f - amcSchlick1(fs, f90, co)) * AMC_INV_PI;
     AmcV3 h = amcNormalize(amcAdd(wi, wo));
     float ch = fmax(amcDot(n, h), 0.0f);
     float oh = fmax(amcDot(wo, h), 0.0f);
@@ -111,15 +115,16 @@ AMC_FN AmcV3 amcBsdfEval(AmcMaterial m, AmcV3 n, AmcV3 wi, AmcV3 wo) {
     float spec = amcGgxD(ch, alpha) * amcSmithG1(ci, alpha) * amcSmithG1(co, alpha) / (4.0f * ci * co);
     float t = 1.0f - oh;
     float t5 = t * t * t * t * t;
-    return amcV3(kd * m.baseColor.x + spec * (f0.x + (1.0f - f0.x) * t5),
-                 kd * m.baseColor.y + spec * (f0.y + (1.0f - f0.y) * t5),
-                 kd * m.baseColor.z + spec * (f0.z + (1.0f - f0.z) * t5));
+    return amcV3(kd * m.baseColor.x + spec * (f0.x + (f90 - f0.x) * t5),
+                 kd * m.baseColor.y + spec * (f0.y + (f90 - f0.y) * t5),
+                 kd * m.baseColor.z + spec * (f0.z + (f90 - f0.z) * t5));
 }
 
 /* Probability of picking the specular lobe when sampling, from wo's Fresnel weight. */
 AMC_FN float amcSpecularProbability(AmcMaterial m, float co) {
     if (m.metallic >= 1.0f) return 1.0f;
-    float fs = amcSchlick1(amcMax3(amcF0(m)), co);
+    if (m.specular <= 0.0f) return 0.0f;
+    float fs = amcSchlick1(amcMax3(amcF0(m)), amcF90(m), co);
     float diffuse = (1.0f - m.metallic) * (1.0f - fs) * amcLuminance(m.baseColor);
     float specular = fs + m.metallic * (1.0f - fs);
     float p = specular / (specular + diffuse + 1e-6f);

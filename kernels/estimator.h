@@ -18,6 +18,7 @@ AMC_FN AmcMaterial amcReceiverMaterial(const AmcReceiver* r) {
     m.baseColor = amcLoad3(r->albedo);
     m.roughness = r->roughness;
     m.metallic = r->metallic;
+    m.specular = r->specular;
     return m;
 }
 
@@ -26,6 +27,7 @@ AMC_FN AmcMaterial amcVplMaterial(const AmcVpl* v) {
     m.baseColor = amcLoad3(v->albedo);
     m.roughness = v->roughness;
     m.metallic = v->metallic;
+    m.specular = v->specular;
     return m;
 }
 

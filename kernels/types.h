@@ -36,7 +36,8 @@ typedef struct AmcVpl {
     float albedo[3];   /* base colour at the vertex */
     float cosInner;    /* spot cone: full intensity inside, 0 outside cosOuter */
     float cosOuter;
-    float pad[3];
+    float specular;    /* dielectric specular weight (KHR_materials_specular specularFactor, default 1) */
+    float pad[2];
 } AmcVpl;
 
 /* Receiver flags. */
@@ -55,7 +56,7 @@ typedef struct AmcReceiver {
     float albedo[3];
     float metallic;
     float throughput[3]; /* product of the specular bounces' weights */
-    float pad0;
+    float specular;      /* dielectric specular weight (KHR_materials_specular specularFactor) */
     float emission[3];   /* emission seen along the camera path, times throughput */
     float pad1;
     float pad2[4];

@@ -16,8 +16,9 @@ inline void store3(float* dst, glm::vec3 v) {
 }
 inline glm::vec3 load3(const float* p) { return glm::vec3(p[0], p[1], p[2]); }
 
-inline AmcMaterial makeMaterial(glm::vec3 baseColor, float roughness, float metallic) {
+inline AmcMaterial makeMaterial(glm::vec3 baseColor, float roughness, float metallic, float specular) {
     AmcMaterial m;
+    m.specular = specular;
     m.baseColor = toC(baseColor);
     m.roughness = roughness;
     m.metallic = metallic;

@@ -162,6 +162,7 @@ SurfacePoint Scene::surface(uint32_t tri, float u, float v) const {
     }
     s.emission = m.emission;
     if (m.emissiveTexture >= 0) s.emission *= glm::vec3(textures[m.emissiveTexture].sample(s.uv));
+    s.specular = m.specular;
     s.transmission = m.transmission;
     s.ior = m.ior;
     s.doubleSided = m.doubleSided;
@@ -338,6 +339,7 @@ std::unique_ptr<Scene> loadScene(const std::string& path, const SceneOptions& op
         mat.doubleSided = gm.doubleSided;
         mat.transmission = float(extNumber(gm.extensions, "KHR_materials_transmission", "transmissionFactor", 0.0));
         mat.ior = float(extNumber(gm.extensions, "KHR_materials_ior", "ior", 1.5));
+        mat.specular = glm::clamp(float(extNumber(gm.extensions, "KHR_materials_specular", "specularFactor", 1.0)), 0.0f, 1.0f);
         if (!std::isfinite(mat.roughness) || !std::isfinite(mat.metallic) || !std::isfinite(mat.emission.x + mat.emission.y + mat.emission.z))
             sceneError(path, "material '" + gm.name + "' holds a non-finite number");
         mat.metallic = glm::clamp(mat.metallic, 0.0f, 1.0f);

@@ -32,6 +32,7 @@ struct Material {
     glm::vec3 emission{0.0f};           // emissiveFactor x emissive_strength
     int emissiveTexture = -1;
     bool doubleSided = false;
+    float specular = 1.0f;      // KHR_materials_specular specularFactor
     float transmission = 0.0f;  // KHR_materials_transmission
     float ior = 1.5f;
 };
@@ -56,7 +57,7 @@ struct SurfacePoint {
     glm::vec3 position, geomNormal, normal;  // normals unit length, not yet turned toward any side
     glm::vec2 uv;
     glm::vec3 albedo;
-    float roughness, metallic, transmission, ior;
+    float roughness, metallic, specular, transmission, ior;
     glm::vec3 emission;  // emitted radiance leaving the front face (and the back when doubleSided)
     bool doubleSided;
     uint32_t triangle;

@@ -64,6 +64,7 @@ AmcReceiver tracePixelSample(const Scene& s, const ReceivergenOptions& o, uint32
         store3(r.albedo, sp.albedo);
         r.roughness = sp.roughness;
         r.metallic = sp.metallic;
+        r.specular = sp.specular;
         store3(r.throughput, throughput);
         store3(r.emission, emission);
         return r;

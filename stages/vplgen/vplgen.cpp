@@ -92,6 +92,7 @@ void tracePath(const Scene& s, const EmitterSet& em, const VplgenOptions& o, uin
         store3(v.albedo, sp.albedo);
         v.roughness = sp.roughness;
         v.metallic = sp.metallic;
+        v.specular = sp.specular;
         out.push_back(v);
         origin = sp.position;
         originNormal = n;
@@ -144,9 +145,10 @@ void tracePath(const Scene& s, const EmitterSet& em, const VplgenOptions& o, uin
         store3(v.albedo, sp.albedo);
         v.roughness = sp.roughness;
         v.metallic = sp.metallic;
+        v.specular = sp.specular;
         out.push_back(v);
         if (depth + 1 >= o.maxDepth) break;
-        AmcMaterial m = makeMaterial(sp.albedo, sp.roughness, sp.metallic);
+        AmcMaterial m = makeMaterial(sp.albedo, sp.roughness, sp.metallic, sp.specular);
         AmcV3 wi;
         float pdf = amcBsdfSample(m, toC(ns), toC(win), rng.uniform(), rng.uniform(), rng.uniform(), &wi);
         if (!(pdf > 0)) break;

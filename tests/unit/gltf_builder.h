@@ -1,0 +1,126 @@
+// Builds small glTF scenes for tests: triangles per material, a camera, punctual lights.
+#pragma once
+
+#include <cstring>
+#include <sstream>
+#include <string>
+#include <vector>
+
+#include <glm/glm.hpp>
+
+struct GltfBuilder {
+    struct Mat {
+        glm::vec3 base{0.5f};
+        glm::vec3 emission{0.0f};
+        float metallic = 0, roughness = 1, specular = 1;
+        bool doubleSided = true;
+    };
+    std::vector<Mat> materials;
+    std::vector<std::vector<glm::vec3>> tris;  // per material, 3 vertices a triangle
+    glm::vec3 camPos{0.0f};
+    glm::vec4 camRot{0, 0, 0, 1};  // quaternion x y z w
+    float yfov = 1.2f;
+    std::string lights;  // KHR_lights_punctual light objects, comma separated
+    std::vector<glm::vec3> lightPos;
+
+    int addMaterial(const Mat& m) {
+        materials.push_back(m);
+        tris.emplace_back();
+        return int(materials.size()) - 1;
+    }
+    void tri(int m, glm::vec3 a, glm::vec3 b, glm::vec3 c) { tris[m].insert(tris[m].end(), {a, b, c}); }
+    void quad(int m, glm::vec3 a, glm::vec3 b, glm::vec3 c, glm::vec3 d) {
+        tri(m, a, b, c);
+        tri(m, a, c, d);
+    }
+    // An axis-aligned box, faces wound so their front faces look inward.
+    void boxInward(int m, glm::vec3 lo, glm::vec3 hi) {
+        glm::vec3 p[8];
+        for (int i = 0; i < 8; ++i) p[i] = glm::vec3(i & 1 ? hi.x : lo.x, i & 2 ? hi.y : lo.y, i & 4 ? hi.z : lo.z);
+        quad(m, p[0], p[1], p[3], p[2]);  // z = lo, normal +z
+        quad(m, p[4], p[6], p[7], p[5]);  // z = hi, normal -z
+        quad(m, p[0], p[4], p[5], p[1]);  // y = lo, normal +y
+        quad(m, p[2], p[3], p[7], p[6]);  // y = hi, normal -y
+        quad(m, p[0], p[2], p[6], p[4]);  // x = lo, normal +x
+        quad(m, p[1], p[5], p[7], p[3]);  // x = hi, normal -x
+    }
+    // A UV sphere of radius r around c, faces wound inward.
+    void sphereInward(int m, glm::vec3 c, float r, int nu, int nv) {
+        auto P = [&](int i, int j) {
+            float th = 3.14159265f * j / nv, ph = 6.28318531f * i / nu;
+            return c + r * glm::vec3(std::sin(th) * std::cos(ph), std::cos(th), std::sin(th) * std::sin(ph));
+        };
+        for (int j = 0; j < nv; ++j)
+            for (int i = 0; i < nu; ++i) {
+                glm::vec3 a = P(i, j), b = P(i + 1, j), cc = P(i + 1, j + 1), d = P(i, j + 1);
+                if (j > 0) tri(m, a, b, cc);
+                if (j < nv - 1) tri(m, a, cc, d);
+            }
+    }
+
+    static std::string b64(const std::vector<uint8_t>& in) {
+        static const char* t = "ABCDEFGHIJKLMNOPQRSTUVWXYZabcdefghijklmnopqrstuvwxyz0123456789+/";
+        std::string out;
+        size_t i = 0;
+        for (; i + 2 < in.size(); i += 3) {
+            uint32_t v = in[i] << 16 | in[i + 1] << 8 | in[i + 2];
+            for (int k = 3; k >= 0; --k) out += t[(v >> (6 * k)) & 63];
+        }
+        size_t rest = in.size() - i;
+        if (rest) {
+            uint32_t v = in[i] << 16 | (rest > 1 ? in[i + 1] << 8 : 0);
+            out += t[(v >> 18) & 63];
+            out += t[(v >> 12) & 63];
+            out += rest > 1 ? t[(v >> 6) & 63] : '=';
+            out += '=';
+        }
+        return out;
+    }
+
+    std::string json() const {
+        std::ostringstream s;
+        std::vector<uint8_t> buf;
+        std::vector<std::pair<size_t, size_t>> views;  // offset, count (vertices)
+        for (const auto& t : tris) {
+            views.push_back({buf.size(), t.size()});
+            size_t o = buf.size();
+            buf.resize(o + t.size() * 12);
+            memcpy(buf.data() + o, t.data(), t.size() * 12);
+        }
+        size_t nm = materials.size();
+        s << R"({"asset":{"version":"2.0"},"scene":0,"extensionsUsed":["KHR_lights_punctual","KHR_materials_specular","KHR_materials_emissive_strength"],)";
+        if (!lights.empty()) s << R"("extensions":{"KHR_lights_punctual":{"lights":[)" << lights << "]}},";
+        s << R"("scenes":[{"nodes":[)";
+        size_t nodes = nm + 1 + lightPos.size();
+        for (size_t i = 0; i < nodes; ++i) s << (i ? "," : "") << i;
+        s << "]}],\"nodes\":[";
+        for (size_t i = 0; i < nm; ++i) s << (i ? "," : "") << "{\"mesh\":" << i << "}";
+        s << ",{\"camera\":0,\"translation\":[" << camPos.x << "," << camPos.y << "," << camPos.z << "],\"rotation\":[" << camRot.x
+          << "," << camRot.y << "," << camRot.z << "," << camRot.w << "]}";
+        for (size_t i = 0; i < lightPos.size(); ++i)
+            s << ",{\"translation\":[" << lightPos[i].x << "," << lightPos[i].y << "," << lightPos[i].z
+              << "],\"extensions\":{\"KHR_lights_punctual\":{\"light\":" << i << "}}}";
+        s << "],\"cameras\":[{\"type\":\"perspective\",\"perspective\":{\"yfov\":" << yfov << ",\"aspectRatio\":1,\"znear\":0.01}}],";
+        s << "\"meshes\":[";
+        for (size_t i = 0; i < nm; ++i)
+            s << (i ? "," : "") << "{\"primitives\":[{\"attributes\":{\"POSITION\":" << i << "},\"material\":" << i << "}]}";
+        s << "],\"materials\":[";
+        for (size_t i = 0; i < nm; ++i) {
+            const Mat& m = materials[i];
+            float e = std::max({m.emission.x, m.emission.y, m.emission.z, 1e-30f});
+            s << (i ? "," : "") << "{\"pbrMetallicRoughness\":{\"baseColorFactor\":[" << m.base.x << "," << m.base.y << "," << m.base.z
+              << ",1],\"metallicFactor\":" << m.metallic << ",\"roughnessFactor\":" << m.roughness << "},\"doubleSided\":"
+              << (m.doubleSided ? "true" : "false") << ",\"emissiveFactor\":[" << m.emission.x / e << "," << m.emission.y / e << ","
+              << m.emission.z / e << "],\"extensions\":{\"KHR_materials_specular\":{\"specularFactor\":" << m.specular
+              << "},\"KHR_materials_emissive_strength\":{\"emissiveStrength\":" << (e > 1e-29f ? e : 0) << "}}}";
+        }
+        s << "],\"accessors\":[";
+        for (size_t i = 0; i < nm; ++i)
+            s << (i ? "," : "") << "{\"bufferView\":" << i << ",\"componentType\":5126,\"count\":" << views[i].second << ",\"type\":\"VEC3\"}";
+        s << "],\"bufferViews\":[";
+        for (size_t i = 0; i < nm; ++i)
+            s << (i ? "," : "") << "{\"buffer\":0,\"byteOffset\":" << views[i].first << ",\"byteLength\":" << views[i].second * 12 << "}";
+        s << "],\"buffers\":[{\"byteLength\":" << buf.size() << ",\"uri\":\"data:application/octet-stream;base64," << b64(buf) << "\"}]}";
+        return s.str();
+    }
+};

@@ -1,0 +1,147 @@
+// End-to-end brute-force renders of scenes with known answers.
+#include <cmath>
+
+#include <gtest/gtest.h>
+#include <tbb/global_control.h>
+
+#include "gltf_builder.h"
+#include "stages/lib/cli.h"
+#include "stages/combine/combine.h"
+#include "stages/receivergen/receivergen.h"
+#include "stages/reference/reference.h"
+#include "stages/vplgen/vplgen.h"
+#include "test_util.h"
+
+using namespace amc;
+
+namespace {
+
+Image renderBruteForce(const Scene& s, uint64_t vpls, uint32_t w, uint32_t h, uint32_t spp, float clamping, uint64_t seed = 1) {
+    VplgenOptions vo;
+    vo.count = vpls;
+    vo.clamping = clamping;
+    vo.seed = seed;
+    ReceivergenOptions ro;
+    ro.width = w;
+    ro.height = h;
+    ro.spp = spp;
+    VplFile v = generateVpls(s, vo);
+    ReceiverFile r = generateReceivers(s, ro);
+    RadianceFile rad = renderReference(s, v, r);
+    return combineImage(r, rad);
+}
+
+std::unique_ptr<Scene> sceneFrom(const TempDir& d, const GltfBuilder& b) {
+    writeFileText(d.path("scene.gltf"), b.json());
+    return loadScene(d.path("scene.gltf"));
+}
+
+}  // namespace
+
+// A closed diffuse box, albedo 0.5, uniform emission Le on every surface, seen from inside,
+// clamping off: radiance Le / (1 - 0.5) everywhere.
+TEST(Render, FurnaceBox) {
+    TempDir d;
+    GltfBuilder b;
+    GltfBuilder::Mat m;
+    m.base = glm::vec3(0.5f);
+    m.emission = glm::vec3(1.0f);
+    m.specular = 0.0f;  // pure Lambert
+    b.boxInward(b.addMaterial(m), glm::vec3(-1), glm::vec3(1));
+    b.camPos = glm::vec3(0.0f, 0.0f, 0.5f);
+    auto s = sceneFrom(d, b);
+    gVerbosity = 0;
+    Image img = renderBruteForce(*s, 100000, 16, 16, 1, 0.0f);
+    double mean = 0;
+    std::vector<float> px;
+    for (size_t p = 0; p < img.rgb.size(); p += 3) {
+        float l = (img.rgb[p] + img.rgb[p + 1] + img.rgb[p + 2]) / 3;
+        mean += l;
+        px.push_back(l);
+    }
+    mean /= px.size();
+    EXPECT_NEAR(mean, 2.0, 0.02) << "furnace mean";
+    size_t within = 0;
+    for (float l : px) within += std::fabs(l - 2.0f) < 0.1f ? 1 : 0;
+    EXPECT_GE(double(within) / px.size(), 0.95) << "pixels within 5 %";
+}
+
+// A point light of intensity pi at the centre of a closed diffuse sphere of radius 1, albedo
+// 0.5: direct radiance 0.5, with interreflections 1.
+TEST(Render, PointLightInSphere) {
+    TempDir d;
+    GltfBuilder b;
+    GltfBuilder::Mat m;
+    m.base = glm::vec3(0.5f);
+    m.specular = 0.0f;
+    b.sphereInward(b.addMaterial(m), glm::vec3(0.0f), 1.0f, 96, 48);
+    b.lights = R"({"type":"point","intensity":3.14159265})";
+    b.lightPos = {glm::vec3(0.0f)};
+    b.camPos = glm::vec3(0.0f, 0.0f, 0.0f);
+    auto s = sceneFrom(d, b);
+    gVerbosity = 0;
+    Image img = renderBruteForce(*s, 20000, 16, 16, 1, 0.0f);
+    double mean = 0;
+    for (float v : img.rgb) mean += v;
+    mean /= img.rgb.size();
+    EXPECT_NEAR(mean, 1.0, 0.03);
+
+    Image direct = renderBruteForce(*s, 20000, 16, 16, 1, 0.0f);  // same seed, same image
+    EXPECT_EQ(direct.rgb, img.rgb);
+    // Direct part alone: only the depth-0 VPLs.
+    VplgenOptions vo;
+    vo.count = 5000;
+    vo.maxDepth = 1;
+    vo.clamping = 0;
+    ReceivergenOptions ro;
+    ro.width = ro.height = 8;
+    ro.spp = 1;
+    VplFile v = generateVpls(*s, vo);
+    ReceiverFile r = generateReceivers(*s, ro);
+    Image dimg = combineImage(r, renderReference(*s, v, r));
+    double dm = 0;
+    for (float x : dimg.rgb) dm += x;
+    EXPECT_NEAR(dm / dimg.rgb.size(), 0.5, 0.01);
+}
+
+// The depth-0 VPLs carry the scene's emitted power: the Cornell box light is 130 x 105 with
+// radiance (17, 12, 4), flux pi A L.
+TEST(Render, DepthZeroVplsCarryTheEmittedPower) {
+    auto s = loadScene("scenes/cornell-box.gltf");
+    gVerbosity = 0;
+    VplgenOptions vo;
+    vo.count = 20000;
+    VplFile v = generateVpls(*s, vo);
+    glm::dvec3 sum(0.0);
+    for (const auto& x : v.vpls)
+        if (x.depth == 0) sum += glm::dvec3(x.power[0], x.power[1], x.power[2]);
+    const double A = 130.0 * 105.0, pi = 3.14159265358979;
+    EXPECT_NEAR(sum.x, pi * A * 17, 0.01 * pi * A * 17);
+    EXPECT_NEAR(sum.y, pi * A * 12, 0.01 * pi * A * 12);
+    EXPECT_NEAR(sum.z, pi * A * 4, 0.01 * pi * A * 4);
+    EXPECT_EQ(v.vpls.size(), 20000u);
+    EXPECT_GT(v.clampDistance, 0.0f);
+}
+
+TEST(Render, CornellBoxWallsAndThreadIndependence) {
+    auto s = loadScene("scenes/cornell-box.gltf");
+    gVerbosity = 0;
+    Image a, b;
+    {
+        tbb::global_control one(tbb::global_control::max_allowed_parallelism, 1);
+        a = renderBruteForce(*s, 1000, 64, 48, 1, 0.1f);
+    }
+    {
+        tbb::global_control two(tbb::global_control::max_allowed_parallelism, 2);
+        b = renderBruteForce(*s, 1000, 64, 48, 1, 0.1f);
+    }
+    EXPECT_EQ(a.rgb, b.rgb) << "image depends on the thread count";
+    // Left wall (red) spans about x 8..13, right wall (green) x 51..56 of 64, at mid height.
+    auto at = [&](int x, int y, int c) { return a.rgb[(size_t(y) * 64 + x) * 3 + c]; };
+    for (int y = 18; y < 30; ++y) {
+        EXPECT_GT(at(10, y, 0), 2 * at(10, y, 1)) << "left wall not red at y " << y;
+        EXPECT_GT(at(10, y, 0), 2 * at(10, y, 2));
+        EXPECT_GT(at(54, y, 1), 1.5f * at(54, y, 0)) << "right wall not green at y " << y;
+        EXPECT_GT(at(54, y, 1), 1.5f * at(54, y, 2));
+    }
+}
