@@ -125,18 +125,33 @@ ContainerWriter::ContainerWriter(const std::string& path, const Header& header) 
         if (!f_) throw IoError(path, std::string("cannot create: ") + strerror(errno));
         owned_ = true;
     }
-    begin(header);
+    try {
+        begin(header);
+    } catch (...) {
+        release();
+        throw;
+    }
 }
 
 ContainerWriter::ContainerWriter(FILE* stream, const std::string& name, const Header& header)
     : name_(name), f_(stream) {
-    begin(header);
+    try {
+        begin(header);
+    } catch (...) {
+        release();
+        throw;
+    }
 }
 
-ContainerWriter::~ContainerWriter() {
+ContainerWriter::~ContainerWriter() { release(); }
+
+void ContainerWriter::release() {
     if (owned_ && f_) fclose(f_);
+    f_ = nullptr;
     if (!finished_ && !tmpPath_.empty()) unlink(tmpPath_.c_str());
+    tmpPath_.clear();
     if (state_) XXH64_freeState(static_cast<XXH64_state_t*>(state_));
+    state_ = nullptr;
 }
 
 void ContainerWriter::put(const void* data, size_t size) {
@@ -231,16 +246,30 @@ ContainerReader::ContainerReader(const std::string& path, std::optional<Kind> ex
             if (S_ISREG(st.st_mode)) fileSize_ = st.st_size;
         }
     }
-    begin(expected);
+    try {
+        begin(expected);
+    } catch (...) {
+        release();
+        throw;
+    }
 }
 
 ContainerReader::ContainerReader(FILE* stream, const std::string& name, std::optional<Kind> expected) : name_(name), f_(stream) {
-    begin(expected);
+    try {
+        begin(expected);
+    } catch (...) {
+        release();
+        throw;
+    }
 }
 
-ContainerReader::~ContainerReader() {
+ContainerReader::~ContainerReader() { release(); }
+
+void ContainerReader::release() {
     if (owned_ && f_) fclose(f_);
+    f_ = nullptr;
     if (state_) XXH64_freeState(static_cast<XXH64_state_t*>(state_));
+    state_ = nullptr;
 }
 
 void ContainerReader::fail(uint64_t offset, const std::string& problem) const { throw FormatError(name_, offset, problem); }

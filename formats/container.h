@@ -96,6 +96,7 @@ public:
 
 private:
     void begin(const Header& header);
+    void release();
     void put(const void* data, size_t size);
     std::string path_, tmpPath_, name_;
     FILE* f_ = nullptr;
@@ -131,6 +132,7 @@ public:
 
 private:
     void begin(std::optional<Kind> expected);
+    void release();
     void get(void* data, size_t size, const char* what);
     std::string name_;
     FILE* f_ = nullptr;

@@ -1,0 +1,46 @@
+# The command-line contract of every program: --help, --version, usage errors, bad files.
+
+PROGRAMS="vplgen receivergen reference combine inspect"
+
+test_help_and_version_for_every_program() {
+    for p in $PROGRAMS; do
+        expect_exit 0 "$BIN/$p" --help
+        contains "$OUT_TEXT" "Usage"
+        contains "$OUT_TEXT" "--help"
+        expect_exit 0 "$BIN/$p" --version
+        [ "$OUT_TEXT" = "$p 0.1.0" ] || { echo "$p --version printed '$OUT_TEXT'"; return 1; }
+    done
+}
+
+test_unknown_option_is_a_usage_error() {
+    s="$ROOT/scenes/cornell-box.gltf"
+    expect_error 2 "^vplgen: error: .*--no-such-option" "$BIN/vplgen" "$s" -o v.vpl --no-such-option
+    expect_error 2 "^receivergen: error: .*--no-such-option" "$BIN/receivergen" "$s" -o r.rcv --no-such-option
+    expect_error 2 "^reference: error: .*--no-such-option" "$BIN/reference" "$s" v.vpl r.rcv -o x.rad --no-such-option
+    expect_error 2 "^combine: error: .*--no-such-option" "$BIN/combine" r.rcv x.rad -o x.exr --no-such-option
+    expect_error 2 "^inspect: error: .*--no-such-option" "$BIN/inspect" v.vpl --no-such-option
+    [ -z "$(ls)" ] || { echo "a usage error left files: $(ls)"; return 1; }
+}
+
+test_missing_argument_is_a_usage_error() {
+    expect_error 2 "^vplgen: error: .*-o" "$BIN/vplgen" "$ROOT/scenes/cornell-box.gltf"
+    expect_error 2 "^inspect: error: FILE is required" "$BIN/inspect"
+}
+
+test_bad_option_value_is_a_usage_error() {
+    expect_error 2 "^receivergen: error: .*--spp" "$BIN/receivergen" "$ROOT/scenes/cornell-box.gltf" -o r.rcv --spp 3
+    [ ! -e r.rcv ]
+    expect_error 2 "^vplgen: error: --count" "$BIN/vplgen" "$ROOT/scenes/cornell-box.gltf" -o v.vpl --count -5
+}
+
+test_missing_file_names_the_file() {
+    expect_error 1 "^inspect: error: nothere.vpl: cannot open: No such file or directory$" "$BIN/inspect" nothere.vpl
+    expect_error 1 "^vplgen: error: nothere.gltf: cannot open" "$BIN/vplgen" nothere.gltf -o v.vpl
+    [ ! -e v.vpl ]
+}
+
+test_file_of_another_type_is_refused() {
+    echo "just some text" > notes.txt
+    expect_error 1 "^inspect: error: notes.txt: offset 0: not an intermediate file of this project \(wrong magic\)$" "$BIN/inspect" notes.txt
+    expect_error 1 "^vplgen: error: notes.txt: " "$BIN/vplgen" notes.txt -o v.vpl
+}

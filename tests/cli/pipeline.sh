@@ -1,0 +1,88 @@
+# The brute-force pipeline through the programs: determinism, lineage checks, inspect, golden image.
+
+SCENE="$ROOT/scenes/cornell-box.gltf"
+
+# run_pipeline DIR THREADS: the Cornell box at 64 x 48, brute force.
+run_pipeline() {
+    mkdir -p "$1"
+    "$BIN/vplgen" "$SCENE" -o "$1/vpls.vpl" --count 2000 --threads "$2" -q
+    "$BIN/receivergen" "$SCENE" -o "$1/receivers.rcv" --width 64 --height 48 --threads "$2" -q
+    "$BIN/reference" "$SCENE" "$1/vpls.vpl" "$1/receivers.rcv" -o "$1/radiance.rad" --threads "$2" -q
+    "$BIN/combine" "$1/receivers.rcv" "$1/radiance.rad" -o "$1/image.exr" --png "$1/image.png" -q
+}
+
+test_cornell_byte_identical_on_1_and_2_threads() {
+    run_pipeline one 1
+    run_pipeline two 2
+    for f in vpls.vpl receivers.rcv radiance.rad image.exr image.png; do
+        cmp one/$f two/$f || { echo "$f differs between 1 and 2 threads"; return 1; }
+    done
+    run_pipeline again 2
+    for f in vpls.vpl receivers.rcv radiance.rad image.exr; do cmp one/$f again/$f; done
+}
+
+test_cornell_matches_golden_image() {
+    run_pipeline g 2
+    # Tolerance: the golden image was made by this pipeline; any change of the estimator,
+    # sampling or BSDF moves pixels by far more than 1e-3. Regenerate: tests/golden/regenerate.
+    local rc=0
+    idiff -q -fail 1e-3 -failpercent 0 -warn 1e-4 "$ROOT/tests/golden/cornell-64x48.exr" g/image.exr || rc=$?
+    if [ "$rc" -gt 1 ]; then  # idiff: 0 identical, 1 within the warning level, 2 failed
+        idiff -fail 1e-3 -o diff.exr "$ROOT/tests/golden/cornell-64x48.exr" g/image.exr || true
+        echo "differs from tests/golden/cornell-64x48.exr"; return 1
+    fi
+}
+
+test_stdout_and_stdin_streams() {
+    "$BIN/vplgen" "$SCENE" -o - --count 500 -q > piped.vpl
+    "$BIN/vplgen" "$SCENE" -o file.vpl --count 500 -q
+    cmp piped.vpl file.vpl
+    cat file.vpl | "$BIN/inspect" - > from-stdin.txt
+    grep -q "kind        vpls" from-stdin.txt
+    "$BIN/receivergen" "$SCENE" -o r.rcv --width 16 --height 12 -q
+    "$BIN/vplgen" "$SCENE" -o - --count 200 -q | "$BIN/reference" "$SCENE" - r.rcv -o - -q | "$BIN/combine" r.rcv - -o p.exr -q
+    [ -s p.exr ]
+}
+
+test_inspect_json_has_the_contract_keys() {
+    "$BIN/vplgen" "$SCENE" -o v.vpl --count 300 --seed 9 -q
+    "$BIN/inspect" v.vpl --json > v.json
+    for k in kind version id inputs parameters counts metadata; do json_get v.json $k > /dev/null; done
+    [ "$(json_get v.json kind)" = vpls ]
+    [ "$(json_get v.json parameters.seed)" = 9 ]
+    [ "$(json_get v.json counts.vpls)" = 300 ]
+    [ "$(json_get v.json inputs.0.kind)" = scene ]
+    "$BIN/inspect" v.vpl > v.txt
+    grep -q "seed = 9" v.txt
+}
+
+test_wrong_kind_given_to_a_stage() {
+    "$BIN/vplgen" "$SCENE" -o v.vpl --count 100 -q
+    "$BIN/receivergen" "$SCENE" -o r.rcv --width 8 --height 6 -q
+    expect_error 1 "^reference: error: v.vpl: offset 8: wrong kind: this is a vpls file, expected receivers$" \
+        "$BIN/reference" "$SCENE" v.vpl v.vpl -o x.rad
+    [ ! -e x.rad ]
+    expect_error 1 "^combine: error: v.vpl: offset 8: wrong kind" "$BIN/combine" r.rcv v.vpl -o x.exr
+    [ ! -e x.exr ]
+}
+
+test_inputs_of_another_scene_are_refused() {
+    "$BIN/vplgen" "$SCENE" -o v.vpl --count 100 -q
+    "$BIN/receivergen" "$ROOT/scenes/modern-hall/modern-hall.gltf" -o hall.rcv --width 8 --height 8 -q
+    expect_error 1 "^reference: error: hall.rcv: its scene does not match .*cornell-box.gltf .*rerun receivergen" \
+        "$BIN/reference" "$SCENE" v.vpl hall.rcv -o x.rad
+    [ ! -e x.rad ]
+    "$BIN/receivergen" "$SCENE" -o r.rcv --width 8 --height 6 -q
+    "$BIN/receivergen" "$SCENE" -o r2.rcv --width 8 --height 6 --spp 1 -q
+    "$BIN/reference" "$SCENE" v.vpl r.rcv -o rad.rad -q
+    expect_error 1 "^combine: error: rad.rad: its receivers does not match r2.rcv" "$BIN/combine" r2.rcv rad.rad -o x.exr
+    [ ! -e x.exr ]
+}
+
+test_truncated_file_is_refused_by_a_stage() {
+    "$BIN/receivergen" "$SCENE" -o r.rcv --width 8 --height 6 -q
+    "$BIN/vplgen" "$SCENE" -o v.vpl --count 100 -q
+    head -c 2000 v.vpl > cut.vpl
+    expect_error 1 "^reference: error: cut.vpl: offset [0-9]+: truncated" "$BIN/reference" "$SCENE" cut.vpl r.rcv -o x.rad
+    [ ! -e x.rad ]
+}
