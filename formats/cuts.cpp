@@ -50,13 +50,14 @@ CutFile readCuts(ContainerReader& r) {
         const AmcLightNode& n = f.nodes[i];
         uint64_t at = t.offset + i * sizeof(AmcLightNode);
         if (!allFinite(n.bmin, 3) || !allFinite(n.bmax, 3) || !allFinite(n.intensity, 3) || !allFinite(n.coneAxis, 3) ||
-            !std::isfinite(n.coneCos))
+            !std::isfinite(n.coneCos) || !allFinite(n.repPos, 3) || !allFinite(n.repNormal, 3))
             r.fail(at, "light tree node " + std::to_string(i) + " holds a non-finite number");
         bool leaf = n.child0 == AMC_NO_CHILD && n.child1 == AMC_NO_CHILD;
         if (!leaf && (n.child0 <= i || n.child1 <= i || n.child0 >= nodes || n.child1 >= nodes))
             r.fail(at, "light tree node " + std::to_string(i) + " has a child index out of range");
         if (n.vplCount == 0 || uint64_t(n.firstVpl) + n.vplCount > f.vplCount || (leaf && n.vplCount != 1))
             r.fail(at, "light tree node " + std::to_string(i) + " has a VPL range out of range");
+        if (n.repKind > AMC_VPL_SURFACE) r.fail(at + offsetof(AmcLightNode, repKind), "representative kind is unknown");
         if (n.representative >= f.vplCount)
             r.fail(at + offsetof(AmcLightNode, representative), "representative VPL index out of range");
     }

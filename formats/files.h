@@ -100,6 +100,7 @@ struct SliceStats {
 struct SliceVisibility {
     uint32_t slice = 0, rows = 0, cols = 0;
     SliceStats stats;
+    std::vector<uint32_t> receivers;  // the receiver index of each row (the slice's order)
     std::vector<uint64_t> bits;  // column-major: column j's rows in words [j*W, (j+1)*W), W = ceil(rows/64)
     std::vector<uint64_t> mask;  // same layout, traced entries; empty when not kept
     uint32_t wordsPerColumn() const { return (rows + 63) / 64; }
@@ -117,6 +118,7 @@ struct VisibilityInfo {
     FileInfo info;
     uint64_t cutsId = 0, receiversId = 0;
     uint64_t sliceCount = 0;
+    uint64_t receiverCount = 0;  // of the receiver file: bounds the row indices
     std::string method;
 };
 // Streaming writer: the header is written at construction (totals go to the metadata,

@@ -35,7 +35,7 @@ AMC_CHECK(AmcReceiver, throughput, 80);
 AMC_CHECK(AmcReceiver, specular, 92);
 AMC_CHECK(AmcReceiver, emission, 96);
 
-static_assert(sizeof(AmcLightNode) == 80, "AmcLightNode size");
+static_assert(sizeof(AmcLightNode) == 112, "AmcLightNode size");
 AMC_CHECK(AmcLightNode, bmin, 0);
 AMC_CHECK(AmcLightNode, child0, 12);
 AMC_CHECK(AmcLightNode, bmax, 16);
@@ -46,3 +46,6 @@ AMC_CHECK(AmcLightNode, coneAxis, 48);
 AMC_CHECK(AmcLightNode, coneCos, 60);
 AMC_CHECK(AmcLightNode, firstVpl, 64);
 AMC_CHECK(AmcLightNode, vplCount, 68);
+AMC_CHECK(AmcLightNode, repKind, 72);
+AMC_CHECK(AmcLightNode, repPos, 80);
+AMC_CHECK(AmcLightNode, repNormal, 96);

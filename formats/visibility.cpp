@@ -6,11 +6,13 @@ constexpr uint32_t kVisChunk = fourcc("VSLC");
 constexpr uint32_t kSliceHasMask = 1;
 
 // Per-slice chunk: u32 slice, rows, cols, flags; u64 raysSampled, raysVerification, raysFull;
-// u32 columnsFull, matches, verificationFailures; f32 finalAlpha; u64 bits[cols*W]; u64 mask[cols*W] if flags&1.
+// u32 columnsFull, matches, verificationFailures; f32 finalAlpha; u32 receivers[rows] (+ u32 0 when rows is
+// odd, keeping the words 8-byte aligned); u64 bits[cols*W]; u64 mask[cols*W] if flags&1.
 constexpr size_t kVisHeadBytes = 16 + 24 + 16;
 
 void SliceVisibility::resize(uint32_t r, uint32_t c, bool withMask) {
     rows = r;
+    receivers.assign(r, 0);
     cols = c;
     bits.assign(size_t(c) * wordsPerColumn(), 0);
     mask.assign(withMask ? bits.size() : 0, 0);
@@ -18,7 +20,7 @@ void SliceVisibility::resize(uint32_t r, uint32_t c, bool withMask) {
 
 static Header visHeader(const VisibilityInfo& v) {
     Header h = makeHeader(Kind::Visibility, v.info);
-    h.meta["counts"] = {{"slices", v.sliceCount}};
+    h.meta["counts"] = {{"slices", v.sliceCount}, {"receiver_file_count", v.receiverCount}};
     h.meta["cuts_id"] = idHex(v.cutsId);
     h.meta["receivers_id"] = idHex(v.receiversId);
     h.meta["method"] = v.method;
@@ -33,7 +35,7 @@ VisibilityWriter::VisibilityWriter(FILE* stream, const std::string& name, const 
 void VisibilityWriter::write(const SliceVisibility& s) {
     if (s.slice != written_) throw std::logic_error("visibility slices must be written in order");
     size_t words = size_t(s.cols) * s.wordsPerColumn();
-    if (s.bits.size() != words || (!s.mask.empty() && s.mask.size() != words))
+    if (s.bits.size() != words || (!s.mask.empty() && s.mask.size() != words) || s.receivers.size() != s.rows)
         throw std::logic_error("visibility bit matrix has the wrong size");
     ByteWriter b;
     b.put(s.slice);
@@ -47,6 +49,8 @@ void VisibilityWriter::write(const SliceVisibility& s) {
     b.put(s.stats.matches);
     b.put(s.stats.verificationFailures);
     b.put(s.stats.finalAlpha);
+    b.putBytes(s.receivers.data(), s.receivers.size() * 4);
+    if (s.rows % 2) b.put(uint32_t(0));
     b.putBytes(s.bits.data(), words * 8);
     if (!s.mask.empty()) b.putBytes(s.mask.data(), words * 8);
     w_->writeChunk(kVisChunk, b.bytes);
@@ -75,6 +79,7 @@ void VisibilityReader::begin() {
     info_.cutsId = metaId(*r_, "cuts_id");
     info_.receiversId = metaId(*r_, "receivers_id");
     info_.sliceCount = metaCount(*r_, "slices");
+    info_.receiverCount = metaCount(*r_, "receiver_file_count");
     const Json& m = r_->header().meta;
     if (!m.contains("method") || !m["method"].is_string()) r_->fail(40, "metadata lacks 'method'");
     info_.method = m["method"].get<std::string>();
@@ -108,9 +113,17 @@ bool VisibilityReader::next(SliceVisibility& s) {
     if (!std::isfinite(s.stats.finalAlpha) || s.stats.finalAlpha < 0 || s.stats.finalAlpha > 1)
         r.fail(c.offset + 52, "final alpha out of [0, 1]");
     uint64_t words = uint64_t(s.cols) * ((uint64_t(s.rows) + 63) / 64);
-    uint64_t need = words * 8 * ((flags & kSliceHasMask) ? 2 : 1);
+    uint64_t rowBytes = (uint64_t(s.rows) + (s.rows % 2)) * 4;
+    uint64_t need = rowBytes + words * 8 * ((flags & kSliceHasMask) ? 2 : 1);
     if (b.remaining() != need)
         r.fail(c.offset - 8, "chunk size does not fit a " + std::to_string(s.rows) + " x " + std::to_string(s.cols) + " matrix");
+    s.receivers.resize(s.rows);
+    uint64_t rowsAt = b.offset();
+    b.getBytes(s.receivers.data(), size_t(s.rows) * 4, "receiver indices");
+    if (s.rows % 2 && b.get<uint32_t>("padding") != 0) r.fail(b.offset() - 4, "padding is not zero");
+    if (info_.receiverCount)
+        for (uint32_t k = 0; k < s.rows; ++k)
+            if (s.receivers[k] >= info_.receiverCount) r.fail(rowsAt + 4 * k, "receiver index out of range");
     s.bits.resize(words);
     uint64_t at = b.offset();
     b.getBytes(s.bits.data(), words * 8, "bits");

@@ -62,7 +62,9 @@ typedef struct AmcReceiver {
     float pad2[4];
 } AmcReceiver;
 
-/* A node of the light tree: 80 bytes. Leaves have child[0] == child[1] == AMC_NO_CHILD. */
+/* A node of the light tree: 112 bytes. Leaves have child0 == child1 == AMC_NO_CHILD. The
+ * representative's position, normal and kind are copied into the node, so that visibility can
+ * be traced from the cut file alone. */
 #define AMC_NO_CHILD 0xffffffffu
 typedef struct AmcLightNode {
     float bmin[3];
@@ -75,7 +77,12 @@ typedef struct AmcLightNode {
     float coneCos;        /* cosine of the normal cone's half-angle; -1: omni or unbounded */
     amc_u32 firstVpl;     /* VPLs below are a contiguous range of the tree's VPL order */
     amc_u32 vplCount;
-    amc_u32 pad[2];
+    amc_u32 repKind;      /* the representative's AMC_VPL_* kind */
+    amc_u32 pad0;
+    float repPos[3];
+    float pad1;
+    float repNormal[3];
+    float pad2;
 } AmcLightNode;
 
 #endif

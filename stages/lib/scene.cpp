@@ -217,14 +217,50 @@ bool Scene::occluded(glm::vec3 o, glm::vec3 d, float tmax) const {
     return r.tfar < 0.0f;
 }
 
-bool Scene::visible(glm::vec3 a, glm::vec3 na, glm::vec3 b, glm::vec3 nb) const {
+bool Scene::shadowRay(glm::vec3 a, glm::vec3 na, glm::vec3 b, glm::vec3 nb, glm::vec3& org, glm::vec3& dir, float& tfar) const {
     glm::vec3 d = b - a;
     glm::vec3 oa = glm::dot(na, na) > 0 ? offset(a, na, d) : a;
     glm::vec3 ob = glm::dot(nb, nb) > 0 ? offset(b, nb, -d) : b;
     glm::vec3 s = ob - oa;
     float len = glm::length(s);
-    if (len <= rayEpsilon) return true;
-    return !occluded(oa, s / len, len - rayEpsilon);
+    if (len <= rayEpsilon) return false;
+    org = oa;
+    dir = s / len;
+    tfar = len - rayEpsilon;
+    return true;
+}
+
+bool Scene::visible(glm::vec3 a, glm::vec3 na, glm::vec3 b, glm::vec3 nb) const {
+    glm::vec3 org, dir;
+    float tfar;
+    if (!shadowRay(a, na, b, nb, org, dir, tfar)) return true;
+    return !occluded(org, dir, tfar);
+}
+
+void Scene::occludedBatch(size_t n, const glm::vec3* org, const glm::vec3* dir, const float* tfar, uint8_t* blocked) const {
+    RTCIntersectContext ctx;
+    rtcInitIntersectContext(&ctx);
+    ctx.flags = RTC_INTERSECT_CONTEXT_FLAG_COHERENT;
+    for (size_t base = 0; base < n; base += 16) {
+        RTCRay16 r;
+        int valid[16];
+        size_t m = std::min<size_t>(16, n - base);
+        for (size_t k = 0; k < 16; ++k) {
+            size_t i = base + k;
+            bool on = k < m && tfar[i] > 0;
+            valid[k] = on ? -1 : 0;
+            r.org_x[k] = on ? org[i].x : 0; r.org_y[k] = on ? org[i].y : 0; r.org_z[k] = on ? org[i].z : 0;
+            r.dir_x[k] = on ? dir[i].x : 0; r.dir_y[k] = on ? dir[i].y : 0; r.dir_z[k] = on ? dir[i].z : 1;
+            r.tnear[k] = 0.0f;
+            r.tfar[k] = on ? tfar[i] : 0.0f;
+            r.time[k] = 0;
+            r.mask[k] = 0xffffffffu;
+            r.id[k] = 0;
+            r.flags[k] = 0;
+        }
+        rtcOccluded16(valid, static_cast<RTCScene>(scene_), &ctx, &r);
+        for (size_t k = 0; k < m; ++k) blocked[base + k] = valid[k] && r.tfar[k] < 0.0f ? 1 : 0;
+    }
 }
 
 void Scene::buildEmbree() {

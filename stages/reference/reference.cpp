@@ -9,13 +9,9 @@
 #include "../../kernels/estimator.h"
 #include "../lib/bsdf_host.h"
 #include "../lib/cli.h"
+#include "../lib/pair_rays.h"
 
 namespace amc {
-
-bool pairVisible(const Scene& s, const AmcReceiver& r, const AmcVpl& v) {
-    bool oriented = v.kind == AMC_VPL_AREA || v.kind == AMC_VPL_SURFACE;
-    return s.visible(load3(r.pos), load3(r.geomNormal), load3(v.pos), oriented ? load3(v.normal) : glm::vec3(0.0f));
-}
 
 RadianceFile renderReference(const Scene& s, const VplFile& vpls, const ReceiverFile& rcv, ReferenceStats* stats) {
     auto t0 = std::chrono::steady_clock::now();
@@ -25,20 +21,41 @@ RadianceFile renderReference(const Scene& s, const VplFile& vpls, const Receiver
     const float dmin = vpls.clampDistance;
     std::atomic<uint64_t> rays{0};
     Progress progress("receivers", rcv.receivers.size());
-    tbb::parallel_for(tbb::blocked_range<size_t>(0, rcv.receivers.size(), 64), [&](const tbb::blocked_range<size_t>& range) {
+    tbb::parallel_for(tbb::blocked_range<size_t>(0, rcv.receivers.size(), 16), [&](const tbb::blocked_range<size_t>& range) {
         uint64_t localRays = 0;
+        // Per receiver: the unshadowed contributions, then their shadow rays in 16-wide packets
+        // (all from one point: coherent), then the sum in VPL order (the same on any thread count).
+        std::vector<AmcV3> contrib;
+        std::vector<glm::vec3> org, dir;
+        std::vector<float> tfar;
+        std::vector<uint8_t> blocked;
         for (size_t i = range.begin(); i < range.end(); ++i) {
             const AmcReceiver& r = rcv.receivers[i];
             if (r.flags & AMC_RCV_BACKGROUND) continue;
-            double sum[3] = {0, 0, 0};  // fixed VPL order: the same sum on any thread count
+            contrib.clear();
+            org.clear();
+            dir.clear();
+            tfar.clear();
             for (const AmcVpl& v : vpls.vpls) {
                 AmcV3 c = amcEstimate(&r, &v, dmin);
                 if (!(c.x > 0 || c.y > 0 || c.z > 0)) continue;
-                ++localRays;
-                if (!pairVisible(s, r, v)) continue;
-                sum[0] += c.x;
-                sum[1] += c.y;
-                sum[2] += c.z;
+                glm::vec3 o, d;
+                float t;
+                if (!pairShadowRay(s, r, v, o, d, t)) t = 0;  // too short to be blocked
+                contrib.push_back(c);
+                org.push_back(o);
+                dir.push_back(d);
+                tfar.push_back(t);
+            }
+            blocked.resize(contrib.size());
+            s.occludedBatch(contrib.size(), org.data(), dir.data(), tfar.data(), blocked.data());
+            localRays += contrib.size();
+            double sum[3] = {0, 0, 0};
+            for (size_t k = 0; k < contrib.size(); ++k) {
+                if (blocked[k]) continue;
+                sum[0] += contrib[k].x;
+                sum[1] += contrib[k].y;
+                sum[2] += contrib[k].z;
             }
             out.radiance[i] = {float(sum[0]), float(sum[1]), float(sum[2])};
         }

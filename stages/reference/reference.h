@@ -15,7 +15,4 @@ struct ReferenceStats {
 // the emission seen, which combine applies). Background receivers get 0.
 RadianceFile renderReference(const Scene& scene, const VplFile& vpls, const ReceiverFile& receivers, ReferenceStats* stats = nullptr);
 
-// The unshadowed contribution of one pair, then the shadow ray: shared with tests.
-bool pairVisible(const Scene& scene, const AmcReceiver& r, const AmcVpl& v);
-
 }  // namespace amc

@@ -97,7 +97,8 @@ CutFile sampleCuts() {
     f.nodes.resize(3);
     for (auto& n : f.nodes) {
         fillRandom(n, rng);
-        n.pad[0] = n.pad[1] = 0;
+        n.repKind = AMC_VPL_SURFACE;
+        n.pad0 = 0;
     }
     f.nodes[0].child0 = 1;
     f.nodes[0].child1 = 2;
@@ -121,6 +122,7 @@ VisibilityInfo sampleVisInfo() {
     v.cutsId = 0x333u;
     v.receiversId = 0x444u;
     v.sliceCount = 2;
+    v.receiverCount = 100;
     v.method = "bamc";
     return v;
 }
@@ -133,6 +135,7 @@ std::vector<SliceVisibility> sampleVis() {
     for (uint32_t s = 0; s < 2; ++s) {
         SliceVisibility& v = out[s];
         v.slice = s;
+        for (uint32_t i = 0; i < v.rows; ++i) v.receivers[i] = (i * 7 + s) % 100;
         for (uint32_t j = 0; j < v.cols; ++j)
             for (uint32_t i = 0; i < v.rows; ++i) {
                 v.set(i, j, rng() & 1);
@@ -325,6 +328,7 @@ TEST(Formats, VisibilityRoundTripFileAndPipeSliceBySlice) {
             EXPECT_EQ(e.rows, s.rows);
             EXPECT_EQ(e.cols, s.cols);
             EXPECT_EQ(e.bits, s.bits);
+            EXPECT_EQ(e.receivers, s.receivers);
             EXPECT_EQ(e.mask, s.mask);
             EXPECT_EQ(e.stats.raysSampled, s.stats.raysSampled);
             EXPECT_EQ(e.stats.raysVerification, s.stats.raysVerification);

@@ -1,0 +1,322 @@
+#include "cluster.h"
+
+#include <algorithm>
+#include <array>
+#include <cmath>
+#include <cstring>
+#include <queue>
+
+#include <tbb/parallel_for.h>
+
+#include "../lib/cli.h"
+#include "../lib/sampling.h"
+
+namespace amc {
+
+namespace {
+
+bool isOmni(const AmcVpl& v) { return v.kind == AMC_VPL_POINT || v.kind == AMC_VPL_SPOT; }
+float weight(const float* p) { return p[0] + p[1] + p[2]; }
+
+// The largest eigenvector of a symmetric 6x6 matrix, by power iteration from a fixed start.
+std::array<double, 6> principalAxis(const double C[6][6]) {
+    std::array<double, 6> v = {1, 0.9, 0.8, 0.7, 0.6, 0.5};
+    for (int it = 0; it < 32; ++it) {
+        std::array<double, 6> w{};
+        for (int i = 0; i < 6; ++i)
+            for (int j = 0; j < 6; ++j) w[i] += C[i][j] * v[j];
+        double n = 0;
+        for (double x : w) n += x * x;
+        n = std::sqrt(n);
+        if (!(n > 0)) return v;
+        for (int i = 0; i < 6; ++i) v[i] = w[i] / n;
+    }
+    return v;
+}
+
+struct Builder {
+    const std::vector<AmcVpl>& vpls;
+    float scale;
+    LightTree tree;
+
+    void point(uint32_t i, double p[6]) const {
+        const AmcVpl& v = vpls[i];
+        for (int k = 0; k < 3; ++k) {
+            p[k] = v.pos[k];
+            p[3 + k] = double(v.normal[k]) * scale;
+        }
+    }
+
+    // Splits order[b, e) in two non-empty parts; returns the split position.
+    size_t split(size_t b, size_t e) {
+        auto first = tree.order.begin() + b, last = tree.order.begin() + e;
+        // Omni lights and oriented VPLs apart first: their bounds differ.
+        size_t omni = 0;
+        for (size_t i = b; i < e; ++i) omni += isOmni(vpls[tree.order[i]]);
+        if (omni && omni < e - b) {
+            std::stable_partition(first, last, [&](uint32_t i) { return isOmni(vpls[i]); });
+            return b + omni;
+        }
+        double mean[6] = {}, C[6][6] = {};
+        for (size_t i = b; i < e; ++i) {
+            double p[6];
+            point(tree.order[i], p);
+            for (int k = 0; k < 6; ++k) mean[k] += p[k];
+        }
+        double n = double(e - b);
+        for (double& m : mean) m /= n;
+        for (size_t i = b; i < e; ++i) {
+            double p[6];
+            point(tree.order[i], p);
+            for (int r = 0; r < 6; ++r)
+                for (int c = r; c < 6; ++c) C[r][c] += (p[r] - mean[r]) * (p[c] - mean[c]);
+        }
+        for (int r = 0; r < 6; ++r)
+            for (int c = 0; c < r; ++c) C[r][c] = C[c][r];
+        std::array<double, 6> axis = principalAxis(C);
+        auto proj = [&](uint32_t i) {
+            double p[6], s = 0;
+            point(i, p);
+            for (int k = 0; k < 6; ++k) s += (p[k] - mean[k]) * axis[k];
+            return s;
+        };
+        auto m = std::stable_partition(first, last, [&](uint32_t i) { return proj(i) < 0.0; });
+        size_t left = size_t(m - first);
+        if (left == 0 || left == e - b) {
+            // Every projection equal (coincident VPLs): halve by index order.
+            std::sort(first, last);
+            left = (e - b) / 2;
+        }
+        return b + left;
+    }
+
+    void build(uint64_t seed) {
+        size_t n = vpls.size();
+        tree.order.resize(n);
+        for (uint32_t i = 0; i < n; ++i) tree.order[i] = i;
+        tree.nodes.reserve(2 * n);
+        struct Task { uint32_t node; size_t b, e; };
+        std::vector<Task> stack;
+        tree.nodes.emplace_back();
+        stack.push_back({0, 0, n});
+        // Top-down: ranges are split in place; children get indices after their parent.
+        while (!stack.empty()) {
+            Task t = stack.back();
+            stack.pop_back();
+            AmcLightNode& nd = tree.nodes[t.node];
+            nd.firstVpl = uint32_t(t.b);
+            nd.vplCount = uint32_t(t.e - t.b);
+            nd.child0 = nd.child1 = AMC_NO_CHILD;
+            if (t.e - t.b == 1) continue;
+            size_t m = split(t.b, t.e);
+            uint32_t c0 = uint32_t(tree.nodes.size()), c1 = c0 + 1;
+            tree.nodes.emplace_back();
+            tree.nodes.emplace_back();
+            tree.nodes[t.node].child0 = c0;
+            tree.nodes[t.node].child1 = c1;
+            stack.push_back({c1, m, t.e});
+            stack.push_back({c0, t.b, m});
+        }
+        // Bottom-up (children have larger indices): bounds, intensity, cone, representative.
+        for (size_t k = tree.nodes.size(); k-- > 0;) {
+            AmcLightNode& nd = tree.nodes[k];
+            nd.pad0 = 0;
+            nd.pad1 = nd.pad2 = 0;
+            if (nd.child0 == AMC_NO_CHILD) {
+                uint32_t vi = tree.order[nd.firstVpl];
+                const AmcVpl& v = vpls[vi];
+                for (int c = 0; c < 3; ++c) {
+                    nd.bmin[c] = nd.bmax[c] = v.pos[c];
+                    nd.intensity[c] = v.power[c];
+                    nd.coneAxis[c] = isOmni(v) ? 0.0f : v.normal[c];
+                }
+                nd.coneCos = isOmni(v) ? -1.0f : 1.0f;
+                nd.representative = vi;
+                continue;
+            }
+            const AmcLightNode& a = tree.nodes[nd.child0];
+            const AmcLightNode& b = tree.nodes[nd.child1];
+            for (int c = 0; c < 3; ++c) {
+                nd.bmin[c] = std::min(a.bmin[c], b.bmin[c]);
+                nd.bmax[c] = std::max(a.bmax[c], b.bmax[c]);
+                nd.intensity[c] = a.intensity[c] + b.intensity[c];
+            }
+            // Normal cone: the children's axes averaged, half-angle covering both cones.
+            if (a.coneCos < -0.5f || b.coneCos < -0.5f) {
+                nd.coneCos = -1.0f;
+                nd.coneAxis[0] = nd.coneAxis[1] = nd.coneAxis[2] = 0.0f;
+            } else {
+                double ax[3], len = 0;
+                for (int c = 0; c < 3; ++c) {
+                    ax[c] = double(a.coneAxis[c]) + b.coneAxis[c];
+                    len += ax[c] * ax[c];
+                }
+                len = std::sqrt(len);
+                if (len < 1e-6) {
+                    nd.coneCos = -1.0f;
+                    nd.coneAxis[0] = nd.coneAxis[1] = nd.coneAxis[2] = 0.0f;
+                } else {
+                    double half = 0;
+                    for (const AmcLightNode* ch : {&a, &b}) {
+                        double d = 0;
+                        for (int c = 0; c < 3; ++c) d += ax[c] / len * ch->coneAxis[c];
+                        double ang = std::acos(std::max(-1.0, std::min(1.0, d))) + std::acos(std::max(-1.0f, std::min(1.0f, ch->coneCos)));
+                        half = std::max(half, ang);
+                    }
+                    for (int c = 0; c < 3; ++c) nd.coneAxis[c] = float(ax[c] / len);
+                    nd.coneCos = half >= 3.14159265 ? -1.0f : float(std::cos(half));
+                }
+            }
+            // Representative: a child's, with probability proportional to its intensity; the
+            // root's is thus a VPL drawn in proportion to its intensity.
+            float wa = weight(a.intensity), wb = weight(b.intensity);
+            Rng rng(seed, k);
+            float u = rng.uniform();
+            nd.representative = (wa + wb > 0 ? u * (wa + wb) < wa : u < 0.5f) ? a.representative : b.representative;
+        }
+        for (auto& nd : tree.nodes) {
+            const AmcVpl& r = vpls[nd.representative];
+            nd.repKind = r.kind;
+            for (int c = 0; c < 3; ++c) {
+                nd.repPos[c] = r.pos[c];
+                nd.repNormal[c] = r.normal[c];
+            }
+        }
+    }
+};
+
+float boxDistance2(const float* amin, const float* amax, const std::array<float, 3>& bmin, const std::array<float, 3>& bmax) {
+    float d2 = 0;
+    for (int c = 0; c < 3; ++c) {
+        float g = std::max({0.0f, amin[c] - bmax[c], bmin[c] - amax[c]});
+        d2 += g * g;
+    }
+    return d2;
+}
+
+// Upper bound of the cosine between a cone (axis, cos half-angle) and any direction from the
+// centre region `from` (radius rf) to region `to` (radius rt): direction d = to - from.
+float coneCosBound(const float axis[3], float coneCos, const double d[3], double spread) {
+    if (coneCos < -0.5f) return 1.0f;
+    double len = std::sqrt(d[0] * d[0] + d[1] * d[1] + d[2] * d[2]);
+    if (len <= spread || len <= 0) return 1.0f;
+    double c = (axis[0] * d[0] + axis[1] * d[1] + axis[2] * d[2]) / len;
+    double angle = std::acos(std::max(-1.0, std::min(1.0, c)));
+    double slack = std::acos(std::max(-1.0f, std::min(1.0f, coneCos))) + std::asin(std::min(1.0, spread / len));
+    double a = angle - slack;
+    if (a <= 0) return 1.0f;
+    if (a >= 1.5707963) return 0.0f;
+    return float(std::cos(a));
+}
+
+}  // namespace
+
+Json clusterParameters(const ClusterOptions& o) {
+    return {{"clusters", o.clusters}, {"error", o.error}, {"normal_scale", o.normalScale}, {"seed", o.seed}};
+}
+
+LightTree buildLightTree(const std::vector<AmcVpl>& vpls, float normalScale, uint64_t seed) {
+    if (vpls.empty()) throw std::runtime_error("no VPLs to cluster");
+    Builder b{vpls, normalScale, {}};
+    b.build(seed);
+    return std::move(b.tree);
+}
+
+double nodeErrorBound(const AmcLightNode& n, const Slice& s, float sliceConeCos, float dmin) {
+    // I x G_ub: intensity x (VPL cosine bound) x (receiver cosine bound) / max(d_min_box, d_min)^2.
+    double I = double(n.intensity[0]) + n.intensity[1] + n.intensity[2];
+    if (I <= 0) return 0;
+    double nc[3], sc[3], d[3], rn = 0, rs = 0;
+    for (int c = 0; c < 3; ++c) {
+        nc[c] = 0.5 * (double(n.bmin[c]) + n.bmax[c]);
+        sc[c] = 0.5 * (double(s.bmin[c]) + s.bmax[c]);
+        d[c] = sc[c] - nc[c];  // light toward receivers
+        rn += (double(n.bmax[c]) - n.bmin[c]) * (double(n.bmax[c]) - n.bmin[c]);
+        rs += (double(s.bmax[c]) - s.bmin[c]) * (double(s.bmax[c]) - s.bmin[c]);
+    }
+    double spread = 0.5 * (std::sqrt(rn) + std::sqrt(rs));
+    float cl = coneCosBound(n.coneAxis, n.coneCos, d, spread);
+    double back[3] = {-d[0], -d[1], -d[2]};
+    float axis[3] = {s.meanNormal[0], s.meanNormal[1], s.meanNormal[2]};
+    float cr = coneCosBound(axis, sliceConeCos, back, spread);
+    double d2 = boxDistance2(n.bmin, n.bmax, s.bmin, s.bmax);
+    double floor2 = std::max(double(dmin) * dmin, 1e-12 * (rn + rs + 1e-30));
+    return I * cl * cr / std::max(d2, floor2);
+}
+
+std::vector<uint32_t> sliceCut(const LightTree& t, const Slice& s, float sliceConeCos, float dmin, const ClusterOptions& o) {
+    struct Item {
+        double err;
+        uint32_t node;
+        bool operator<(const Item& b) const { return err < b.err || (err == b.err && node > b.node); }
+    };
+    std::priority_queue<Item> q;
+    std::vector<uint32_t> done;  // leaves and nodes no longer refined
+    q.push({nodeErrorBound(t.nodes[0], s, sliceConeCos, dmin), 0});
+    size_t size = 1;
+    // Estimated illumination for --error: each cut node's intensity over its squared distance to the centroid.
+    auto estimate = [&](uint32_t k) {
+        const AmcLightNode& n = t.nodes[k];
+        double d2 = 0;
+        for (int c = 0; c < 3; ++c) {
+            double g = 0.5 * (double(n.bmin[c]) + n.bmax[c]) - s.centroid[c];
+            d2 += g * g;
+        }
+        return (double(n.intensity[0]) + n.intensity[1] + n.intensity[2]) / std::max(d2, double(dmin) * dmin + 1e-12);
+    };
+    double est = estimate(0);
+    const size_t cap = o.error > 0 ? t.nodes.size() : o.clusters;
+    while (!q.empty() && size < cap) {
+        Item top = q.top();
+        const AmcLightNode& n = t.nodes[top.node];
+        if (o.error > 0 && top.err < o.error * est) break;
+        q.pop();
+        if (n.child0 == AMC_NO_CHILD) {
+            done.push_back(top.node);
+            continue;
+        }
+        est -= estimate(top.node);
+        for (uint32_t c : {n.child0, n.child1}) {
+            q.push({nodeErrorBound(t.nodes[c], s, sliceConeCos, dmin), c});
+            est += estimate(c);
+        }
+        ++size;
+    }
+    while (!q.empty()) {
+        done.push_back(q.top().node);
+        q.pop();
+    }
+    std::sort(done.begin(), done.end());
+    return done;
+}
+
+CutFile clusterLights(const VplFile& vpls, const ReceiverFile& rcv, const SliceFile& slices, const ClusterOptions& o) {
+    if (o.clusters == 0) throw UsageError("--clusters must be at least 1");
+    LightTree tree = buildLightTree(vpls.vpls, o.normalScale * rcv.sceneRadius, o.seed);
+    CutFile f;
+    f.vplsId = vpls.info.id;
+    f.slicesId = slices.info.id;
+    f.vplCount = vpls.vpls.size();
+    f.cuts.resize(slices.slices.size());
+    Progress progress("slice cuts", slices.slices.size());
+    tbb::parallel_for(size_t(0), slices.slices.size(), [&](size_t k) {
+        const Slice& s = slices.slices[k];
+        float coneCos = 1.0f;  // the slice's normal cone around its mean normal
+        for (uint32_t i : s.receivers) {
+            const float* n = rcv.receivers[i].normal;
+            coneCos = std::min(coneCos, n[0] * s.meanNormal[0] + n[1] * s.meanNormal[1] + n[2] * s.meanNormal[2]);
+        }
+        f.cuts[k] = sliceCut(tree, s, coneCos, vpls.clampDistance, o);
+        progress.add(1);
+    });
+    progress.done();
+    f.nodes = std::move(tree.nodes);
+    f.vplOrder = std::move(tree.order);
+    Json params = clusterParameters(o);
+    std::vector<InputRef> inputs = {{"vpls", vpls.info.id}, {"receivers", rcv.info.id}, {"slices", slices.info.id}};
+    f.info.id = lineageId(Kind::Cuts, params, inputIds(inputs));
+    f.info.meta = makeMeta("cluster", params, inputs);
+    return f;
+}
+
+}  // namespace amc

@@ -1,0 +1,32 @@
+// cluster: a light tree over the VPLs, built top-down, and one lightcut per slice
+// (paper sec. 4.3; Walter et al. 2005, adapted to slices).
+#pragma once
+
+#include "../../formats/files.h"
+
+namespace amc {
+
+struct ClusterOptions {
+    uint32_t clusters = 1000;  // cut size per slice (fewer only when the tree has fewer leaves)
+    float error = 0;           // > 0: refine until every bound is below error x the slice's estimated illumination
+    float normalScale = 0.1f;  // normals scaled by this x the scene radius for the principal-axis split
+    uint64_t seed = 1;         // representatives
+};
+
+Json clusterParameters(const ClusterOptions& o);
+
+struct LightTree {
+    std::vector<AmcLightNode> nodes;  // root first; children after their parent
+    std::vector<uint32_t> order;      // VPL indices; node ranges index it
+};
+LightTree buildLightTree(const std::vector<AmcVpl>& vpls, float normalScale, uint64_t seed);
+
+// Upper bound of a node's contribution over a slice, without the material term (README "cluster").
+double nodeErrorBound(const AmcLightNode& node, const Slice& slice, float sliceConeCos, float dmin);
+
+// One cut per slice.
+std::vector<uint32_t> sliceCut(const LightTree& tree, const Slice& slice, float sliceConeCos, float dmin, const ClusterOptions& o);
+
+CutFile clusterLights(const VplFile& vpls, const ReceiverFile& receivers, const SliceFile& slices, const ClusterOptions& o);
+
+}  // namespace amc

@@ -1,0 +1,102 @@
+#include "complete_vis.h"
+
+#include <condition_variable>
+#include <map>
+#include <mutex>
+
+#include <tbb/parallel_for.h>
+
+#include "../lib/cli.h"
+#include "../lib/pair_rays.h"
+
+namespace amc {
+
+const char* methodName(VisMethod m) {
+    switch (m) {
+    case VisMethod::Full: return "full";
+    }
+    return "?";
+}
+
+Json completeVisParameters(const CompleteVisOptions& o) {
+    return {{"method", methodName(o.method)}, {"keep_mask", o.keepMask}, {"seed", o.seed}};
+}
+
+void ColumnTracer::trace(const Slice& slice, uint32_t node, const uint32_t* rows, size_t n, uint8_t* out) const {
+    const AmcLightNode& rep = c_.nodes[node];
+    std::vector<glm::vec3> org(n), dir(n);
+    std::vector<float> tfar(n);
+    for (size_t k = 0; k < n; ++k) {
+        const AmcReceiver& r = r_.receivers[slice.receivers[rows[k]]];
+        if (!pairShadowRay(s_, r, rep, org[k], dir[k], tfar[k])) tfar[k] = 0;  // too short to be blocked
+    }
+    s_.occludedBatch(n, org.data(), dir.data(), tfar.data(), out);
+    for (size_t k = 0; k < n; ++k) out[k] = out[k] ? 0 : 1;
+}
+
+namespace {
+
+SliceVisibility fullSlice(const ColumnTracer& tracer, const Slice& slice, const std::vector<uint32_t>& cut, uint32_t index, bool keepMask) {
+    SliceVisibility v;
+    v.slice = index;
+    v.resize(uint32_t(slice.receivers.size()), uint32_t(cut.size()), keepMask);
+    v.receivers = slice.receivers;
+    std::vector<uint32_t> rows(v.rows);
+    for (uint32_t i = 0; i < v.rows; ++i) rows[i] = i;
+    std::vector<uint8_t> bits(v.rows);
+    for (uint32_t j = 0; j < v.cols; ++j) {
+        tracer.trace(slice, cut[j], rows.data(), rows.size(), bits.data());
+        for (uint32_t i = 0; i < v.rows; ++i) v.set(i, j, bits[i]);
+    }
+    if (keepMask) std::fill(v.mask.begin(), v.mask.end(), ~uint64_t(0));
+    if (keepMask && v.rows % 64) {
+        uint32_t W = v.wordsPerColumn();
+        for (uint32_t j = 0; j < v.cols; ++j) v.mask[size_t(j) * W + W - 1] = (uint64_t(1) << (v.rows % 64)) - 1;
+    }
+    v.stats.raysFull = uint64_t(v.rows) * v.cols;
+    v.stats.columnsFull = v.cols;
+    v.stats.finalAlpha = 1.0f;
+    return v;
+}
+
+}  // namespace
+
+VisibilityInfo visibilityInfo(const ReceiverFile& rcv, const CutFile& cuts, const Scene& scene, const CompleteVisOptions& o) {
+    VisibilityInfo info;
+    info.cutsId = cuts.info.id;
+    info.receiversId = rcv.info.id;
+    info.sliceCount = cuts.cuts.size();
+    info.receiverCount = rcv.receivers.size();
+    info.method = methodName(o.method);
+    Json params = completeVisParameters(o);
+    std::vector<InputRef> inputs = {{"scene", scene.id}, {"receivers", rcv.info.id}, {"cuts", cuts.info.id}};
+    info.info.id = lineageId(Kind::Visibility, params, inputIds(inputs));
+    info.info.meta = makeMeta("complete-vis", params, inputs);
+    uint64_t entries = 0;
+    for (const auto& c : cuts.cuts) entries += c.size();
+    return info;
+}
+
+void completeVisibility(const Scene& scene, const ReceiverFile& rcv, const SliceFile& slices,
+                        const CutFile& cuts, const CompleteVisOptions& o, const std::function<void(const SliceVisibility&)>& sink) {
+    ColumnTracer tracer(scene, rcv, cuts);
+    size_t n = slices.slices.size();
+    std::mutex m;
+    std::map<size_t, SliceVisibility> ready;  // finished slices waiting for those before them
+    size_t next = 0;
+    Progress progress("slices", n);
+    tbb::parallel_for(size_t(0), n, size_t(1), [&](size_t k) {
+        SliceVisibility v = fullSlice(tracer, slices.slices[k], cuts.cuts[k], uint32_t(k), o.keepMask);
+        std::lock_guard<std::mutex> lock(m);
+        ready.emplace(k, std::move(v));
+        while (!ready.empty() && ready.begin()->first == next) {
+            sink(ready.begin()->second);
+            ready.erase(ready.begin());
+            ++next;
+        }
+        progress.add(1);
+    });
+    progress.done();
+}
+
+}  // namespace amc

@@ -1,0 +1,18 @@
+// shade: L_i = sum_j S_ij V_ij per receiver, slice by slice as the visibility arrives.
+#pragma once
+
+#include "../../formats/files.h"
+
+namespace amc {
+
+// The light a cluster sends: its representative VPL carrying the cluster's total intensity.
+AmcVpl clusterLight(const VplFile& vpls, const AmcLightNode& node);
+
+// Adds the slice's S o V row sums into radiance (indexed by receiver), in C++ on the host.
+void shadeSliceHost(const ReceiverFile& rcv, const VplFile& vpls, const CutFile& cuts, const SliceVisibility& vis,
+                    std::vector<std::array<float, 3>>& radiance);
+
+// Checks that a visibility slice belongs to these cuts (sizes, slice index); throws naming the file.
+void checkSliceShape(const VisibilityInfo& info, const CutFile& cuts, const SliceVisibility& vis);
+
+}  // namespace amc
