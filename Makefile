@@ -51,7 +51,10 @@ CORE_OBJ := $(call obj,$(FORMAT_SRC) $(LIB_SRC))
 STAGE_LIB_OBJ := $(call obj,$(STAGE_LIB_SRC))
 PROGRAMS := $(addprefix $(BIN)/,$(STAGES))
 
-.PHONY: all deps test unit-tests render clean help
+BENCH_SRC := $(wildcard tests/bench/*.cpp)
+BENCH_PROGRAMS := $(patsubst tests/bench/%.cpp,$(BIN)/%,$(BENCH_SRC))
+
+.PHONY: all deps test unit-tests render clean help bench bench-cluster
 .DELETE_ON_ERROR:
 
 all: $(PROGRAMS) $(BIN)/unit_tests
@@ -75,6 +78,10 @@ $(foreach s,$(STAGES),$(eval $(call stage_rule,$(s))))
 $(BIN)/unit_tests: $(call obj,$(UNIT_SRC)) $(BUILD)/libamc.a
 	@mkdir -p $(@D)
 	$(CXX) $(LDFLAGS) $^ -o $@ $(LDLIBS) -lgtest -lgtest_main
+
+$(BIN)/bench_%: $(OBJ)/tests/bench/bench_%.o $(BUILD)/libamc.a
+	@mkdir -p $(@D)
+	$(CXX) $(LDFLAGS) $^ -o $@ $(LDLIBS)
 
 -include $(shell find $(OBJ) -name '*.d' 2>/dev/null)
 
@@ -104,6 +111,16 @@ test: deps
 render: deps
 	$(MAKE) --no-print-directory all
 	$(MAKE) --no-print-directory -f pipelines/render.mk render BIN=$(BIN)
+
+# ---------------------------------------------------------------------------------------------
+# Benchmarks (not part of make test): results go to bench/.
+
+bench-cluster: deps
+	$(MAKE) --no-print-directory $(BIN)/bench_cluster
+	@mkdir -p bench
+	$(BIN)/bench_cluster bench/cluster.md
+
+bench: bench-cluster
 
 clean:
 	rm -rf build build-san

@@ -4,7 +4,8 @@
 #
 #   make render [SCENE=scenes/x.gltf] [OUT=out/x] [WIDTH=] [HEIGHT=] [SPP=] [VPLS=] [SEED=] [THREADS=]
 #
-# METHOD=reference (the only one so far): every VPL with full visibility.
+# METHOD=reference: every VPL with full visibility (radiance from vpls.vpl and receivers.rcv directly).
+# METHOD=full: lightcuts with full visibility: slice, cluster, complete-vis --method full, shade.
 
 SHELL := /bin/bash
 SCENE ?= scenes/cornell-box.gltf
@@ -17,11 +18,13 @@ SPP ?= 4
 VPLS ?= 5000
 SEED ?= 1
 METHOD ?= reference
+CLUSTERS ?= 1000
+SLICE ?= 1000
 THREADS ?=
 EXPOSURE ?= 0
 
-ifneq ($(METHOD),reference)
-$(error METHOD=$(METHOD) is not available yet; use METHOD=reference)
+ifeq ($(filter $(METHOD),reference full),)
+$(error METHOD=$(METHOD) is not available; use METHOD=reference or METHOD=full)
 endif
 
 threads := $(if $(THREADS),--threads $(THREADS))
@@ -40,6 +43,10 @@ endef
 $(eval $(call stamp,vplgen,$(SCENE) $(VPLS) $(SEED)))
 $(eval $(call stamp,receivergen,$(SCENE) $(WIDTH) $(HEIGHT) $(SPP) $(SEED)))
 $(eval $(call stamp,reference,$(SCENE)))
+$(eval $(call stamp,slice,$(SLICE)))
+$(eval $(call stamp,cluster,$(CLUSTERS) $(SEED)))
+$(eval $(call stamp,complete-vis,$(SCENE) $(METHOD) $(SEED)))
+$(eval $(call stamp,shade,$(METHOD)))
 $(eval $(call stamp,combine,$(EXPOSURE)))
 
 # $(call timed,STAGE,COMMAND): runs COMMAND and keeps its wall time in $(OUT)/.STAGE.seconds.
@@ -51,12 +58,28 @@ $(OUT)/vpls.vpl: $(BIN)/vplgen $(SCENE) $(OUT)/.vplgen.params
 $(OUT)/receivers.rcv: $(BIN)/receivergen $(SCENE) $(OUT)/.receivergen.params
 	$(call timed,receivergen,$(BIN)/receivergen $(SCENE) -o $@ --width $(WIDTH) --height $(HEIGHT) --spp $(SPP) --seed $(SEED) $(threads))
 
+ifeq ($(METHOD),reference)
+timed_stages := vplgen receivergen reference
 $(OUT)/radiance.rad: $(BIN)/reference $(SCENE) $(OUT)/vpls.vpl $(OUT)/receivers.rcv $(OUT)/.reference.params
 	$(call timed,reference,$(BIN)/reference $(SCENE) $(OUT)/vpls.vpl $(OUT)/receivers.rcv -o $@ $(threads))
+else
+timed_stages := vplgen receivergen slice cluster complete-vis shade
+$(OUT)/slices.slc: $(BIN)/slice $(OUT)/receivers.rcv $(OUT)/.slice.params
+	$(call timed,slice,$(BIN)/slice $(OUT)/receivers.rcv -o $@ --size $(SLICE))
+
+$(OUT)/cuts.cut: $(BIN)/cluster $(OUT)/vpls.vpl $(OUT)/receivers.rcv $(OUT)/slices.slc $(OUT)/.cluster.params
+	$(call timed,cluster,$(BIN)/cluster $(OUT)/vpls.vpl $(OUT)/receivers.rcv $(OUT)/slices.slc -o $@ --clusters $(CLUSTERS) --seed $(SEED) $(threads))
+
+$(OUT)/vis.vis: $(BIN)/complete-vis $(SCENE) $(OUT)/receivers.rcv $(OUT)/slices.slc $(OUT)/cuts.cut $(OUT)/.complete-vis.params
+	$(call timed,complete-vis,$(BIN)/complete-vis $(SCENE) $(OUT)/receivers.rcv $(OUT)/slices.slc $(OUT)/cuts.cut -o $@ --method $(METHOD) --seed $(SEED) $(threads))
+
+$(OUT)/radiance.rad: $(BIN)/shade $(OUT)/receivers.rcv $(OUT)/vpls.vpl $(OUT)/cuts.cut $(OUT)/vis.vis $(OUT)/.shade.params
+	$(call timed,shade,$(BIN)/shade $(OUT)/receivers.rcv $(OUT)/vpls.vpl $(OUT)/cuts.cut --vis $(OUT)/vis.vis -o $@ $(threads))
+endif
 
 $(OUT)/timings.json: $(OUT)/radiance.rad
-	@printf '{' > $@; sep=; for s in vplgen receivergen reference; do \
-	  [ -f $(OUT)/.$$s.seconds ] && printf '%s"seconds_%s": %s' "$$sep" $$s "$$(cat $(OUT)/.$$s.seconds)" >> $@; sep=', '; done; \
+	@printf '{' > $@; sep=; for s in $(timed_stages); do \
+	  if [ -f $(OUT)/.$$s.seconds ]; then printf '%s"seconds_%s": %s' "$$sep" $$s "$$(cat $(OUT)/.$$s.seconds)" >> $@; sep=', '; fi; done; \
 	printf '}\n' >> $@
 
 $(OUT)/image.exr $(OUT)/image.png &: $(BIN)/combine $(OUT)/receivers.rcv $(OUT)/radiance.rad $(OUT)/timings.json $(OUT)/.combine.params

@@ -92,7 +92,10 @@ Progress::Progress(const std::string& what, uint64_t total) : p_(new Impl) {
     p_->total = total ? total : 1;
 }
 
-Progress::~Progress() { done(); }
+// Not done() here: a loop left by an exception did not finish.
+Progress::~Progress() {
+    if (!p_->finished && p_->tty && gVerbosity >= 1) fprintf(stderr, "\n");
+}
 
 void Progress::add(uint64_t n) {
     uint64_t c = p_->count += n;

@@ -1,6 +1,6 @@
 # The command-line contract of every program: --help, --version, usage errors, bad files.
 
-PROGRAMS="vplgen receivergen reference combine inspect"
+PROGRAMS="vplgen receivergen slice cluster complete-vis shade reference combine inspect"
 
 test_help_and_version_for_every_program() {
     for p in $PROGRAMS; do
@@ -19,6 +19,10 @@ test_unknown_option_is_a_usage_error() {
     expect_error 2 "^reference: error: .*--no-such-option" "$BIN/reference" "$s" v.vpl r.rcv -o x.rad --no-such-option
     expect_error 2 "^combine: error: .*--no-such-option" "$BIN/combine" r.rcv x.rad -o x.exr --no-such-option
     expect_error 2 "^inspect: error: .*--no-such-option" "$BIN/inspect" v.vpl --no-such-option
+    expect_error 2 "^slice: error: .*--no-such-option" "$BIN/slice" r.rcv -o s.slc --no-such-option
+    expect_error 2 "^cluster: error: .*--no-such-option" "$BIN/cluster" v.vpl r.rcv s.slc -o c.cut --no-such-option
+    expect_error 2 "^complete-vis: error: .*--no-such-option" "$BIN/complete-vis" "$s" r.rcv s.slc c.cut -o v.vis --no-such-option
+    expect_error 2 "^shade: error: .*--no-such-option" "$BIN/shade" r.rcv v.vpl c.cut --vis v.vis -o x.rad --no-such-option
     [ -z "$(ls)" ] || { echo "a usage error left files: $(ls)"; return 1; }
 }
 

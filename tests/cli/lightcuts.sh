@@ -1,0 +1,79 @@
+# The lightcut pipeline through the programs: slice, cluster, complete-vis --method full, shade --device host.
+
+SCENE="$ROOT/scenes/cornell-box.gltf"
+
+make_inputs() {
+    "$BIN/vplgen" "$SCENE" -o v.vpl --count 1500 -q
+    "$BIN/receivergen" "$SCENE" -o r.rcv --width 48 --height 36 -q
+    "$BIN/slice" r.rcv -o s.slc --size 400 -q
+}
+
+test_lightcuts_with_every_cluster_match_the_reference() {
+    make_inputs
+    "$BIN/cluster" v.vpl r.rcv s.slc -o c.cut --clusters 1500 -q
+    "$BIN/complete-vis" "$SCENE" r.rcv s.slc c.cut -o - -q | "$BIN/shade" r.rcv v.vpl c.cut --vis - -o lc.rad -q
+    "$BIN/reference" "$SCENE" v.vpl r.rcv -o ref.rad -q
+    "$BIN/combine" r.rcv lc.rad -o lc.exr -q
+    "$BIN/combine" r.rcv ref.rad -o ref.exr -q
+    idiff -q -fail 1e-4 -failrelative 1e-4 ref.exr lc.exr || { idiff ref.exr lc.exr; return 1; }
+}
+
+test_inspect_reports_visibility_totals() {
+    make_inputs
+    "$BIN/cluster" v.vpl r.rcv s.slc -o c.cut --clusters 100 -q
+    "$BIN/complete-vis" "$SCENE" r.rcv s.slc c.cut -o vis.vis --keep-mask -q
+    "$BIN/inspect" vis.vis --json > vis.json
+    [ "$(json_get vis.json kind)" = visibility ]
+    [ "$(json_get vis.json counts.sample_fraction)" = 1.0 ]
+    [ "$(json_get vis.json counts.rays_traced)" = "$(json_get vis.json counts.entries)" ]
+    "$BIN/inspect" s.slc c.cut > both.txt
+    grep -q "kind        slices" both.txt
+    grep -q "kind        cuts" both.txt
+}
+
+test_stage_outputs_byte_identical_on_1_and_2_threads() {
+    make_inputs
+    for t in 1 2; do
+        "$BIN/slice" r.rcv -o s$t.slc --size 400 -q
+        "$BIN/cluster" v.vpl r.rcv s.slc -o c$t.cut --clusters 200 --threads $t -q
+        "$BIN/complete-vis" "$SCENE" r.rcv s.slc c1.cut -o v$t.vis --threads $t -q
+        "$BIN/shade" r.rcv v.vpl c1.cut --vis v1.vis -o r$t.rad --threads $t -q
+    done
+    cmp s1.slc s2.slc && cmp c1.cut c2.cut && cmp v1.vis v2.vis && cmp r1.rad r2.rad
+}
+
+test_cuts_made_from_other_slices_are_refused() {
+    make_inputs
+    "$BIN/slice" r.rcv -o other.slc --size 200 -q
+    "$BIN/cluster" v.vpl r.rcv other.slc -o c.cut --clusters 50 -q
+    expect_error 1 "^complete-vis: error: c.cut: its slices does not match s.slc .*rerun cluster" \
+        "$BIN/complete-vis" "$SCENE" r.rcv s.slc c.cut -o x.vis
+    [ ! -e x.vis ]
+}
+
+test_visibility_made_from_other_cuts_is_refused() {
+    make_inputs
+    "$BIN/cluster" v.vpl r.rcv s.slc -o a.cut --clusters 50 -q
+    "$BIN/cluster" v.vpl r.rcv s.slc -o b.cut --clusters 60 -q
+    "$BIN/complete-vis" "$SCENE" r.rcv s.slc a.cut -o a.vis -q
+    expect_error 1 "^shade: error: a.vis: its cuts does not match b.cut .*rerun complete-vis" \
+        "$BIN/shade" r.rcv v.vpl b.cut --vis a.vis -o x.rad
+    [ ! -e x.rad ]
+}
+
+test_slices_of_other_receivers_are_refused() {
+    make_inputs
+    "$BIN/receivergen" "$SCENE" -o r2.rcv --width 40 --height 30 -q
+    expect_error 1 "^cluster: error: s.slc: its receivers does not match r2.rcv" "$BIN/cluster" v.vpl r2.rcv s.slc -o x.cut
+    [ ! -e x.cut ]
+}
+
+test_truncated_visibility_stream_is_refused() {
+    make_inputs
+    "$BIN/cluster" v.vpl r.rcv s.slc -o c.cut --clusters 50 -q
+    "$BIN/complete-vis" "$SCENE" r.rcv s.slc c.cut -o v.vis -q
+    size=$(stat -c %s v.vis)
+    head -c $((size / 2)) v.vis > half.vis
+    expect_error 1 "^shade: error: <stdin>: offset [0-9]+: truncated" sh -c "cat half.vis | '$BIN/shade' r.rcv v.vpl c.cut --vis - -o x.rad -q"
+    [ ! -e x.rad ]
+}

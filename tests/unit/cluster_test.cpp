@@ -1,0 +1,196 @@
+// slice and cluster: partition properties, light tree invariants, representatives drawn by
+// intensity, and lightcut images converging to the brute-force reference.
+#include <cmath>
+#include <map>
+#include <set>
+
+#include <gtest/gtest.h>
+
+#include "stages/cluster/cluster.h"
+#include "stages/combine/combine.h"
+#include "stages/complete-vis/complete_vis.h"
+#include "stages/lib/cli.h"
+#include "stages/receivergen/receivergen.h"
+#include "stages/reference/reference.h"
+#include "stages/shade/shade.h"
+#include "stages/slice/slice.h"
+#include "stages/vplgen/vplgen.h"
+
+using namespace amc;
+
+namespace {
+
+struct Cornell {
+    std::unique_ptr<Scene> scene = loadScene("scenes/cornell-box.gltf");
+    VplFile vpls;
+    ReceiverFile rcv;
+    Cornell(uint64_t count, uint32_t w, uint32_t h, uint32_t spp) {
+        gVerbosity = 0;
+        VplgenOptions vo;
+        vo.count = count;
+        vpls = generateVpls(*scene, vo);
+        ReceivergenOptions ro;
+        ro.width = w;
+        ro.height = h;
+        ro.spp = spp;
+        rcv = generateReceivers(*scene, ro);
+    }
+    Image lightcut(uint32_t clusters, uint32_t sliceSize = 1000) const {
+        SliceOptions so;
+        so.size = sliceSize;
+        SliceFile slices = sliceReceivers(rcv, so);
+        ClusterOptions co;
+        co.clusters = clusters;
+        CutFile cuts = clusterLights(vpls, rcv, slices, co);
+        RadianceFile rad;
+        rad.receiversId = rcv.info.id;
+        rad.radiance.assign(rcv.receivers.size(), {0, 0, 0});
+        completeVisibility(*scene, rcv, slices, cuts, CompleteVisOptions{},
+                           [&](const SliceVisibility& v) { shadeSliceHost(rcv, vpls, cuts, v, rad.radiance); });
+        return combineImage(rcv, rad);
+    }
+    Image reference() const { return combineImage(rcv, renderReference(*scene, vpls, rcv)); }
+};
+
+double rmseGamma(const Image& a, const Image& b) {
+    double s = 0;
+    for (size_t i = 0; i < a.rgb.size(); ++i) {
+        double x = std::pow(std::max(0.0f, a.rgb[i]), 1 / 2.2), y = std::pow(std::max(0.0f, b.rgb[i]), 1 / 2.2);
+        s += (x - y) * (x - y);
+    }
+    return std::sqrt(s / a.rgb.size());
+}
+
+}  // namespace
+
+TEST(Slice, PartitionSizeAndCoherence) {
+    Cornell c(100, 160, 120, 1);
+    SliceOptions so;
+    so.size = 300;
+    SliceFile f = sliceReceivers(c.rcv, so);
+    std::vector<int> seen(c.rcv.receivers.size(), 0);
+    double meanSpread = 0;
+    for (const Slice& s : f.slices) {
+        ASSERT_LE(s.receivers.size(), 300u);
+        ASSERT_FALSE(s.receivers.empty());
+        double d = 0;
+        for (uint32_t i : s.receivers) {
+            seen[i]++;
+            const float* p = c.rcv.receivers[i].pos;
+            d += std::sqrt(std::pow(p[0] - s.centroid[0], 2) + std::pow(p[1] - s.centroid[1], 2) + std::pow(p[2] - s.centroid[2], 2));
+            for (int k = 0; k < 3; ++k) {
+                EXPECT_GE(p[k], s.bmin[k]);
+                EXPECT_LE(p[k], s.bmax[k]);
+            }
+        }
+        meanSpread += d / s.receivers.size();
+    }
+    meanSpread /= f.slices.size();
+    for (size_t i = 0; i < seen.size(); ++i) {
+        bool bg = c.rcv.receivers[i].flags & AMC_RCV_BACKGROUND;
+        ASSERT_EQ(seen[i], bg ? 0 : 1) << "receiver " << i;
+    }
+    // Coherent slices: receivers sit far closer to their centroid than the scene is large
+    // (under a tenth of the scene's bounding-sphere diameter).
+    EXPECT_LT(meanSpread, 0.1 * 2 * c.rcv.sceneRadius) << "mean distance to the centroid " << meanSpread;
+    // Consecutive receivers of a slice are close: the order follows the kd-tree.
+    double step = 0;
+    size_t steps = 0;
+    for (const Slice& s : f.slices)
+        for (size_t k = 1; k < s.receivers.size(); ++k) {
+            const float* a = c.rcv.receivers[s.receivers[k - 1]].pos;
+            const float* b = c.rcv.receivers[s.receivers[k]].pos;
+            step += std::sqrt(std::pow(a[0] - b[0], 2) + std::pow(a[1] - b[1], 2) + std::pow(a[2] - b[2], 2));
+            ++steps;
+        }
+    EXPECT_LT(step / steps, 0.5 * meanSpread);
+}
+
+TEST(Cluster, TreeInvariantsAndCutsCoverEveryVpl) {
+    Cornell c(5000, 48, 36, 1);
+    SliceOptions so;
+    so.size = 200;
+    SliceFile slices = sliceReceivers(c.rcv, so);
+    ClusterOptions co;
+    co.clusters = 300;
+    CutFile f = clusterLights(c.vpls, c.rcv, slices, co);
+    ASSERT_EQ(f.nodes.size(), 2 * c.vpls.vpls.size() - 1);
+    std::vector<int> inLeaf(c.vpls.vpls.size(), 0);
+    for (size_t k = 0; k < f.nodes.size(); ++k) {
+        const AmcLightNode& n = f.nodes[k];
+        if (n.child0 == AMC_NO_CHILD) {
+            ASSERT_EQ(n.vplCount, 1u);
+            inLeaf[f.vplOrder[n.firstVpl]]++;
+            continue;
+        }
+        const AmcLightNode& a = f.nodes[n.child0];
+        const AmcLightNode& b = f.nodes[n.child1];
+        for (int ch = 0; ch < 3; ++ch)
+            EXPECT_NEAR(n.intensity[ch], a.intensity[ch] + b.intensity[ch], 1e-5 * n.intensity[ch] + 1e-12);
+        EXPECT_EQ(n.vplCount, a.vplCount + b.vplCount);
+        EXPECT_EQ(a.firstVpl, n.firstVpl);
+        EXPECT_EQ(b.firstVpl, n.firstVpl + a.vplCount);
+        // The representative is one of the node's VPLs.
+        bool found = false;
+        for (uint32_t i = n.firstVpl; i < n.firstVpl + n.vplCount && !found; ++i) found = f.vplOrder[i] == n.representative;
+        EXPECT_TRUE(found) << "node " << k;
+    }
+    for (int x : inLeaf) ASSERT_EQ(x, 1);
+    ASSERT_EQ(f.cuts.size(), slices.slices.size());
+    for (const auto& cut : f.cuts) {
+        EXPECT_EQ(cut.size(), 300u);
+        std::vector<int> cover(c.vpls.vpls.size(), 0);
+        for (uint32_t id : cut)
+            for (uint32_t i = f.nodes[id].firstVpl; i < f.nodes[id].firstVpl + f.nodes[id].vplCount; ++i) cover[f.vplOrder[i]]++;
+        for (int x : cover) ASSERT_EQ(x, 1);
+    }
+}
+
+// The root's representative is VPL j with probability intensity_j / total.
+TEST(Cluster, RepresentativeDrawnInProportionToIntensity) {
+    std::vector<AmcVpl> vpls(8);
+    double total = 0;
+    for (int i = 0; i < 8; ++i) {
+        memset(&vpls[i], 0, sizeof(AmcVpl));
+        vpls[i].kind = AMC_VPL_SURFACE;
+        vpls[i].pos[0] = float(i);
+        vpls[i].pos[1] = float(i * i % 5);
+        vpls[i].normal[2] = 1;
+        vpls[i].power[0] = vpls[i].power[1] = vpls[i].power[2] = float(i + 1);
+        total += 3 * (i + 1);
+    }
+    std::vector<int> hits(8, 0);
+    const int N = 20000;
+    for (int s = 0; s < N; ++s) hits[buildLightTree(vpls, 1.0f, uint64_t(s)).nodes[0].representative]++;
+    for (int i = 0; i < 8; ++i) {
+        double p = 3 * (i + 1) / total;
+        EXPECT_NEAR(hits[i], p * N, 5 * std::sqrt(N * p * (1 - p))) << "VPL " << i;
+    }
+}
+
+TEST(Cluster, AllClustersEqualsTheReference) {
+    Cornell c(2000, 48, 36, 1);
+    Image ref = c.reference();
+    Image lc = c.lightcut(2000, 300);
+    double num = 0, den = 0, worst = 0;
+    for (size_t i = 0; i < ref.rgb.size(); ++i) {
+        num += std::fabs(lc.rgb[i] - ref.rgb[i]);
+        den += std::fabs(ref.rgb[i]);
+        worst = std::max(worst, std::fabs(double(lc.rgb[i]) - ref.rgb[i]) / std::max(1e-3, double(ref.rgb[i])));
+    }
+    EXPECT_LT(num / den, 1e-5) << "relative L1 difference";
+    EXPECT_LT(worst, 1e-4) << "worst pixel relative difference";
+}
+
+TEST(Cluster, LightcutErrorFallsWithClusters) {
+    Cornell c(100000, 64, 48, 1);
+    Image ref = c.reference();
+    double e250 = rmseGamma(c.lightcut(250), ref), e1000 = rmseGamma(c.lightcut(1000), ref), e4000 = rmseGamma(c.lightcut(4000), ref);
+    RecordProperty("rmse_250", std::to_string(e250));
+    RecordProperty("rmse_1000", std::to_string(e1000));
+    RecordProperty("rmse_4000", std::to_string(e4000));
+    EXPECT_GT(e250, e1000);
+    EXPECT_GT(e1000, e4000);
+    EXPECT_LT(e1000, 0.01);
+    std::printf("lightcut RMSE (gamma 1/2.2) against the reference: 250: %.5f, 1000: %.5f, 4000: %.5f\n", e250, e1000, e4000);
+}
