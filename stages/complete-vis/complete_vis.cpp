@@ -14,18 +14,40 @@ namespace amc {
 const char* methodName(VisMethod m) {
     switch (m) {
     case VisMethod::Full: return "full";
+    case VisMethod::Bamc: return "bamc";
     }
     return "?";
 }
 
+bool parseMethod(const std::string& name, VisMethod* out) {
+    for (VisMethod m : {VisMethod::Bamc, VisMethod::Full})
+        if (name == methodName(m)) {
+            *out = m;
+            return true;
+        }
+    return false;
+}
+
 Json completeVisParameters(const CompleteVisOptions& o) {
-    return {{"method", methodName(o.method)}, {"keep_mask", o.keepMask}, {"seed", o.seed}};
+    Json p = {{"method", methodName(o.method)}, {"keep_mask", o.keepMask}, {"seed", o.seed}};
+    if (o.method == VisMethod::Bamc) {
+        p["alpha"] = o.bamc.alpha;
+        p["beta"] = o.bamc.beta;
+        p["omega"] = o.bamc.omega;
+        p["sampling"] = o.bamc.importance ? "importance" : "uniform";
+        p["rate"] = !o.bamc.adaptive ? "static" : o.bamc.decay ? "decay" : "adaptive";
+        p["match"] = o.bamc.nearestMatch ? "nearest" : "random";
+    }
+    return p;
 }
 
 void ColumnTracer::trace(const Slice& slice, uint32_t node, const uint32_t* rows, size_t n, uint8_t* out) const {
     const AmcLightNode& rep = c_.nodes[node];
-    std::vector<glm::vec3> org(n), dir(n);
-    std::vector<float> tfar(n);
+    thread_local std::vector<glm::vec3> org, dir;
+    thread_local std::vector<float> tfar;
+    org.resize(n);
+    dir.resize(n);
+    tfar.resize(n);
     for (size_t k = 0; k < n; ++k) {
         const AmcReceiver& r = r_.receivers[slice.receivers[rows[k]]];
         if (!pairShadowRay(s_, r, rep, org[k], dir[k], tfar[k])) tfar[k] = 0;  // too short to be blocked
@@ -59,6 +81,39 @@ SliceVisibility fullSlice(const ColumnTracer& tracer, const Slice& slice, const 
     return v;
 }
 
+SliceVisibility bamcSlice(const ColumnTracer& tracer, const CutFile& cuts, const Slice& slice, const std::vector<uint32_t>& cut,
+                          uint32_t index, const CompleteVisOptions& o) {
+    SliceVisibility v;
+    v.slice = index;
+    v.resize(uint32_t(slice.receivers.size()), uint32_t(cut.size()), o.keepMask);
+    v.receivers = slice.receivers;
+    // Columns grouped by the octant of the direction from the slice centroid to the
+    // representative; brightest first.
+    std::vector<uint8_t> groups(v.cols);
+    std::vector<uint32_t> order(v.cols);
+    for (uint32_t j = 0; j < v.cols; ++j) {
+        const AmcLightNode& n = cuts.nodes[cut[j]];
+        uint8_t g = 0;
+        for (int c = 0; c < 3; ++c) g |= uint8_t(n.repPos[c] - slice.centroid[c] > 0 ? 1 << c : 0);
+        groups[j] = g;
+        order[j] = j;
+    }
+    auto bright = [&](uint32_t j) {
+        const float* I = cuts.nodes[cut[j]].intensity;
+        return double(I[0]) + I[1] + I[2];
+    };
+    std::sort(order.begin(), order.end(), [&](uint32_t a, uint32_t b) {
+        double ba = bright(a), bb = bright(b);
+        return ba > bb || (ba == bb && a < b);
+    });
+    ColumnOracle oracle = [&](uint32_t j, const uint32_t* rows, size_t n, uint8_t* out) { tracer.trace(slice, cut[j], rows, n, out); };
+    std::vector<std::array<float, 3>> positions(v.cols);
+    for (uint32_t j = 0; j < v.cols; ++j)
+        for (int c = 0; c < 3; ++c) positions[j][c] = cuts.nodes[cut[j]].repPos[c];
+    completeBamc(v.rows, v.cols, groups, order, o.bamc, o.seed, index, oracle, v, positions);
+    return v;
+}
+
 }  // namespace
 
 VisibilityInfo visibilityInfo(const ReceiverFile& rcv, const CutFile& cuts, const Scene& scene, const CompleteVisOptions& o) {
@@ -86,7 +141,8 @@ void completeVisibility(const Scene& scene, const ReceiverFile& rcv, const Slice
     size_t next = 0;
     Progress progress("slices", n);
     tbb::parallel_for(size_t(0), n, size_t(1), [&](size_t k) {
-        SliceVisibility v = fullSlice(tracer, slices.slices[k], cuts.cuts[k], uint32_t(k), o.keepMask);
+        SliceVisibility v = o.method == VisMethod::Full ? fullSlice(tracer, slices.slices[k], cuts.cuts[k], uint32_t(k), o.keepMask)
+                                                        : bamcSlice(tracer, cuts, slices.slices[k], cuts.cuts[k], uint32_t(k), o);
         std::lock_guard<std::mutex> lock(m);
         ready.emplace(k, std::move(v));
         while (!ready.empty() && ready.begin()->first == next) {

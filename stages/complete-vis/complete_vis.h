@@ -5,18 +5,21 @@
 
 #include "../../formats/files.h"
 #include "../lib/scene.h"
+#include "bamc.h"
 
 namespace amc {
 
-enum class VisMethod { Full };
+enum class VisMethod { Bamc, Full };
 
 struct CompleteVisOptions {
-    VisMethod method = VisMethod::Full;
+    VisMethod method = VisMethod::Bamc;
+    BamcOptions bamc;
     bool keepMask = false;
     uint64_t seed = 1;
 };
 
 Json completeVisParameters(const CompleteVisOptions& o);
+bool parseMethod(const std::string& name, VisMethod* out);
 const char* methodName(VisMethod m);
 
 // Traces V_ij for the given rows of one column: receiver rows[k] of the slice toward the

@@ -6,7 +6,7 @@
 int main(int argc, char** argv) {
     amc::StageCli cli("complete-vis", "Compute each slice's boolean visibility matrix (receivers x clusters of its cut).");
     amc::CompleteVisOptions o;
-    std::string scene, rcvPath, slcPath, cutPath, output, method = "full";
+    std::string scene, rcvPath, slcPath, cutPath, output, method = "bamc", sampling = "importance", rate = "decay", match = "nearest";
     // required
     cli.app.add_option("SCENE", scene, "glTF 2.0 scene")->required();
     cli.app.add_option("RECEIVERS", rcvPath, "Receiver file (receivergen)")->required();
@@ -14,12 +14,28 @@ int main(int argc, char** argv) {
     cli.app.add_option("CUTS", cutPath, "Cut file (cluster)")->required();
     cli.app.add_option("-o,--output", output, "Output visibility file ('-': stdout, streamed slice by slice)")->required();
     // optional
-    cli.app.add_option("--method", method, "full: every entry traced")->capture_default_str()->check(CLI::IsMember({"full"}));
+    cli.app.add_option("--method", method, "bamc: Boolean Adaptive Matrix Completion; full: every entry traced")
+        ->capture_default_str()->check(CLI::IsMember({"bamc", "full"}));
+    cli.app.add_option("--alpha", o.bamc.alpha, "Initial row sample rate")->capture_default_str()->check(CLI::Range(1e-6, 1.0));
+    cli.app.add_option("--beta", o.bamc.beta, "Verification rate and alpha's step on a failure")->capture_default_str()->check(CLI::Range(0.0, 1.0));
+    cli.app.add_option("--omega", o.bamc.omega, "Largest alpha")->capture_default_str()->check(CLI::Range(1e-6, 1.0));
+    cli.app.add_option("--sampling", sampling, "Row sampling: importance (Algorithm 3) or uniform")
+        ->capture_default_str()->check(CLI::IsMember({"importance", "uniform"}));
+    cli.app.add_option("--rate", rate, "Row rate: adaptive (raised on a failed verification, the paper), decay (also lowered by beta/8 after each verified match) or static")
+        ->capture_default_str()->check(CLI::IsMember({"adaptive", "decay", "static"}));
+    cli.app.add_option("--match", match, "Among several matching basis columns: random (the paper) or nearest (the one whose light is closest)")
+        ->capture_default_str()->check(CLI::IsMember({"random", "nearest"}));
     cli.app.add_flag("--keep-mask", o.keepMask, "Also store which entries were traced");
     cli.addSeed();
     cli.addThreads();
     return cli.run(argc, argv, [&] {
         o.seed = cli.seed;
+        amc::parseMethod(method, &o.method);
+        o.bamc.importance = sampling == "importance";
+        o.bamc.adaptive = rate != "static";
+        o.bamc.decay = rate == "decay";
+        o.bamc.nearestMatch = match == "nearest";
+        if (o.bamc.omega < o.bamc.alpha) throw amc::UsageError("--omega must be at least --alpha");
         int stdinCount = (rcvPath == "-") + (slcPath == "-") + (cutPath == "-");
         if (stdinCount > 1) throw amc::UsageError("only one input can be read from stdin");
         amc::detail("parameters " + amc::completeVisParameters(o).dump());

@@ -11,4 +11,8 @@ namespace amc {
 Json inspectFile(const std::string& path);
 std::string inspectText(const Json& report);
 
+// Fraction of entries that differ between two visibility files of the same slices and cuts:
+// {"mismatch_fraction": f, "entries": n, "mismatches": m, "slices": [{"slice", "mismatch_fraction"}...]}.
+Json diffVisibility(const std::string& a, const std::string& b);
+
 }  // namespace amc

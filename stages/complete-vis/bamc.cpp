@@ -1,0 +1,211 @@
+#include "bamc.h"
+
+#include <algorithm>
+#include <cmath>
+#include <numeric>
+
+#include "../lib/sampling.h"
+
+namespace amc {
+
+void updateRowDistribution(std::vector<double>& d, const std::vector<uint8_t>& col) {
+    size_t n = col.size();
+    if (!n) return;
+    size_t runs = 1;
+    for (size_t i = 1; i < n; ++i) runs += col[i] != col[i - 1];
+    size_t start = 0;
+    for (size_t i = 1; i <= n; ++i)
+        if (i == n || col[i] != col[i - 1]) {
+            double w = 1.0 / (double(runs) * double(i - start));
+            for (size_t k = start; k < i; ++k) d[k] += w;
+            start = i;
+        }
+}
+
+namespace {
+
+// k distinct rows drawn from the distribution with cumulative weights cdf (cdf.size() = rows + 1)
+// without replacement: draws with replacement, rejecting repeats; increasing row order.
+void sampleRows(const std::vector<double>& cdf, uint32_t k, Rng& rng, std::vector<uint8_t>& taken, std::vector<uint32_t>& out) {
+    size_t n = cdf.size() - 1;
+    out.clear();
+    double total = cdf.back();
+    size_t attempts = 0;
+    while (out.size() < k) {
+        uint32_t i;
+        if (++attempts < 64 * size_t(k) + 1024) {
+            double t = double(rng.uniform()) * total;
+            i = uint32_t(std::upper_bound(cdf.begin() + 1, cdf.end(), t) - (cdf.begin() + 1));
+            if (i >= n) i = uint32_t(n - 1);
+        } else {
+            i = rng.below(uint32_t(n));  // a distribution too peaked to give k distinct rows quickly
+        }
+        if (taken[i]) continue;
+        taken[i] = 1;
+        out.push_back(i);
+    }
+    std::sort(out.begin(), out.end());
+}
+
+// k distinct rows uniformly among those not yet taken (taken is updated), increasing order.
+void sampleUniform(uint32_t rows, uint32_t k, Rng& rng, std::vector<uint8_t>& taken, std::vector<uint32_t>& out) {
+    out.clear();
+    uint32_t free = 0;
+    for (uint32_t i = 0; i < rows && free < k + 1; ++i) free += !taken[i];
+    if (free <= k) {  // (nearly) every free row: take them all
+        for (uint32_t i = 0; i < rows; ++i)
+            if (!taken[i]) {
+                taken[i] = 1;
+                out.push_back(i);
+            }
+        return;
+    }
+    while (out.size() < k) {
+        uint32_t i = rng.below(rows);
+        if (taken[i]) continue;
+        taken[i] = 1;
+        out.push_back(i);
+    }
+    std::sort(out.begin(), out.end());
+}
+
+}  // namespace
+
+void completeBamc(uint32_t rows, uint32_t /*cols*/, const std::vector<uint8_t>& groups, const std::vector<uint32_t>& order,
+                  const BamcOptions& o, uint64_t seed, uint64_t stream, const ColumnOracle& oracle, SliceVisibility& v,
+                  const std::vector<std::array<float, 3>>& positions) {
+    const bool nearest = o.nearestMatch && !positions.empty();
+    Rng rng(seed, stream);
+    float alpha = o.alpha;
+    const bool keepMask = !v.mask.empty();
+    const uint32_t W = v.wordsPerColumn();
+    struct Group {
+        std::vector<std::vector<uint8_t>> basis;  // fully sampled columns
+        std::vector<uint32_t> basisColumn;        // the column each came from
+        std::vector<double> d;                    // row distribution
+        std::vector<double> cdf;                  // its running sums, rebuilt when d changes
+        void rebuild() {
+            cdf.assign(d.size() + 1, 0.0);
+            for (size_t i = 0; i < d.size(); ++i) cdf[i + 1] = cdf[i] + d[i];
+        }
+    };
+    std::vector<Group> gs(9);
+    std::vector<uint8_t> col(rows), traced(rows), buf(rows);
+    std::vector<uint32_t> omega, pi, rest;
+    std::vector<uint8_t> sampled;
+
+    auto markTraced = [&](uint32_t j, uint32_t i) {
+        if (keepMask) v.mask[size_t(j) * W + i / 64] |= uint64_t(1) << (i % 64);
+    };
+    auto storeColumn = [&](uint32_t j) {
+        for (uint32_t i = 0; i < rows; ++i) v.set(i, j, col[i]);
+    };
+    // Traces every row of column j not yet traced, completing col; returns the rays.
+    auto fullySample = [&](uint32_t j) {
+        rest.clear();
+        for (uint32_t i = 0; i < rows; ++i)
+            if (!traced[i]) rest.push_back(i);
+        oracle(j, rest.data(), rest.size(), buf.data());
+        for (size_t k = 0; k < rest.size(); ++k) {
+            col[rest[k]] = buf[k];
+            traced[rest[k]] = 1;
+            markTraced(j, rest[k]);
+        }
+        return uint64_t(rest.size());
+    };
+
+    for (uint32_t j : order) {
+        Group& g = gs[groups[j]];
+        if (g.d.empty()) {
+            g.d.assign(rows, 1.0 / rows);
+            g.rebuild();
+        }
+        std::fill(traced.begin(), traced.end(), 0);
+        if (g.basis.empty()) {
+            // A group's first column is sampled fully.
+            v.stats.raysFull += fullySample(j);
+            v.stats.columnsFull++;
+        } else {
+            uint32_t k = std::min<uint32_t>(rows, uint32_t(std::ceil(double(alpha) * rows)));
+            if (o.importance) sampleRows(g.cdf, k, rng, traced, omega);
+            else sampleUniform(rows, k, rng, traced, omega);
+            sampled.resize(omega.size());
+            oracle(j, omega.data(), omega.size(), sampled.data());
+            v.stats.raysSampled += omega.size();
+            for (size_t q = 0; q < omega.size(); ++q) {
+                col[omega[q]] = sampled[q];
+                markTraced(j, omega[q]);
+            }
+            // Boolean match (sec. 4.5.1): a basis column, or its complement, equal on the sampled rows.
+            std::vector<std::pair<uint32_t, uint8_t>> matches;  // (basis index, complemented)
+            for (uint32_t b = 0; b < g.basis.size(); ++b) {
+                const std::vector<uint8_t>& q = g.basis[b];
+                bool same = true, comp = true;
+                for (size_t t = 0; t < omega.size() && (same || comp); ++t) {
+                    uint8_t x = q[omega[t]];
+                    same &= x == sampled[t];
+                    comp &= x != sampled[t];
+                }
+                if (same) matches.push_back({b, 0});
+                else if (comp) matches.push_back({b, 1});
+            }
+            bool full = matches.empty();
+            if (!full) {
+                size_t pick = 0;
+                if (matches.size() > 1 && nearest) {
+                    auto dist = [&](uint32_t b) {
+                        const auto& p = positions[g.basisColumn[b]];
+                        const auto& q = positions[j];
+                        return (p[0] - q[0]) * (p[0] - q[0]) + (p[1] - q[1]) * (p[1] - q[1]) + (p[2] - q[2]) * (p[2] - q[2]);
+                    };
+                    for (size_t t = 1; t < matches.size(); ++t)
+                        if (dist(matches[t].first) < dist(matches[pick].first)) pick = t;
+                } else if (matches.size() > 1) {
+                    pick = rng.below(uint32_t(matches.size()));
+                }
+                auto m = matches[pick];
+                const std::vector<uint8_t>& q = g.basis[m.first];
+                for (uint32_t i = 0; i < rows; ++i) col[i] = m.second ? !q[i] : q[i];
+                for (size_t t = 0; t < omega.size(); ++t) col[omega[t]] = sampled[t];
+                // Verification (Algorithm 4): beta x rows uniform rows disjoint from the sampled ones.
+                uint32_t kv = uint32_t(std::ceil(double(o.beta) * rows));
+                sampleUniform(rows, kv, rng, traced, pi);
+                std::vector<uint8_t> check(pi.size());
+                oracle(j, pi.data(), pi.size(), check.data());
+                v.stats.raysVerification += pi.size();
+                bool ok = true;
+                for (size_t t = 0; t < pi.size(); ++t) {
+                    ok &= col[pi[t]] == check[t];
+                    col[pi[t]] = check[t];  // traced entries keep their traced values
+                    markTraced(j, pi[t]);
+                }
+                if (ok) {
+                    v.stats.matches++;
+                    if (o.adaptive && o.decay) alpha = std::max(o.alpha, alpha - o.beta / 8);
+                }
+                else {
+                    v.stats.verificationFailures++;
+                    if (o.adaptive) alpha = std::min(alpha + o.beta, o.omega);
+                    full = true;
+                }
+            }
+            if (full) {
+                v.stats.raysFull += fullySample(j);
+                v.stats.columnsFull++;
+            } else {
+                storeColumn(j);
+                continue;
+            }
+        }
+        storeColumn(j);
+        g.basis.push_back(col);
+        g.basisColumn.push_back(j);
+        if (o.importance) {
+            updateRowDistribution(g.d, col);
+            g.rebuild();
+        }
+    }
+    v.stats.finalAlpha = alpha;
+}
+
+}  // namespace amc

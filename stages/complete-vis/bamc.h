@@ -1,0 +1,40 @@
+// Boolean Adaptive Matrix Completion of one slice's visibility matrix (paper sec. 4.4-4.5,
+// Algorithms 2-4; DESIGN.md sec. 4).
+#pragma once
+
+#include <array>
+#include <cstdint>
+#include <functional>
+#include <vector>
+
+#include "../../formats/files.h"
+
+namespace amc {
+
+struct BamcOptions {
+    float alpha = 0.025f;  // initial row sample rate
+    float beta = 0.025f;   // verification rate, and the step alpha grows by on a failure
+    float omega = 0.4f;    // the most alpha grows to
+    bool importance = true;  // Algorithm 3 row distribution; false: uniform rows
+    bool adaptive = true;    // raise alpha on a failed verification; false: static rate
+    bool decay = true;       // adaptive, and lower alpha by beta/8 after each verified match (not below its start)
+    bool nearestMatch = true;   // among several matches take the basis column whose light is nearest
+                                // (positions given); false: one at random, as the paper does
+};
+
+// Traces entries of one column: out[k] = V(rows[k], col), 1 when visible.
+using ColumnOracle = std::function<void(uint32_t col, const uint32_t* rows, size_t n, uint8_t* out)>;
+
+// Completes a rows x cols matrix. groups[j] is column j's group (octant); order[] lists the
+// columns brightest first (each group is processed in this order). Fills v.bits, v.stats and,
+// when v.mask is sized, the traced entries. rng draws from (seed, slice).
+// positions: each column's light position (used by nearestMatch; may be empty otherwise).
+void completeBamc(uint32_t rows, uint32_t cols, const std::vector<uint8_t>& groups, const std::vector<uint32_t>& order,
+                  const BamcOptions& o, uint64_t seed, uint64_t stream, const ColumnOracle& oracle, SliceVisibility& v,
+                  const std::vector<std::array<float, 3>>& positions = {});
+
+// Algorithm 3: adds to d the run-based weights of a fully sampled column (runs of equal
+// consecutive values each get total weight 1/runs, spread evenly over their rows).
+void updateRowDistribution(std::vector<double>& d, const std::vector<uint8_t>& column);
+
+}  // namespace amc
