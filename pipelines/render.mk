@@ -6,6 +6,7 @@
 #
 # METHOD=reference: every VPL with full visibility (radiance from vpls.vpl and receivers.rcv directly).
 # METHOD=full: lightcuts with full visibility: slice, cluster, complete-vis --method full, shade.
+# METHOD=bamc: the same with visibility completed by Boolean Adaptive Matrix Completion.
 
 SHELL := /bin/bash
 SCENE ?= scenes/cornell-box.gltf
@@ -15,16 +16,16 @@ BIN ?= build/bin
 WIDTH ?= 200
 HEIGHT ?= 150
 SPP ?= 4
-VPLS ?= 5000
+VPLS ?= 100000
 SEED ?= 1
-METHOD ?= reference
+METHOD ?= bamc
 CLUSTERS ?= 1000
 SLICE ?= 1000
 THREADS ?=
 EXPOSURE ?= 0
 
-ifeq ($(filter $(METHOD),reference full),)
-$(error METHOD=$(METHOD) is not available; use METHOD=reference or METHOD=full)
+ifeq ($(filter $(METHOD),reference full bamc),)
+$(error METHOD=$(METHOD) is not available; use METHOD=bamc, full or reference)
 endif
 
 threads := $(if $(THREADS),--threads $(THREADS))

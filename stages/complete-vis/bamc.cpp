@@ -71,6 +71,10 @@ void sampleUniform(uint32_t rows, uint32_t k, Rng& rng, std::vector<uint8_t>& ta
 
 }  // namespace
 
+void drawRows(const std::vector<double>& cdf, uint32_t k, Rng& rng, std::vector<uint8_t>& taken, std::vector<uint32_t>& out) {
+    sampleRows(cdf, k, rng, taken, out);
+}
+
 void completeBamc(uint32_t rows, uint32_t /*cols*/, const std::vector<uint8_t>& groups, const std::vector<uint32_t>& order,
                   const BamcOptions& o, uint64_t seed, uint64_t stream, const ColumnOracle& oracle, SliceVisibility& v,
                   const std::vector<std::array<float, 3>>& positions) {

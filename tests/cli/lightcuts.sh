@@ -11,7 +11,7 @@ make_inputs() {
 test_lightcuts_with_every_cluster_match_the_reference() {
     make_inputs
     "$BIN/cluster" v.vpl r.rcv s.slc -o c.cut --clusters 1500 -q
-    "$BIN/complete-vis" "$SCENE" r.rcv s.slc c.cut -o - -q | "$BIN/shade" r.rcv v.vpl c.cut --vis - -o lc.rad -q
+    "$BIN/complete-vis" "$SCENE" r.rcv s.slc c.cut -o - --method full -q | "$BIN/shade" r.rcv v.vpl c.cut --vis - -o lc.rad -q
     "$BIN/reference" "$SCENE" v.vpl r.rcv -o ref.rad -q
     "$BIN/combine" r.rcv lc.rad -o lc.exr -q
     "$BIN/combine" r.rcv ref.rad -o ref.exr -q
@@ -21,7 +21,7 @@ test_lightcuts_with_every_cluster_match_the_reference() {
 test_inspect_reports_visibility_totals() {
     make_inputs
     "$BIN/cluster" v.vpl r.rcv s.slc -o c.cut --clusters 100 -q
-    "$BIN/complete-vis" "$SCENE" r.rcv s.slc c.cut -o vis.vis --keep-mask -q
+    "$BIN/complete-vis" "$SCENE" r.rcv s.slc c.cut -o vis.vis --keep-mask --method full -q
     "$BIN/inspect" vis.vis --json > vis.json
     [ "$(json_get vis.json kind)" = visibility ]
     [ "$(json_get vis.json counts.sample_fraction)" = 1.0 ]
@@ -76,4 +76,20 @@ test_truncated_visibility_stream_is_refused() {
     head -c $((size / 2)) v.vis > half.vis
     expect_error 1 "^shade: error: <stdin>: offset [0-9]+: truncated" sh -c "cat half.vis | '$BIN/shade' r.rcv v.vpl c.cut --vis - -o x.rad -q"
     [ ! -e x.rad ]
+}
+
+test_bamc_byte_identical_on_1_and_2_threads_and_diff() {
+    make_inputs
+    "$BIN/cluster" v.vpl r.rcv s.slc -o c.cut --clusters 300 -q
+    "$BIN/complete-vis" "$SCENE" r.rcv s.slc c.cut -o b1.vis --threads 1 -q
+    "$BIN/complete-vis" "$SCENE" r.rcv s.slc c.cut -o b2.vis --threads 2 -q
+    cmp b1.vis b2.vis
+    "$BIN/complete-vis" "$SCENE" r.rcv s.slc c.cut -o full.vis --method full -q
+    "$BIN/inspect" --diff full.vis b1.vis --json > d.json
+    python3 -c 'import json,sys; d=json.load(open("d.json")); f=d["mismatch_fraction"]; sys.exit(0 if 0 <= f < 0.01 and len(d["slices"]) > 0 else 1)'
+    "$BIN/inspect" b1.vis --json > b.json
+    python3 -c 'import json,sys; c=json.load(open("b.json"))["counts"]; sys.exit(0 if c["rays_traced"] == c["rays_sampled"] + c["rays_verification"] + c["rays_full"] and c["sample_fraction"] < 1 else 1)'
+    "$BIN/cluster" v.vpl r.rcv s.slc -o other.cut --clusters 100 -q
+    "$BIN/complete-vis" "$SCENE" r.rcv s.slc other.cut -o other.vis -q
+    expect_error 1 "^inspect: error: other.vis: made from other cuts than full.vis" "$BIN/inspect" --diff full.vis other.vis
 }

@@ -45,7 +45,9 @@ struct Cornell {
         RadianceFile rad;
         rad.receiversId = rcv.info.id;
         rad.radiance.assign(rcv.receivers.size(), {0, 0, 0});
-        completeVisibility(*scene, rcv, slices, cuts, CompleteVisOptions{},
+        CompleteVisOptions full;
+        full.method = VisMethod::Full;
+        completeVisibility(*scene, rcv, slices, cuts, full,
                            [&](const SliceVisibility& v) { shadeSliceHost(rcv, vpls, cuts, v, rad.radiance); });
         return combineImage(rcv, rad);
     }

@@ -1,0 +1,223 @@
+// Boolean Adaptive Matrix Completion against a matrix oracle, and on the Cornell box against
+// fully traced visibility.
+#include <cmath>
+#include <random>
+
+#include <gtest/gtest.h>
+
+#include "stages/cluster/cluster.h"
+#include "stages/combine/combine.h"
+#include "stages/complete-vis/bamc.h"
+#include "stages/complete-vis/complete_vis.h"
+#include "stages/lib/cli.h"
+#include "stages/lib/sampling.h"
+#include "stages/receivergen/receivergen.h"
+#include "stages/shade/shade.h"
+#include "stages/slice/slice.h"
+#include "stages/vplgen/vplgen.h"
+
+using namespace amc;
+
+namespace {
+
+using Matrix = std::vector<std::vector<uint8_t>>;  // [col][row]
+
+struct Result {
+    SliceVisibility v;
+    uint64_t mismatches = 0, oracleRays = 0;
+};
+
+Result complete(const Matrix& m, const BamcOptions& o, uint64_t seed = 1) {
+    uint32_t cols = uint32_t(m.size()), rows = uint32_t(m[0].size());
+    Result r;
+    r.v.resize(rows, cols, true);
+    std::vector<uint8_t> groups(cols, 0);
+    std::vector<uint32_t> order(cols);
+    for (uint32_t j = 0; j < cols; ++j) order[j] = j;
+    ColumnOracle oracle = [&](uint32_t j, const uint32_t* rowsIn, size_t n, uint8_t* out) {
+        for (size_t k = 0; k < n; ++k) out[k] = m[j][rowsIn[k]];
+        r.oracleRays += n;
+    };
+    completeBamc(rows, cols, groups, order, o, seed, 0, oracle, r.v);
+    for (uint32_t j = 0; j < cols; ++j)
+        for (uint32_t i = 0; i < rows; ++i) r.mismatches += r.v.get(i, j) != m[j][i];
+    return r;
+}
+
+void expectCountersAddUp(const Result& r) {
+    const SliceStats& s = r.v.stats;
+    EXPECT_EQ(s.rays(), s.raysSampled + s.raysVerification + s.raysFull);
+    EXPECT_EQ(s.rays(), r.oracleRays) << "every traced entry counted once";
+    uint64_t masked = 0;
+    for (uint64_t w : r.v.mask) masked += uint64_t(__builtin_popcountll(w));
+    EXPECT_EQ(masked, r.oracleRays) << "the mask marks exactly the traced entries";
+}
+
+// A column of `rows` entries made of a few long runs.
+std::vector<uint8_t> runColumn(uint32_t rows, std::mt19937& rng, int runs) {
+    std::vector<uint32_t> cuts;
+    for (int k = 0; k < runs - 1; ++k) cuts.push_back(rng() % rows);
+    std::sort(cuts.begin(), cuts.end());
+    std::vector<uint8_t> c(rows);
+    uint8_t v = rng() & 1;
+    size_t ci = 0;
+    for (uint32_t i = 0; i < rows; ++i) {
+        while (ci < cuts.size() && cuts[ci] == i) {
+            v = !v;
+            ++ci;
+        }
+        c[i] = v;
+    }
+    return c;
+}
+
+}  // namespace
+
+TEST(Bamc, RankOneBlockMatrixFromFewSamples) {
+    const uint32_t rows = 1000, cols = 300;
+    Matrix m(cols, std::vector<uint8_t>(rows, 0));
+    for (uint32_t j = 0; j < cols; ++j)
+        if (j % 3 != 1)
+            for (uint32_t i = 200; i < 650; ++i) m[j][i] = 1;  // u v^T: rows 200..649 x two thirds of the columns
+    Result r = complete(m, BamcOptions{});
+    EXPECT_EQ(r.mismatches, 0u);
+    EXPECT_LT(double(r.v.stats.rays()), 0.1 * rows * cols) << "sample fraction " << double(r.v.stats.rays()) / (rows * cols);
+    expectCountersAddUp(r);
+}
+
+TEST(Bamc, DistinctColumnsAndComplementsCompletedExactly) {
+    const uint32_t rows = 1000, cols = 400;
+    std::mt19937 rng(5);
+    Matrix base;
+    for (int k = 0; k < 6; ++k) base.push_back(runColumn(rows, rng, 4 + k));
+    Matrix m;
+    for (uint32_t j = 0; j < cols; ++j) {
+        std::vector<uint8_t> c = base[rng() % base.size()];
+        if (rng() & 1)
+            for (auto& x : c) x = !x;
+        m.push_back(c);
+    }
+    Result r = complete(m, BamcOptions{});
+    EXPECT_EQ(r.mismatches, 0u);
+    EXPECT_LE(r.v.stats.columnsFull, 12u) << "only the distinct columns need full sampling";
+    EXPECT_LT(double(r.v.stats.rays()), 0.1 * rows * cols);
+    expectCountersAddUp(r);
+}
+
+TEST(Bamc, AlphaOneIsExact) {
+    std::mt19937 rng(9);
+    Matrix m(80, std::vector<uint8_t>(300));
+    for (auto& c : m)
+        for (auto& x : c) x = rng() & 1;  // no structure at all
+    BamcOptions o;
+    o.alpha = 1.0f;
+    o.omega = 1.0f;
+    Result r = complete(m, o);
+    EXPECT_EQ(r.mismatches, 0u);
+    expectCountersAddUp(r);
+}
+
+// Paper Fig. 2, right: a column equal to the others but for a small block. Either sampling or
+// verification traces a row of the block (the column is then fully sampled and exact), or the
+// error is the block: every wrong entry lies in the feature's rows. (A caught feature column joins
+// the basis, and another column may then borrow it wrongly: the bound is the feature's rows in
+// every column, never anywhere else.)
+TEST(Bamc, LocalizedFeatureCaughtOrBounded) {
+    const uint32_t rows = 1000, cols = 50, feature = 6;
+    int caught = 0;
+    for (uint64_t seed = 1; seed <= 40; ++seed) {
+        Matrix m(cols, std::vector<uint8_t>(rows, 1));
+        for (uint32_t i = 500; i < 500 + feature; ++i) m[30][i] = 0;
+        Result r = complete(m, BamcOptions{}, seed);
+        uint64_t outside = 0, featureColumn = 0;
+        for (uint32_t j = 0; j < cols; ++j)
+            for (uint32_t i = 0; i < rows; ++i) {
+                bool wrong = r.v.get(i, j) != m[j][i];
+                outside += wrong && (i < 500 || i >= 500 + feature);
+                featureColumn += wrong && j == 30;
+            }
+        EXPECT_EQ(outside, 0u) << "seed " << seed;
+        EXPECT_LE(r.mismatches, uint64_t(feature) * cols);
+        caught += featureColumn == 0;
+    }
+    // The 6-row feature is hit with probability about 1 - (1 - 6/1000)^50 ~ 26 % by alpha + beta
+    // = 5 % of the rows; far more often or never would mean the samplers are off.
+    EXPECT_GE(caught, 2);
+    EXPECT_LE(caught, 30);
+}
+
+TEST(Bamc, RowDistributionFollowsAlgorithm3) {
+    std::vector<double> d(6, 0.0);
+    updateRowDistribution(d, {0, 0, 0, 1, 1, 0});  // runs of 3, 2, 1: each run weighs 1/3
+    EXPECT_DOUBLE_EQ(d[0], 1.0 / 9);
+    EXPECT_DOUBLE_EQ(d[2], 1.0 / 9);
+    EXPECT_DOUBLE_EQ(d[3], 1.0 / 6);
+    EXPECT_DOUBLE_EQ(d[5], 1.0 / 3);
+    // The sampler draws rows with these frequencies (after a uniform start of 1/n each).
+    const size_t n = 40;
+    std::vector<double> w(n, 1.0 / n);
+    std::vector<uint8_t> col(n, 0);
+    for (size_t i = 10; i < 13; ++i) col[i] = 1;
+    updateRowDistribution(w, col);
+    std::vector<double> cdf(n + 1, 0.0);
+    for (size_t i = 0; i < n; ++i) cdf[i + 1] = cdf[i] + w[i];
+    Rng rng(3, 4);
+    std::vector<int> hits(n, 0);
+    const int N = 200000;
+    std::vector<uint8_t> taken(n, 0);
+    std::vector<uint32_t> out;
+    for (int t = 0; t < N; ++t) {
+        drawRows(cdf, 1, rng, taken, out);
+        hits[out[0]]++;
+        taken[out[0]] = 0;
+    }
+    for (size_t i = 0; i < n; ++i) {
+        double p = w[i] / cdf[n];
+        EXPECT_NEAR(hits[i], p * N, 5 * std::sqrt(N * p * (1 - p))) << "row " << i;
+    }
+}
+
+TEST(Bamc, CornellBoxAgainstFullVisibility) {
+    gVerbosity = 0;
+    auto scene = loadScene("scenes/cornell-box.gltf");
+    VplgenOptions vo;
+    VplFile vpls = generateVpls(*scene, vo);  // 100k
+    ReceivergenOptions ro;
+    ro.width = 200;
+    ro.height = 150;
+    ReceiverFile rcv = generateReceivers(*scene, ro);
+    SliceFile slices = sliceReceivers(rcv, SliceOptions{});
+    CutFile cuts = clusterLights(vpls, rcv, slices, ClusterOptions{});
+    auto run = [&](VisMethod m, std::vector<SliceVisibility>& out) {
+        CompleteVisOptions o;
+        o.method = m;
+        RadianceFile rad;
+        rad.receiversId = rcv.info.id;
+        rad.radiance.assign(rcv.receivers.size(), {0, 0, 0});
+        completeVisibility(*scene, rcv, slices, cuts, o, [&](const SliceVisibility& v) {
+            out.push_back(v);
+            shadeSliceHost(rcv, vpls, cuts, v, rad.radiance);
+        });
+        return combineImage(rcv, rad);
+    };
+    std::vector<SliceVisibility> full, bamc;
+    Image fi = run(VisMethod::Full, full), bi = run(VisMethod::Bamc, bamc);
+    uint64_t entries = 0, diff = 0, rays = 0;
+    for (size_t s = 0; s < full.size(); ++s) {
+        for (size_t k = 0; k < full[s].bits.size(); ++k) diff += uint64_t(__builtin_popcountll(full[s].bits[k] ^ bamc[s].bits[k]));
+        entries += uint64_t(full[s].rows) * full[s].cols;
+        rays += bamc[s].stats.rays();
+        EXPECT_EQ(bamc[s].stats.rays(), bamc[s].stats.raysSampled + bamc[s].stats.raysVerification + bamc[s].stats.raysFull);
+    }
+    double mismatch = double(diff) / entries, fraction = double(rays) / entries;
+    double se = 0;
+    for (size_t i = 0; i < fi.rgb.size(); ++i) {
+        double a = std::pow(std::max(0.0f, fi.rgb[i]), 1 / 2.2), b = std::pow(std::max(0.0f, bi.rgb[i]), 1 / 2.2);
+        se += (a - b) * (a - b);
+    }
+    double rmse = std::sqrt(se / fi.rgb.size());
+    std::printf("Cornell 200x150x4, 100k VPLs, 1000 clusters: sample fraction %.4f, mismatch %.6f, RMSE %.6f\n", fraction, mismatch, rmse);
+    EXPECT_LT(mismatch, 0.01);
+    EXPECT_LT(fraction, 0.15);
+    EXPECT_LT(rmse, 0.005);
+}
