@@ -54,7 +54,7 @@ PROGRAMS := $(addprefix $(BIN)/,$(STAGES))
 BENCH_SRC := $(wildcard tests/bench/*.cpp)
 BENCH_PROGRAMS := $(patsubst tests/bench/%.cpp,$(BIN)/%,$(BENCH_SRC))
 
-.PHONY: all deps test unit-tests render clean help bench bench-cluster
+.PHONY: all deps test unit-tests render clean help bench bench-cluster bench-vis
 .DELETE_ON_ERROR:
 
 all: $(PROGRAMS) $(BIN)/unit_tests
@@ -120,7 +120,11 @@ bench-cluster: deps
 	@mkdir -p bench
 	$(BIN)/bench_cluster bench/cluster.md
 
-bench: bench-cluster
+bench-vis: deps
+	$(MAKE) --no-print-directory all
+	pipelines/bench-vis $(BIN)
+
+bench: bench-cluster bench-vis
 
 clean:
 	rm -rf build build-san
