@@ -7,6 +7,7 @@
 
 #include "formats/container.h"
 #include "stages/lib/scene.h"
+#include <tiny_gltf.h>
 #include "test_util.h"
 
 using namespace amc;
@@ -237,4 +238,26 @@ TEST(Scene, PunctualLightsAndDirectionalRefusal) {
     dir.lights = R"([{"type":"directional","name":"sun"},{"type":"point"}])";
     writeFileText(d.path("dir.gltf"), dir.json());
     EXPECT_CONTAINS(loadError(d.path("dir.gltf")), "directional light 'sun' is not supported");
+}
+
+TEST(Scene, GlbLoadsLikeGltfAndOtherModesAreCounted) {
+    TempDir d;
+    MiniScene s;
+    writeFileText(d.path("a.gltf"), s.json());
+    tinygltf::TinyGLTF io;
+    tinygltf::Model m;
+    std::string err, warn;
+    ASSERT_TRUE(io.LoadASCIIFromFile(&m, &err, &warn, d.path("a.gltf"))) << err;
+    // A second primitive of mode LINES: skipped, and counted.
+    tinygltf::Primitive lines = m.meshes[0].primitives[0];
+    lines.mode = TINYGLTF_MODE_LINE;
+    m.meshes[0].primitives.push_back(lines);
+    ASSERT_TRUE(io.WriteGltfSceneToFile(&m, d.path("a.glb"), true, true, false, true));
+    auto g = loadScene(d.path("a.glb"));
+    EXPECT_EQ(g->triangleCount(), 1u);
+    EXPECT_EQ(g->skippedPrimitives, 1u);
+    ASSERT_EQ(g->warnings.size(), 1u);
+    EXPECT_CONTAINS(g->warnings[0], "1 primitive(s) not of mode TRIANGLES skipped");
+    auto a = loadScene(d.path("a.gltf"));
+    EXPECT_EQ(a->positions, g->positions);
 }
