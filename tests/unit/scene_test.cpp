@@ -8,34 +8,14 @@
 #include "formats/container.h"
 #include "stages/lib/scene.h"
 #include <tiny_gltf.h>
+#include "gltf_builder.h"
 #include "test_util.h"
 
 using namespace amc;
 
 namespace {
 
-std::string base64(const std::vector<uint8_t>& in) {
-    static const char* t = "ABCDEFGHIJKLMNOPQRSTUVWXYZabcdefghijklmnopqrstuvwxyz0123456789+/";
-    std::string out;
-    size_t i = 0;
-    for (; i + 2 < in.size(); i += 3) {
-        uint32_t v = in[i] << 16 | in[i + 1] << 8 | in[i + 2];
-        for (int k = 3; k >= 0; --k) out += t[(v >> (6 * k)) & 63];
-    }
-    if (i + 1 == in.size()) {
-        uint32_t v = in[i] << 16;
-        out += t[(v >> 18) & 63];
-        out += t[(v >> 12) & 63];
-        out += "==";
-    } else if (i + 2 == in.size()) {
-        uint32_t v = in[i] << 16 | in[i + 1] << 8;
-        out += t[(v >> 18) & 63];
-        out += t[(v >> 12) & 63];
-        out += t[(v >> 6) & 63];
-        out += '=';
-    }
-    return out;
-}
+std::string base64(const std::vector<uint8_t>& in) { return GltfBuilder::b64(in); }
 
 // A one-triangle scene; the fields let each test break one thing.
 struct MiniScene {
