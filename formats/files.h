@@ -128,23 +128,33 @@ public:
     VisibilityWriter(const std::string& path, const VisibilityInfo& v);
     VisibilityWriter(FILE* stream, const std::string& name, const VisibilityInfo& v);
     void write(const SliceVisibility& s);
-    void finish();
+    void finish();  // writes the totals chunk, then the trailer
 private:
     std::unique_ptr<ContainerWriter> w_;
     uint64_t sliceCount_, written_ = 0;
+    SliceStats total_;
+    uint64_t entries_ = 0;
 };
+// The totals a visibility file ends with (chunk 'VSUM'): rays_traced, rays_sampled,
+// rays_verification, rays_full, entries, sample_fraction (= rays_traced / entries),
+// columns_full, matches, verification_failures.
+Json visibilityTotals(const SliceStats& total, uint64_t entries);
 class VisibilityReader {
 public:
     explicit VisibilityReader(const std::string& path);
     VisibilityReader(FILE* stream, const std::string& name);
     explicit VisibilityReader(std::unique_ptr<ContainerReader> opened);  // header already read
     const VisibilityInfo& info() const { return info_; }
-    bool next(SliceVisibility& s);  // false after the last slice (trailer verified)
+    bool next(SliceVisibility& s);  // false after the last slice (totals and trailer verified)
+    const Json& totals() const { return totals_; }  // once next() has returned false
 private:
     void begin();
     std::unique_ptr<ContainerReader> r_;
     VisibilityInfo info_;
     uint64_t read_ = 0;
+    SliceStats sum_;
+    uint64_t entries_ = 0;
+    Json totals_ = Json::object();
 };
 
 // ---- Radiance ('RADI'): chunks 'RADA' of float RGB per receiver.

@@ -100,6 +100,7 @@ Json summarize(const std::string& path, Header* header) {
         s["visible_fraction"] = entries ? double(ones) / double(entries) : 0.0;
         s["sample_fraction"] = entries ? double(rays) / double(entries) : 0.0;
         s["slice_sample_fraction"] = perSlice;
+        s["totals"] = v.totals();
     }
     return s;
 }

@@ -3,6 +3,22 @@
 namespace amc {
 
 constexpr uint32_t kVisChunk = fourcc("VSLC");
+constexpr uint32_t kTotalsChunk = fourcc("VSUM");
+
+Json visibilityTotals(const SliceStats& t, uint64_t entries) {
+    return {{"rays_traced", t.rays()}, {"rays_sampled", t.raysSampled}, {"rays_verification", t.raysVerification},
+            {"rays_full", t.raysFull}, {"entries", entries}, {"sample_fraction", entries ? double(t.rays()) / double(entries) : 0.0},
+            {"columns_full", t.columnsFull}, {"matches", t.matches}, {"verification_failures", t.verificationFailures}};
+}
+
+static void accumulate(SliceStats& sum, const SliceStats& s) {
+    sum.raysSampled += s.raysSampled;
+    sum.raysVerification += s.raysVerification;
+    sum.raysFull += s.raysFull;
+    sum.columnsFull += s.columnsFull;
+    sum.matches += s.matches;
+    sum.verificationFailures += s.verificationFailures;
+}
 constexpr uint32_t kSliceHasMask = 1;
 
 // Per-slice chunk: u32 slice, rows, cols, flags; u64 raysSampled, raysVerification, raysFull;
@@ -54,11 +70,15 @@ void VisibilityWriter::write(const SliceVisibility& s) {
     b.putBytes(s.bits.data(), words * 8);
     if (!s.mask.empty()) b.putBytes(s.mask.data(), words * 8);
     w_->writeChunk(kVisChunk, b.bytes);
+    accumulate(total_, s.stats);
+    entries_ += uint64_t(s.rows) * s.cols;
     ++written_;
 }
 
 void VisibilityWriter::finish() {
     if (written_ != sliceCount_) throw std::logic_error("visibility file finished before every slice was written");
+    std::string t = visibilityTotals(total_, entries_).dump();
+    w_->writeChunk(kTotalsChunk, t.data(), t.size());
     w_->finish();
 }
 
@@ -87,8 +107,18 @@ void VisibilityReader::begin() {
 
 bool VisibilityReader::next(SliceVisibility& s) {
     ContainerReader& r = *r_;
+    if (read_ > info_.sliceCount) return false;
     if (read_ == info_.sliceCount) {
+        Chunk t = expectChunk(r, kTotalsChunk, "totals");
+        Json expected = visibilityTotals(sum_, entries_);
+        try {
+            totals_ = Json::parse(std::string(t.data.begin(), t.data.end()));
+        } catch (const std::exception& e) {
+            r.fail(t.offset, std::string("totals are not valid JSON: ") + e.what());
+        }
+        if (totals_ != expected) r.fail(t.offset, "totals do not match the slices' statistics");
         expectEndOfFile(r);
+        ++read_;
         return false;
     }
     Chunk c = expectChunk(r, kVisChunk, "slice visibility");
@@ -142,6 +172,8 @@ bool VisibilityReader::next(SliceVisibility& s) {
                 r.fail(at + 8 * k, "padding bits past the last row are set");
         }
     }
+    accumulate(sum_, s.stats);
+    entries_ += uint64_t(s.rows) * s.cols;
     ++read_;
     return true;
 }

@@ -19,6 +19,12 @@ Json inspectFile(const std::string& path) {
     report["parameters"] = h.meta.value("parameters", Json::object());
     report["counts"] = counts;
     report["metadata"] = h.meta;
+    // Visibility totals are known only once every slice is written: they close the file, and
+    // are shown with the metadata.
+    if (h.kind == Kind::Visibility && counts.contains("totals")) {
+        for (auto it = counts["totals"].begin(); it != counts["totals"].end(); ++it) report["metadata"][it.key()] = it.value();
+        report["counts"].erase("totals");
+    }
     return report;
 }
 

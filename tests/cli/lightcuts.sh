@@ -26,6 +26,8 @@ test_inspect_reports_visibility_totals() {
     [ "$(json_get vis.json kind)" = visibility ]
     [ "$(json_get vis.json counts.sample_fraction)" = 1.0 ]
     [ "$(json_get vis.json counts.rays_traced)" = "$(json_get vis.json counts.entries)" ]
+    [ "$(json_get vis.json metadata.sample_fraction)" = 1.0 ]
+    [ "$(json_get vis.json metadata.rays_traced)" = "$(json_get vis.json metadata.entries)" ]
     "$BIN/inspect" s.slc c.cut > both.txt
     grep -q "kind        slices" both.txt
     grep -q "kind        cuts" both.txt
