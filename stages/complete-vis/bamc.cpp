@@ -26,7 +26,9 @@ namespace {
 
 // k distinct rows drawn from the distribution with cumulative weights cdf (cdf.size() = rows + 1)
 // without replacement: draws with replacement, rejecting repeats; increasing row order.
-void sampleRows(const std::vector<double>& cdf, uint32_t k, Rng& rng, std::vector<uint8_t>& taken, std::vector<uint32_t>& out) {
+// Rows are taken when taken[i] == stamp (a new stamp per column clears them all at once).
+void sampleRows(const std::vector<double>& cdf, uint32_t k, Rng& rng, std::vector<uint32_t>& taken, uint32_t stamp,
+                std::vector<uint32_t>& out) {
     size_t n = cdf.size() - 1;
     out.clear();
     double total = cdf.back();
@@ -40,30 +42,33 @@ void sampleRows(const std::vector<double>& cdf, uint32_t k, Rng& rng, std::vecto
         } else {
             i = rng.below(uint32_t(n));  // a distribution too peaked to give k distinct rows quickly
         }
-        if (taken[i]) continue;
-        taken[i] = 1;
+        if (taken[i] == stamp) continue;
+        taken[i] = stamp;
         out.push_back(i);
     }
     std::sort(out.begin(), out.end());
 }
 
 // k distinct rows uniformly among those not yet taken (taken is updated), increasing order.
-void sampleUniform(uint32_t rows, uint32_t k, Rng& rng, std::vector<uint8_t>& taken, std::vector<uint32_t>& out) {
+void sampleUniform(uint32_t rows, uint32_t k, Rng& rng, std::vector<uint32_t>& taken, uint32_t stamp, std::vector<uint32_t>& out) {
     out.clear();
     uint32_t free = 0;
-    for (uint32_t i = 0; i < rows && free < k + 1; ++i) free += !taken[i];
-    if (free <= k) {  // (nearly) every free row: take them all
+    for (uint32_t i = 0; i < rows && free < 2 * k + 1; ++i) free += taken[i] != stamp;
+    if (free <= 2 * k) {  // few free rows left: choose among them explicitly
+        std::vector<uint32_t> f;
         for (uint32_t i = 0; i < rows; ++i)
-            if (!taken[i]) {
-                taken[i] = 1;
-                out.push_back(i);
-            }
+            if (taken[i] != stamp) f.push_back(i);
+        k = std::min<uint32_t>(k, uint32_t(f.size()));
+        for (uint32_t j = 0; j < k; ++j) std::swap(f[j], f[j + rng.below(uint32_t(f.size()) - j)]);
+        out.assign(f.begin(), f.begin() + k);
+        for (uint32_t i : out) taken[i] = stamp;
+        std::sort(out.begin(), out.end());
         return;
     }
     while (out.size() < k) {
         uint32_t i = rng.below(rows);
-        if (taken[i]) continue;
-        taken[i] = 1;
+        if (taken[i] == stamp) continue;
+        taken[i] = stamp;
         out.push_back(i);
     }
     std::sort(out.begin(), out.end());
@@ -71,8 +76,9 @@ void sampleUniform(uint32_t rows, uint32_t k, Rng& rng, std::vector<uint8_t>& ta
 
 }  // namespace
 
-void drawRows(const std::vector<double>& cdf, uint32_t k, Rng& rng, std::vector<uint8_t>& taken, std::vector<uint32_t>& out) {
-    sampleRows(cdf, k, rng, taken, out);
+void drawRows(const std::vector<double>& cdf, uint32_t k, Rng& rng, std::vector<uint32_t>& taken, uint32_t stamp,
+              std::vector<uint32_t>& out) {
+    sampleRows(cdf, k, rng, taken, stamp, out);
 }
 
 void completeBamc(uint32_t rows, uint32_t /*cols*/, const std::vector<uint8_t>& groups, const std::vector<uint32_t>& order,
@@ -83,56 +89,54 @@ void completeBamc(uint32_t rows, uint32_t /*cols*/, const std::vector<uint8_t>& 
     float alpha = o.alpha;
     const bool keepMask = !v.mask.empty();
     const uint32_t W = v.wordsPerColumn();
+    const uint64_t lastMask = rows % 64 ? (uint64_t(1) << (rows % 64)) - 1 : ~uint64_t(0);
     struct Group {
-        std::vector<std::vector<uint8_t>> basis;  // fully sampled columns
-        std::vector<uint32_t> basisColumn;        // the column each came from
-        std::vector<double> d;                    // row distribution
-        std::vector<double> cdf;                  // its running sums, rebuilt when d changes
+        std::vector<std::vector<uint64_t>> basis;  // fully sampled columns, bit-packed like v.bits
+        std::vector<uint32_t> basisColumn;         // the column each came from
+        std::vector<double> d;                     // row distribution
+        std::vector<double> cdf;                   // its running sums, rebuilt when d changes
         void rebuild() {
             cdf.assign(d.size() + 1, 0.0);
             for (size_t i = 0; i < d.size(); ++i) cdf[i + 1] = cdf[i] + d[i];
         }
     };
-    std::vector<Group> gs(9);
-    std::vector<uint8_t> col(rows), traced(rows), buf(rows);
+    std::vector<Group> gs(8);
+    std::vector<uint8_t> col(rows), buf(rows);
+    std::vector<uint32_t> traced(rows, 0);  // traced[i] == stamp: row i of the current column is traced
+    uint32_t stamp = 0;
     std::vector<uint32_t> omega, pi, rest;
-    std::vector<uint8_t> sampled;
+    std::vector<uint8_t> sampled, check;
+    std::vector<std::pair<uint32_t, uint8_t>> matches;  // (basis index, complemented)
+    auto bit = [](const std::vector<uint64_t>& q, uint32_t i) { return uint8_t((q[i / 64] >> (i % 64)) & 1u); };
 
     auto markTraced = [&](uint32_t j, uint32_t i) {
         if (keepMask) v.mask[size_t(j) * W + i / 64] |= uint64_t(1) << (i % 64);
-    };
-    auto storeColumn = [&](uint32_t j) {
-        for (uint32_t i = 0; i < rows; ++i) v.set(i, j, col[i]);
     };
     // Traces every row of column j not yet traced, completing col; returns the rays.
     auto fullySample = [&](uint32_t j) {
         rest.clear();
         for (uint32_t i = 0; i < rows; ++i)
-            if (!traced[i]) rest.push_back(i);
+            if (traced[i] != stamp) rest.push_back(i);
         oracle(j, rest.data(), rest.size(), buf.data());
         for (size_t k = 0; k < rest.size(); ++k) {
             col[rest[k]] = buf[k];
-            traced[rest[k]] = 1;
             markTraced(j, rest[k]);
         }
         return uint64_t(rest.size());
     };
 
     for (uint32_t j : order) {
-        Group& g = gs[groups[j]];
+        Group& g = gs[groups[j] & 7];
         if (g.d.empty()) {
             g.d.assign(rows, 1.0 / rows);
             g.rebuild();
         }
-        std::fill(traced.begin(), traced.end(), 0);
-        if (g.basis.empty()) {
-            // A group's first column is sampled fully.
-            v.stats.raysFull += fullySample(j);
-            v.stats.columnsFull++;
-        } else {
+        ++stamp;
+        uint64_t* out = v.bits.data() + size_t(j) * W;
+        if (!g.basis.empty()) {
             uint32_t k = std::min<uint32_t>(rows, uint32_t(std::ceil(double(alpha) * rows)));
-            if (o.importance) sampleRows(g.cdf, k, rng, traced, omega);
-            else sampleUniform(rows, k, rng, traced, omega);
+            if (o.importance) sampleRows(g.cdf, k, rng, traced, stamp, omega);
+            else sampleUniform(rows, k, rng, traced, stamp, omega);
             sampled.resize(omega.size());
             oracle(j, omega.data(), omega.size(), sampled.data());
             v.stats.raysSampled += omega.size();
@@ -141,20 +145,19 @@ void completeBamc(uint32_t rows, uint32_t /*cols*/, const std::vector<uint8_t>& 
                 markTraced(j, omega[q]);
             }
             // Boolean match (sec. 4.5.1): a basis column, or its complement, equal on the sampled rows.
-            std::vector<std::pair<uint32_t, uint8_t>> matches;  // (basis index, complemented)
+            matches.clear();
             for (uint32_t b = 0; b < g.basis.size(); ++b) {
-                const std::vector<uint8_t>& q = g.basis[b];
+                const std::vector<uint64_t>& q = g.basis[b];
                 bool same = true, comp = true;
                 for (size_t t = 0; t < omega.size() && (same || comp); ++t) {
-                    uint8_t x = q[omega[t]];
+                    uint8_t x = bit(q, omega[t]);
                     same &= x == sampled[t];
                     comp &= x != sampled[t];
                 }
                 if (same) matches.push_back({b, 0});
                 else if (comp) matches.push_back({b, 1});
             }
-            bool full = matches.empty();
-            if (!full) {
+            if (!matches.empty()) {
                 size_t pick = 0;
                 if (matches.size() > 1 && nearest) {
                     auto dist = [&](uint32_t b) {
@@ -167,42 +170,39 @@ void completeBamc(uint32_t rows, uint32_t /*cols*/, const std::vector<uint8_t>& 
                 } else if (matches.size() > 1) {
                     pick = rng.below(uint32_t(matches.size()));
                 }
-                auto m = matches[pick];
-                const std::vector<uint8_t>& q = g.basis[m.first];
-                for (uint32_t i = 0; i < rows; ++i) col[i] = m.second ? !q[i] : q[i];
-                for (size_t t = 0; t < omega.size(); ++t) col[omega[t]] = sampled[t];
+                const std::vector<uint64_t>& q = g.basis[matches[pick].first];
+                const bool complement = matches[pick].second;
                 // Verification (Algorithm 4): beta x rows uniform rows disjoint from the sampled ones.
                 uint32_t kv = uint32_t(std::ceil(double(o.beta) * rows));
-                sampleUniform(rows, kv, rng, traced, pi);
-                std::vector<uint8_t> check(pi.size());
+                sampleUniform(rows, kv, rng, traced, stamp, pi);
+                check.resize(pi.size());
                 oracle(j, pi.data(), pi.size(), check.data());
                 v.stats.raysVerification += pi.size();
                 bool ok = true;
                 for (size_t t = 0; t < pi.size(); ++t) {
-                    ok &= col[pi[t]] == check[t];
-                    col[pi[t]] = check[t];  // traced entries keep their traced values
+                    ok &= uint8_t(bit(q, pi[t]) ^ complement) == check[t];
+                    col[pi[t]] = check[t];
                     markTraced(j, pi[t]);
                 }
                 if (ok) {
+                    // The match agrees with every traced entry: the column is the basis column (or its complement).
+                    for (uint32_t w = 0; w < W; ++w) out[w] = complement ? ~q[w] : q[w];
+                    out[W - 1] &= lastMask;
                     v.stats.matches++;
                     if (o.adaptive && o.decay) alpha = std::max(o.alpha, alpha - o.beta / 8);
+                    continue;
                 }
-                else {
-                    v.stats.verificationFailures++;
-                    if (o.adaptive) alpha = std::min(alpha + o.beta, o.omega);
-                    full = true;
-                }
-            }
-            if (full) {
-                v.stats.raysFull += fullySample(j);
-                v.stats.columnsFull++;
-            } else {
-                storeColumn(j);
-                continue;
+                v.stats.verificationFailures++;
+                if (o.adaptive) alpha = std::min(alpha + o.beta, o.omega);
             }
         }
-        storeColumn(j);
-        g.basis.push_back(col);
+        // No basis yet, no match, or a failed verification: trace the rest of the column
+        // (traced entries keep their traced values), add it to the basis and to d.
+        v.stats.raysFull += fullySample(j);
+        v.stats.columnsFull++;
+        std::fill(out, out + W, 0);
+        for (uint32_t i = 0; i < rows; ++i) out[i / 64] |= uint64_t(col[i]) << (i % 64);
+        g.basis.emplace_back(out, out + W);
         g.basisColumn.push_back(j);
         if (o.importance) {
             updateRowDistribution(g.d, col);

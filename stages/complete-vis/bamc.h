@@ -34,9 +34,10 @@ void completeBamc(uint32_t rows, uint32_t cols, const std::vector<uint8_t>& grou
                   const std::vector<std::array<float, 3>>& positions = {});
 
 // Draws k distinct rows from the distribution whose running sums are cdf (size rows + 1),
-// marking them in taken; increasing row order (exposed for tests).
+// skipping and marking rows with taken[i] == stamp; increasing row order (exposed for tests).
 class Rng;
-void drawRows(const std::vector<double>& cdf, uint32_t k, Rng& rng, std::vector<uint8_t>& taken, std::vector<uint32_t>& out);
+void drawRows(const std::vector<double>& cdf, uint32_t k, Rng& rng, std::vector<uint32_t>& taken, uint32_t stamp,
+              std::vector<uint32_t>& out);
 
 // Algorithm 3: adds to d the run-based weights of a fully sampled column (runs of equal
 // consecutive values each get total weight 1/runs, spread evenly over their rows).

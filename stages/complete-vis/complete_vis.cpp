@@ -1,5 +1,6 @@
 #include "complete_vis.h"
 
+#include <chrono>
 #include <condition_variable>
 #include <map>
 #include <mutex>
@@ -42,6 +43,7 @@ Json completeVisParameters(const CompleteVisOptions& o) {
 }
 
 void ColumnTracer::trace(const Slice& slice, uint32_t node, const uint32_t* rows, size_t n, uint8_t* out) const {
+    auto t0 = std::chrono::steady_clock::now();
     const AmcLightNode& rep = c_.nodes[node];
     thread_local std::vector<glm::vec3> org, dir;
     thread_local std::vector<float> tfar;
@@ -54,6 +56,7 @@ void ColumnTracer::trace(const Slice& slice, uint32_t node, const uint32_t* rows
     }
     s_.occludedBatch(n, org.data(), dir.data(), tfar.data(), out);
     for (size_t k = 0; k < n; ++k) out[k] = out[k] ? 0 : 1;
+    ns_ += uint64_t(std::chrono::duration_cast<std::chrono::nanoseconds>(std::chrono::steady_clock::now() - t0).count());
 }
 
 namespace {
@@ -133,7 +136,9 @@ VisibilityInfo visibilityInfo(const ReceiverFile& rcv, const CutFile& cuts, cons
 }
 
 void completeVisibility(const Scene& scene, const ReceiverFile& rcv, const SliceFile& slices,
-                        const CutFile& cuts, const CompleteVisOptions& o, const std::function<void(const SliceVisibility&)>& sink) {
+                        const CutFile& cuts, const CompleteVisOptions& o, const std::function<void(const SliceVisibility&)>& sink,
+                        VisTiming* timing) {
+    std::atomic<uint64_t> sliceNs{0};
     ColumnTracer tracer(scene, rcv, cuts);
     size_t n = slices.slices.size();
     std::mutex m;
@@ -141,8 +146,10 @@ void completeVisibility(const Scene& scene, const ReceiverFile& rcv, const Slice
     size_t next = 0;
     Progress progress("slices", n);
     tbb::parallel_for(size_t(0), n, size_t(1), [&](size_t k) {
+        auto t0 = std::chrono::steady_clock::now();
         SliceVisibility v = o.method == VisMethod::Full ? fullSlice(tracer, slices.slices[k], cuts.cuts[k], uint32_t(k), o.keepMask)
                                                         : bamcSlice(tracer, cuts, slices.slices[k], cuts.cuts[k], uint32_t(k), o);
+        sliceNs += uint64_t(std::chrono::duration_cast<std::chrono::nanoseconds>(std::chrono::steady_clock::now() - t0).count());
         std::lock_guard<std::mutex> lock(m);
         ready.emplace(k, std::move(v));
         while (!ready.empty() && ready.begin()->first == next) {
@@ -153,6 +160,10 @@ void completeVisibility(const Scene& scene, const ReceiverFile& rcv, const Slice
         progress.add(1);
     });
     progress.done();
+    if (timing) {
+        timing->traceSeconds = tracer.traceSeconds();
+        timing->sliceSeconds = double(sliceNs.load()) * 1e-9;
+    }
 }
 
 }  // namespace amc

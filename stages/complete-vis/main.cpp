@@ -53,13 +53,17 @@ int main(int argc, char** argv) {
         amc::VisibilityInfo info = amc::visibilityInfo(rcv, cuts, *s, o);
         amc::VisibilityWriter w(output, info);
         uint64_t rays = 0, entries = 0;
+        amc::VisTiming timing;
         amc::completeVisibility(*s, rcv, slices, cuts, o, [&](const amc::SliceVisibility& v) {
             w.write(v);
             rays += v.stats.rays();
             entries += uint64_t(v.rows) * v.cols;
-        });
+        }, &timing);
         w.finish();
         amc::note(std::to_string(rays) + " rays for " + std::to_string(entries) + " entries (" +
                   std::to_string(entries ? 100.0 * double(rays) / double(entries) : 0.0) + " %)");
+        amc::detail("time in slices " + std::to_string(timing.sliceSeconds) + " s (thread time), of which ray tracing " +
+                    std::to_string(timing.traceSeconds) + " s, outside ray tracing " +
+                    std::to_string(timing.sliceSeconds > 0 ? 100.0 * (1.0 - timing.traceSeconds / timing.sliceSeconds) : 0.0) + " %");
     });
 }

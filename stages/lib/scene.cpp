@@ -242,8 +242,9 @@ void Scene::occludedBatch(size_t n, const glm::vec3* org, const glm::vec3* dir, 
     rtcInitIntersectContext(&ctx);
     ctx.flags = RTC_INTERSECT_CONTEXT_FLAG_COHERENT;
     for (size_t base = 0; base < n; base += 16) {
-        RTCRay16 r;
-        int valid[16];
+        // Embree requires the packet and its valid mask aligned to 64 bytes.
+        alignas(64) RTCRay16 r;
+        alignas(64) int valid[16];
         size_t m = std::min<size_t>(16, n - base);
         for (size_t k = 0; k < 16; ++k) {
             size_t i = base + k;

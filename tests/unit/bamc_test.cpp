@@ -164,12 +164,11 @@ TEST(Bamc, RowDistributionFollowsAlgorithm3) {
     Rng rng(3, 4);
     std::vector<int> hits(n, 0);
     const int N = 200000;
-    std::vector<uint8_t> taken(n, 0);
+    std::vector<uint32_t> taken(n, 0);
     std::vector<uint32_t> out;
     for (int t = 0; t < N; ++t) {
-        drawRows(cdf, 1, rng, taken, out);
+        drawRows(cdf, 1, rng, taken, uint32_t(t + 1), out);
         hits[out[0]]++;
-        taken[out[0]] = 0;
     }
     for (size_t i = 0; i < n; ++i) {
         double p = w[i] / cdf[n];
