@@ -63,6 +63,14 @@ $(OBJ)/%.o: %.cpp
 	@mkdir -p $(@D)
 	$(CXX) $(CXXFLAGS) -c $< -o $@
 
+# The OpenCL kernel with the shared headers inlined, as a C++ string literal for stages/shade.
+KERNEL_PARTS := kernels/types.h kernels/bsdf.h kernels/estimator.h kernels/shade.cl
+$(BUILD)/gen/shade_cl.inc: $(KERNEL_PARTS)
+	@mkdir -p $(@D)
+	{ echo 'R"AMCCL('; sed '/^#include "/d' $(KERNEL_PARTS); echo ')AMCCL"'; } > $@
+$(OBJ)/stages/shade/opencl.o: $(BUILD)/gen/shade_cl.inc
+$(OBJ)/stages/shade/opencl.o: CXXFLAGS += -I$(BUILD)/gen
+
 $(BUILD)/libamc.a: $(CORE_OBJ) $(STAGE_LIB_OBJ)
 	@mkdir -p $(@D)
 	rm -f $@ && ar rcs $@ $^

@@ -63,10 +63,10 @@ AMC_FN void amcFrame(AmcV3 n, AmcV3* t, AmcV3* b) {
     *t = amcV3(1.0f + s * n.x * n.x * a, s * c, -s * n.x);
     *b = amcV3(c, s + n.y * n.y * a, -n.y);
 }
-AMC_FN AmcV3 amcToWorld(AmcV3 local, AmcV3 n) {
+AMC_FN AmcV3 amcToWorld(AmcV3 v, AmcV3 n) {
     AmcV3 t, b;
     amcFrame(n, &t, &b);
-    return amcAdd(amcAdd(amcScale(t, local.x), amcScale(b, local.y)), amcScale(n, local.z));
+    return amcAdd(amcAdd(amcScale(t, v.x), amcScale(b, v.y)), amcScale(n, v.z));
 }
 
 typedef struct AmcMaterial {

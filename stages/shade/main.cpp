@@ -1,21 +1,42 @@
 // shade: radiance of every receiver from its slice's clusters and their visibility.
+#include <chrono>
+
 #include "../lib/cli.h"
 #include "../lib/lineage.h"
+#include "opencl.h"
 #include "shade.h"
 
 int main(int argc, char** argv) {
     amc::StageCli cli("shade", "Shade each slice: sum over its cut's clusters of S (shading without visibility) times V.");
-    std::string rcvPath, vplPath, cutPath, visPath, output, device = "host";
+    std::string rcvPath, vplPath, cutPath, visPath, output, device;
+    bool listDevices = false, stats = false;
+    uint32_t batchSlices = 32;
     // required
-    cli.app.add_option("RECEIVERS", rcvPath, "Receiver file (receivergen)")->required();
-    cli.app.add_option("VPLS", vplPath, "VPL file (vplgen)")->required();
-    cli.app.add_option("CUTS", cutPath, "Cut file (cluster)")->required();
-    cli.app.add_option("--vis", visPath, "Visibility file (complete-vis; '-': stdin, shaded slice by slice as it arrives)")->required();
-    cli.app.add_option("-o,--output", output, "Output radiance file ('-': stdout)")->required();
+    auto* rcvOpt = cli.app.add_option("RECEIVERS", rcvPath, "Receiver file (receivergen)");
+    auto* vplOpt = cli.app.add_option("VPLS", vplPath, "VPL file (vplgen)");
+    auto* cutOpt = cli.app.add_option("CUTS", cutPath, "Cut file (cluster)");
+    auto* visOpt = cli.app.add_option("--vis", visPath, "Visibility file (complete-vis; '-': stdin, shaded slice by slice as it arrives)");
+    auto* outOpt = cli.app.add_option("-o,--output", output, "Output radiance file ('-': stdout)");
     // optional
-    cli.app.add_option("--device", device, "host: the C++ path")->capture_default_str()->check(CLI::IsMember({"host"}));
+    cli.app.add_option("--device", device,
+                       "OpenCL device: an index from --list-devices ('D' or 'P:D'), part of a device or platform name, "
+                       "or 'host' for the C++ path (default: the first CPU device, PoCL's)");
+    cli.app.add_flag("--list-devices", listDevices, "List the OpenCL platforms and devices, then exit");
+    cli.app.add_flag("--stats", stats, "Print kernel launches, kernel time and pair evaluations per second");
+    cli.app.add_option("--batch", batchSlices, "Slices per kernel launch")->capture_default_str()->check(CLI::Range(1u, 100000u));
     cli.addThreads();
     return cli.run(argc, argv, [&] {
+        if (listDevices) {
+            auto devs = amc::listClDevices();
+            if (devs.empty()) printf("no OpenCL device found\n");
+            for (size_t i = 0; i < devs.size(); ++i)
+                printf("%zu  %d:%d  %s  [%s, %s, %s]\n", i, devs[i].platform, devs[i].device, devs[i].deviceName.c_str(),
+                       devs[i].platformName.c_str(), devs[i].type.c_str(), devs[i].version.c_str());
+            printf("host  the C++ path (--device host)\n");
+            return;
+        }
+        for (auto* opt : {rcvOpt, vplOpt, cutOpt, visOpt, outOpt})
+            if (opt->count() == 0) throw amc::UsageError(opt->get_name() + " is required");
         int stdinCount = (rcvPath == "-") + (vplPath == "-") + (cutPath == "-") + (visPath == "-");
         if (stdinCount > 1) throw amc::UsageError("only one input can be read from stdin");
         amc::ReceiverFile rcv = amc::readReceivers(rcvPath);
@@ -28,18 +49,48 @@ int main(int argc, char** argv) {
         amc::RadianceFile out;
         out.receiversId = rcv.info.id;
         out.radiance.assign(rcv.receivers.size(), {0.0f, 0.0f, 0.0f});
+        const bool host = device == "host";
+        std::unique_ptr<amc::ClShader> cl;
+        if (!host) {
+            cl.reset(new amc::ClShader(device));
+            amc::detail("OpenCL device " + cl->device().deviceName + " (" + cl->device().platformName + ")");
+        }
         amc::SliceVisibility sv;
+        std::vector<amc::SliceVisibility> batch;
         uint64_t rays = 0, entries = 0;
+        double hostSeconds = 0;
         amc::Progress progress("slices", vis.info().sliceCount);
+        auto flush = [&] {
+            if (cl) cl->shade(rcv, vpls, cuts, batch, out.radiance);
+            progress.add(batch.size());
+            batch.clear();
+        };
         while (vis.next(sv)) {
             amc::checkSliceShape(vis.info(), cuts, sv);
-            amc::shadeSliceHost(rcv, vpls, cuts, sv, out.radiance);
             rays += sv.stats.rays();
             entries += uint64_t(sv.rows) * sv.cols;
-            progress.add(1);
+            if (host) {
+                auto t0 = std::chrono::steady_clock::now();
+                amc::shadeSliceHost(rcv, vpls, cuts, sv, out.radiance);
+                hostSeconds += amc::secondsSince(t0);
+                progress.add(1);
+                continue;
+            }
+            batch.push_back(std::move(sv));
+            if (batch.size() >= batchSlices) flush();
         }
+        if (!batch.empty()) flush();
         progress.done();
-        amc::Json params = {{"device", device}};
+        if (stats) {
+            if (cl)
+                fprintf(stderr, "shade: kernel shadeRows on %s: %llu launches, %.3f s, %.1f M pair evaluations/s\n",
+                        cl->device().deviceName.c_str(), (unsigned long long)cl->stats().launches, cl->stats().seconds,
+                        double(cl->stats().pairs) / std::max(cl->stats().seconds, 1e-9) / 1e6);
+            else
+                fprintf(stderr, "shade: host path: %.3f s, %.1f M pair evaluations/s\n", hostSeconds, double(entries) / std::max(hostSeconds, 1e-9) / 1e6);
+        }
+        // The device is not part of the lineage: every device computes the same radiance (within float rounding).
+        amc::Json params = amc::Json::object();
         std::vector<amc::InputRef> inputs = {{"receivers", rcv.info.id}, {"vpls", vpls.info.id}, {"cuts", cuts.info.id},
                                              {"visibility", vis.info().info.id}};
         out.info.id = amc::lineageId(amc::Kind::Radiance, params, amc::inputIds(inputs));

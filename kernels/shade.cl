@@ -1,0 +1,39 @@
+/* shade: S o V summed over each receiver's slice cut (paper sec. 4.4, 4.6).
+ * One work-item per receiver row of a batch of slices; the estimator and the BSDF are the
+ * shared headers the C++ path compiles too. */
+#include "estimator.h"
+
+__kernel void shadeRows(__global const AmcReceiver* receivers, /* one per row of the batch */
+                        __global const uint* rowSlice,          /* the row's slice, in the batch */
+                        __global const uint* rowIndex,          /* the row's index inside its slice */
+                        __global const uint* sliceLights,       /* per slice: first light */
+                        __global const uint* sliceCols,         /* per slice: clusters */
+                        __global const uint* sliceBits,         /* per slice: first word of its bits */
+                        __global const uint* sliceWords,        /* per slice: words per column */
+                        __global const AmcVpl* lights,          /* cluster lights of every slice */
+                        __global const ulong* bits,             /* visibility, column-major per slice */
+                        const float dmin, const uint rows,
+                        __global float* out)                    /* RGB per row */
+{
+    uint gid = get_global_id(0);
+    if (gid >= rows) return;
+    AmcReceiver r = receivers[gid];
+    uint s = rowSlice[gid], i = rowIndex[gid];
+    uint first = sliceLights[s], cols = sliceCols[s], W = sliceWords[s];
+    __global const ulong* b = bits + sliceBits[s] + i / 64;
+    ulong m = (ulong)1 << (i % 64);
+    float sx = 0.0f, sy = 0.0f, sz = 0.0f;
+    if ((r.flags & AMC_RCV_BACKGROUND) == 0) {
+        for (uint j = 0; j < cols; ++j) {
+            if ((b[(size_t)j * W] & m) == 0) continue;
+            AmcVpl v = lights[first + j];
+            AmcV3 c = amcEstimate(&r, &v, dmin);
+            sx += c.x;
+            sy += c.y;
+            sz += c.z;
+        }
+    }
+    out[3 * gid] = sx;
+    out[3 * gid + 1] = sy;
+    out[3 * gid + 2] = sz;
+}

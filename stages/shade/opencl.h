@@ -1,0 +1,44 @@
+// The OpenCL path of shade: any platform and device the ICD loader offers (PoCL's CPU device
+// by default), the kernel of kernels/shade.cl built once per run.
+#pragma once
+
+#include <memory>
+#include <string>
+#include <vector>
+
+#include "../../formats/files.h"
+
+namespace amc {
+
+struct ClDeviceInfo {
+    int platform, device;
+    std::string platformName, deviceName, type, version;
+};
+std::vector<ClDeviceInfo> listClDevices();
+
+struct KernelStats {
+    uint64_t launches = 0, pairs = 0;
+    double seconds = 0;  // kernel execution, from OpenCL profiling events
+    double uploadSeconds = 0;
+};
+
+class ClShader {
+public:
+    // spec: "" (the first CPU device, else the first device), an index "P:D" or "D" into
+    // listClDevices(), or a substring of a device or platform name.
+    explicit ClShader(const std::string& spec);
+    ~ClShader();
+    const ClDeviceInfo& device() const { return info_; }
+    // Shades a batch of slices into radiance (indexed by receiver).
+    void shade(const ReceiverFile& rcv, const VplFile& vpls, const CutFile& cuts, const std::vector<SliceVisibility>& batch,
+               std::vector<std::array<float, 3>>& radiance);
+    const KernelStats& stats() const { return stats_; }
+
+private:
+    struct Impl;
+    std::unique_ptr<Impl> p_;
+    ClDeviceInfo info_;
+    KernelStats stats_;
+};
+
+}  // namespace amc
