@@ -95,3 +95,28 @@ test_bamc_byte_identical_on_1_and_2_threads_and_diff() {
     "$BIN/complete-vis" "$SCENE" r.rcv s.slc other.cut -o other.vis -q
     expect_error 1 "^inspect: error: other.vis: made from other cuts than full.vis" "$BIN/inspect" --diff full.vis other.vis
 }
+
+test_opencl_shade_with_every_cluster_matches_the_reference() {
+    make_inputs
+    "$BIN/cluster" v.vpl r.rcv s.slc -o c.cut --clusters 1500 -q
+    "$BIN/complete-vis" "$SCENE" r.rcv s.slc c.cut -o - --method full -q | "$BIN/shade" r.rcv v.vpl c.cut --vis - -o cl.rad -q
+    "$BIN/reference" "$SCENE" v.vpl r.rcv -o ref.rad -q
+    "$BIN/combine" r.rcv cl.rad -o cl.exr -q
+    "$BIN/combine" r.rcv ref.rad -o ref.exr -q
+    idiff -q -fail 1e-4 -failrelative 1e-4 ref.exr cl.exr || { idiff ref.exr cl.exr; return 1; }
+}
+
+test_shade_devices() {
+    expect_exit 0 "$BIN/shade" --list-devices
+    contains "$OUT_TEXT" "host"
+    contains "$OUT_TEXT" "0:0"
+    make_inputs
+    "$BIN/cluster" v.vpl r.rcv s.slc -o c.cut --clusters 100 -q
+    "$BIN/complete-vis" "$SCENE" r.rcv s.slc c.cut -o v.vis -q
+    expect_error 1 "^shade: error: no OpenCL device matches 'no-such-device'" "$BIN/shade" r.rcv v.vpl c.cut --vis v.vis -o x.rad --device no-such-device
+    [ ! -e x.rad ]
+    "$BIN/shade" r.rcv v.vpl c.cut --vis v.vis -o a.rad --device 0 --stats -q 2> stats.txt
+    grep -q "pair evaluations/s" stats.txt
+    "$BIN/shade" r.rcv v.vpl c.cut --vis v.vis -o b.rad --device host -q
+    expect_error 2 "^shade: error: RECEIVERS is required" "$BIN/shade" --vis v.vis -o y.rad
+}

@@ -12,6 +12,7 @@
 #include "stages/lib/cli.h"
 #include "stages/receivergen/receivergen.h"
 #include "stages/reference/reference.h"
+#include "stages/shade/opencl.h"
 #include "stages/shade/shade.h"
 #include "stages/slice/slice.h"
 #include "stages/vplgen/vplgen.h"
@@ -235,4 +236,32 @@ TEST(Cluster, ErrorThresholdCuts) {
             EXPECT_LT(nodeErrorBound(n, s, cone, c.vpls.clampDistance), 0.02 * est * (1 + 1e-9)) << "slice " << k << " node " << id;
         }
     }
+}
+
+// The OpenCL kernel (PoCL's CPU device here) and the C++ path agree on every receiver.
+TEST(Shade, OpenClAgreesWithHost) {
+    Cornell c(20000, 64, 48, 1);
+    SliceOptions so;
+    so.size = 400;
+    SliceFile slices = sliceReceivers(c.rcv, so);
+    ClusterOptions co;
+    co.clusters = 500;
+    CutFile cuts = clusterLights(c.vpls, c.rcv, slices, co);
+    std::vector<SliceVisibility> all;
+    completeVisibility(*c.scene, c.rcv, slices, cuts, CompleteVisOptions{}, [&](const SliceVisibility& v) { all.push_back(v); });
+    std::vector<std::array<float, 3>> host(c.rcv.receivers.size(), {0, 0, 0}), dev = host;
+    for (const auto& v : all) shadeSliceHost(c.rcv, c.vpls, cuts, v, host);
+    ClShader cl("");
+    // Two launches of several slices each, as shade batches them.
+    std::vector<SliceVisibility> first(all.begin(), all.begin() + all.size() / 2), second(all.begin() + all.size() / 2, all.end());
+    cl.shade(c.rcv, c.vpls, cuts, first, dev);
+    cl.shade(c.rcv, c.vpls, cuts, second, dev);
+    EXPECT_EQ(cl.stats().launches, 2u);
+    size_t lit = 0;
+    for (size_t i = 0; i < host.size(); ++i)
+        for (int ch = 0; ch < 3; ++ch) {
+            EXPECT_NEAR(dev[i][ch], host[i][ch], 1e-4 * std::max(host[i][ch], 1e-3f)) << "receiver " << i;
+            lit += host[i][ch] > 0;
+        }
+    EXPECT_GT(lit, host.size());  // most receivers are lit: the comparison is not vacuous
 }
