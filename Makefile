@@ -54,7 +54,7 @@ PROGRAMS := $(addprefix $(BIN)/,$(STAGES))
 BENCH_SRC := $(wildcard tests/bench/*.cpp)
 BENCH_PROGRAMS := $(patsubst tests/bench/%.cpp,$(BIN)/%,$(BENCH_SRC))
 
-.PHONY: all deps test unit-tests render clean help bench bench-cluster bench-vis
+.PHONY: all deps test unit-tests render clean help bench bench-cluster bench-vis bench-shade
 .DELETE_ON_ERROR:
 
 all: $(PROGRAMS) $(BIN)/unit_tests
@@ -132,7 +132,11 @@ bench-vis: deps
 	$(MAKE) --no-print-directory all
 	pipelines/bench-vis $(BIN)
 
-bench: bench-cluster bench-vis
+bench-shade: deps
+	$(MAKE) --no-print-directory all
+	pipelines/bench-shade $(BIN)
+
+bench: bench-cluster bench-vis bench-shade
 
 clean:
 	rm -rf build build-san
