@@ -24,30 +24,68 @@ void updateRowDistribution(std::vector<double>& d, const std::vector<uint8_t>& c
 
 namespace {
 
-// k distinct rows drawn from the distribution with cumulative weights cdf (cdf.size() = rows + 1)
-// without replacement: draws with replacement, rejecting repeats; increasing row order.
-// Rows are taken when taken[i] == stamp (a new stamp per column clears them all at once).
-void sampleRows(const std::vector<double>& cdf, uint32_t k, Rng& rng, std::vector<uint32_t>& taken, uint32_t stamp,
-                std::vector<uint32_t>& out) {
-    size_t n = cdf.size() - 1;
-    out.clear();
-    double total = cdf.back();
-    size_t attempts = 0;
-    while (out.size() < k) {
-        uint32_t i;
-        if (++attempts < 64 * size_t(k) + 1024) {
-            double t = double(rng.uniform()) * total;
-            i = uint32_t(std::upper_bound(cdf.begin() + 1, cdf.end(), t) - (cdf.begin() + 1));
-            if (i >= n) i = uint32_t(n - 1);
-        } else {
-            i = rng.below(uint32_t(n));  // a distribution too peaked to give k distinct rows quickly
-        }
-        if (taken[i] == stamp) continue;
-        taken[i] = stamp;
-        out.push_back(i);
+}  // namespace
+
+// A Fenwick (binary indexed) tree over the row weights: a draw in proportion to the remaining
+// weight and the removal of a drawn row are O(log rows) each.
+void RowSampler::build(const std::vector<double>& w) {
+    n_ = w.size();
+    t_.assign(n_ + 1, 0.0);
+    for (size_t i = 0; i < n_; ++i) {
+        t_[i + 1] += w[i];
+        size_t p = (i + 1) + ((i + 1) & (~(i + 1) + 1));
+        if (p <= n_) t_[p] += t_[i + 1];
     }
+    w_ = w;
+    total_ = 0;
+    for (double x : w) total_ += x;
+    step_ = 1;
+    while (step_ * 2 <= n_) step_ *= 2;
+}
+
+void RowSampler::add(size_t i, double delta) {
+    for (size_t p = i + 1; p <= n_; p += p & (~p + 1)) t_[p] += delta;
+}
+
+// The row where the running sum passes u.
+size_t RowSampler::find(double u) const {
+    size_t pos = 0;
+    for (size_t s = step_; s > 0; s >>= 1)
+        if (pos + s <= n_ && t_[pos + s] <= u) {
+            pos += s;
+            u -= t_[pos];
+        }
+    return std::min(pos, n_ - 1);
+}
+
+void RowSampler::draw(uint32_t k, Rng& rng, std::vector<uint32_t>& taken, uint32_t stamp, std::vector<uint32_t>& out) {
+    out.clear();
+    k = std::min<uint32_t>(k, uint32_t(n_));
+    double remaining = total_;
+    // Successive draws in proportion to the weight left (sampling without replacement); a drawn
+    // row's weight is removed, then every removal is undone.
+    while (out.size() < k) {
+        size_t i = remaining > 0 ? find(double(rng.uniform()) * remaining) : rng.below(uint32_t(n_));
+        if (taken[i] == stamp) {
+            // Rounding can land on a removed row; fall back to the next free row.
+            for (size_t t = 1; t <= n_; ++t) {
+                size_t j = (i + t) % n_;
+                if (taken[j] != stamp) {
+                    i = j;
+                    break;
+                }
+            }
+        }
+        taken[i] = stamp;
+        out.push_back(uint32_t(i));
+        add(i, -w_[i]);
+        remaining -= w_[i];
+    }
+    for (uint32_t i : out) add(i, w_[i]);
     std::sort(out.begin(), out.end());
 }
+
+namespace {
 
 // k distinct rows uniformly among those not yet taken (taken is updated), increasing order.
 void sampleUniform(uint32_t rows, uint32_t k, Rng& rng, std::vector<uint32_t>& taken, uint32_t stamp, std::vector<uint32_t>& out) {
@@ -76,11 +114,6 @@ void sampleUniform(uint32_t rows, uint32_t k, Rng& rng, std::vector<uint32_t>& t
 
 }  // namespace
 
-void drawRows(const std::vector<double>& cdf, uint32_t k, Rng& rng, std::vector<uint32_t>& taken, uint32_t stamp,
-              std::vector<uint32_t>& out) {
-    sampleRows(cdf, k, rng, taken, stamp, out);
-}
-
 void completeBamc(uint32_t rows, uint32_t /*cols*/, const std::vector<uint8_t>& groups, const std::vector<uint32_t>& order,
                   const BamcOptions& o, uint64_t seed, uint64_t stream, const ColumnOracle& oracle, SliceVisibility& v,
                   const std::vector<std::array<float, 3>>& positions) {
@@ -94,11 +127,8 @@ void completeBamc(uint32_t rows, uint32_t /*cols*/, const std::vector<uint8_t>& 
         std::vector<std::vector<uint64_t>> basis;  // fully sampled columns, bit-packed like v.bits
         std::vector<uint32_t> basisColumn;         // the column each came from
         std::vector<double> d;                     // row distribution
-        std::vector<double> cdf;                   // its running sums, rebuilt when d changes
-        void rebuild() {
-            cdf.assign(d.size() + 1, 0.0);
-            for (size_t i = 0; i < d.size(); ++i) cdf[i + 1] = cdf[i] + d[i];
-        }
+        RowSampler sampler;                        // over d, rebuilt when d changes
+        void rebuild() { sampler.build(d); }
     };
     std::vector<Group> gs(8);
     std::vector<uint8_t> col(rows), buf(rows);
@@ -135,7 +165,7 @@ void completeBamc(uint32_t rows, uint32_t /*cols*/, const std::vector<uint8_t>& 
         uint64_t* out = v.bits.data() + size_t(j) * W;
         if (!g.basis.empty()) {
             uint32_t k = std::min<uint32_t>(rows, uint32_t(std::ceil(double(alpha) * rows)));
-            if (o.importance) sampleRows(g.cdf, k, rng, traced, stamp, omega);
+            if (o.importance) g.sampler.draw(k, rng, traced, stamp, omega);
             else sampleUniform(rows, k, rng, traced, stamp, omega);
             sampled.resize(omega.size());
             oracle(j, omega.data(), omega.size(), sampled.data());

@@ -33,11 +33,22 @@ void completeBamc(uint32_t rows, uint32_t cols, const std::vector<uint8_t>& grou
                   const BamcOptions& o, uint64_t seed, uint64_t stream, const ColumnOracle& oracle, SliceVisibility& v,
                   const std::vector<std::array<float, 3>>& positions = {});
 
-// Draws k distinct rows from the distribution whose running sums are cdf (size rows + 1),
-// skipping and marking rows with taken[i] == stamp; increasing row order (exposed for tests).
 class Rng;
-void drawRows(const std::vector<double>& cdf, uint32_t k, Rng& rng, std::vector<uint32_t>& taken, uint32_t stamp,
-              std::vector<uint32_t>& out);
+// Draws rows in proportion to their weights without replacement (Algorithm 2's "sample Omega
+// from d"), O(log rows) a draw.
+class RowSampler {
+public:
+    void build(const std::vector<double>& weights);
+    // k distinct rows (rows with taken[i] == stamp are never drawn twice; drawn rows are marked),
+    // in increasing order.
+    void draw(uint32_t k, Rng& rng, std::vector<uint32_t>& taken, uint32_t stamp, std::vector<uint32_t>& out);
+private:
+    void add(size_t i, double delta);
+    size_t find(double u) const;
+    std::vector<double> t_, w_;
+    size_t n_ = 0, step_ = 1;
+    double total_ = 0;
+};
 
 // Algorithm 3: adds to d the run-based weights of a fully sampled column (runs of equal
 // consecutive values each get total weight 1/runs, spread evenly over their rows).

@@ -2,6 +2,7 @@
 // fully traced visibility.
 #include <cmath>
 #include <random>
+#include <set>
 
 #include <gtest/gtest.h>
 
@@ -159,21 +160,28 @@ TEST(Bamc, RowDistributionFollowsAlgorithm3) {
     std::vector<uint8_t> col(n, 0);
     for (size_t i = 10; i < 13; ++i) col[i] = 1;
     updateRowDistribution(w, col);
-    std::vector<double> cdf(n + 1, 0.0);
-    for (size_t i = 0; i < n; ++i) cdf[i + 1] = cdf[i] + w[i];
+    double total = 0;
+    for (double x : w) total += x;
+    RowSampler sampler;
+    sampler.build(w);
     Rng rng(3, 4);
     std::vector<int> hits(n, 0);
     const int N = 200000;
     std::vector<uint32_t> taken(n, 0);
     std::vector<uint32_t> out;
     for (int t = 0; t < N; ++t) {
-        drawRows(cdf, 1, rng, taken, uint32_t(t + 1), out);
+        sampler.draw(1, rng, taken, uint32_t(t + 1), out);
         hits[out[0]]++;
     }
     for (size_t i = 0; i < n; ++i) {
-        double p = w[i] / cdf[n];
+        double p = w[i] / total;
         EXPECT_NEAR(hits[i], p * N, 5 * std::sqrt(N * p * (1 - p))) << "row " << i;
     }
+    // Without replacement: k draws are k distinct rows.
+    std::vector<uint32_t> mark(n, 0);
+    sampler.draw(30, rng, mark, 1, out);
+    std::set<uint32_t> distinct(out.begin(), out.end());
+    EXPECT_EQ(distinct.size(), 30u);
 }
 
 TEST(Bamc, CornellBoxAgainstFullVisibility) {
