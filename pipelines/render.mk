@@ -7,6 +7,7 @@
 # METHOD=reference: every VPL with full visibility (radiance from vpls.vpl and receivers.rcv directly).
 # METHOD=full: lightcuts with full visibility: slice, cluster, complete-vis --method full, shade.
 # METHOD=bamc: the same with visibility completed by Boolean Adaptive Matrix Completion.
+# PIPE=1: complete-vis | shade through a pipe (the two overlap; vis.vis is then not kept).
 
 SHELL := /bin/bash
 SCENE ?= scenes/cornell-box.gltf
@@ -23,6 +24,7 @@ CLUSTERS ?= 1000
 SLICE ?= 1000
 THREADS ?=
 EXPOSURE ?= 0
+PIPE ?=
 
 ifeq ($(filter $(METHOD),reference full bamc),)
 $(error METHOD=$(METHOD) is not available; use METHOD=bamc, full or reference)
@@ -64,18 +66,23 @@ timed_stages := vplgen receivergen reference
 $(OUT)/radiance.rad: $(BIN)/reference $(SCENE) $(OUT)/vpls.vpl $(OUT)/receivers.rcv $(OUT)/.reference.params
 	$(call timed,reference,$(BIN)/reference $(SCENE) $(OUT)/vpls.vpl $(OUT)/receivers.rcv -o $@ $(threads))
 else
-timed_stages := vplgen receivergen slice cluster complete-vis shade
+timed_stages := vplgen receivergen slice cluster $(if $(filter 1,$(PIPE)),complete-vis+shade,complete-vis shade)
 $(OUT)/slices.slc: $(BIN)/slice $(OUT)/receivers.rcv $(OUT)/.slice.params
 	$(call timed,slice,$(BIN)/slice $(OUT)/receivers.rcv -o $@ --size $(SLICE))
 
 $(OUT)/cuts.cut: $(BIN)/cluster $(OUT)/vpls.vpl $(OUT)/receivers.rcv $(OUT)/slices.slc $(OUT)/.cluster.params
 	$(call timed,cluster,$(BIN)/cluster $(OUT)/vpls.vpl $(OUT)/receivers.rcv $(OUT)/slices.slc -o $@ --clusters $(CLUSTERS) --seed $(SEED) $(threads))
 
+ifeq ($(PIPE),1)
+$(OUT)/radiance.rad: $(BIN)/complete-vis $(BIN)/shade $(SCENE) $(OUT)/receivers.rcv $(OUT)/vpls.vpl $(OUT)/slices.slc $(OUT)/cuts.cut $(OUT)/.complete-vis.params $(OUT)/.shade.params
+	$(call timed,complete-vis+shade,set -o pipefail; $(BIN)/complete-vis $(SCENE) $(OUT)/receivers.rcv $(OUT)/slices.slc $(OUT)/cuts.cut -o - --method $(METHOD) --seed $(SEED) $(threads) | $(BIN)/shade $(OUT)/receivers.rcv $(OUT)/vpls.vpl $(OUT)/cuts.cut --vis - -o $@)
+else
 $(OUT)/vis.vis: $(BIN)/complete-vis $(SCENE) $(OUT)/receivers.rcv $(OUT)/slices.slc $(OUT)/cuts.cut $(OUT)/.complete-vis.params
 	$(call timed,complete-vis,$(BIN)/complete-vis $(SCENE) $(OUT)/receivers.rcv $(OUT)/slices.slc $(OUT)/cuts.cut -o $@ --method $(METHOD) --seed $(SEED) $(threads))
 
 $(OUT)/radiance.rad: $(BIN)/shade $(OUT)/receivers.rcv $(OUT)/vpls.vpl $(OUT)/cuts.cut $(OUT)/vis.vis $(OUT)/.shade.params
 	$(call timed,shade,$(BIN)/shade $(OUT)/receivers.rcv $(OUT)/vpls.vpl $(OUT)/cuts.cut --vis $(OUT)/vis.vis -o $@ $(threads))
+endif
 endif
 
 $(OUT)/timings.json: $(OUT)/radiance.rad
