@@ -9,6 +9,7 @@
 
 #include "../lib/cli.h"
 #include "../lib/pair_rays.h"
+#include "baselines.h"
 
 namespace amc {
 
@@ -16,12 +17,14 @@ const char* methodName(VisMethod m) {
     switch (m) {
     case VisMethod::Full: return "full";
     case VisMethod::Bamc: return "bamc";
+    case VisMethod::Amc: return "amc";
+    case VisMethod::Gauss: return "gauss";
     }
     return "?";
 }
 
 bool parseMethod(const std::string& name, VisMethod* out) {
-    for (VisMethod m : {VisMethod::Bamc, VisMethod::Full})
+    for (VisMethod m : {VisMethod::Bamc, VisMethod::Full, VisMethod::Amc, VisMethod::Gauss})
         if (name == methodName(m)) {
             *out = m;
             return true;
@@ -31,6 +34,7 @@ bool parseMethod(const std::string& name, VisMethod* out) {
 
 Json completeVisParameters(const CompleteVisOptions& o) {
     Json p = {{"method", methodName(o.method)}, {"keep_mask", o.keepMask}, {"seed", o.seed}};
+    if (o.method == VisMethod::Amc || o.method == VisMethod::Gauss) p["alpha"] = o.bamc.alpha;
     if (o.method == VisMethod::Bamc) {
         p["alpha"] = o.bamc.alpha;
         p["beta"] = o.bamc.beta;
@@ -113,7 +117,9 @@ SliceVisibility bamcSlice(const ColumnTracer& tracer, const CutFile& cuts, const
     std::vector<std::array<float, 3>> positions(v.cols);
     for (uint32_t j = 0; j < v.cols; ++j)
         for (int c = 0; c < 3; ++c) positions[j][c] = cuts.nodes[cut[j]].repPos[c];
-    completeBamc(v.rows, v.cols, groups, order, o.bamc, o.seed, index, oracle, v, positions);
+    if (o.method == VisMethod::Amc) completeAmc(v.rows, groups, order, o.bamc.alpha, o.seed, index, oracle, v);
+    else if (o.method == VisMethod::Gauss) completeGauss(v.rows, groups, order, o.bamc.alpha, o.seed, index, oracle, v);
+    else completeBamc(v.rows, v.cols, groups, order, o.bamc, o.seed, index, oracle, v, positions);
     return v;
 }
 

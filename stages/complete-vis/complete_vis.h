@@ -10,7 +10,7 @@
 
 namespace amc {
 
-enum class VisMethod { Bamc, Full };
+enum class VisMethod { Bamc, Full, Amc, Gauss };
 
 struct CompleteVisOptions {
     VisMethod method = VisMethod::Bamc;

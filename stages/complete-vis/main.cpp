@@ -14,8 +14,10 @@ int main(int argc, char** argv) {
     cli.app.add_option("CUTS", cutPath, "Cut file (cluster)")->required();
     cli.app.add_option("-o,--output", output, "Output visibility file ('-': stdout, streamed slice by slice)")->required();
     // optional
-    cli.app.add_option("--method", method, "bamc: Boolean Adaptive Matrix Completion; full: every entry traced")
-        ->capture_default_str()->check(CLI::IsMember({"bamc", "full"}));
+    cli.app.add_option("--method", method,
+                       "bamc: Boolean Adaptive Matrix Completion; full: every entry traced; amc: real-valued AMC with a "
+                       "pseudo-inverse (Algorithm 1); gauss: boolean Gauss-Jordan completion")
+        ->capture_default_str()->check(CLI::IsMember({"bamc", "full", "amc", "gauss"}));
     cli.app.add_option("--alpha", o.bamc.alpha, "Initial row sample rate")->capture_default_str()->check(CLI::Range(1e-6, 1.0));
     cli.app.add_option("--beta", o.bamc.beta, "Verification rate and alpha's step on a failure")->capture_default_str()->check(CLI::Range(0.0, 1.0));
     cli.app.add_option("--omega", o.bamc.omega, "Largest alpha")->capture_default_str()->check(CLI::Range(1e-6, 1.0));

@@ -120,3 +120,14 @@ test_shade_devices() {
     "$BIN/shade" r.rcv v.vpl c.cut --vis v.vis -o b.rad --device host -q
     expect_error 2 "^shade: error: RECEIVERS is required" "$BIN/shade" --vis v.vis -o y.rad
 }
+
+test_baseline_methods_run_and_count_their_rays() {
+    make_inputs
+    "$BIN/cluster" v.vpl r.rcv s.slc -o c.cut --clusters 200 -q
+    for m in amc gauss; do
+        "$BIN/complete-vis" "$SCENE" r.rcv s.slc c.cut -o $m.vis --method $m -q
+        "$BIN/inspect" $m.vis --json > $m.json
+        python3 -c 'import json,sys; d=json.load(open(sys.argv[1])); m=d["metadata"]; sys.exit(0 if m["method"] == sys.argv[2] and m["rays_traced"] == m["rays_sampled"] + m["rays_verification"] + m["rays_full"] and 0 < m["sample_fraction"] < 1 else 1)' $m.json $m
+        "$BIN/shade" r.rcv v.vpl c.cut --vis $m.vis -o $m.rad -q
+    done
+}

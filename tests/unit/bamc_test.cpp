@@ -9,6 +9,7 @@
 #include "stages/cluster/cluster.h"
 #include "stages/combine/combine.h"
 #include "stages/complete-vis/bamc.h"
+#include "stages/complete-vis/baselines.h"
 #include "stages/complete-vis/complete_vis.h"
 #include "stages/lib/cli.h"
 #include "stages/lib/sampling.h"
@@ -227,4 +228,71 @@ TEST(Bamc, CornellBoxAgainstFullVisibility) {
     EXPECT_LT(mismatch, 0.01);
     EXPECT_LT(fraction, 0.15);
     EXPECT_LT(rmse, 0.005);
+}
+
+namespace {
+
+Result completeWith(const Matrix& m, float alpha, bool gauss) {
+    uint32_t cols = uint32_t(m.size()), rows = uint32_t(m[0].size());
+    Result r;
+    r.v.resize(rows, cols, true);
+    std::vector<uint8_t> groups(cols, 0);
+    std::vector<uint32_t> order(cols);
+    for (uint32_t j = 0; j < cols; ++j) order[j] = j;
+    ColumnOracle oracle = [&](uint32_t j, const uint32_t* rowsIn, size_t n, uint8_t* out) {
+        for (size_t k = 0; k < n; ++k) out[k] = m[j][rowsIn[k]];
+        r.oracleRays += n;
+    };
+    if (gauss) completeGauss(rows, groups, order, alpha, 1, 0, oracle, r.v);
+    else completeAmc(rows, groups, order, alpha, 1, 0, oracle, r.v);
+    for (uint32_t j = 0; j < cols; ++j)
+        for (uint32_t i = 0; i < rows; ++i) r.mismatches += r.v.get(i, j) != m[j][i];
+    return r;
+}
+
+}  // namespace
+
+TEST(Baselines, AmcAndGaussExactAtAlphaOne) {
+    std::mt19937 rng(13);
+    Matrix m(40, std::vector<uint8_t>(200));
+    for (auto& c : m)
+        for (auto& x : c) x = rng() & 1;
+    for (bool gauss : {false, true}) {
+        Result r = completeWith(m, 1.0f, gauss);
+        EXPECT_EQ(r.mismatches, 0u) << (gauss ? "gauss" : "amc");
+        expectCountersAddUp(r);
+    }
+}
+
+TEST(Baselines, AmcCompletesARankOneBlockMatrix) {
+    const uint32_t rows = 800, cols = 200;
+    Matrix m(cols, std::vector<uint8_t>(rows, 0));
+    for (uint32_t j = 0; j < cols; ++j)
+        if (j % 2)
+            for (uint32_t i = 100; i < 500; ++i) m[j][i] = 1;
+    Result r = completeWith(m, 0.05f, false);
+    EXPECT_EQ(r.mismatches, 0u);
+    EXPECT_LT(double(r.v.stats.rays()), 0.1 * rows * cols);
+    expectCountersAddUp(r);
+}
+
+TEST(Baselines, GaussCompletesXorsOfDistinctColumns) {
+    const uint32_t rows = 600, cols = 300;
+    std::mt19937 rng(21);
+    Matrix base;
+    for (int k = 0; k < 4; ++k) base.push_back(runColumn(rows, rng, 5 + k));
+    Matrix m;
+    for (uint32_t j = 0; j < cols; ++j) {
+        std::vector<uint8_t> c(rows, 0);
+        for (const auto& b : base)
+            if (rng() & 1)
+                for (uint32_t i = 0; i < rows; ++i) c[i] ^= b[i];
+        if (rng() & 1)
+            for (auto& x : c) x = !x;
+        m.push_back(c);
+    }
+    Result r = completeWith(m, 0.1f, true);
+    EXPECT_EQ(r.mismatches, 0u);
+    EXPECT_LE(r.v.stats.columnsFull, 6u) << "a basis of 4 columns (and the all-ones column) spans them all";
+    expectCountersAddUp(r);
 }
