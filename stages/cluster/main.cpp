@@ -23,6 +23,7 @@ int main(int argc, char** argv) {
     cli.addSeed();
     cli.addThreads();
     return cli.run(argc, argv, [&] {
+        amc::requireWritableOutput(output);
         o.seed = cli.seed;
         int stdinCount = (vplPath == "-") + (rcvPath == "-") + (slcPath == "-");
         if (stdinCount > 1) throw amc::UsageError("only one input can be read from stdin");

@@ -19,6 +19,8 @@ int main(int argc, char** argv) {
     cli.app.add_option("--exposure", exposure, "Exposure in stops applied to the PNG")->capture_default_str();
     cli.app.add_option("--attributes", attrPath, "JSON object of extra EXR header attributes (the pipeline's stage timings)");
     return cli.run(argc, argv, [&] {
+        amc::requireWritableOutput(output);
+        if (!png.empty()) amc::requireWritableOutput(png);
         if (rcvPath == "-" && radPath == "-") throw amc::UsageError("only one input can be read from stdin");
         if (!std::isfinite(exposure)) throw amc::UsageError("--exposure must be finite");
         amc::ReceiverFile rcv = amc::readReceivers(rcvPath);

@@ -9,6 +9,8 @@
 
 #include "../lib/cli.h"
 #include "../lib/pair_rays.h"
+#include "../lib/resources.h"
+#include <tbb/task_arena.h>
 #include "baselines.h"
 
 namespace amc {
@@ -145,6 +147,16 @@ void completeVisibility(const Scene& scene, const ReceiverFile& rcv, const Slice
                         const CutFile& cuts, const CompleteVisOptions& o, const std::function<void(const SliceVisibility&)>& sink,
                         VisTiming* timing) {
     std::atomic<uint64_t> sliceNs{0};
+    // Memory: each slice in flight holds its matrix (and mask), and bamc its basis; finished slices
+    // wait in order for the writer. Refused up front when the largest slices cannot fit.
+    {
+        double largest = 0;
+        for (size_t k = 0; k < slices.slices.size(); ++k)
+            largest = std::max(largest, double(slices.slices[k].receivers.size()) * double(cuts.cuts[k].size()));
+        double perSlice = largest / 8 * (o.keepMask ? 2 : 1) * 2 + largest * 0.25;  // bits, mask, basis copies, ray buffers
+        double threads = std::max(1, tbb::this_task_arena::max_concurrency());
+        requireMemory(perSlice * threads * 4, "the largest slice's visibility matrix (rows x clusters, per thread)");
+    }
     ColumnTracer tracer(scene, rcv, cuts);
     size_t n = slices.slices.size();
     std::mutex m;

@@ -31,6 +31,7 @@ int main(int argc, char** argv) {
     cli.addSeed();
     cli.addThreads();
     return cli.run(argc, argv, [&] {
+        amc::requireWritableOutput(output);
         o.seed = cli.seed;
         amc::parseMethod(method, &o.method);
         o.bamc.importance = sampling == "importance";

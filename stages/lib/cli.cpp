@@ -2,7 +2,9 @@
 
 #include <atomic>
 #include <chrono>
+#include <cerrno>
 #include <cstdio>
+#include <cstring>
 #include <mutex>
 #include <unistd.h>
 
@@ -61,6 +63,15 @@ int StageCli::run(int argc, char** argv, const std::function<void()>& body) {
     }
     if (gVerbosity >= 2) fprintf(stderr, "%s: done in %.3f s\n", gProgram, secondsSince(t0));
     return 0;
+}
+
+void requireWritableOutput(const std::string& path) {
+    if (path == "-" || path.empty()) return;
+    std::string probe = path + ".tmp." + std::to_string(getpid());
+    FILE* f = fopen(probe.c_str(), "wb");
+    if (!f) throw IoError(path, std::string("cannot create: ") + strerror(errno));
+    fclose(f);
+    unlink(probe.c_str());
 }
 
 double secondsSince(const std::chrono::steady_clock::time_point& t0) {

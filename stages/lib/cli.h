@@ -51,6 +51,9 @@ private:
     std::unique_ptr<Impl> p_;
 };
 
+// Fails early, before any work, when the output cannot be created (missing folder, no permission).
+void requireWritableOutput(const std::string& path);
+
 double secondsSince(const std::chrono::steady_clock::time_point& t0);
 
 }  // namespace amc

@@ -5,6 +5,7 @@
 #include <cstring>
 #include <fstream>
 #include <sstream>
+#include <sys/stat.h>
 
 #include <embree3/rtcore.h>
 #include <glm/gtc/matrix_transform.hpp>
@@ -296,6 +297,8 @@ std::unique_ptr<Scene> loadScene(const std::string& path, const SceneOptions& op
     {
         std::ifstream probe(path, std::ios::binary);
         if (!probe) sceneError(path, std::string("cannot open: ") + strerror(errno));
+        struct stat st;
+        if (stat(path.c_str(), &st) == 0 && S_ISDIR(st.st_mode)) sceneError(path, "is a directory");
     }
     tinygltf::TinyGLTF loader;
     tinygltf::Model m;

@@ -18,6 +18,7 @@ int main(int argc, char** argv) {
     cli.addSeed();
     cli.addThreads();
     return cli.run(argc, argv, [&] {
+        amc::requireWritableOutput(output);
         o.seed = cli.seed;
         amc::SceneOptions so;
         so.camera = camera;

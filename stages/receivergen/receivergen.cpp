@@ -7,6 +7,7 @@
 
 #include "../lib/bsdf_host.h"
 #include "../lib/cli.h"
+#include "../lib/resources.h"
 #include "../lib/sampling.h"
 
 namespace amc {
@@ -86,6 +87,7 @@ ReceiverFile generateReceivers(const Scene& s, const ReceivergenOptions& opt) {
     if (o.spp == 0 || k * k != o.spp) throw UsageError("--spp must be a perfect square (1, 4, 9, 16, ...)");
     if (!s.hasCamera) throw IoError(s.path, "no camera");
     if (uint64_t(o.width) * o.height * o.spp > (uint64_t(1) << 31)) throw UsageError("too many receivers (width x height x spp above 2^31)");
+    requireMemory(double(o.width) * o.height * o.spp * sizeof(AmcReceiver) * 2, "--width x --height x --spp receivers");
     ReceiverFile f;
     f.width = o.width;
     f.height = o.height;

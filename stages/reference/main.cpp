@@ -14,6 +14,7 @@ int main(int argc, char** argv) {
     // optional
     cli.addThreads();
     return cli.run(argc, argv, [&] {
+        amc::requireWritableOutput(output);
         if (vplPath == "-" && rcvPath == "-") throw amc::UsageError("only one input can be read from stdin");
         amc::SceneOptions so;
         so.requireCamera = false;

@@ -10,11 +10,14 @@
 #include "../lib/bsdf_host.h"
 #include "../lib/cli.h"
 #include "../lib/pair_rays.h"
+#include "../lib/resources.h"
 
 namespace amc {
 
 RadianceFile renderReference(const Scene& s, const VplFile& vpls, const ReceiverFile& rcv, ReferenceStats* stats) {
     auto t0 = std::chrono::steady_clock::now();
+    // The inputs are in memory already; the output and the per-thread ray buffers are what it adds.
+    requireMemory(double(rcv.receivers.size()) * 12 + double(vpls.vpls.size()) * 48 * 4, "the reference's radiance and ray buffers");
     RadianceFile out;
     out.receiversId = rcv.info.id;
     out.radiance.assign(rcv.receivers.size(), {0.0f, 0.0f, 0.0f});

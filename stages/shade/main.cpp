@@ -37,6 +37,7 @@ int main(int argc, char** argv) {
         }
         for (auto* opt : {rcvOpt, vplOpt, cutOpt, visOpt, outOpt})
             if (opt->count() == 0) throw amc::UsageError(opt->get_name() + " is required");
+        amc::requireWritableOutput(output);
         int stdinCount = (rcvPath == "-") + (vplPath == "-") + (cutPath == "-") + (visPath == "-");
         if (stdinCount > 1) throw amc::UsageError("only one input can be read from stdin");
         amc::ReceiverFile rcv = amc::readReceivers(rcvPath);

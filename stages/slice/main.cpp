@@ -14,6 +14,7 @@ int main(int argc, char** argv) {
     cli.app.add_option("--normal-weight", o.normalWeight, "Normal weight, times the scene's bounding-sphere radius")
         ->capture_default_str()->check(CLI::Range(0.0, 1e6));
     return cli.run(argc, argv, [&] {
+        amc::requireWritableOutput(output);
         amc::detail("parameters " + amc::sliceParameters(o).dump());
         amc::ReceiverFile rcv = amc::readReceivers(input);
         amc::SliceFile f = amc::sliceReceivers(rcv, o);

@@ -16,6 +16,7 @@ int main(int argc, char** argv) {
     cli.addSeed();
     cli.addThreads();
     return cli.run(argc, argv, [&] {
+        amc::requireWritableOutput(output);
         o.seed = cli.seed;
         amc::SceneOptions so;
         so.requireCamera = false;

@@ -9,6 +9,7 @@
 #include "../../kernels/estimator.h"
 #include "../lib/bsdf_host.h"
 #include "../lib/cli.h"
+#include "../lib/resources.h"
 #include "../lib/sampling.h"
 
 namespace amc {
@@ -225,6 +226,7 @@ glm::dvec3 emittedPower(const Scene& scene) {
 VplFile generateVpls(const Scene& scene, const VplgenOptions& o) {
     if (o.count == 0) throw UsageError("--count must be at least 1");
     if (o.maxDepth < 1) throw UsageError("--max-depth must be at least 1");
+    requireMemory(double(o.count) * sizeof(AmcVpl) * 2.2, "--count VPLs");
     EmitterSet em = buildEmitters(scene);
     if (em.dist.total() <= 0) throw IoError(scene.path, "the light sources emit no power");
     std::vector<AmcVpl> vpls;

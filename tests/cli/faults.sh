@@ -1,0 +1,43 @@
+# Faults: a killed stage leaves no output, a full disk and unreadable inputs give clear errors,
+# parameters beyond the machine's memory are refused up front.
+
+SCENE="$ROOT/scenes/cornell-box.gltf"
+
+test_sigkill_while_writing_leaves_no_output_and_a_rerun_completes() {
+    "$BIN/vplgen" "$SCENE" -o big.vpl --count 4000000 -q &
+    pid=$!
+    sleep 0.7
+    kill -9 $pid
+    set +e; wait $pid; rc=$?; set -e
+    [ "$rc" -eq 137 ] || { echo "vplgen was not killed mid-run (exit $rc): make the run longer"; return 1; }
+    [ ! -e big.vpl ] || { echo "a killed stage left big.vpl"; return 1; }
+    # make would rerun it: the target does not exist. A rerun completes and replaces nothing half-written.
+    "$BIN/vplgen" "$SCENE" -o big.vpl --count 1000 -q
+    "$BIN/inspect" big.vpl > /dev/null
+}
+
+test_full_disk_gives_a_clear_error() {
+    expect_error 1 "^vplgen: error: <stdout>: write failed: No space left on device$" sh -c "'$BIN/vplgen' '$SCENE' -o - --count 100000 -q > /dev/full"
+}
+
+test_unreadable_inputs_give_clear_errors() {
+    mkdir adir
+    expect_error 1 "^inspect: error: adir: is a directory$" "$BIN/inspect" adir
+    expect_error 1 "^slice: error: missing.rcv: cannot open: No such file or directory$" "$BIN/slice" missing.rcv -o s.slc
+    [ ! -e s.slc ]
+    expect_error 1 "^vplgen: error: adir: " "$BIN/vplgen" adir -o v.vpl
+}
+
+test_parameters_beyond_memory_are_refused_up_front() {
+    expect_error 2 "^vplgen: error: --count VPLs needs about [0-9.]+ GiB of memory, [0-9.]+ GiB is available" \
+        "$BIN/vplgen" "$SCENE" -o v.vpl --count 1000000000000
+    [ ! -e v.vpl ]
+    expect_error 2 "^receivergen: error: --width x --height x --spp receivers needs about [0-9.]+ GiB" \
+        "$BIN/receivergen" "$SCENE" -o r.rcv --width 40000 --height 40000 --spp 1
+    [ ! -e r.rcv ]
+}
+
+test_output_directory_missing_gives_a_clear_error() {
+    expect_error 1 "^vplgen: error: no/such/dir/v.vpl: cannot create: No such file or directory$" \
+        "$BIN/vplgen" "$SCENE" -o no/such/dir/v.vpl --count 10
+}
