@@ -26,6 +26,11 @@ CXXFLAGS += -std=c++17 $(OPT) -g -Wall -Wextra -MMD -MP -pthread -DAMC_VERSION='
             -I. -I/usr/include/stb -I/usr/include/eigen3
 LDFLAGS ?=
 LDLIBS := -ltinygltf -lembree3 -lOpenImageIO -lOpenImageIO_Util -ltbb -lxxhash -lOpenCL -lpthread
+FUZZ ?=
+ifneq ($(FUZZ),)
+CXXFLAGS += -fsanitize=fuzzer-no-link,address -fno-omit-frame-pointer
+LDFLAGS += -fsanitize=address
+endif
 ifneq ($(SANITIZE),)
 CXXFLAGS += -fsanitize=$(SANITIZE) -fno-omit-frame-pointer -fno-sanitize-recover=all
 LDFLAGS += -fsanitize=$(SANITIZE)
@@ -34,7 +39,7 @@ endif
 # Debian packages the build, the tests and the benchmarks need.
 DEB_PACKAGES := g++ make pkgconf libembree-dev libopenexr-dev libopenimageio-dev openimageio-tools libglm-dev \
   libtinygltf-dev nlohmann-json3-dev libstb-dev opencl-headers ocl-icd-opencl-dev pocl-opencl-icd clinfo \
-  libtbb-dev libcli11-dev libxxhash-dev libeigen3-dev libgtest-dev gnuplot-nox python3
+  libtbb-dev libcli11-dev libxxhash-dev libeigen3-dev libgtest-dev gnuplot-nox python3 clang-14 libclang-rt-14-dev
 
 # ---------------------------------------------------------------------------------------------
 # Sources
@@ -51,10 +56,13 @@ CORE_OBJ := $(call obj,$(FORMAT_SRC) $(LIB_SRC))
 STAGE_LIB_OBJ := $(call obj,$(STAGE_LIB_SRC))
 PROGRAMS := $(addprefix $(BIN)/,$(STAGES))
 
+FUZZ_SRC := $(wildcard tests/fuzz/*.cpp)
+FUZZ_PROGRAMS := $(patsubst tests/fuzz/%.cpp,$(BIN)/%,$(FUZZ_SRC))
+FUZZ_SECONDS ?= 60
 BENCH_SRC := $(wildcard tests/bench/*.cpp)
 BENCH_PROGRAMS := $(patsubst tests/bench/%.cpp,$(BIN)/%,$(BENCH_SRC))
 
-.PHONY: all deps test unit-tests render clean help bench bench-cluster bench-vis bench-shade
+.PHONY: all deps test unit-tests render clean help fuzz fuzz-targets bench bench-cluster bench-vis bench-shade
 .DELETE_ON_ERROR:
 
 all: $(PROGRAMS) $(BIN)/unit_tests
@@ -86,6 +94,12 @@ $(foreach s,$(STAGES),$(eval $(call stage_rule,$(s))))
 $(BIN)/unit_tests: $(call obj,$(UNIT_SRC)) $(BUILD)/libamc.a
 	@mkdir -p $(@D)
 	$(CXX) $(LDFLAGS) $^ -o $@ $(LDLIBS) -lgtest -lgtest_main
+
+$(BIN)/fuzz_%: $(OBJ)/tests/fuzz/fuzz_%.o $(BUILD)/libamc.a
+	@mkdir -p $(@D)
+	$(CXX) $(LDFLAGS) -fsanitize=fuzzer $^ -o $@ $(LDLIBS)
+
+fuzz-targets: $(FUZZ_PROGRAMS)
 
 $(BIN)/bench_%: $(OBJ)/tests/bench/bench_%.o $(BUILD)/libamc.a
 	@mkdir -p $(@D)
@@ -123,6 +137,12 @@ render: deps
 # ---------------------------------------------------------------------------------------------
 # Benchmarks (not part of make test): results go to bench/.
 
+# libFuzzer targets for every reader and the glTF loader (clang 14), FUZZ_SECONDS each.
+fuzz: deps
+	$(MAKE) --no-print-directory all
+	$(MAKE) --no-print-directory BUILD=build-fuzz CXX=clang++-14 FUZZ=1 fuzz-targets
+	tests/fuzz/run build-fuzz $(FUZZ_SECONDS)
+
 bench-cluster: deps
 	$(MAKE) --no-print-directory $(BIN)/bench_cluster
 	@mkdir -p bench
@@ -139,7 +159,7 @@ bench-shade: deps
 bench: bench-cluster bench-vis bench-shade
 
 clean:
-	rm -rf build build-san
+	rm -rf build build-san build-fuzz
 
 help:
 	@sed -n '3,9p' Makefile

@@ -1,5 +1,6 @@
 #include "container.h"
 
+#include <algorithm>
 #include <cerrno>
 #include <cmath>
 #include <cstring>
@@ -360,8 +361,21 @@ bool ContainerReader::next(Chunk& c) {
     c.tag = tag;
     c.index = chunks_;
     c.offset = offset_;
-    c.data.resize(size);
-    get(c.data.data(), size, "chunk payload");
+    if (fileSize_ >= 0) {
+        c.data.resize(size);
+        get(c.data.data(), size, "chunk payload");
+    } else {
+        // A stream's size is unknown: grow the buffer as bytes arrive (doubling from 1 MiB), so a
+        // corrupt size runs into the end of the data instead of allocating what it claims.
+        c.data.clear();
+        uint64_t got = 0;
+        while (got < size) {
+            uint64_t step = std::min<uint64_t>(size - got, std::max<uint64_t>(uint64_t(1) << 20, got));
+            c.data.resize(got + step);
+            get(c.data.data() + got, step, "chunk payload");
+            got += step;
+        }
+    }
     uint64_t stored;
     get(&stored, 8, "chunk checksum");
     uint64_t h = XXH64(c.data.data(), size, kHashSeed + chunks_);

@@ -1,0 +1,16 @@
+// libFuzzer target: the radiance reader on arbitrary bytes must throw a clean error or succeed, never crash.
+#include <cstdio>
+#include <exception>
+
+#include "formats/files.h"
+
+extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
+    FILE* f = size ? fmemopen(const_cast<uint8_t*>(data), size, "rb") : fopen("/dev/null", "rb");
+    if (!f) return 0;
+    try {
+        amc::readRadiance(f, "<fuzz>");
+    } catch (const std::exception&) {
+    }
+    fclose(f);
+    return 0;
+}

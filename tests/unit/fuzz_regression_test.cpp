@@ -1,0 +1,45 @@
+// Every input kept in tests/fuzz/regressions/ goes through its reader: a clean error or a
+// successful read, never a crash (the sanitizer build checks the "never" strictly).
+#include <cstdio>
+#include <exception>
+
+#include <gtest/gtest.h>
+
+#include "formats/files.h"
+#include "stages/lib/scene.h"
+#include "test_util.h"
+
+using namespace amc;
+
+TEST(FuzzRegressions, KeptInputsNeverCrash) {
+    size_t n = 0;
+    for (const char* kind : {"vpls", "receivers", "slices", "cuts", "visibility", "radiance", "gltf"}) {
+        std::string dir = std::string("tests/fuzz/regressions/") + kind;
+        for (const std::string& name : listDir(dir)) {
+            if (name[0] == '.') continue;
+            std::string p = dir + "/" + name;
+            ++n;
+            try {
+                std::string k = kind;
+                if (k == "vpls") readVpls(p);
+                else if (k == "receivers") readReceivers(p);
+                else if (k == "slices") readSlices(p);
+                else if (k == "cuts") readCuts(p);
+                else if (k == "radiance") readRadiance(p);
+                else if (k == "visibility") {
+                    VisibilityReader r(p);
+                    SliceVisibility s;
+                    while (r.next(s)) {
+                    }
+                } else {
+                    SceneOptions o;
+                    o.requireCamera = false;
+                    loadScene(p, o);
+                }
+            } catch (const std::exception& e) {
+                EXPECT_NE(std::string(e.what()).find(p), std::string::npos) << "error does not name the file: " << e.what();
+            }
+        }
+    }
+    RecordProperty("inputs", int(n));
+}
