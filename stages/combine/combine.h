@@ -16,9 +16,7 @@ struct Image {
 // Pixel = mean over its samples of (throughput x radiance + emission seen).
 Image combineImage(const ReceiverFile& receivers, const RadianceFile& radiance);
 
-struct ImageAttributes {
-    Json attributes = Json::object();  // written as EXR header attributes "amc:<key>"
-};
+// Linear float RGB EXR; attributes become header attributes "amc:<key>".
 void writeExr(const std::string& path, const Image& img, const Json& attributes);
 // sRGB PNG, clamped, after scaling by 2^exposure.
 void writePng(const std::string& path, const Image& img, float exposure);

@@ -138,8 +138,6 @@ VisibilityInfo visibilityInfo(const ReceiverFile& rcv, const CutFile& cuts, cons
     std::vector<InputRef> inputs = {{"scene", scene.id}, {"receivers", rcv.info.id}, {"cuts", cuts.info.id}};
     info.info.id = lineageId(Kind::Visibility, params, inputIds(inputs));
     info.info.meta = makeMeta("complete-vis", params, inputs);
-    uint64_t entries = 0;
-    for (const auto& c : cuts.cuts) entries += c.size();
     return info;
 }
 
