@@ -244,6 +244,24 @@ double nodeErrorBound(const AmcLightNode& n, const Slice& s, float sliceConeCos,
     return I * cl * cr / std::max(d2, floor2);
 }
 
+float sliceNormalCone(const ReceiverFile& rcv, const Slice& s) {
+    float coneCos = 1.0f;
+    for (uint32_t i : s.receivers) {
+        const float* n = rcv.receivers[i].normal;
+        coneCos = std::min(coneCos, n[0] * s.meanNormal[0] + n[1] * s.meanNormal[1] + n[2] * s.meanNormal[2]);
+    }
+    return coneCos;
+}
+
+double nodeIlluminationEstimate(const AmcLightNode& n, const Slice& s, float dmin) {
+    double d2 = 0;
+    for (int c = 0; c < 3; ++c) {
+        double g = 0.5 * (double(n.bmin[c]) + n.bmax[c]) - s.centroid[c];
+        d2 += g * g;
+    }
+    return (double(n.intensity[0]) + n.intensity[1] + n.intensity[2]) / std::max(d2, double(dmin) * dmin + 1e-12);
+}
+
 std::vector<uint32_t> sliceCut(const LightTree& t, const Slice& s, float sliceConeCos, float dmin, const ClusterOptions& o) {
     struct Item {
         double err;
@@ -254,16 +272,7 @@ std::vector<uint32_t> sliceCut(const LightTree& t, const Slice& s, float sliceCo
     std::vector<uint32_t> done;  // leaves and nodes no longer refined
     q.push({nodeErrorBound(t.nodes[0], s, sliceConeCos, dmin), 0});
     size_t size = 1;
-    // Estimated illumination for --error: each cut node's intensity over its squared distance to the centroid.
-    auto estimate = [&](uint32_t k) {
-        const AmcLightNode& n = t.nodes[k];
-        double d2 = 0;
-        for (int c = 0; c < 3; ++c) {
-            double g = 0.5 * (double(n.bmin[c]) + n.bmax[c]) - s.centroid[c];
-            d2 += g * g;
-        }
-        return (double(n.intensity[0]) + n.intensity[1] + n.intensity[2]) / std::max(d2, double(dmin) * dmin + 1e-12);
-    };
+    auto estimate = [&](uint32_t k) { return nodeIlluminationEstimate(t.nodes[k], s, dmin); };
     double est = estimate(0);
     const size_t cap = o.error > 0 ? t.nodes.size() : o.clusters;
     while (!q.empty() && size < cap) {
@@ -301,12 +310,7 @@ CutFile clusterLights(const VplFile& vpls, const ReceiverFile& rcv, const SliceF
     Progress progress("slice cuts", slices.slices.size());
     tbb::parallel_for(size_t(0), slices.slices.size(), [&](size_t k) {
         const Slice& s = slices.slices[k];
-        float coneCos = 1.0f;  // the slice's normal cone around its mean normal
-        for (uint32_t i : s.receivers) {
-            const float* n = rcv.receivers[i].normal;
-            coneCos = std::min(coneCos, n[0] * s.meanNormal[0] + n[1] * s.meanNormal[1] + n[2] * s.meanNormal[2]);
-        }
-        f.cuts[k] = sliceCut(tree, s, coneCos, vpls.clampDistance, o);
+        f.cuts[k] = sliceCut(tree, s, sliceNormalCone(rcv, s), vpls.clampDistance, o);
         progress.add(1);
     });
     progress.done();

@@ -21,6 +21,14 @@ struct LightTree {
 };
 LightTree buildLightTree(const std::vector<AmcVpl>& vpls, float normalScale, uint64_t seed);
 
+// Cosine of the slice's normal cone: the smallest dot product of a receiver's normal with the
+// slice's mean normal.
+float sliceNormalCone(const ReceiverFile& receivers, const Slice& slice);
+
+// The slice's estimated illumination from one node, for --error: its intensity over its squared
+// distance to the slice centroid (clamped by d_min).
+double nodeIlluminationEstimate(const AmcLightNode& node, const Slice& slice, float dmin);
+
 // Upper bound of a node's contribution over a slice, without the material term (README "cluster").
 double nodeErrorBound(const AmcLightNode& node, const Slice& slice, float sliceConeCos, float dmin);
 

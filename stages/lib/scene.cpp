@@ -15,6 +15,7 @@
 #include <xxhash.h>
 
 #include "../../formats/container.h"
+#include "bsdf_host.h"
 
 namespace amc {
 
@@ -168,6 +169,13 @@ SurfacePoint Scene::surface(uint32_t tri, float u, float v) const {
     s.ior = m.ior;
     s.doubleSided = m.doubleSided;
     return s;
+}
+
+bool isDeltaSurface(const SurfacePoint& sp) { return isGlass(sp.transmission) || isMirror(sp.metallic, sp.roughness); }
+
+void normalsToward(const SurfacePoint& sp, glm::vec3 w, glm::vec3& ng, glm::vec3& ns) {
+    ng = glm::dot(sp.geomNormal, w) < 0 ? -sp.geomNormal : sp.geomNormal;
+    ns = glm::dot(sp.normal, w) < 0 ? -sp.normal : sp.normal;
 }
 
 glm::vec3 Scene::emitted(const SurfacePoint& sp, glm::vec3 w) const {

@@ -63,6 +63,11 @@ struct SurfacePoint {
     uint32_t triangle;
 };
 
+// Mirror or glass: followed by the path code, never a receiver or a VPL (bsdf_host.h thresholds).
+bool isDeltaSurface(const SurfacePoint& sp);
+// The geometric and shading normals turned to the side of w (both-sided shading).
+void normalsToward(const SurfacePoint& sp, glm::vec3 w, glm::vec3& ng, glm::vec3& ns);
+
 struct Hit {
     bool valid = false;
     float t = 0;

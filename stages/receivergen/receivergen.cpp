@@ -50,14 +50,14 @@ AmcReceiver tracePixelSample(const Scene& s, const ReceivergenOptions& o, uint32
         SurfacePoint sp = s.surface(h.triangle, h.u, h.v);
         glm::vec3 wo = -dir;
         emission += throughput * s.emitted(sp, wo);
-        if (isGlass(sp.transmission) || isMirror(sp.metallic, sp.roughness)) {
+        if (isDeltaSurface(sp)) {
             dir = deltaBounce(wo, sp.geomNormal, sp.albedo, sp.transmission, sp.ior, rng.uniform(), throughput);
             origin = sp.position;
             originNormal = sp.geomNormal;
             continue;
         }
-        glm::vec3 ng = glm::dot(sp.geomNormal, wo) < 0 ? -sp.geomNormal : sp.geomNormal;
-        glm::vec3 ns = glm::dot(sp.normal, wo) < 0 ? -sp.normal : sp.normal;
+        glm::vec3 ng, ns;
+        normalsToward(sp, wo, ng, ns);
         store3(r.pos, sp.position);
         store3(r.normal, ns);
         store3(r.geomNormal, ng);

@@ -127,14 +127,14 @@ void tracePath(const Scene& s, const EmitterSet& em, const VplgenOptions& o, uin
         if (!h.valid) break;
         SurfacePoint sp = s.surface(h.triangle, h.u, h.v);
         glm::vec3 win = -dir;
-        if (isGlass(sp.transmission) || isMirror(sp.metallic, sp.roughness)) {
+        if (isDeltaSurface(sp)) {
             dir = deltaBounce(win, sp.geomNormal, sp.albedo, sp.transmission, sp.ior, rng.uniform(), beta);
             origin = sp.position;
             originNormal = sp.geomNormal;
             continue;
         }
-        glm::vec3 ng = glm::dot(sp.geomNormal, win) < 0 ? -sp.geomNormal : sp.geomNormal;
-        glm::vec3 ns = glm::dot(sp.normal, win) < 0 ? -sp.normal : sp.normal;
+        glm::vec3 ng, ns;
+        normalsToward(sp, win, ng, ns);
         ++depth;
         memset(&v, 0, sizeof v);
         v.kind = AMC_VPL_SURFACE;

@@ -47,12 +47,7 @@ int main(int argc, char** argv) {
         auto t1 = Clock::now();
         tbb::parallel_for(size_t(0), slices.slices.size(), [&](size_t k) {
             const Slice& s = slices.slices[k];
-            float cone = 1;
-            for (uint32_t i : s.receivers) {
-                const float* nr = rcv.receivers[i].normal;
-                cone = std::min(cone, nr[0] * s.meanNormal[0] + nr[1] * s.meanNormal[1] + nr[2] * s.meanNormal[2]);
-            }
-            (void)sliceCut(tree, s, cone, vpls.clampDistance, co);
+            (void)sliceCut(tree, s, sliceNormalCone(rcv, s), vpls.clampDistance, co);
         });
         double cuts = std::chrono::duration<double>(Clock::now() - t1).count();
         double perNlogN = build / (double(n) * std::log2(double(n))) * 1e9;

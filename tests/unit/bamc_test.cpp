@@ -1,6 +1,7 @@
 // Boolean Adaptive Matrix Completion against a matrix oracle, and on the Cornell box against
 // fully traced visibility.
 #include <cmath>
+#include <functional>
 #include <random>
 #include <set>
 
@@ -29,7 +30,10 @@ struct Result {
     uint64_t mismatches = 0, oracleRays = 0;
 };
 
-Result complete(const Matrix& m, const BamcOptions& o, uint64_t seed = 1) {
+// Runs a completion method on m through a matrix oracle and counts the wrong entries.
+using Method = std::function<void(uint32_t rows, const std::vector<uint8_t>& groups, const std::vector<uint32_t>& order,
+                                  const ColumnOracle& oracle, SliceVisibility& v)>;
+Result run(const Matrix& m, const Method& method) {
     uint32_t cols = uint32_t(m.size()), rows = uint32_t(m[0].size());
     Result r;
     r.v.resize(rows, cols, true);
@@ -40,10 +44,15 @@ Result complete(const Matrix& m, const BamcOptions& o, uint64_t seed = 1) {
         for (size_t k = 0; k < n; ++k) out[k] = m[j][rowsIn[k]];
         r.oracleRays += n;
     };
-    completeBamc(rows, cols, groups, order, o, seed, 0, oracle, r.v);
+    method(rows, groups, order, oracle, r.v);
     for (uint32_t j = 0; j < cols; ++j)
         for (uint32_t i = 0; i < rows; ++i) r.mismatches += r.v.get(i, j) != m[j][i];
     return r;
+}
+
+Result complete(const Matrix& m, const BamcOptions& o, uint64_t seed = 1) {
+    return run(m, [&](uint32_t rows, const std::vector<uint8_t>& g, const std::vector<uint32_t>& order, const ColumnOracle& oracle,
+                      SliceVisibility& v) { completeBamc(rows, uint32_t(m.size()), g, order, o, seed, 0, oracle, v); });
 }
 
 void expectCountersAddUp(const Result& r) {
@@ -233,21 +242,11 @@ TEST(Bamc, CornellBoxAgainstFullVisibility) {
 namespace {
 
 Result completeWith(const Matrix& m, float alpha, bool gauss) {
-    uint32_t cols = uint32_t(m.size()), rows = uint32_t(m[0].size());
-    Result r;
-    r.v.resize(rows, cols, true);
-    std::vector<uint8_t> groups(cols, 0);
-    std::vector<uint32_t> order(cols);
-    for (uint32_t j = 0; j < cols; ++j) order[j] = j;
-    ColumnOracle oracle = [&](uint32_t j, const uint32_t* rowsIn, size_t n, uint8_t* out) {
-        for (size_t k = 0; k < n; ++k) out[k] = m[j][rowsIn[k]];
-        r.oracleRays += n;
-    };
-    if (gauss) completeGauss(rows, groups, order, alpha, 1, 0, oracle, r.v);
-    else completeAmc(rows, groups, order, alpha, 1, 0, oracle, r.v);
-    for (uint32_t j = 0; j < cols; ++j)
-        for (uint32_t i = 0; i < rows; ++i) r.mismatches += r.v.get(i, j) != m[j][i];
-    return r;
+    return run(m, [&](uint32_t rows, const std::vector<uint8_t>& g, const std::vector<uint32_t>& order, const ColumnOracle& oracle,
+                      SliceVisibility& v) {
+        if (gauss) completeGauss(rows, g, order, alpha, 1, 0, oracle, v);
+        else completeAmc(rows, g, order, alpha, 1, 0, oracle, v);
+    });
 }
 
 }  // namespace

@@ -208,11 +208,7 @@ TEST(Cluster, ErrorThresholdCuts) {
     LightTree tree = buildLightTree(c.vpls.vpls, 0.1f * c.rcv.sceneRadius, 1);
     for (size_t k = 0; k < slices.slices.size(); ++k) {
         const Slice& s = slices.slices[k];
-        float cone = 1;
-        for (uint32_t i : s.receivers) {
-            const float* n = c.rcv.receivers[i].normal;
-            cone = std::min(cone, n[0] * s.meanNormal[0] + n[1] * s.meanNormal[1] + n[2] * s.meanNormal[2]);
-        }
+        float cone = sliceNormalCone(c.rcv, s);
         ClusterOptions coarse, fine;
         coarse.error = 0.02f;
         fine.error = 0.002f;
@@ -220,16 +216,7 @@ TEST(Cluster, ErrorThresholdCuts) {
         std::vector<uint32_t> b = sliceCut(tree, s, cone, c.vpls.clampDistance, fine);
         EXPECT_LT(a.size(), b.size()) << "slice " << k;
         double est = 0;
-        for (uint32_t id : a) {
-            const AmcLightNode& n = tree.nodes[id];
-            double d2 = 0;
-            for (int ch = 0; ch < 3; ++ch) {
-                double g = 0.5 * (double(n.bmin[ch]) + n.bmax[ch]) - s.centroid[ch];
-                d2 += g * g;
-            }
-            double dm = c.vpls.clampDistance;
-            est += (double(n.intensity[0]) + n.intensity[1] + n.intensity[2]) / std::max(d2, dm * dm + 1e-12);
-        }
+        for (uint32_t id : a) est += nodeIlluminationEstimate(tree.nodes[id], s, c.vpls.clampDistance);
         for (uint32_t id : a) {
             const AmcLightNode& n = tree.nodes[id];
             if (n.child0 == AMC_NO_CHILD) continue;
