@@ -77,6 +77,39 @@ void writePng(const std::string& path, const Image& img, float exposure) {
     writeImage(path, spec, px.data(), OIIO::TypeDesc::UINT8);
 }
 
+void writeRgb8(const std::string& path, uint32_t width, uint32_t height, const std::vector<uint8_t>& rgb) {
+    OIIO::ImageSpec spec(int(width), int(height), 3, OIIO::TypeDesc::UINT8);
+    writeImage(path, spec, rgb.data(), OIIO::TypeDesc::UINT8);
+}
+
+static double gammaOf(float v) { return std::pow(std::max(0.0, double(v)), 1.0 / 2.2); }
+
+ImageError compareImages(const Image& a, const Image& b) {
+    if (a.width != b.width || a.height != b.height) throw std::invalid_argument("images of different sizes");
+    ImageError e;
+    double se = 0, rel = 0, abs = 0;
+    for (size_t i = 0; i < a.rgb.size(); ++i) {
+        double g = gammaOf(a.rgb[i]) - gammaOf(b.rgb[i]);
+        double d = double(a.rgb[i]) - double(b.rgb[i]);
+        se += g * g;
+        rel += d * d / (double(b.rgb[i]) * b.rgb[i] + 0.01);
+        abs += std::fabs(d);
+        e.maxError = std::max(e.maxError, std::fabs(d));
+    }
+    double n = a.rgb.empty() ? 1.0 : double(a.rgb.size());
+    e.rmse = std::sqrt(se / n);
+    e.relMse = rel / n;
+    e.meanError = abs / n;
+    return e;
+}
+
+Image differenceImage(const Image& a, const Image& b) {
+    if (a.width != b.width || a.height != b.height) throw std::invalid_argument("images of different sizes");
+    Image d = a;
+    for (size_t i = 0; i < d.rgb.size(); ++i) d.rgb[i] = float(std::fabs(gammaOf(a.rgb[i]) - gammaOf(b.rgb[i])));
+    return d;
+}
+
 Image readImage(const std::string& path) {
     auto in = OIIO::ImageInput::open(path);
     if (!in) throw IoError(path, "cannot read image: " + OIIO::geterror());

@@ -21,5 +21,19 @@ void writeExr(const std::string& path, const Image& img, const Json& attributes)
 // sRGB PNG, clamped, after scaling by 2^exposure.
 void writePng(const std::string& path, const Image& img, float exposure);
 Image readImage(const std::string& path);  // any format OpenImageIO reads, as linear RGB
+// 8-bit RGB pixels, row-major, written as they are (no transfer curve), in the format the
+// extension names; through a temporary file renamed at the end.
+void writeRgb8(const std::string& path, uint32_t width, uint32_t height, const std::vector<uint8_t>& rgb);
+
+// An image against a reference, as the paper measures it.
+struct ImageError {
+    double rmse = 0;      // RMSE of the images raised to 1/2.2 (negative values clamped to 0)
+    double relMse = 0;    // mean over pixels and channels of (a - b)^2 / (b^2 + 0.01), linear values
+    double maxError = 0;  // largest |a - b| of one channel, linear
+    double meanError = 0; // mean |a - b|, linear
+};
+ImageError compareImages(const Image& image, const Image& reference);  // sizes must match
+// |a^(1/2.2) - b^(1/2.2)| per channel: the error the RMSE measures.
+Image differenceImage(const Image& image, const Image& reference);
 
 }  // namespace amc

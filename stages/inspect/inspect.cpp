@@ -1,5 +1,7 @@
 #include "inspect.h"
 
+#include "exports.h"
+
 #include <sstream>
 
 namespace amc {
@@ -24,6 +26,7 @@ Json inspectFile(const std::string& path) {
     if (h.kind == Kind::Visibility && counts.contains("totals")) {
         for (auto it = counts["totals"].begin(); it != counts["totals"].end(); ++it) report["metadata"][it.key()] = it.value();
         report["counts"].erase("totals");
+        report["counts"]["sample_fraction_histogram"] = histogram(counts["slice_sample_fraction"].get<std::vector<double>>());
     }
     return report;
 }
@@ -45,9 +48,25 @@ std::string inspectText(const Json& r) {
         o << "    " << it.key() << " = " << scalar(it.value()) << "\n";
     o << "  counts\n";
     for (auto it = r["counts"].begin(); it != r["counts"].end(); ++it) {
+        if (it.key() == "sample_fraction_histogram") continue;
         std::string v = scalar(it.value());
         if (v.size() > 200) v = v.substr(0, 200) + "... (" + std::to_string(it.value().size()) + " values; --json for all)";
         o << "    " << it.key() << " = " << v << "\n";
+    }
+    if (r["counts"].contains("sample_fraction_histogram")) {
+        const auto& f = r["counts"]["slice_sample_fraction"];
+        if (!f.empty()) {
+            double mn = 1, mx = 0;
+            for (const auto& x : f) mn = std::min(mn, x.get<double>()), mx = std::max(mx, x.get<double>());
+            char line[160];
+            snprintf(line, sizeof line, "  per-slice sample fraction: min %.2f %%, max %.2f %%, total %.2f %%\n", 100 * mn, 100 * mx,
+                     100 * r["counts"]["sample_fraction"].get<double>());
+            o << line;
+        }
+        Json h = r["counts"]["sample_fraction_histogram"];
+        // shown in percent
+        h["bin_width"] = 100 * h["bin_width"].get<double>();
+        o << "  histogram of per-slice sample fractions (%)\n" << histogramText(h, "%5.1f");
     }
     o << "  metadata\n";
     for (auto it = r["metadata"].begin(); it != r["metadata"].end(); ++it) {

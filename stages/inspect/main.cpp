@@ -1,19 +1,160 @@
-// inspect: print what any intermediate file holds.
+// inspect: print what any intermediate file holds; export it for viewing; compare images.
+#include <cmath>
 #include <cstdio>
+#include <memory>
 
 #include "../lib/cli.h"
+#include "exports.h"
 #include "inspect.h"
 
+namespace {
+
+// The files named on the command line, read by kind, for the exports.
+struct Inputs {
+    std::unique_ptr<amc::VplFile> vpls;
+    std::unique_ptr<amc::ReceiverFile> receivers;
+    std::unique_ptr<amc::SliceFile> slices;
+    std::unique_ptr<amc::VisibilityReader> vis;
+    std::string visPath;
+};
+
+Inputs readInputs(const std::vector<std::string>& files) {
+    Inputs in;
+    for (const auto& f : files) {
+        auto r = std::make_unique<amc::ContainerReader>(f, std::nullopt);
+        auto twice = [&](bool already) {
+            if (already) throw amc::UsageError(std::string("two ") + amc::kindName(r->header().kind) + " files given; an export reads one of each kind");
+        };
+        switch (r->header().kind) {
+        case amc::Kind::Vpls: twice(bool(in.vpls)); in.vpls = std::make_unique<amc::VplFile>(amc::readVpls(*r)); break;
+        case amc::Kind::Receivers:
+            twice(bool(in.receivers));
+            in.receivers = std::make_unique<amc::ReceiverFile>(amc::readReceivers(*r));
+            break;
+        case amc::Kind::Slices: twice(bool(in.slices)); in.slices = std::make_unique<amc::SliceFile>(amc::readSlices(*r)); break;
+        case amc::Kind::Visibility:
+            twice(bool(in.vis));
+            in.vis = std::make_unique<amc::VisibilityReader>(std::move(r));
+            in.visPath = f;
+            break;
+        default: throw amc::UsageError(f + ": " + std::string(amc::kindName(r->header().kind)) + " files have no export");
+        }
+    }
+    return in;
+}
+
+}  // namespace
+
 int main(int argc, char** argv) {
-    amc::StageCli cli("inspect", "Print an intermediate file's kind, version, lineage, parameters, counts and metadata.");
+    amc::StageCli cli("inspect",
+                      "Print an intermediate file's kind, version, lineage, parameters, counts and metadata; export files for "
+                      "viewing (--ply, --png, --heatmap); compare two visibility files (--diff) or two images (--compare).");
     std::vector<std::string> files;
-    bool json = false, diff = false;
+    bool json = false, diff = false, compare = false;
+    std::string ply, png, heatmap, diffImage;
+    int64_t slice = -1;
+    double heatmapMax = 0;
     // required
-    cli.app.add_option("FILE", files, "Intermediate files ('-' reads stdin)")->required();
+    cli.app.add_option("FILE", files, "Intermediate files ('-' reads stdin), or two images with --compare")->required();
     // optional
-    cli.app.add_flag("--json", json, "Print one JSON object per file (a JSON array when several)");
+    cli.app.add_flag("--json", json, "Print JSON (one object per file, a JSON array when several)");
     cli.app.add_flag("--diff", diff, "Compare two visibility files of the same slices and cuts: fraction of entries that differ");
+    cli.app.add_option("--ply", ply, "Write a PLY point cloud: of the VPL file (colour: power), or of the receiver file (colour: "
+                                     "its slice when a slice file is also given, else albedo)");
+    cli.app.add_option("--slice", slice, "The slice --png draws")->check(CLI::NonNegativeNumber);
+    cli.app.add_option("--png", png, "Write slice --slice's visibility matrix as an image: raw, sorted (paper Fig. 3) and, when "
+                                     "kept, the sample mask in red");
+    cli.app.add_option("--heatmap", heatmap, "Write the per-slice sample fraction over the image (needs the visibility file and "
+                                             "its receiver file)");
+    cli.app.add_option("--heatmap-max", heatmapMax, "Sample fraction drawn brightest (default: the largest slice's)")
+        ->check(CLI::PositiveNumber);
+    cli.app.add_flag("--compare", compare, "Compare IMAGE against REFERENCE: RMSE of both raised to 1/2.2 (as the paper), "
+                                           "relMSE, maximum and mean error");
+    cli.app.add_option("--diff-image", diffImage, "With --compare: write |a^(1/2.2) - b^(1/2.2)| per channel (EXR, PNG, ...)");
     return cli.run(argc, argv, [&] {
+        int modes = int(diff) + int(compare) + int(!ply.empty() || !png.empty() || !heatmap.empty());
+        if (modes > 1) throw amc::UsageError("--diff, --compare and the exports (--ply, --png, --heatmap) are used one at a time");
+        if (!diffImage.empty() && !compare) throw amc::UsageError("--diff-image goes with --compare");
+        if (slice >= 0 && png.empty()) throw amc::UsageError("--slice goes with --png");
+        if (!png.empty() && slice < 0) throw amc::UsageError("--png needs --slice K");
+        if (heatmapMax > 0 && heatmap.empty()) throw amc::UsageError("--heatmap-max goes with --heatmap");
+        if (compare) {
+            if (files.size() != 2) throw amc::UsageError("--compare takes two images: IMAGE REFERENCE");
+            if (!diffImage.empty()) amc::requireWritableOutput(diffImage);
+            amc::Image a = amc::readImage(files[0]), b = amc::readImage(files[1]);
+            if (a.width != b.width || a.height != b.height)
+                throw amc::IoError(files[1], "is " + std::to_string(b.width) + "x" + std::to_string(b.height) + ", " + files[0] + " is " +
+                                                 std::to_string(a.width) + "x" + std::to_string(a.height));
+            amc::ImageError e = amc::compareImages(a, b);
+            if (!diffImage.empty()) {
+                amc::Image d = amc::differenceImage(a, b);
+                std::string ext = diffImage.substr(diffImage.find_last_of('.') == std::string::npos ? diffImage.size() : diffImage.find_last_of('.'));
+                if (ext == ".exr") amc::writeExr(diffImage, d, amc::Json::object());
+                else {  // the differences as they are, 0 black to 1 white
+                    std::vector<uint8_t> px(d.rgb.size());
+                    for (size_t i = 0; i < px.size(); ++i) px[i] = uint8_t(std::lround(std::min(1.0f, d.rgb[i]) * 255.0f));
+                    amc::writeRgb8(diffImage, d.width, d.height, px);
+                }
+            }
+            amc::Json r = {{"image", files[0]}, {"reference", files[1]}, {"width", a.width}, {"height", a.height},
+                           {"rmse", e.rmse}, {"relmse", e.relMse}, {"max_error", e.maxError}, {"mean_error", e.meanError}};
+            if (json) puts(r.dump(2).c_str());
+            else printf("%s vs %s: RMSE (1/2.2) %.6f, relMSE %.6g, max error %.6g, mean error %.6g\n", files[0].c_str(),
+                        files[1].c_str(), e.rmse, e.relMse, e.maxError, e.meanError);
+            return;
+        }
+        if (!ply.empty() || !png.empty() || !heatmap.empty()) {
+            for (const auto& out : {ply, png, heatmap})
+                if (!out.empty()) amc::requireWritableOutput(out);
+            Inputs in = readInputs(files);
+            if (!ply.empty() && in.vpls && in.receivers) throw amc::UsageError("--ply exports either a VPL file or a receiver file, not both");
+            if (!ply.empty() && !in.vpls && !in.receivers) throw amc::UsageError("--ply needs a VPL file or a receiver file");
+            amc::Json done = amc::Json::object();
+            if (!png.empty() || !heatmap.empty()) {
+                if (!in.vis) throw amc::UsageError(std::string(png.empty() ? "--heatmap" : "--png") + " needs a visibility file");
+                std::unique_ptr<amc::HeatmapBuilder> hb;
+                if (!heatmap.empty()) {
+                    if (!in.receivers) throw amc::UsageError("--heatmap needs the receiver file beside the visibility file");
+                    hb = std::make_unique<amc::HeatmapBuilder>(*in.receivers, in.vis->info());
+                }
+                if (!png.empty() && uint64_t(slice) >= in.vis->info().sliceCount)
+                    throw amc::UsageError("--slice " + std::to_string(slice) + ": " + in.visPath + " holds " +
+                                          std::to_string(in.vis->info().sliceCount) + " slices");
+                amc::SliceVisibility s;
+                amc::MatrixImage m;
+                std::string what;
+                // Every slice is read before anything is written, so that a damaged file fails
+                // here as in any stage and leaves no output.
+                while (in.vis->next(s)) {
+                    if (hb) hb->add(s);
+                    if (!png.empty() && s.slice == uint64_t(slice)) {
+                        m = amc::visibilityMatrixImage(s);
+                        done["png"] = {{"slice", slice}, {"rows", s.rows}, {"cols", s.cols}, {"mask", m.withMask}};
+                        what = "slice " + std::to_string(slice) + ": " + std::to_string(s.rows) + " receivers x " + std::to_string(s.cols) +
+                               " clusters; raw | sorted" + (m.withMask ? " | sample mask" : "");
+                    }
+                }
+                if (!png.empty()) {
+                    amc::writeRgb8(png, m.width, m.height, m.rgb);
+                    amc::note("wrote " + png + " (" + what + ")");
+                }
+                if (hb) {
+                    amc::Heatmap h = hb->finish(heatmapMax);
+                    amc::writeRgb8(heatmap, h.width, h.height, h.rgb);
+                    done["heatmap"] = {{"width", h.width}, {"height", h.height}, {"scale_max", h.scaleMax}};
+                    char buf[64];
+                    snprintf(buf, sizeof buf, "%.2f %%", 100 * h.scaleMax);
+                    amc::note("wrote " + heatmap + " (sample fraction 0 dark blue to " + buf + " yellow; background grey)");
+                }
+            }
+            if (!ply.empty()) {
+                if (in.vpls) done["ply_points"] = amc::writeVplPly(ply, *in.vpls);
+                else done["ply_points"] = amc::writeReceiverPly(ply, *in.receivers, in.slices.get());
+                amc::note("wrote " + ply + " (" + std::to_string(done["ply_points"].get<size_t>()) + " points)");
+            }
+            if (json) puts(done.dump(2).c_str());
+            return;
+        }
         if (diff) {
             if (files.size() != 2) throw amc::UsageError("--diff takes two visibility files");
             amc::Json d = amc::diffVisibility(files[0], files[1]);

@@ -227,12 +227,7 @@ TEST(Bamc, CornellBoxAgainstFullVisibility) {
         EXPECT_EQ(bamc[s].stats.rays(), bamc[s].stats.raysSampled + bamc[s].stats.raysVerification + bamc[s].stats.raysFull);
     }
     double mismatch = double(diff) / entries, fraction = double(rays) / entries;
-    double se = 0;
-    for (size_t i = 0; i < fi.rgb.size(); ++i) {
-        double a = std::pow(std::max(0.0f, fi.rgb[i]), 1 / 2.2), b = std::pow(std::max(0.0f, bi.rgb[i]), 1 / 2.2);
-        se += (a - b) * (a - b);
-    }
-    double rmse = std::sqrt(se / fi.rgb.size());
+    double rmse = compareImages(fi, bi).rmse;
     std::printf("Cornell 200x150x4, 100k VPLs, 1000 clusters: sample fraction %.4f, mismatch %.6f, RMSE %.6f\n", fraction, mismatch, rmse);
     EXPECT_LT(mismatch, 0.01);
     EXPECT_LT(fraction, 0.15);

@@ -55,14 +55,7 @@ struct Cornell {
     Image reference() const { return combineImage(rcv, renderReference(*scene, vpls, rcv)); }
 };
 
-double rmseGamma(const Image& a, const Image& b) {
-    double s = 0;
-    for (size_t i = 0; i < a.rgb.size(); ++i) {
-        double x = std::pow(std::max(0.0f, a.rgb[i]), 1 / 2.2), y = std::pow(std::max(0.0f, b.rgb[i]), 1 / 2.2);
-        s += (x - y) * (x - y);
-    }
-    return std::sqrt(s / a.rgb.size());
-}
+double rmseGamma(const Image& a, const Image& b) { return compareImages(a, b).rmse; }
 
 }  // namespace
 

@@ -1,0 +1,62 @@
+// inspect's exports: point clouds, visibility matrices, sample-fraction heat maps and image
+// comparisons, for viewing intermediate results outside the pipeline.
+#pragma once
+
+#include <string>
+#include <vector>
+
+#include "../../formats/files.h"
+#include "../combine/combine.h"
+
+namespace amc {
+
+// Binary little-endian PLY of points with normals and colours (MeshLab, Blender, CloudCompare).
+// VPLs: one point per VPL, coloured by its power (scaled so that the 99th percentile of the
+// brightest channel is white, then sRGB). Receivers: one point per non-background receiver,
+// coloured by its slice when slices are given (a distinct hue per slice), else by its albedo.
+// Returns the number of points written.
+size_t writeVplPly(const std::string& path, const VplFile& vpls);
+size_t writeReceiverPly(const std::string& path, const ReceiverFile& receivers, const SliceFile* slices);
+
+// One slice's visibility matrix as an RGB image: rows are the slice's receivers (in slice
+// order), columns its clusters (in cut order), white visible and black occluded; beside it the
+// sorted view (paper Fig. 3: columns, then rows, ordered by their bit patterns, so that equal
+// and complementary columns line up), and, when the file kept its sample mask, the traced
+// entries in red over the matrix. Panels are separated by a grey band.
+struct MatrixImage {
+    uint32_t width = 0, height = 0;
+    std::vector<uint8_t> rgb;
+    bool withMask = false;
+};
+MatrixImage visibilityMatrixImage(const SliceVisibility& v);
+
+// The per-slice sample fraction over the image: each pixel shows the mean sample fraction of
+// the slices its receivers belong to (background pixels dark grey), on a perceptual colour
+// map from 0 to scaleMax (0: the largest slice fraction). Returns the scale used.
+struct Heatmap {
+    uint32_t width = 0, height = 0;
+    std::vector<uint8_t> rgb;
+    double scaleMax = 0;
+};
+class HeatmapBuilder {
+public:
+    // The visibility file must come from these receivers.
+    HeatmapBuilder(const ReceiverFile& receivers, const VisibilityInfo& vis);
+    void add(const SliceVisibility& slice);
+    Heatmap finish(double scaleMax) const;
+private:
+    const ReceiverFile& r_;
+    std::vector<double> sum_;
+    std::vector<uint32_t> count_;
+    double largest_ = 0;
+};
+
+// Colour map for values in [0, 1] (dark blue through green to yellow).
+void colormap(double t, uint8_t out[3]);
+
+// A histogram of values in [0, max]: bin width a "nice" step (1, 2 or 5 times a power of ten)
+// giving at most maxBins bins. {"bin_width": w, "counts": [...]}
+Json histogram(const std::vector<double>& values, int maxBins = 20);
+std::string histogramText(const Json& h, const char* unitFormat);
+
+}  // namespace amc
