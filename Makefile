@@ -62,7 +62,7 @@ FUZZ_SECONDS ?= 60
 BENCH_SRC := $(wildcard tests/bench/*.cpp)
 BENCH_PROGRAMS := $(patsubst tests/bench/%.cpp,$(BIN)/%,$(BENCH_SRC))
 
-.PHONY: all deps test unit-tests render clean help fuzz fuzz-targets bench bench-cluster bench-vis bench-shade
+.PHONY: all deps test unit-tests render clean help fuzz fuzz-targets bench bench-cluster bench-vis bench-shade bench-sweep
 .DELETE_ON_ERROR:
 
 all: $(PROGRAMS) $(BIN)/unit_tests
@@ -156,7 +156,12 @@ bench-shade: deps
 	$(MAKE) --no-print-directory all
 	pipelines/bench-shade $(BIN)
 
-bench: bench-cluster bench-vis bench-shade
+# pipelines/sweep on the Cornell box and modern-hall against the reference: bench/results.md, plots.
+bench-sweep: deps
+	$(MAKE) --no-print-directory all
+	pipelines/bench-sweep $(BIN)
+
+bench: bench-cluster bench-vis bench-shade bench-sweep
 
 clean:
 	rm -rf build build-san build-fuzz

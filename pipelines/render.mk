@@ -2,11 +2,14 @@
 # program, its input files and a parameter stamp that is rewritten only when that stage's
 # parameters change, so a changed parameter reruns only what depends on it.
 #
-#   make render [SCENE=scenes/x.gltf] [OUT=out/x] [WIDTH=] [HEIGHT=] [SPP=] [VPLS=] [SEED=] [THREADS=]
+#   make render [SCENE=scenes/x.gltf] [OUT=out/x] [METHOD=] [WIDTH=] [HEIGHT=] [SPP=] [VPLS=] [CLUSTERS=]
+#               [SLICE=] [ALPHA=] [BETA=] [OMEGA=] [SEED=] [THREADS=] [EXPOSURE=] [PIPE=1] [VIS_FLAGS=] [SHADE_FLAGS=]
 #
 # METHOD=reference: every VPL with full visibility (radiance from vpls.vpl and receivers.rcv directly).
 # METHOD=full: lightcuts with full visibility: slice, cluster, complete-vis --method full, shade.
 # METHOD=bamc: the same with visibility completed by Boolean Adaptive Matrix Completion.
+# METHOD=amc or gauss: the same with the paper's baselines (real-valued AMC, boolean Gauss-Jordan).
+# VIS_FLAGS, SHADE_FLAGS: further options of complete-vis and shade (e.g. --sampling uniform, --vsl).
 # PIPE=1: complete-vis | shade through a pipe (the two overlap; vis.vis is then not kept).
 
 SHELL := /bin/bash
@@ -22,15 +25,23 @@ SEED ?= 1
 METHOD ?= bamc
 CLUSTERS ?= 1000
 SLICE ?= 1000
+ALPHA ?= 0.025
+BETA ?= 0.025
+OMEGA ?= 0.4
+VIS_FLAGS ?=
+SHADE_FLAGS ?=
 THREADS ?=
 EXPOSURE ?= 0
 PIPE ?=
 
-ifeq ($(filter $(METHOD),reference full bamc),)
-$(error METHOD=$(METHOD) is not available; use METHOD=bamc, full or reference)
+ifeq ($(filter $(METHOD),reference full bamc amc gauss),)
+$(error METHOD=$(METHOD) is not available; use METHOD=bamc, full, amc, gauss or reference)
 endif
+# The sources the shade program's OpenCL kernel is built from (compiled into it at run time).
+KERNELS := $(wildcard kernels/*.cl kernels/*.h)
 
 threads := $(if $(THREADS),--threads $(THREADS))
+vis_options := --method $(METHOD) --alpha $(ALPHA) --beta $(BETA) --omega $(OMEGA) --seed $(SEED) $(VIS_FLAGS)
 .DELETE_ON_ERROR:
 .PHONY: render FORCE
 
@@ -48,8 +59,8 @@ $(eval $(call stamp,receivergen,$(SCENE) $(WIDTH) $(HEIGHT) $(SPP) $(SEED)))
 $(eval $(call stamp,reference,$(SCENE)))
 $(eval $(call stamp,slice,$(SLICE)))
 $(eval $(call stamp,cluster,$(CLUSTERS) $(SEED)))
-$(eval $(call stamp,complete-vis,$(SCENE) $(METHOD) $(SEED)))
-$(eval $(call stamp,shade,$(METHOD)))
+$(eval $(call stamp,complete-vis,$(SCENE) $(METHOD) $(ALPHA) $(BETA) $(OMEGA) $(SEED) $(VIS_FLAGS)))
+$(eval $(call stamp,shade,$(METHOD) $(SHADE_FLAGS)))
 $(eval $(call stamp,combine,$(EXPOSURE)))
 
 # $(call timed,STAGE,COMMAND): runs COMMAND and keeps its wall time in $(OUT)/.STAGE.seconds.
@@ -74,14 +85,14 @@ $(OUT)/cuts.cut: $(BIN)/cluster $(OUT)/vpls.vpl $(OUT)/receivers.rcv $(OUT)/slic
 	$(call timed,cluster,$(BIN)/cluster $(OUT)/vpls.vpl $(OUT)/receivers.rcv $(OUT)/slices.slc -o $@ --clusters $(CLUSTERS) --seed $(SEED) $(threads))
 
 ifeq ($(PIPE),1)
-$(OUT)/radiance.rad: $(BIN)/complete-vis $(BIN)/shade $(SCENE) $(OUT)/receivers.rcv $(OUT)/vpls.vpl $(OUT)/slices.slc $(OUT)/cuts.cut $(OUT)/.complete-vis.params $(OUT)/.shade.params
-	$(call timed,complete-vis+shade,set -o pipefail; $(BIN)/complete-vis $(SCENE) $(OUT)/receivers.rcv $(OUT)/slices.slc $(OUT)/cuts.cut -o - --method $(METHOD) --seed $(SEED) $(threads) | $(BIN)/shade $(OUT)/receivers.rcv $(OUT)/vpls.vpl $(OUT)/cuts.cut --vis - -o $@)
+$(OUT)/radiance.rad: $(BIN)/complete-vis $(BIN)/shade $(KERNELS) $(SCENE) $(OUT)/receivers.rcv $(OUT)/vpls.vpl $(OUT)/slices.slc $(OUT)/cuts.cut $(OUT)/.complete-vis.params $(OUT)/.shade.params
+	$(call timed,complete-vis+shade,set -o pipefail; $(BIN)/complete-vis $(SCENE) $(OUT)/receivers.rcv $(OUT)/slices.slc $(OUT)/cuts.cut -o - $(vis_options) $(threads) | $(BIN)/shade $(OUT)/receivers.rcv $(OUT)/vpls.vpl $(OUT)/cuts.cut --vis - -o $@ $(SHADE_FLAGS))
 else
 $(OUT)/vis.vis: $(BIN)/complete-vis $(SCENE) $(OUT)/receivers.rcv $(OUT)/slices.slc $(OUT)/cuts.cut $(OUT)/.complete-vis.params
-	$(call timed,complete-vis,$(BIN)/complete-vis $(SCENE) $(OUT)/receivers.rcv $(OUT)/slices.slc $(OUT)/cuts.cut -o $@ --method $(METHOD) --seed $(SEED) $(threads))
+	$(call timed,complete-vis,$(BIN)/complete-vis $(SCENE) $(OUT)/receivers.rcv $(OUT)/slices.slc $(OUT)/cuts.cut -o $@ $(vis_options) $(threads))
 
-$(OUT)/radiance.rad: $(BIN)/shade $(OUT)/receivers.rcv $(OUT)/vpls.vpl $(OUT)/cuts.cut $(OUT)/vis.vis $(OUT)/.shade.params
-	$(call timed,shade,$(BIN)/shade $(OUT)/receivers.rcv $(OUT)/vpls.vpl $(OUT)/cuts.cut --vis $(OUT)/vis.vis -o $@ $(threads))
+$(OUT)/radiance.rad: $(BIN)/shade $(KERNELS) $(OUT)/receivers.rcv $(OUT)/vpls.vpl $(OUT)/cuts.cut $(OUT)/vis.vis $(OUT)/.shade.params
+	$(call timed,shade,$(BIN)/shade $(OUT)/receivers.rcv $(OUT)/vpls.vpl $(OUT)/cuts.cut --vis $(OUT)/vis.vis -o $@ $(SHADE_FLAGS) $(threads))
 endif
 endif
 
