@@ -47,6 +47,24 @@ int StageCli::run(int argc, char** argv, const std::function<void()>& body) {
         return 2;
     }
     auto t0 = std::chrono::steady_clock::now();
+    if (gVerbosity >= 2) {
+        // Every option given or defaulted, as the program will use it.
+        std::string line;
+        for (const CLI::Option* o : app.get_options()) {
+            const std::string& n = o->get_single_name();
+            if (n == "help" || n == "version" || n == "quiet" || n == "verbose") continue;
+            std::string v;
+            if (o->count() > 0) {
+                for (const auto& r : o->results()) v += (v.empty() ? "" : ",") + r;
+            } else if (!o->get_default_str().empty()) {
+                v = o->get_default_str();
+            } else {
+                continue;
+            }
+            line += " " + (o->get_positional() ? n : "--" + n) + "=" + v;
+        }
+        fprintf(stderr, "%s: options%s\n", gProgram, line.c_str());
+    }
     try {
         std::unique_ptr<tbb::global_control> gc;
         if (threads > 0) gc.reset(new tbb::global_control(tbb::global_control::max_allowed_parallelism, size_t(threads)));
@@ -93,7 +111,8 @@ struct Progress::Impl {
     uint64_t total;
     std::atomic<uint64_t> count{0};
     std::mutex m;
-    std::chrono::steady_clock::time_point t0 = std::chrono::steady_clock::now(), last = t0;
+    std::chrono::steady_clock::time_point t0 = std::chrono::steady_clock::now();
+    std::chrono::steady_clock::time_point last = t0 - std::chrono::seconds(1);  // the first step shows at once
     int lastDecile = 0;
     bool tty = isatty(2), finished = false;
 };
@@ -114,8 +133,9 @@ void Progress::add(uint64_t n) {
     auto now = std::chrono::steady_clock::now();
     double frac = double(c) / double(p_->total);
     if (p_->tty) {
-        if (now - p_->last < std::chrono::milliseconds(200)) return;
-        std::lock_guard<std::mutex> lock(p_->m);
+        // A thread that finds another one printing skips its update.
+        std::unique_lock<std::mutex> lock(p_->m, std::try_to_lock);
+        if (!lock.owns_lock() || now - p_->last < std::chrono::milliseconds(200)) return;
         p_->last = now;
         double el = std::chrono::duration<double>(now - p_->t0).count();
         double rate = el > 0 ? double(c) / el : 0;
@@ -124,9 +144,10 @@ void Progress::add(uint64_t n) {
     } else {
         int decile = int(frac * 10);
         std::lock_guard<std::mutex> lock(p_->m);
-        if (decile > p_->lastDecile && decile < 10) {
-            p_->lastDecile = decile;
-            fprintf(stderr, "%s: %s %d %%\n", gProgram, p_->what.c_str(), decile * 10);
+        // a step that crosses several tenths prints each of them
+        while (p_->lastDecile < std::min(decile, 9)) {
+            ++p_->lastDecile;
+            fprintf(stderr, "%s: %s %d %%\n", gProgram, p_->what.c_str(), p_->lastDecile * 10);
         }
     }
 }

@@ -22,7 +22,7 @@ expect_error() {
     local lines
     lines=$(printf '%s\n' "$ERR_TEXT" | grep -c .)
     if [ "$lines" -ne 1 ]; then echo "expected one line on stderr, got $lines: $ERR_TEXT"; return 1; fi
-    if ! printf '%s\n' "$ERR_TEXT" | grep -qE "$pattern"; then echo "stderr '$ERR_TEXT' does not match '$pattern'"; return 1; fi
+    if ! printf '%s\n' "$ERR_TEXT" | grep -qE -- "$pattern"; then echo "stderr '$ERR_TEXT' does not match '$pattern'"; return 1; fi
 }
 
 # contains TEXT NEEDLE

@@ -32,3 +32,44 @@ test_pipe_gives_the_same_radiance() {
     cmp out/radiance.rad out2/radiance.rad
     [ -s out2/image.png ]
 }
+
+test_changed_alpha_reruns_complete_vis_and_after() {
+    render CLUSTERS=100 > log1 2>&1
+    declare -A t0
+    for f in cuts.cut vis.vis radiance.rad; do t0[$f]=$(mtime $f); done
+    sleep 1.1
+    render CLUSTERS=100 ALPHA=0.05 OMEGA=0.5 > log2 2>&1
+    [ "$(mtime cuts.cut)" = "${t0[cuts.cut]}" ] || { echo "cluster reran for ALPHA"; return 1; }
+    for f in vis.vis radiance.rad; do [ "$(mtime $f)" != "${t0[$f]}" ] || { echo "$f did not rerun"; return 1; }; done
+    "$BIN/inspect" out/vis.vis --json > v.json
+    python3 -c "import sys; a, o = map(float, sys.argv[1:]); assert abs(a - 0.05) < 1e-6 and abs(o - 0.5) < 1e-6" \
+        "$(json_get v.json parameters.alpha)" "$(json_get v.json parameters.omega)"
+    # METHOD=gauss goes through the same chain; an unknown method is refused before any work
+    render CLUSTERS=100 METHOD=gauss > log3 2>&1
+    "$BIN/inspect" out/vis.vis --json > g.json
+    [ "$(json_get g.json parameters.method)" = gauss ]
+    expect_exit 2 make --no-print-directory -s -C "$ROOT" -f pipelines/render.mk render BIN="$BIN" OUT="$PWD/bad" METHOD=nope
+    contains "$ERR_TEXT" "METHOD=nope is not available"
+    [ ! -e bad ]
+}
+
+test_sweep_writes_one_row_per_method_and_cluster_count() {
+    WIDTH=32 HEIGHT=24 VPLS=800 CLUSTERS="50 200" METHODS="full bamc" BIN="$BIN" "$ROOT/pipelines/sweep" "$ROOT/scenes/cornell-box.gltf" sw 2> log
+    python3 - sw/sweep.csv <<'PY'
+import csv, sys
+rows = list(csv.DictReader(open(sys.argv[1])))
+assert [(r["method"], r["clusters"]) for r in rows] == [("full", "50"), ("bamc", "50"), ("full", "200"), ("bamc", "200")], rows
+for r in rows:
+    assert float(r["seconds"]) >= float(r["seconds_complete_vis"]) > 0, r
+    assert int(r["rays_traced"]) <= int(r["entries"]), r
+    assert abs(float(r["sample_fraction"]) - int(r["rays_traced"]) / int(r["entries"])) < 1e-9, r
+    if r["method"] == "full":
+        assert float(r["sample_fraction"]) == 1.0 and float(r["mismatch_fraction"]) == 0.0, r
+    else:
+        assert float(r["sample_fraction"]) < 1.0 and float(r["mismatch_fraction"]) < 0.02, r
+full = {r["clusters"]: float(r["rmse"]) for r in rows if r["method"] == "full"}
+assert full["200"] < full["50"], full  # more clusters, closer to the reference
+PY
+    for f in reference full-50 bamc-50 full-200 bamc-200; do [ -s sw/images/$f.exr ]; done
+    expect_exit 2 "$ROOT/pipelines/sweep" only-one-argument
+}

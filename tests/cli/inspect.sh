@@ -1,0 +1,139 @@
+# inspect's exports (--ply, --png, --heatmap), its histogram of slice sample fractions, and
+# image comparison (--compare, pipelines/compare).
+
+SCENE="$ROOT/scenes/cornell-box.gltf"
+
+# small_pipeline SLICE_SIZE [complete-vis options]: VPLs, receivers, slices, cuts, visibility at 48 x 36.
+small_pipeline() {
+    local size=$1; shift
+    "$BIN/vplgen" "$SCENE" -o v.vpl --count 3000 -q
+    "$BIN/receivergen" "$SCENE" -o r.rcv --width 48 --height 36 --spp 1 -q
+    "$BIN/slice" r.rcv -o s.slc --size "$size" -q
+    "$BIN/cluster" v.vpl r.rcv s.slc -o c.cut --clusters 300 -q
+    "$BIN/complete-vis" "$SCENE" r.rcv s.slc c.cut -o vis.vis -q "$@"
+}
+
+# ply_check FILE: prints "points distinct_colours" after checking the header and the size.
+ply_check() {
+    python3 - "$1" <<'PY'
+import struct, sys
+data = open(sys.argv[1], "rb").read()
+end = data.index(b"end_header\n") + len(b"end_header\n")
+head = data[:end].decode()
+assert head.startswith("ply\nformat binary_little_endian 1.0\n"), head
+n = int([l for l in head.split("\n") if l.startswith("element vertex")][0].split()[2])
+assert len(data) == end + n * 27, (len(data), end, n)
+colours = set()
+for k in range(n):
+    x, y, z, nx, ny, nz, r, g, b = struct.unpack_from("<6f3B", data, end + 27 * k)
+    assert abs(nx * nx + ny * ny + nz * nz - 1) < 1e-3 or (nx, ny, nz) == (0, 0, 0)
+    colours.add((r, g, b))
+print(n, len(colours))
+PY
+}
+
+test_ply_of_vpls_has_one_point_per_vpl() {
+    "$BIN/vplgen" "$SCENE" -o v.vpl --count 700 -q
+    "$BIN/inspect" v.vpl --ply v.ply -q
+    read -r n colours < <(ply_check v.ply)
+    [ "$n" = 700 ] || { echo "$n points for 700 VPLs"; return 1; }
+    [ "$colours" -gt 1 ]  # coloured by power: emitter and bounce VPLs differ
+}
+
+test_ply_of_receivers_is_coloured_per_slice() {
+    small_pipeline 300
+    "$BIN/inspect" r.rcv s.slc --ply r.ply -q
+    "$BIN/inspect" s.slc --json > s.json
+    read -r n colours < <(ply_check r.ply)
+    [ "$n" = "$(json_get s.json counts.receivers)" ] || { echo "$n points, $(json_get s.json counts.receivers) sliced receivers"; return 1; }
+    [ "$colours" = "$(json_get s.json counts.slices)" ] || { echo "$colours colours for $(json_get s.json counts.slices) slices"; return 1; }
+    # without slices: every non-background receiver, coloured by albedo
+    "$BIN/inspect" r.rcv --ply all.ply -q
+    "$BIN/inspect" r.rcv --json > r.json
+    read -r n2 _ < <(ply_check all.ply)
+    [ "$n2" = $(( $(json_get r.json counts.receivers) - $(json_get r.json counts.background) )) ]
+}
+
+# stats IMAGE CROP: per-channel means of a region WxH+X+Y, on one line
+stats() { oiiotool "$1" --cut "$2" --printstats 2>/dev/null | awk '/Stats Avg:/ { print $3, $4, $5; exit }'; }
+
+test_png_of_a_slice_matrix_raw_sorted_and_mask() {
+    small_pipeline 100000 --keep-mask  # one slice: its visible fraction is the file's
+    "$BIN/inspect" vis.vis --json > vis.json
+    rows=$(json_get vis.json counts.entries); cols=300; rows=$((rows / cols))
+    "$BIN/inspect" vis.vis --slice 0 --png m.png -q
+    read -r w h < <(oiiotool --info m.png | grep -oE '[0-9]+ x +[0-9]+' | tr -d ' ' | tr x ' ')
+    [ "$w" = $((3 * cols + 12)) ] && [ "$h" = "$rows" ] || { echo "m.png is ${w}x$h for $rows x $cols with a mask"; return 1; }
+    visible=$(json_get vis.json counts.visible_fraction)
+    read -r raw _ < <(stats m.png "${cols}x${rows}+0+0")
+    read -r sorted _ < <(stats m.png "${cols}x${rows}+$((cols + 6))+0")
+    python3 -c "import sys; v, a, b = map(float, sys.argv[1:]); assert abs(a - v) < 1e-3 and abs(b - v) < 1e-3, (v, a, b)" "$visible" "$raw" "$sorted"
+    # without the mask: two panels
+    "$BIN/complete-vis" "$SCENE" r.rcv s.slc c.cut -o nomask.vis -q
+    "$BIN/inspect" nomask.vis --slice 0 --png n.png -q
+    oiiotool --info n.png | grep -q "$((2 * cols + 6)) x"
+}
+
+test_heatmap_and_histogram_of_sample_fractions() {
+    small_pipeline 300
+    "$BIN/inspect" vis.vis --json > vis.json
+    python3 - vis.json <<'PY'
+import json, sys
+c = json.load(open(sys.argv[1]))["counts"]
+h = c["sample_fraction_histogram"]
+assert sum(h["counts"]) == c["slices"], h
+w = h["bin_width"]
+for f in c["slice_sample_fraction"]:
+    assert h["counts"][min(len(h["counts"]) - 1, int(f // w))] > 0
+PY
+    "$BIN/inspect" vis.vis | grep -q "histogram of per-slice sample fractions"
+    "$BIN/inspect" vis.vis r.rcv --heatmap h.png -q
+    oiiotool --info h.png | grep -q "48 x  *36"
+    # one slice drawn at its own fraction: every pixel the top of the colour map (253, 231, 37)
+    # but the background ones (grey 40); one receiver per pixel here
+    "$BIN/slice" r.rcv -o one.slc --size 100000 -q
+    "$BIN/cluster" v.vpl r.rcv one.slc -o one.cut --clusters 300 -q
+    "$BIN/complete-vis" "$SCENE" r.rcv one.slc one.cut -o one.vis -q
+    "$BIN/inspect" one.vis r.rcv --heatmap one.png -q
+    "$BIN/inspect" r.rcv --json > r.json
+    read -r top grey < <(oiiotool one.png --colorcount "0.992157,0.905882,0.145098:0.156863,0.156863,0.156863" 2>/dev/null |
+                          awk 'NF == 2 && $1 ~ /^[0-9]+$/ { printf "%s ", $1 } END { print "" }')
+    [ "$top" = $((48 * 36 - $(json_get r.json counts.background))) ] && [ "$grey" = "$(json_get r.json counts.background)" ] ||
+        { echo "top $top, grey $grey, background $(json_get r.json counts.background)"; return 1; }
+}
+
+test_exports_refuse_bad_requests_and_leave_nothing() {
+    small_pipeline 300
+    expect_error 2 "--png needs --slice" "$BIN/inspect" vis.vis --png m.png
+    expect_error 2 "holds [0-9]+ slices" "$BIN/inspect" vis.vis --slice 99999 --png m.png
+    expect_error 2 "needs the receiver file" "$BIN/inspect" vis.vis --heatmap h.png
+    expect_error 2 "needs a VPL file or a receiver file" "$BIN/inspect" s.slc --ply p.ply
+    "$BIN/receivergen" "$SCENE" -o other.rcv --width 40 --height 30 -q
+    expect_error 1 "vis.vis: was made from other receivers than other.rcv" "$BIN/inspect" vis.vis other.rcv --heatmap h.png
+    # a visibility file cut short: nothing written
+    head -c 20000 vis.vis > cut.vis
+    expect_error 1 "cut.vis" "$BIN/inspect" cut.vis r.rcv --slice 0 --png m.png --heatmap h.png
+    [ ! -e m.png ] && [ ! -e h.png ] && [ ! -e p.ply ]
+}
+
+test_compare_gives_the_analytic_errors() {
+    oiiotool --create 8x6 3 --fill:color=0.25,0.25,0.25 8x6 -d float -o a.exr
+    oiiotool --create 8x6 3 --fill:color=0.5,0.5,0.5 8x6 -d float -o b.exr
+    "$ROOT/pipelines/compare" a.exr b.exr d.exr --json > c.json
+    python3 - c.json <<'PY'
+import json, sys
+c = json.load(open(sys.argv[1]))
+g = 0.5 ** (1 / 2.2) - 0.25 ** (1 / 2.2)
+assert abs(c["rmse"] - g) < 1e-6, c
+assert abs(c["relmse"] - 0.0625 / 0.26) < 1e-6, c
+assert abs(c["max_error"] - 0.25) < 1e-7 and abs(c["mean_error"] - 0.25) < 1e-7, c
+PY
+    read -r m _ < <(stats d.exr 8x6+0+0)
+    python3 -c "import sys; assert abs(float(sys.argv[1]) - (0.5 ** (1 / 2.2) - 0.25 ** (1 / 2.2))) < 1e-5" "$m"
+    "$ROOT/pipelines/compare" a.exr a.exr | grep -q "RMSE (1/2.2) 0.000000"
+    oiiotool --create 4x4 3 -d float -o small.exr
+    expect_error 1 "small.exr: is 4x4, a.exr is 8x6" "$BIN/inspect" --compare a.exr small.exr --diff-image d2.png
+    [ ! -e d2.png ]
+    expect_error 1 "missing.exr" "$ROOT/pipelines/compare" a.exr missing.exr
+    expect_exit 2 "$ROOT/pipelines/compare" a.exr
+}

@@ -1,0 +1,60 @@
+# The progress and log contract of the long stages: one line per 10 % on a pipe or file, a live
+# line with rate and time left on a terminal, nothing with -q; -v adds the options at the start
+# and the elapsed time at the end.
+
+SCENE="$ROOT/scenes/cornell-box.gltf"
+
+# long_stages PREFIX: prints one command per line (the long stages on inputs big enough to
+# have ten steps), after making those inputs.
+long_stages() {
+    "$BIN/vplgen" "$SCENE" -o v.vpl --count 4000 -q
+    "$BIN/receivergen" "$SCENE" -o r.rcv --width 64 --height 48 -q
+    "$BIN/slice" r.rcv -o s.slc --size 100 -q
+    "$BIN/cluster" v.vpl r.rcv s.slc -o c.cut --clusters 100 -q
+    "$BIN/complete-vis" "$SCENE" r.rcv s.slc c.cut -o vis.vis -q
+    cat <<CMDS
+vplgen|light paths|$BIN/vplgen $SCENE -o out.vpl --count 4000
+receivergen|camera rays|$BIN/receivergen $SCENE -o out.rcv --width 64 --height 48
+reference|receivers|$BIN/reference $SCENE v.vpl r.rcv -o out.rad
+cluster|slice cuts|$BIN/cluster v.vpl r.rcv s.slc -o out.cut --clusters 100
+complete-vis|slices|$BIN/complete-vis $SCENE r.rcv s.slc c.cut -o out.vis
+shade|slices|$BIN/shade r.rcv v.vpl c.cut --vis vis.vis -o out.rad
+CMDS
+}
+
+test_one_line_per_ten_percent_when_not_a_terminal() {
+    long_stages > cmds
+    while IFS='|' read -r prog what cmd; do
+        $cmd 2> err.txt
+        got=$(grep -oE "^$prog: $what [0-9]+ %" err.txt | awk '{ print $(NF-1) }' | tr '\n' ' ')
+        [ "$got" = "10 20 30 40 50 60 70 80 90 100 " ] || { echo "$prog: progress lines '$got'"; cat err.txt; return 1; }
+        grep -q "^$prog: $what 100 % in [0-9.]* s$" err.txt || { echo "$prog: no closing line"; cat err.txt; return 1; }
+        if grep -q $'\r' err.txt; then echo "$prog: carriage returns on a file"; return 1; fi
+    done < cmds
+}
+
+test_quiet_prints_nothing() {
+    long_stages > cmds
+    while IFS='|' read -r prog what cmd; do
+        $cmd -q 2> err.txt > out.txt
+        [ ! -s err.txt ] && [ ! -s out.txt ] || { echo "$prog -q printed:"; cat err.txt out.txt; return 1; }
+    done < cmds
+}
+
+test_verbose_prints_options_first_and_elapsed_time_last() {
+    long_stages > cmds
+    while IFS='|' read -r prog what cmd; do
+        $cmd -v 2> err.txt
+        head -n 1 err.txt | grep -qE "^$prog: options .*--seed=|^$prog: options " || { echo "$prog -v: first line"; cat err.txt; return 1; }
+        tail -n 1 err.txt | grep -qE "^$prog: done in [0-9.]+ s$" || { echo "$prog -v: last line"; cat err.txt; return 1; }
+    done < cmds
+    "$BIN/vplgen" "$SCENE" -o x.vpl --count 500 --seed 7 -v 2> err.txt
+    head -n 1 err.txt | grep -q -- "--count=500" && head -n 1 err.txt | grep -q -- "--seed=7"
+}
+
+test_terminal_shows_percent_rate_and_time_left() {
+    # script(1) gives the stage a terminal for stderr
+    script -qec "$BIN/vplgen $SCENE -o t.vpl --count 200000" /dev/null > tty.txt
+    grep -qE $'\r'"vplgen: light paths +[0-9.]+ % \([0-9.e+]+/s, [0-9]+ s left\)" tty.txt || { cat -v tty.txt | tail -c 600; return 1; }
+    grep -qE "light paths 100.0 % in [0-9.]+ s" tty.txt
+}
