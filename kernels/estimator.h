@@ -72,4 +72,99 @@ AMC_FN AmcV3 amcEstimate(const AmcReceiver* r, const AmcVpl* v, float dmin) {
     return amcScale(amcMul(amcMul(power, fj), fi), g);
 }
 
+/* ---- Virtual spherical lights (Hasan et al. 2009), shade --vsl.
+ *
+ * VPL j spread over a sphere of radius r_j around x_j. Seen from receiver i the sphere fills a
+ * cone around w of half-angle asin(min(r_j / d, 1)), of solid angle Omega. The receiver's BSDF
+ * is integrated over that cone instead of being evaluated in the one direction w:
+ *   L = P_j E_j(-w) |n_i.w| (1/Omega) Int_cone f_i(w', wo) dw' / max(d, d_min)^2,
+ * with E_j(-w) = f_j(w_in, -w) |n_j.w| for a surface VPL and max(0, -n_j.w) / pi for an
+ * area-emitter sample, as in amcEstimate. A glossy lobe narrower than the cone is so spread over
+ * it: the spike a point VPL leaves in a glossy reflection becomes a smooth highlight, and the
+ * lobe's energy is kept as long as it lies inside the cone. The integral is estimated with
+ * AMC_VSL_SAMPLES directions drawn uniformly in the cone (stratified) and as many from the
+ * receiver's BSDF (kept when they fall inside the cone), combined by the balance heuristic, so
+ * that a narrow lobe is found by the BSDF samples and a broad one by the cone samples. The
+ * random numbers are a hash of (pixel, sample, column): the same on every device and thread
+ * count. Point and spot lights stay points; a vanishing cone gives the point estimate; on a
+ * Lambertian receiver the mean equals the point value but for the part of the cone below the
+ * horizon. */
+#define AMC_VSL_SAMPLES 4
+
+AMC_FN amc_u32 amcHash(amc_u32 x) {
+    x ^= x >> 16;
+    x *= 0x7feb352du;
+    x ^= x >> 15;
+    x *= 0x846ca68bu;
+    x ^= x >> 16;
+    return x;
+}
+/* A uniform number in [0, 1) from the state, which it advances. */
+AMC_FN float amcHashUniform(amc_u32* state) {
+    *state = amcHash(*state + 0x9e3779b9u);
+    return (float)(*state >> 8) * (1.0f / 16777216.0f);
+}
+
+/* The VPL's emission toward unit direction toR (from the VPL to the receiver), per unit power. */
+AMC_FN AmcV3 amcVplEmission(const AmcVpl* v, AmcV3 toR) {
+    AmcV3 nj = amcLoad3(v->normal);
+    if (v->kind == AMC_VPL_AREA) {
+        float e = fmax(0.0f, amcDot(nj, toR)) * AMC_INV_PI;
+        return amcV3(e, e, e);
+    }
+    return amcScale(amcBsdfEval(amcVplMaterial(v), nj, amcLoad3(v->win), toR), fabs(amcDot(nj, toR)));
+}
+
+
+AMC_FN AmcV3 amcEstimateVsl(const AmcReceiver* r, const AmcVpl* v, float dmin, float radius, amc_u32 seed) {
+    if (radius <= 0.0f || v->kind == AMC_VPL_POINT || v->kind == AMC_VPL_SPOT) return amcEstimate(r, v, dmin);
+    AmcV3 zero = amcV3(0.0f, 0.0f, 0.0f);
+    AmcV3 xi = amcLoad3(r->pos), ni = amcLoad3(r->normal), wo = amcLoad3(r->wo);
+    AmcV3 dv = amcSub(amcLoad3(v->pos), xi);
+    float d2 = amcDot(dv, dv);
+    if (d2 <= 0.0f) return zero;
+    float d = sqrt(d2);
+    AmcV3 w = amcScale(dv, 1.0f / d);
+    float cosI = amcDot(ni, w);
+    if (cosI <= 0.0f) return zero;
+    AmcV3 e = amcVplEmission(v, amcScale(w, -1.0f));
+    if (e.x <= 0.0f && e.y <= 0.0f && e.z <= 0.0f) return zero;
+    float sinC = fmin(radius / d, 1.0f);
+    float oneMinusCos = sinC * sinC / (1.0f + sqrt(fmax(0.0f, 1.0f - sinC * sinC))); /* 1 - cos, without cancellation */
+    float omega = 2.0f * AMC_PI * oneMinusCos;
+    if (omega < 1e-7f) return amcEstimate(r, v, dmin);
+    float cosC = 1.0f - oneMinusCos;
+    AmcMaterial mi = amcReceiverMaterial(r);
+    AmcV3 t, b;
+    amcFrame(w, &t, &b);
+    amc_u32 state = seed;
+    float rot = 2.0f * AMC_PI * amcHashUniform(&state);
+    const float n = (float)AMC_VSL_SAMPLES, pc = 1.0f / omega;
+    AmcV3 sum = zero;
+    for (int k = 0; k < AMC_VSL_SAMPLES; ++k) {
+        /* uniform in the cone, stratified in cos(theta), spread in phi by the golden angle */
+        float u = ((float)k + amcHashUniform(&state)) / n;
+        float cosT = 1.0f - u * oneMinusCos;
+        float sinT = sqrt(fmax(0.0f, 1.0f - cosT * cosT));
+        float phi = rot + 2.39996323f * (float)k;
+        AmcV3 wk = amcAdd(amcAdd(amcScale(t, sinT * cos(phi)), amcScale(b, sinT * sin(phi))), amcScale(w, cosT));
+        float pb = amcBsdfPdf(mi, ni, wk, wo);
+        sum = amcAdd(sum, amcScale(amcBsdfEval(mi, ni, wk, wo), 1.0f / (n * (pc + pb))));
+    }
+    for (int k = 0; k < AMC_VSL_SAMPLES; ++k) {
+        float u0 = amcHashUniform(&state), u1 = amcHashUniform(&state), u2 = amcHashUniform(&state);
+        AmcV3 wk;
+        float pb = amcBsdfSample(mi, ni, wo, u0, u1, u2, &wk);
+        if (pb <= 0.0f || amcDot(wk, w) < cosC) continue;
+        sum = amcAdd(sum, amcScale(amcBsdfEval(mi, ni, wk, wo), 1.0f / (n * (pc + pb))));
+    }
+    float dc = fmax(d, dmin);
+    return amcScale(amcMul(amcMul(amcLoad3(v->power), e), sum), cosI * pc / (dc * dc));
+}
+
+/* The seed of a receiver-column pair for amcEstimateVsl. */
+AMC_FN amc_u32 amcVslSeed(const AmcReceiver* r, amc_u32 column) {
+    return amcHash(r->pixel * 0x9e3779b1u ^ amcHash(r->sample * 0x85ebca77u ^ amcHash(column + 0x27d4eb2fu)));
+}
+
 #endif

@@ -13,7 +13,9 @@ __kernel void shadeRows(__global const AmcReceiver* receivers, /* one per row of
                         __global const AmcVpl* lights,          /* cluster lights of every slice */
                         __global const ulong* bits,             /* visibility, column-major per slice */
                         const float dmin, const uint rows,
-                        __global float* out)                    /* RGB per row */
+                        __global float* out,                    /* RGB per row */
+                        __global const float* lightRadius,      /* per cluster light: VSL sphere radius */
+                        const uint vsl)                         /* 1: virtual spherical lights */
 {
     uint gid = get_global_id(0);
     if (gid >= rows) return;
@@ -27,7 +29,7 @@ __kernel void shadeRows(__global const AmcReceiver* receivers, /* one per row of
         for (uint j = 0; j < cols; ++j) {
             if ((b[(size_t)j * W] & m) == 0) continue;
             AmcVpl v = lights[first + j];
-            AmcV3 c = amcEstimate(&r, &v, dmin);
+            AmcV3 c = vsl ? amcEstimateVsl(&r, &v, dmin, lightRadius[first + j], amcVslSeed(&r, j)) : amcEstimate(&r, &v, dmin);
             sx += c.x;
             sy += c.y;
             sz += c.z;

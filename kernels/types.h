@@ -11,6 +11,7 @@
 #define AMC_KERNELS_TYPES_H
 
 #ifdef __OPENCL_C_VERSION__
+#pragma OPENCL FP_CONTRACT OFF /* no fused multiply-adds, as the C++ path: the two agree */
 typedef uint amc_u32;
 #else
 #include <stdint.h>

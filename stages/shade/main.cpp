@@ -1,15 +1,17 @@
 // shade: radiance of every receiver from its slice's clusters and their visibility.
+#include <algorithm>
 #include <chrono>
 
 #include "../lib/cli.h"
 #include "../lib/lineage.h"
 #include "opencl.h"
 #include "shade.h"
+#include "vsl.h"
 
 int main(int argc, char** argv) {
     amc::StageCli cli("shade", "Shade each slice: sum over its cut's clusters of S (shading without visibility) times V.");
     std::string rcvPath, vplPath, cutPath, visPath, output, device;
-    bool listDevices = false, stats = false;
+    bool listDevices = false, stats = false, vsl = false;
     uint32_t batchSlices = 32;
     // required
     auto* rcvOpt = cli.app.add_option("RECEIVERS", rcvPath, "Receiver file (receivergen)");
@@ -22,6 +24,8 @@ int main(int argc, char** argv) {
                        "OpenCL device: an index from --list-devices ('D' or 'P:D'), part of a device or platform name, "
                        "or 'host' for the C++ path (default: the first CPU device, PoCL's)");
     cli.app.add_flag("--list-devices", listDevices, "List the OpenCL platforms and devices, then exit");
+    cli.app.add_flag("--vsl", vsl, "Virtual spherical lights for glossy receivers: each VPL spread over a sphere of twice the "
+                                   "distance to its 10th nearest VPL, the BSDF integrated over the sphere's cone");
     cli.app.add_flag("--stats", stats, "Print kernel launches, kernel time and pair evaluations per second");
     cli.app.add_option("--batch", batchSlices, "Slices per kernel launch")->capture_default_str()->check(CLI::Range(1u, 100000u));
     cli.addThreads();
@@ -47,6 +51,14 @@ int main(int argc, char** argv) {
         amc::VisibilityReader vis(visPath);
         amc::requireSameId(cuts.info.id, cutPath, vis.info().cutsId, visPath, "its cuts", "complete-vis with these cuts");
         amc::requireSameId(rcv.info.id, rcvPath, vis.info().receiversId, visPath, "its receivers", "complete-vis with these receivers");
+        std::vector<float> radius;
+        if (vsl) {
+            radius = amc::vslRadii(vpls);
+            std::vector<float> sorted = radius;
+            std::sort(sorted.begin(), sorted.end());
+            amc::detail("VSL radius: median " + std::to_string(sorted.empty() ? 0.0f : sorted[sorted.size() / 2]) + ", max " +
+                        std::to_string(sorted.empty() ? 0.0f : sorted.back()));
+        }
         amc::RadianceFile out;
         out.receiversId = rcv.info.id;
         out.radiance.assign(rcv.receivers.size(), {0.0f, 0.0f, 0.0f});
@@ -62,7 +74,7 @@ int main(int argc, char** argv) {
         double hostSeconds = 0;
         amc::Progress progress("slices", vis.info().sliceCount);
         auto flush = [&] {
-            if (cl) cl->shade(rcv, vpls, cuts, batch, out.radiance);
+            if (cl) cl->shade(rcv, vpls, cuts, batch, out.radiance, radius);
             progress.add(batch.size());
             batch.clear();
         };
@@ -72,7 +84,7 @@ int main(int argc, char** argv) {
             entries += uint64_t(sv.rows) * sv.cols;
             if (host) {
                 auto t0 = std::chrono::steady_clock::now();
-                amc::shadeSliceHost(rcv, vpls, cuts, sv, out.radiance);
+                amc::shadeSliceHost(rcv, vpls, cuts, sv, out.radiance, radius);
                 hostSeconds += amc::secondsSince(t0);
                 progress.add(1);
                 continue;
@@ -91,7 +103,7 @@ int main(int argc, char** argv) {
                 fprintf(stderr, "shade: host path: %.3f s, %.1f M pair evaluations/s\n", hostSeconds, double(entries) / std::max(hostSeconds, 1e-9) / 1e6);
         }
         // The device is not part of the lineage: every device computes the same radiance (within float rounding).
-        amc::Json params = amc::Json::object();
+        amc::Json params = {{"vsl", vsl}};
         std::vector<amc::InputRef> inputs = {{"receivers", rcv.info.id}, {"vpls", vpls.info.id}, {"cuts", cuts.info.id},
                                              {"visibility", vis.info().info.id}};
         out.info.id = amc::lineageId(amc::Kind::Radiance, params, amc::inputIds(inputs));

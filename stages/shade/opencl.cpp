@@ -142,8 +142,9 @@ ClShader::ClShader(const std::string& spec) : p_(new Impl) {
 ClShader::~ClShader() = default;
 
 void ClShader::shade(const ReceiverFile& rcv, const VplFile& vpls, const CutFile& cuts, const std::vector<SliceVisibility>& batch,
-                     std::vector<std::array<float, 3>>& radiance) {
+                     std::vector<std::array<float, 3>>& radiance, const std::vector<float>& vslRadius) {
     if (batch.empty()) return;
+    std::vector<cl_float> lightRadius;
     // Gather the batch: rows, per-slice tables, cluster lights, bits. Each slice's data is uploaded once.
     std::vector<AmcReceiver> rows;
     std::vector<cl_uint> rowSlice, rowIndex, sliceLights, sliceCols, sliceBits, sliceWords;
@@ -157,7 +158,10 @@ void ClShader::shade(const ReceiverFile& rcv, const VplFile& vpls, const CutFile
         sliceCols.push_back(v.cols);
         sliceBits.push_back(cl_uint(bits.size()));
         sliceWords.push_back(v.wordsPerColumn());
-        for (uint32_t id : cut) lights.push_back(clusterLight(vpls, cuts.nodes[id]));
+        for (uint32_t id : cut) {
+            lights.push_back(clusterLight(vpls, cuts.nodes[id]));
+            lightRadius.push_back(vslRadius.empty() ? 0.0f : vslRadius[cuts.nodes[id].representative]);
+        }
         bits.insert(bits.end(), v.bits.begin(), v.bits.end());
         for (uint32_t i = 0; i < v.rows; ++i) {
             rows.push_back(rcv.receivers[v.receivers[i]]);
@@ -181,7 +185,8 @@ void ClShader::shade(const ReceiverFile& rcv, const VplFile& vpls, const CutFile
                                 buffer(sliceBits.data(), sliceBits.size() * 4),
                                 buffer(sliceWords.data(), sliceWords.size() * 4),
                                 buffer(lights.data(), lights.size() * sizeof(AmcVpl)),
-                                buffer(bits.data(), bits.size() * 8)};
+                                buffer(bits.data(), bits.size() * 8),
+                                buffer(lightRadius.data(), lightRadius.size() * 4)};
     cl_mem outBuf = clCreateBuffer(p_->ctx, CL_MEM_WRITE_ONLY, std::max<size_t>(rows.size() * 12, 4), nullptr, &e);
     check(e, "clCreateBuffer");
     struct Release {
@@ -194,10 +199,13 @@ void ClShader::shade(const ReceiverFile& rcv, const VplFile& vpls, const CutFile
     } release{mems, outBuf};
     cl_float dmin = vpls.clampDistance;
     cl_uint n = cl_uint(rows.size());
-    for (cl_uint a = 0; a < mems.size(); ++a) check(clSetKernelArg(p_->kernel, a, sizeof(cl_mem), &mems[a]), "clSetKernelArg");
+    cl_uint vsl = vslRadius.empty() ? 0 : 1;
+    for (cl_uint a = 0; a < 9; ++a) check(clSetKernelArg(p_->kernel, a, sizeof(cl_mem), &mems[a]), "clSetKernelArg");
     check(clSetKernelArg(p_->kernel, 9, sizeof dmin, &dmin), "clSetKernelArg");
     check(clSetKernelArg(p_->kernel, 10, sizeof n, &n), "clSetKernelArg");
     check(clSetKernelArg(p_->kernel, 11, sizeof(cl_mem), &outBuf), "clSetKernelArg");
+    check(clSetKernelArg(p_->kernel, 12, sizeof(cl_mem), &mems[9]), "clSetKernelArg");
+    check(clSetKernelArg(p_->kernel, 13, sizeof vsl, &vsl), "clSetKernelArg");
     size_t local = 64, global = (rows.size() + local - 1) / local * local;
     cl_event ev;
     check(clEnqueueNDRangeKernel(p_->queue, p_->kernel, 1, nullptr, &global, &local, 0, nullptr, &ev), "launching shadeRows");

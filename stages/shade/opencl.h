@@ -30,8 +30,9 @@ public:
     ~ClShader();
     const ClDeviceInfo& device() const { return info_; }
     // Shades a batch of slices into radiance (indexed by receiver).
+    // vslRadius non-empty: virtual spherical lights (as shadeSliceHost).
     void shade(const ReceiverFile& rcv, const VplFile& vpls, const CutFile& cuts, const std::vector<SliceVisibility>& batch,
-               std::vector<std::array<float, 3>>& radiance);
+               std::vector<std::array<float, 3>>& radiance, const std::vector<float>& vslRadius = {});
     const KernelStats& stats() const { return stats_; }
 
 private:

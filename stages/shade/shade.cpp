@@ -21,10 +21,15 @@ void checkSliceShape(const VisibilityInfo& info, const CutFile& cuts, const Slic
 }
 
 void shadeSliceHost(const ReceiverFile& rcv, const VplFile& vpls, const CutFile& cuts, const SliceVisibility& vis,
-                    std::vector<std::array<float, 3>>& radiance) {
+                    std::vector<std::array<float, 3>>& radiance, const std::vector<float>& vslRadius) {
     const std::vector<uint32_t>& cut = cuts.cuts[vis.slice];
     std::vector<AmcVpl> lights(cut.size());
-    for (size_t j = 0; j < cut.size(); ++j) lights[j] = clusterLight(vpls, cuts.nodes[cut[j]]);
+    std::vector<float> radius(cut.size(), 0.0f);
+    for (size_t j = 0; j < cut.size(); ++j) {
+        lights[j] = clusterLight(vpls, cuts.nodes[cut[j]]);
+        if (!vslRadius.empty()) radius[j] = vslRadius[cuts.nodes[cut[j]].representative];
+    }
+    const bool vsl = !vslRadius.empty();
     const float dmin = vpls.clampDistance;
     tbb::parallel_for(uint32_t(0), vis.rows, [&](uint32_t i) {
         const AmcReceiver& r = rcv.receivers[vis.receivers[i]];
@@ -32,7 +37,7 @@ void shadeSliceHost(const ReceiverFile& rcv, const VplFile& vpls, const CutFile&
         double sum[3] = {0, 0, 0};
         for (uint32_t j = 0; j < vis.cols; ++j) {
             if (!vis.get(i, j)) continue;
-            AmcV3 c = amcEstimate(&r, &lights[j], dmin);
+            AmcV3 c = vsl ? amcEstimateVsl(&r, &lights[j], dmin, radius[j], amcVslSeed(&r, j)) : amcEstimate(&r, &lights[j], dmin);
             sum[0] += c.x;
             sum[1] += c.y;
             sum[2] += c.z;

@@ -9,8 +9,10 @@ namespace amc {
 AmcVpl clusterLight(const VplFile& vpls, const AmcLightNode& node);
 
 // Adds the slice's S o V row sums into radiance (indexed by receiver), in C++ on the host.
+// vslRadius (per VPL, from vslRadii) non-empty: virtual spherical lights, each cluster's
+// sphere its representative's (kernels/estimator.h, amcEstimateVsl).
 void shadeSliceHost(const ReceiverFile& rcv, const VplFile& vpls, const CutFile& cuts, const SliceVisibility& vis,
-                    std::vector<std::array<float, 3>>& radiance);
+                    std::vector<std::array<float, 3>>& radiance, const std::vector<float>& vslRadius = {});
 
 // Checks that a visibility slice belongs to these cuts (sizes, slice index); throws naming the file.
 void checkSliceShape(const VisibilityInfo& info, const CutFile& cuts, const SliceVisibility& vis);
