@@ -26,68 +26,101 @@ namespace {
 
 }  // namespace
 
-// A Fenwick (binary indexed) tree over the row weights: a draw in proportion to the remaining
-// weight and the removal of a drawn row are O(log rows) each.
 void RowSampler::build(const std::vector<double>& w) {
     n_ = w.size();
-    t_.assign(n_ + 1, 0.0);
-    for (size_t i = 0; i < n_; ++i) {
-        t_[i + 1] += w[i];
-        size_t p = (i + 1) + ((i + 1) & (~(i + 1) + 1));
-        if (p <= n_) t_[p] += t_[i + 1];
-    }
     w_ = w;
     total_ = 0;
     for (double x : w) total_ += x;
-    step_ = 1;
-    while (step_ * 2 <= n_) step_ *= 2;
-}
-
-void RowSampler::add(size_t i, double delta) {
-    for (size_t p = i + 1; p <= n_; p += p & (~p + 1)) t_[p] += delta;
-}
-
-// The row where the running sum passes u.
-size_t RowSampler::find(double u) const {
-    size_t pos = 0;
-    for (size_t s = step_; s > 0; s >>= 1)
-        if (pos + s <= n_ && t_[pos + s] <= u) {
-            pos += s;
-            u -= t_[pos];
+    prob_.assign(n_, 1.0f);
+    alias_.resize(n_);
+    for (size_t i = 0; i < n_; ++i) alias_[i] = uint32_t(i);
+    if (n_ == 0 || total_ <= 0) return;
+    // Vose: scaled weights below 1 are topped up by one row above 1.
+    std::vector<double>& q = scaled_;
+    q.resize(n_);
+    small_.clear();
+    large_.clear();
+    for (size_t i = 0; i < n_; ++i) {
+        q[i] = w[i] * double(n_) / total_;
+        (q[i] < 1.0 ? small_ : large_).push_back(uint32_t(i));
+    }
+    while (!small_.empty() && !large_.empty()) {
+        uint32_t s = small_.back(), l = large_.back();
+        small_.pop_back();
+        prob_[s] = float(q[s]);
+        alias_[s] = l;
+        q[l] -= 1.0 - q[s];
+        if (q[l] < 1.0) {
+            large_.pop_back();
+            small_.push_back(l);
         }
-    return std::min(pos, n_ - 1);
+    }
+    for (uint32_t i : small_) prob_[i] = 1.0f;  // rounding leftovers
+    for (uint32_t i : large_) prob_[i] = 1.0f;
 }
 
 void RowSampler::draw(uint32_t k, Rng& rng, std::vector<uint32_t>& taken, uint32_t stamp, std::vector<uint32_t>& out) {
     out.clear();
     k = std::min<uint32_t>(k, uint32_t(n_));
-    double remaining = total_;
-    // Successive draws in proportion to the weight left (sampling without replacement); a drawn
-    // row's weight is removed, then every removal is undone.
-    while (out.size() < k) {
-        size_t i = remaining > 0 ? find(double(rng.uniform()) * remaining) : rng.below(uint32_t(n_));
-        if (taken[i] == stamp) {
-            // Rounding can land on a removed row; fall back to the next free row.
-            for (size_t t = 1; t <= n_; ++t) {
-                size_t j = (i + t) % n_;
-                if (taken[j] != stamp) {
-                    i = j;
-                    break;
+    if (k == 0) return;
+    if (total_ > 0) {
+        // With replacement, rejecting taken rows: expected tries k / (weight left / total).
+        size_t tries = 0, limit = 8 * size_t(k) + 64;
+        while (out.size() < k && tries < limit) {
+            ++tries;
+            uint32_t r = rng.next();
+            size_t i = size_t((uint64_t(r) * n_) >> 32);
+            if (rng.uniform() >= prob_[i]) i = alias_[i];
+            if (taken[i] == stamp || w_[i] <= 0) continue;
+            taken[i] = stamp;
+            out.push_back(uint32_t(i));
+        }
+    }
+    if (out.size() < k) {
+        // Most of the weight is taken (or there is none): draw the rest from the free rows,
+        // in proportion to their weight (uniformly where all of it is zero).
+        std::vector<uint32_t> rows;
+        std::vector<double> cum;
+        double sum = 0;
+        for (size_t i = 0; i < n_; ++i)
+            if (taken[i] != stamp) {
+                rows.push_back(uint32_t(i));
+                sum += w_[i];
+                cum.push_back(sum);
+            }
+        k = std::min<uint32_t>(k, uint32_t(out.size() + rows.size()));
+        while (out.size() < k) {
+            size_t pick;
+            if (sum > 0) {
+                double u = double(rng.uniform()) * sum;
+                pick = size_t(std::upper_bound(cum.begin(), cum.end(), u) - cum.begin());
+                pick = std::min(pick, rows.size() - 1);
+            } else {
+                pick = rng.below(uint32_t(rows.size()));
+            }
+            uint32_t i = rows[pick];
+            if (taken[i] == stamp) {  // drawn before in this loop (or rounding): the next free one
+                bool found = false;
+                for (size_t t = 1; t <= rows.size() && !found; ++t) {
+                    uint32_t c = rows[(pick + t) % rows.size()];
+                    if (taken[c] != stamp && (sum <= 0 || w_[c] > 0)) i = c, found = true;
+                }
+                if (!found) {
+                    for (size_t t = 1; t <= rows.size() && !found; ++t) {
+                        uint32_t c = rows[(pick + t) % rows.size()];
+                        if (taken[c] != stamp) i = c, found = true;
+                    }
                 }
             }
+            taken[i] = stamp;
+            out.push_back(i);
         }
-        taken[i] = stamp;
-        out.push_back(uint32_t(i));
-        add(i, -w_[i]);
-        remaining -= w_[i];
     }
-    for (uint32_t i : out) add(i, w_[i]);
-    std::sort(out.begin(), out.end());
 }
 
 namespace {
 
-// k distinct rows uniformly among those not yet taken (taken is updated), increasing order.
+// k distinct rows uniformly among those not yet taken (taken is updated), in the order drawn.
 void sampleUniform(uint32_t rows, uint32_t k, Rng& rng, std::vector<uint32_t>& taken, uint32_t stamp, std::vector<uint32_t>& out) {
     out.clear();
     uint32_t free = 0;
@@ -100,7 +133,6 @@ void sampleUniform(uint32_t rows, uint32_t k, Rng& rng, std::vector<uint32_t>& t
         for (uint32_t j = 0; j < k; ++j) std::swap(f[j], f[j + rng.below(uint32_t(f.size()) - j)]);
         out.assign(f.begin(), f.begin() + k);
         for (uint32_t i : out) taken[i] = stamp;
-        std::sort(out.begin(), out.end());
         return;
     }
     while (out.size() < k) {
@@ -109,7 +141,6 @@ void sampleUniform(uint32_t rows, uint32_t k, Rng& rng, std::vector<uint32_t>& t
         taken[i] = stamp;
         out.push_back(i);
     }
-    std::sort(out.begin(), out.end());
 }
 
 }  // namespace

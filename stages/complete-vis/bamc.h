@@ -35,18 +35,23 @@ void completeBamc(uint32_t rows, uint32_t cols, const std::vector<uint8_t>& grou
 
 class Rng;
 // Draws rows in proportion to their weights without replacement (Algorithm 2's "sample Omega
-// from d"), O(log rows) a draw.
+// from d"). Draws with replacement from an alias table (Walker/Vose, O(1) a draw) and rejects
+// rows already taken, which is the same distribution as successive draws in proportion to the
+// weight left; when rejections pile up (most of the weight taken), the rest is drawn from the
+// remaining rows explicitly. build is O(rows).
 class RowSampler {
 public:
     void build(const std::vector<double>& weights);
-    // k distinct rows (rows with taken[i] == stamp are never drawn twice; drawn rows are marked),
-    // in increasing order.
+    // k distinct rows (rows with taken[i] == stamp are never drawn; drawn rows are marked),
+    // in the order drawn (not sorted: the order of the rays does not change any result).
     void draw(uint32_t k, Rng& rng, std::vector<uint32_t>& taken, uint32_t stamp, std::vector<uint32_t>& out);
 private:
-    void add(size_t i, double delta);
-    size_t find(double u) const;
-    std::vector<double> t_, w_;
-    size_t n_ = 0, step_ = 1;
+    std::vector<double> w_;
+    std::vector<float> prob_;     // alias table: keep row i with probability prob_[i], else alias_[i]
+    std::vector<uint32_t> alias_;
+    std::vector<uint32_t> small_, large_;  // build scratch
+    std::vector<double> scaled_;
+    size_t n_ = 0;
     double total_ = 0;
 };
 

@@ -183,10 +183,6 @@ glm::vec3 Scene::emitted(const SurfacePoint& sp, glm::vec3 w) const {
     return glm::vec3(0.0f);
 }
 
-glm::vec3 Scene::offset(glm::vec3 p, glm::vec3 ng, glm::vec3 dir) const {
-    return p + (glm::dot(ng, dir) >= 0 ? rayEpsilon : -rayEpsilon) * ng;
-}
-
 Hit Scene::intersect(glm::vec3 o, glm::vec3 d, float tmax) const {
     RTCIntersectContext ctx;
     rtcInitIntersectContext(&ctx);
@@ -224,19 +220,6 @@ bool Scene::occluded(glm::vec3 o, glm::vec3 d, float tmax) const {
     r.time = 0;
     rtcOccluded1(static_cast<RTCScene>(scene_), &ctx, &r);
     return r.tfar < 0.0f;
-}
-
-bool Scene::shadowRay(glm::vec3 a, glm::vec3 na, glm::vec3 b, glm::vec3 nb, glm::vec3& org, glm::vec3& dir, float& tfar) const {
-    glm::vec3 d = b - a;
-    glm::vec3 oa = glm::dot(na, na) > 0 ? offset(a, na, d) : a;
-    glm::vec3 ob = glm::dot(nb, nb) > 0 ? offset(b, nb, -d) : b;
-    glm::vec3 s = ob - oa;
-    float len = glm::length(s);
-    if (len <= rayEpsilon) return false;
-    org = oa;
-    dir = s / len;
-    tfar = len - rayEpsilon;
-    return true;
 }
 
 bool Scene::visible(glm::vec3 a, glm::vec3 na, glm::vec3 b, glm::vec3 nb) const {

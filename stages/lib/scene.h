@@ -119,11 +119,25 @@ public:
     bool visible(glm::vec3 a, glm::vec3 na, glm::vec3 b, glm::vec3 nb) const;
     bool occluded(glm::vec3 origin, glm::vec3 dir, float tmax) const;
     // The shadow ray of visible(): false when the segment is too short to be occluded.
-    bool shadowRay(glm::vec3 a, glm::vec3 na, glm::vec3 b, glm::vec3 nb, glm::vec3& org, glm::vec3& dir, float& tfar) const;
+    // Inline: complete-vis sets up hundreds of millions of them.
+    bool shadowRay(glm::vec3 a, glm::vec3 na, glm::vec3 b, glm::vec3 nb, glm::vec3& org, glm::vec3& dir, float& tfar) const {
+        glm::vec3 d = b - a;
+        glm::vec3 oa = glm::dot(na, na) > 0 ? offset(a, na, d) : a;
+        glm::vec3 ob = glm::dot(nb, nb) > 0 ? offset(b, nb, -d) : b;
+        glm::vec3 s = ob - oa;
+        float len = glm::length(s);
+        if (len <= rayEpsilon) return false;
+        org = oa;
+        dir = s / len;
+        tfar = len - rayEpsilon;
+        return true;
+    }
     // n shadow rays through Embree's 16-wide packets; blocked[k] = 1 when ray k is occluded.
     // Rays with tfar <= 0 are not traced (not blocked).
     void occludedBatch(size_t n, const glm::vec3* org, const glm::vec3* dir, const float* tfar, uint8_t* blocked) const;
-    glm::vec3 offset(glm::vec3 p, glm::vec3 ng, glm::vec3 dir) const;  // p moved off the surface toward dir
+    glm::vec3 offset(glm::vec3 p, glm::vec3 ng, glm::vec3 dir) const {  // p moved off the surface toward dir
+        return p + (glm::dot(ng, dir) >= 0 ? rayEpsilon : -rayEpsilon) * ng;
+    }
 
     void* embreeScene() const { return scene_; }
 

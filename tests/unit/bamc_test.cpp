@@ -194,6 +194,43 @@ TEST(Bamc, RowDistributionFollowsAlgorithm3) {
     EXPECT_EQ(distinct.size(), 30u);
 }
 
+// Two rows drawn without replacement: row i is among them with probability
+// p_i + sum_{j != i} p_j p_i / (1 - p_j), the law of successive draws in proportion to the
+// weight left (the alias table's rejections must give exactly this). A row holding most of
+// the weight makes the rejections pile up and exercises the explicit fallback too.
+TEST(Bamc, RowSamplerWithoutReplacementFollowsSuccessiveDraws) {
+    for (std::vector<double> w : {std::vector<double>{5, 1, 1, 2, 0.5, 0}, std::vector<double>{1000, 1, 0.5, 0.25, 0.25, 0}}) {
+        double total = 0;
+        for (double x : w) total += x;
+        std::vector<double> p(w.size()), incl(w.size(), 0.0);
+        for (size_t i = 0; i < w.size(); ++i) p[i] = w[i] / total;
+        for (size_t i = 0; i < w.size(); ++i) {
+            incl[i] = p[i];
+            for (size_t j = 0; j < w.size(); ++j)
+                if (j != i) incl[i] += p[j] * p[i] / (1 - p[j]);
+        }
+        RowSampler sampler;
+        sampler.build(w);
+        Rng rng(11, 2);
+        std::vector<uint32_t> taken(w.size(), 0), out;
+        std::vector<int> hits(w.size(), 0);
+        const int N = 100000;
+        for (int t = 0; t < N; ++t) {
+            sampler.draw(2, rng, taken, uint32_t(t + 1), out);
+            ASSERT_EQ(out.size(), 2u);
+            ASSERT_NE(out[0], out[1]);
+            for (uint32_t i : out) hits[i]++;
+        }
+        for (size_t i = 0; i < w.size(); ++i)
+            EXPECT_NEAR(hits[i], incl[i] * N, 5 * std::sqrt(N * incl[i] * (1 - incl[i])) + 1) << "row " << i << " of weight " << w[i];
+        // every row, the zero-weight one last
+        sampler.draw(uint32_t(w.size()), rng, taken, uint32_t(N + 1), out);
+        std::set<uint32_t> all(out.begin(), out.end());
+        EXPECT_EQ(all.size(), w.size());
+        EXPECT_EQ(out.back(), w.size() - 1);
+    }
+}
+
 TEST(Bamc, CornellBoxAgainstFullVisibility) {
     gVerbosity = 0;
     auto scene = loadScene("scenes/cornell-box.gltf");

@@ -112,7 +112,9 @@ TEST(Vsl, ConeEstimatorMatchesQuadrature) {
         AmcV3 point = amcEstimate(&r, &v, 0.0f), tiny = amcEstimateVsl(&r, &v, 0.0f, 1e-5f, 3);
         EXPECT_NEAR(tiny.y, point.y, 1e-3 * point.y) << "roughness " << roughness;
         // the point estimate of a narrow lobe is far above the cone mean: the spike VSL removes
-        if (roughness < 0.2f) EXPECT_GT(point.y, 3 * q);
+        if (roughness < 0.2f) {
+            EXPECT_GT(point.y, 3 * q);
+        }
     }
 }
 
