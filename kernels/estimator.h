@@ -39,37 +39,44 @@ AMC_FN float amcSpotFalloff(float cosAngle, float cosInner, float cosOuter) {
     return t * t * (3.0f - 2.0f * t);
 }
 
-AMC_FN AmcV3 amcEstimate(const AmcReceiver* r, const AmcVpl* v, float dmin) {
-    AmcV3 zero = amcV3(0.0f, 0.0f, 0.0f);
-    AmcV3 xi = amcLoad3(r->pos), ni = amcLoad3(r->normal), wo = amcLoad3(r->wo);
-    AmcV3 xj = amcLoad3(v->pos);
-    AmcV3 dv = amcSub(xj, xi);
+/* The VPL's emission toward unit direction toR (from the VPL to the receiver), per unit power:
+ * f_j(w_in, toR) |n_j.toR| for a surface VPL (its normal was turned toward the incoming light
+ * when it was stored), max(0, n_j.toR) / pi for an area-emitter sample. */
+AMC_FN AmcV3 amcVplEmission(const AmcVpl* v, AmcV3 toR) {
+    AmcV3 nj = amcLoad3(v->normal);
+    if (v->kind == AMC_VPL_AREA) {
+        float e = fmax(0.0f, amcDot(nj, toR)) * AMC_INV_PI;
+        return amcV3(e, e, e);
+    }
+    return amcScale(amcBsdfEval(amcVplMaterial(v), nj, amcLoad3(v->win), toR), fabs(amcDot(nj, toR)));
+}
+
+/* The unit direction w from the receiver to the VPL, their distance d and the receiver cosine
+ * n_i.w; 0 when the pair exchanges no light (the same point, or the VPL behind the receiver). */
+AMC_FN int amcPairGeometry(const AmcReceiver* r, const AmcVpl* v, AmcV3* w, float* d, float* cosI) {
+    AmcV3 dv = amcSub(amcLoad3(v->pos), amcLoad3(r->pos));
     float d2 = amcDot(dv, dv);
-    if (d2 <= 0.0f) return zero;
-    float d = sqrt(d2);
-    AmcV3 w = amcScale(dv, 1.0f / d);
-    float cosI = amcDot(ni, w);
-    if (cosI <= 0.0f) return zero;
-    AmcV3 fi = amcBsdfEval(amcReceiverMaterial(r), ni, w, wo);
+    if (d2 <= 0.0f) return 0;
+    *d = sqrt(d2);
+    *w = amcScale(dv, 1.0f / *d);
+    *cosI = amcDot(amcLoad3(r->normal), *w);
+    return *cosI > 0.0f;
+}
+
+AMC_FN AmcV3 amcEstimate(const AmcReceiver* r, const AmcVpl* v, float dmin) {
+    AmcV3 w;
+    float d, cosI;
+    if (!amcPairGeometry(r, v, &w, &d, &cosI)) return amcV3(0.0f, 0.0f, 0.0f);
+    AmcV3 fi = amcBsdfEval(amcReceiverMaterial(r), amcLoad3(r->normal), w, amcLoad3(r->wo));
     AmcV3 power = amcLoad3(v->power);
-    float g;
     if (v->kind == AMC_VPL_POINT || v->kind == AMC_VPL_SPOT) {
-        g = cosI / d2;
+        float g = cosI / (d * d);
         if (v->kind == AMC_VPL_SPOT)
             g *= amcSpotFalloff(-amcDot(amcLoad3(v->normal), w), v->cosInner, v->cosOuter);
         return amcScale(amcMul(power, fi), g);
     }
     float dc = fmax(d, dmin);
-    AmcV3 nj = amcLoad3(v->normal);
-    if (v->kind == AMC_VPL_AREA) {
-        g = fmax(0.0f, -amcDot(nj, w)) * cosI / (dc * dc) * AMC_INV_PI;
-        return amcScale(amcMul(power, fi), g);
-    }
-    /* Surface VPL: its normal was turned toward the incoming light when it was stored. */
-    AmcV3 mw = amcScale(w, -1.0f);
-    AmcV3 fj = amcBsdfEval(amcVplMaterial(v), nj, amcLoad3(v->win), mw);
-    g = fabs(amcDot(nj, w)) * cosI / (dc * dc);
-    return amcScale(amcMul(amcMul(power, fj), fi), g);
+    return amcScale(amcMul(amcMul(power, amcVplEmission(v, amcScale(w, -1.0f))), fi), cosI / (dc * dc));
 }
 
 /* ---- Virtual spherical lights (Hasan et al. 2009), shade --vsl.
@@ -105,28 +112,12 @@ AMC_FN float amcHashUniform(amc_u32* state) {
     return (float)(*state >> 8) * (1.0f / 16777216.0f);
 }
 
-/* The VPL's emission toward unit direction toR (from the VPL to the receiver), per unit power. */
-AMC_FN AmcV3 amcVplEmission(const AmcVpl* v, AmcV3 toR) {
-    AmcV3 nj = amcLoad3(v->normal);
-    if (v->kind == AMC_VPL_AREA) {
-        float e = fmax(0.0f, amcDot(nj, toR)) * AMC_INV_PI;
-        return amcV3(e, e, e);
-    }
-    return amcScale(amcBsdfEval(amcVplMaterial(v), nj, amcLoad3(v->win), toR), fabs(amcDot(nj, toR)));
-}
-
-
 AMC_FN AmcV3 amcEstimateVsl(const AmcReceiver* r, const AmcVpl* v, float dmin, float radius, amc_u32 seed) {
     if (radius <= 0.0f || v->kind == AMC_VPL_POINT || v->kind == AMC_VPL_SPOT) return amcEstimate(r, v, dmin);
-    AmcV3 zero = amcV3(0.0f, 0.0f, 0.0f);
-    AmcV3 xi = amcLoad3(r->pos), ni = amcLoad3(r->normal), wo = amcLoad3(r->wo);
-    AmcV3 dv = amcSub(amcLoad3(v->pos), xi);
-    float d2 = amcDot(dv, dv);
-    if (d2 <= 0.0f) return zero;
-    float d = sqrt(d2);
-    AmcV3 w = amcScale(dv, 1.0f / d);
-    float cosI = amcDot(ni, w);
-    if (cosI <= 0.0f) return zero;
+    AmcV3 zero = amcV3(0.0f, 0.0f, 0.0f), w;
+    float d, cosI;
+    if (!amcPairGeometry(r, v, &w, &d, &cosI)) return zero;
+    AmcV3 ni = amcLoad3(r->normal), wo = amcLoad3(r->wo);
     AmcV3 e = amcVplEmission(v, amcScale(w, -1.0f));
     if (e.x <= 0.0f && e.y <= 0.0f && e.z <= 0.0f) return zero;
     float sinC = fmin(radius / d, 1.0f);

@@ -65,14 +65,16 @@ void writeExr(const std::string& path, const Image& img, const Json& attributes)
     writeImage(path, spec, img.rgb.data(), OIIO::TypeDesc::FLOAT);
 }
 
+uint8_t srgbByte(float linear) {
+    float c = std::min(std::max(linear, 0.0f), 1.0f);
+    float s = c <= 0.0031308f ? 12.92f * c : 1.055f * std::pow(c, 1.0f / 2.4f) - 0.055f;
+    return uint8_t(std::lround(s * 255.0f));
+}
+
 void writePng(const std::string& path, const Image& img, float exposure) {
     float scale = std::exp2(exposure);
     std::vector<uint8_t> px(img.rgb.size());
-    for (size_t i = 0; i < px.size(); ++i) {
-        float c = std::min(std::max(img.rgb[i] * scale, 0.0f), 1.0f);
-        float s = c <= 0.0031308f ? 12.92f * c : 1.055f * std::pow(c, 1.0f / 2.4f) - 0.055f;
-        px[i] = uint8_t(std::lround(s * 255.0f));
-    }
+    for (size_t i = 0; i < px.size(); ++i) px[i] = srgbByte(img.rgb[i] * scale);
     OIIO::ImageSpec spec(int(img.width), int(img.height), 3, OIIO::TypeDesc::UINT8);
     writeImage(path, spec, px.data(), OIIO::TypeDesc::UINT8);
 }

@@ -18,6 +18,8 @@ Image combineImage(const ReceiverFile& receivers, const RadianceFile& radiance);
 
 // Linear float RGB EXR; attributes become header attributes "amc:<key>".
 void writeExr(const std::string& path, const Image& img, const Json& attributes);
+// A linear value as an 8-bit sRGB code, clamped to [0, 1].
+uint8_t srgbByte(float linear);
 // sRGB PNG, clamped, after scaling by 2^exposure.
 void writePng(const std::string& path, const Image& img, float exposure);
 Image readImage(const std::string& path);  // any format OpenImageIO reads, as linear RGB

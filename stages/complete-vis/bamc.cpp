@@ -2,7 +2,6 @@
 
 #include <algorithm>
 #include <cmath>
-#include <numeric>
 
 #include "../lib/sampling.h"
 
@@ -21,10 +20,6 @@ void updateRowDistribution(std::vector<double>& d, const std::vector<uint8_t>& c
             start = i;
         }
 }
-
-namespace {
-
-}  // namespace
 
 void RowSampler::build(const std::vector<double>& w) {
     n_ = w.size();
@@ -77,43 +72,27 @@ void RowSampler::draw(uint32_t k, Rng& rng, std::vector<uint32_t>& taken, uint32
         }
     }
     if (out.size() < k) {
-        // Most of the weight is taken (or there is none): draw the rest from the free rows,
-        // in proportion to their weight (uniformly where all of it is zero).
+        // Most of the weight is taken (or there is none): successive draws from the free rows in
+        // proportion to their weight (uniformly where all of it is zero), O(rows) each.
         std::vector<uint32_t> rows;
-        std::vector<double> cum;
-        double sum = 0;
         for (size_t i = 0; i < n_; ++i)
-            if (taken[i] != stamp) {
-                rows.push_back(uint32_t(i));
-                sum += w_[i];
-                cum.push_back(sum);
-            }
-        k = std::min<uint32_t>(k, uint32_t(out.size() + rows.size()));
-        while (out.size() < k) {
-            size_t pick;
+            if (taken[i] != stamp) rows.push_back(uint32_t(i));
+        while (out.size() < k && !rows.empty()) {
+            double sum = 0;
+            size_t pick = rows.size(), lastPositive = rows.size();
+            for (size_t t = 0; t < rows.size(); ++t)
+                if (w_[rows[t]] > 0) sum += w_[rows[t]], lastPositive = t;
             if (sum > 0) {
                 double u = double(rng.uniform()) * sum;
-                pick = size_t(std::upper_bound(cum.begin(), cum.end(), u) - cum.begin());
-                pick = std::min(pick, rows.size() - 1);
+                for (size_t t = 0; t < rows.size() && pick == rows.size(); ++t)
+                    if ((u -= w_[rows[t]]) < 0) pick = t;
+                if (pick == rows.size()) pick = lastPositive;  // rounding past the end
             } else {
                 pick = rng.below(uint32_t(rows.size()));
             }
-            uint32_t i = rows[pick];
-            if (taken[i] == stamp) {  // drawn before in this loop (or rounding): the next free one
-                bool found = false;
-                for (size_t t = 1; t <= rows.size() && !found; ++t) {
-                    uint32_t c = rows[(pick + t) % rows.size()];
-                    if (taken[c] != stamp && (sum <= 0 || w_[c] > 0)) i = c, found = true;
-                }
-                if (!found) {
-                    for (size_t t = 1; t <= rows.size() && !found; ++t) {
-                        uint32_t c = rows[(pick + t) % rows.size()];
-                        if (taken[c] != stamp) i = c, found = true;
-                    }
-                }
-            }
-            taken[i] = stamp;
-            out.push_back(i);
+            taken[rows[pick]] = stamp;
+            out.push_back(rows[pick]);
+            rows.erase(rows.begin() + ptrdiff_t(pick));
         }
     }
 }

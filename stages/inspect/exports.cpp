@@ -16,12 +16,6 @@ struct PlyPoint {
     uint8_t rgb[3];
 };
 
-uint8_t srgb8(double linear) {
-    double c = std::min(std::max(linear, 0.0), 1.0);
-    double s = c <= 0.0031308 ? 12.92 * c : 1.055 * std::pow(c, 1.0 / 2.4) - 0.055;
-    return uint8_t(std::lround(s * 255.0));
-}
-
 // Through a temporary file renamed at the end, so a failed export leaves nothing behind.
 void writePly(const std::string& path, const std::vector<PlyPoint>& pts, const std::string& comment) {
     std::string tmp = path + ".tmp." + std::to_string(getpid());
@@ -81,7 +75,7 @@ size_t writeVplPly(const std::string& path, const VplFile& f) {
         for (int c = 0; c < 3; ++c) {
             pts[i].pos[c] = v.pos[c];
             pts[i].normal[c] = v.normal[c];
-            pts[i].rgb[c] = srgb8(double(v.power[c]) * scale);
+            pts[i].rgb[c] = srgbByte(v.power[c] * scale);
         }
     }
     writePly(path, pts, "amc VPLs, colour = power / 99th percentile, from " + f.info.name);
@@ -107,7 +101,7 @@ size_t writeReceiverPly(const std::string& path, const ReceiverFile& r, const Sl
         for (int c = 0; c < 3; ++c) {
             p.pos[c] = v.pos[c];
             p.normal[c] = v.normal[c];
-            p.rgb[c] = srgb8(v.albedo[c]);
+            p.rgb[c] = srgbByte(v.albedo[c]);
         }
         if (slices) sliceColour(uint32_t(sliceOf[i]), p.rgb);
         pts.push_back(p);

@@ -52,8 +52,8 @@ int main(int argc, char** argv) {
         amc::requireSameId(cuts.info.id, cutPath, vis.info().cutsId, visPath, "its cuts", "complete-vis with these cuts");
         amc::requireSameId(rcv.info.id, rcvPath, vis.info().receiversId, visPath, "its receivers", "complete-vis with these receivers");
         std::vector<float> radius;
-        if (vsl) {
-            radius = amc::vslRadii(vpls);
+        if (vsl) radius = amc::vslRadii(vpls);
+        if (vsl && amc::gVerbosity >= 2) {
             std::vector<float> sorted = radius;
             std::sort(sorted.begin(), sorted.end());
             amc::detail("VSL radius: median " + std::to_string(sorted.empty() ? 0.0f : sorted[sorted.size() / 2]) + ", max " +

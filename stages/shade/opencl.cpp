@@ -160,7 +160,7 @@ void ClShader::shade(const ReceiverFile& rcv, const VplFile& vpls, const CutFile
         sliceWords.push_back(v.wordsPerColumn());
         for (uint32_t id : cut) {
             lights.push_back(clusterLight(vpls, cuts.nodes[id]));
-            lightRadius.push_back(vslRadius.empty() ? 0.0f : vslRadius[cuts.nodes[id].representative]);
+            lightRadius.push_back(clusterVslRadius(vslRadius, cuts.nodes[id]));
         }
         bits.insert(bits.end(), v.bits.begin(), v.bits.end());
         for (uint32_t i = 0; i < v.rows; ++i) {

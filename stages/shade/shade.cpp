@@ -27,7 +27,7 @@ void shadeSliceHost(const ReceiverFile& rcv, const VplFile& vpls, const CutFile&
     std::vector<float> radius(cut.size(), 0.0f);
     for (size_t j = 0; j < cut.size(); ++j) {
         lights[j] = clusterLight(vpls, cuts.nodes[cut[j]]);
-        if (!vslRadius.empty()) radius[j] = vslRadius[cuts.nodes[cut[j]].representative];
+        radius[j] = clusterVslRadius(vslRadius, cuts.nodes[cut[j]]);
     }
     const bool vsl = !vslRadius.empty();
     const float dmin = vpls.clampDistance;

@@ -7,6 +7,10 @@ namespace amc {
 
 // The light a cluster sends: its representative VPL carrying the cluster's total intensity.
 AmcVpl clusterLight(const VplFile& vpls, const AmcLightNode& node);
+// Its VSL sphere radius: the representative's (0 when vslRadius is empty: point lights).
+inline float clusterVslRadius(const std::vector<float>& vslRadius, const AmcLightNode& node) {
+    return vslRadius.empty() ? 0.0f : vslRadius[node.representative];
+}
 
 // Adds the slice's S o V row sums into radiance (indexed by receiver), in C++ on the host.
 // vslRadius (per VPL, from vslRadii) non-empty: virtual spherical lights, each cluster's

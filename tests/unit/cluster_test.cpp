@@ -36,13 +36,19 @@ struct Cornell {
         ro.spp = spp;
         rcv = generateReceivers(*scene, ro);
     }
-    Image lightcut(uint32_t clusters, uint32_t sliceSize = 1000) const {
+    SliceFile slices(uint32_t sliceSize) const {
         SliceOptions so;
         so.size = sliceSize;
-        SliceFile slices = sliceReceivers(rcv, so);
+        return sliceReceivers(rcv, so);
+    }
+    CutFile cuts(const SliceFile& slices, uint32_t clusters) const {
         ClusterOptions co;
         co.clusters = clusters;
-        CutFile cuts = clusterLights(vpls, rcv, slices, co);
+        return clusterLights(vpls, rcv, slices, co);
+    }
+    Image lightcut(uint32_t clusters, uint32_t sliceSize = 1000) const {
+        SliceFile slices = this->slices(sliceSize);
+        CutFile cuts = this->cuts(slices, clusters);
         RadianceFile rad;
         rad.receiversId = rcv.info.id;
         rad.radiance.assign(rcv.receivers.size(), {0, 0, 0});
@@ -61,9 +67,7 @@ double rmseGamma(const Image& a, const Image& b) { return compareImages(a, b).rm
 
 TEST(Slice, PartitionSizeAndCoherence) {
     Cornell c(100, 160, 120, 1);
-    SliceOptions so;
-    so.size = 300;
-    SliceFile f = sliceReceivers(c.rcv, so);
+    SliceFile f = c.slices(300);
     std::vector<int> seen(c.rcv.receivers.size(), 0);
     double meanSpread = 0;
     for (const Slice& s : f.slices) {
@@ -104,12 +108,8 @@ TEST(Slice, PartitionSizeAndCoherence) {
 
 TEST(Cluster, TreeInvariantsAndCutsCoverEveryVpl) {
     Cornell c(5000, 48, 36, 1);
-    SliceOptions so;
-    so.size = 200;
-    SliceFile slices = sliceReceivers(c.rcv, so);
-    ClusterOptions co;
-    co.clusters = 300;
-    CutFile f = clusterLights(c.vpls, c.rcv, slices, co);
+    SliceFile slices = c.slices(200);
+    CutFile f = c.cuts(slices, 300);
     ASSERT_EQ(f.nodes.size(), 2 * c.vpls.vpls.size() - 1);
     std::vector<int> inLeaf(c.vpls.vpls.size(), 0);
     for (size_t k = 0; k < f.nodes.size(); ++k) {
@@ -195,9 +195,7 @@ TEST(Cluster, LightcutErrorFallsWithClusters) {
 // and a smaller E gives larger cuts.
 TEST(Cluster, ErrorThresholdCuts) {
     Cornell c(3000, 48, 36, 1);
-    SliceOptions so;
-    so.size = 300;
-    SliceFile slices = sliceReceivers(c.rcv, so);
+    SliceFile slices = c.slices(300);
     LightTree tree = buildLightTree(c.vpls.vpls, 0.1f * c.rcv.sceneRadius, 1);
     for (size_t k = 0; k < slices.slices.size(); ++k) {
         const Slice& s = slices.slices[k];
@@ -221,12 +219,8 @@ TEST(Cluster, ErrorThresholdCuts) {
 // The OpenCL kernel (PoCL's CPU device here) and the C++ path agree on every receiver.
 TEST(Shade, OpenClAgreesWithHost) {
     Cornell c(20000, 64, 48, 1);
-    SliceOptions so;
-    so.size = 400;
-    SliceFile slices = sliceReceivers(c.rcv, so);
-    ClusterOptions co;
-    co.clusters = 500;
-    CutFile cuts = clusterLights(c.vpls, c.rcv, slices, co);
+    SliceFile slices = c.slices(400);
+    CutFile cuts = c.cuts(slices, 500);
     std::vector<SliceVisibility> all;
     completeVisibility(*c.scene, c.rcv, slices, cuts, CompleteVisOptions{}, [&](const SliceVisibility& v) { all.push_back(v); });
     std::vector<std::array<float, 3>> host(c.rcv.receivers.size(), {0, 0, 0}), dev = host;
