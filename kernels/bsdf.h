@@ -24,6 +24,16 @@
 #define AMC_FN static inline
 #endif
 
+/* fmax and fmin with their NaN rule (the other operand wins), inline on the host too, where
+ * the C library's are calls. */
+#ifdef __OPENCL_C_VERSION__
+#define amcFmax fmax
+#define amcFmin fmin
+#else
+AMC_FN float amcFmax(float a, float b) { return (b != b || a > b) ? a : b; }
+AMC_FN float amcFmin(float a, float b) { return (b != b || a < b) ? a : b; }
+#endif
+
 #define AMC_PI 3.14159265358979323846f
 #define AMC_INV_PI 0.31830988618379067154f
 
@@ -52,7 +62,7 @@ AMC_FN AmcV3 amcNormalize(AmcV3 a) {
     float l = amcLength(a);
     return l > 0.0f ? amcScale(a, 1.0f / l) : a;
 }
-AMC_FN float amcMax3(AmcV3 a) { return fmax(a.x, fmax(a.y, a.z)); }
+AMC_FN float amcMax3(AmcV3 a) { return amcFmax(a.x, amcFmax(a.y, a.z)); }
 AMC_FN float amcLuminance(AmcV3 a) { return 0.2126f * a.x + 0.7152f * a.y + 0.0722f * a.z; }
 
 /* An orthonormal frame around n (Duff et al. 2017). */
@@ -76,7 +86,7 @@ typedef struct AmcMaterial {
     float specular; /* ks */
 } AmcMaterial;
 
-AMC_FN float amcAlpha(float roughness) { return fmax(roughness * roughness, 1e-3f); }
+AMC_FN float amcAlpha(float roughness) { return amcFmax(roughness * roughness, 1e-3f); }
 
 AMC_FN AmcV3 amcF0(AmcMaterial m) {
     float k = 0.04f * m.specular * (1.0f - m.metallic);
@@ -85,7 +95,7 @@ AMC_FN AmcV3 amcF0(AmcMaterial m) {
 AMC_FN float amcF90(AmcMaterial m) { return m.specular * (1.0f - m.metallic) + m.metallic; }
 
 AMC_FN float amcSchlick1(float f0, float f90, float c) {
-    float t = 1.0f - fmin(fmax(c, 0.0f), 1.0f);
+    float t = 1.0f - amcFmin(amcFmax(c, 0.0f), 1.0f);
     float t2 = t * t;
     return f0 + (f90 - f0) * t2 * t2 * t;
 }
@@ -101,23 +111,52 @@ AMC_FN float amcSmithG1(float c, float alpha) {
     return 2.0f * c / (c + sqrt(a2 + (1.0f - a2) * c * c));
 }
 
-/* f(wi, wo) for unit n, wi, wo. Zero unless both directions are on n's side. */
-AMC_FN AmcV3 amcBsdfEval(AmcMaterial m, AmcV3 n, AmcV3 wi, AmcV3 wo) {
-    float ci = amcDot(n, wi), co = amcDot(n, wo);
-    if (ci <= 0.0f || co <= 0.0f) return amcV3(0.0f, 0.0f, 0.0f);
-    AmcV3 f0 = amcF0(m);
-    float f90 = amcF90(m), fs = amcMax3(f0);
-    float kd = (1.0f - m.metallic) * (1.0f - amcSchlick1(fs, f90, ci)) * (1.0f - amcSchlick1(fs, f90, co)) * AMC_INV_PI;
-    AmcV3 h = amcNormalize(amcAdd(wi, wo));
-    float ch = fmax(amcDot(n, h), 0.0f);
-    float oh = fmax(amcDot(wo, h), 0.0f);
-    float alpha = amcAlpha(m.roughness);
-    float spec = amcGgxD(ch, alpha) * amcSmithG1(ci, alpha) * amcSmithG1(co, alpha) / (4.0f * ci * co);
+/* The BSDF at a point with one of its two directions fixed (f is symmetric in wi and wo):
+ * everything that depends on the material and the fixed direction v alone, computed once
+ * for a receiver (v = wo) or a VPL (v = w_in) and reused for every light or receiver. */
+typedef struct AmcBsdfSide {
+    AmcV3 n, v, baseColor, f0;
+    float f90, fs, alpha;
+    float kdv; /* (1 - metallic) (1 - Fs(n.v)) / pi */
+    float g1v; /* G1(n.v) */
+    float cv;  /* n.v */
+} AmcBsdfSide;
+
+AMC_FN AmcBsdfSide amcBsdfFix(AmcMaterial m, AmcV3 n, AmcV3 v) {
+    AmcBsdfSide s;
+    s.n = n;
+    s.v = v;
+    s.baseColor = m.baseColor;
+    s.f0 = amcF0(m);
+    s.f90 = amcF90(m);
+    s.fs = amcMax3(s.f0);
+    s.alpha = amcAlpha(m.roughness);
+    s.cv = amcDot(n, v);
+    s.kdv = (1.0f - m.metallic) * (1.0f - amcSchlick1(s.fs, s.f90, s.cv)) * AMC_INV_PI;
+    s.g1v = s.cv > 0.0f ? amcSmithG1(s.cv, s.alpha) : 0.0f;
+    return s;
+}
+
+/* f(u, v) for the fixed v of s and unit u. Zero unless both directions are on n's side. */
+AMC_FN AmcV3 amcBsdfEvalFixed(const AmcBsdfSide* s, AmcV3 u) {
+    float cu = amcDot(s->n, u);
+    if (cu <= 0.0f || s->cv <= 0.0f) return amcV3(0.0f, 0.0f, 0.0f);
+    float kd = s->kdv * (1.0f - amcSchlick1(s->fs, s->f90, cu));
+    AmcV3 h = amcNormalize(amcAdd(u, s->v));
+    float ch = amcFmax(amcDot(s->n, h), 0.0f);
+    float oh = amcFmax(amcDot(s->v, h), 0.0f);
+    float spec = amcGgxD(ch, s->alpha) * amcSmithG1(cu, s->alpha) * s->g1v / (4.0f * cu * s->cv);
     float t = 1.0f - oh;
     float t5 = t * t * t * t * t;
-    return amcV3(kd * m.baseColor.x + spec * (f0.x + (f90 - f0.x) * t5),
-                 kd * m.baseColor.y + spec * (f0.y + (f90 - f0.y) * t5),
-                 kd * m.baseColor.z + spec * (f0.z + (f90 - f0.z) * t5));
+    return amcV3(kd * s->baseColor.x + spec * (s->f0.x + (s->f90 - s->f0.x) * t5),
+                 kd * s->baseColor.y + spec * (s->f0.y + (s->f90 - s->f0.y) * t5),
+                 kd * s->baseColor.z + spec * (s->f0.z + (s->f90 - s->f0.z) * t5));
+}
+
+/* f(wi, wo) for unit n, wi, wo. Zero unless both directions are on n's side. */
+AMC_FN AmcV3 amcBsdfEval(AmcMaterial m, AmcV3 n, AmcV3 wi, AmcV3 wo) {
+    AmcBsdfSide s = amcBsdfFix(m, n, wo);
+    return amcBsdfEvalFixed(&s, wi);
 }
 
 /* Probability of picking the specular lobe when sampling, from wo's Fresnel weight. */
@@ -128,7 +167,7 @@ AMC_FN float amcSpecularProbability(AmcMaterial m, float co) {
     float diffuse = (1.0f - m.metallic) * (1.0f - fs) * amcLuminance(m.baseColor);
     float specular = fs + m.metallic * (1.0f - fs);
     float p = specular / (specular + diffuse + 1e-6f);
-    return fmin(fmax(p, 0.1f), 0.9f);
+    return amcFmin(amcFmax(p, 0.1f), 0.9f);
 }
 
 /* Density (solid angle) of amcBsdfSample choosing wi, given wo. */
@@ -137,7 +176,7 @@ AMC_FN float amcBsdfPdf(AmcMaterial m, AmcV3 n, AmcV3 wi, AmcV3 wo) {
     if (ci <= 0.0f || co <= 0.0f) return 0.0f;
     float ps = amcSpecularProbability(m, co);
     AmcV3 h = amcNormalize(amcAdd(wi, wo));
-    float ch = fmax(amcDot(n, h), 0.0f);
+    float ch = amcFmax(amcDot(n, h), 0.0f);
     float oh = amcDot(wo, h);
     float alpha = amcAlpha(m.roughness);
     float pSpec = oh > 0.0f ? amcGgxD(ch, alpha) * ch / (4.0f * oh) : 0.0f;
@@ -154,7 +193,7 @@ AMC_FN float amcBsdfSample(AmcMaterial m, AmcV3 n, AmcV3 wo, float u0, float u1,
         float alpha = amcAlpha(m.roughness);
         float a2 = alpha * alpha;
         float cosT = sqrt((1.0f - u1) / (1.0f + (a2 - 1.0f) * u1));
-        float sinT = sqrt(fmax(0.0f, 1.0f - cosT * cosT));
+        float sinT = sqrt(amcFmax(0.0f, 1.0f - cosT * cosT));
         float phi = 2.0f * AMC_PI * u2;
         AmcV3 h = amcToWorld(amcV3(sinT * cos(phi), sinT * sin(phi), cosT), n);
         float oh = amcDot(wo, h);
@@ -162,7 +201,7 @@ AMC_FN float amcBsdfSample(AmcMaterial m, AmcV3 n, AmcV3 wo, float u0, float u1,
     } else {
         float r = sqrt(u1);
         float phi = 2.0f * AMC_PI * u2;
-        *wi = amcToWorld(amcV3(r * cos(phi), r * sin(phi), sqrt(fmax(0.0f, 1.0f - u1))), n);
+        *wi = amcToWorld(amcV3(r * cos(phi), r * sin(phi), sqrt(amcFmax(0.0f, 1.0f - u1))), n);
     }
     if (amcDot(n, *wi) <= 0.0f) return 0.0f;
     return amcBsdfPdf(m, n, *wi, wo);

@@ -39,16 +39,23 @@ AMC_FN float amcSpotFalloff(float cosAngle, float cosInner, float cosOuter) {
     return t * t * (3.0f - 2.0f * t);
 }
 
+/* A receiver's BSDF with wo fixed, a VPL's with w_in fixed (used by surface VPLs only):
+ * computed once per receiver and per light, reused for every pair. */
+AMC_FN AmcBsdfSide amcReceiverSide(const AmcReceiver* r) {
+    return amcBsdfFix(amcReceiverMaterial(r), amcLoad3(r->normal), amcLoad3(r->wo));
+}
+AMC_FN AmcBsdfSide amcVplSide(const AmcVpl* v) { return amcBsdfFix(amcVplMaterial(v), amcLoad3(v->normal), amcLoad3(v->win)); }
+
 /* The VPL's emission toward unit direction toR (from the VPL to the receiver), per unit power:
  * f_j(w_in, toR) |n_j.toR| for a surface VPL (its normal was turned toward the incoming light
- * when it was stored), max(0, n_j.toR) / pi for an area-emitter sample. */
-AMC_FN AmcV3 amcVplEmission(const AmcVpl* v, AmcV3 toR) {
+ * when it was stored; vs = amcVplSide(v)), max(0, n_j.toR) / pi for an area-emitter sample. */
+AMC_FN AmcV3 amcVplEmission(const AmcVpl* v, const AmcBsdfSide* vs, AmcV3 toR) {
     AmcV3 nj = amcLoad3(v->normal);
     if (v->kind == AMC_VPL_AREA) {
-        float e = fmax(0.0f, amcDot(nj, toR)) * AMC_INV_PI;
+        float e = amcFmax(0.0f, amcDot(nj, toR)) * AMC_INV_PI;
         return amcV3(e, e, e);
     }
-    return amcScale(amcBsdfEval(amcVplMaterial(v), nj, amcLoad3(v->win), toR), fabs(amcDot(nj, toR)));
+    return amcScale(amcBsdfEvalFixed(vs, toR), fabs(amcDot(nj, toR)));
 }
 
 /* The unit direction w from the receiver to the VPL, their distance d and the receiver cosine
@@ -63,11 +70,12 @@ AMC_FN int amcPairGeometry(const AmcReceiver* r, const AmcVpl* v, AmcV3* w, floa
     return *cosI > 0.0f;
 }
 
-AMC_FN AmcV3 amcEstimate(const AmcReceiver* r, const AmcVpl* v, float dmin) {
+/* The estimator, given rs = amcReceiverSide(r) and vs = amcVplSide(v). */
+AMC_FN AmcV3 amcEstimateSides(const AmcReceiver* r, const AmcBsdfSide* rs, const AmcVpl* v, const AmcBsdfSide* vs, float dmin) {
     AmcV3 w;
     float d, cosI;
     if (!amcPairGeometry(r, v, &w, &d, &cosI)) return amcV3(0.0f, 0.0f, 0.0f);
-    AmcV3 fi = amcBsdfEval(amcReceiverMaterial(r), amcLoad3(r->normal), w, amcLoad3(r->wo));
+    AmcV3 fi = amcBsdfEvalFixed(rs, w);
     AmcV3 power = amcLoad3(v->power);
     if (v->kind == AMC_VPL_POINT || v->kind == AMC_VPL_SPOT) {
         float g = cosI / (d * d);
@@ -75,8 +83,13 @@ AMC_FN AmcV3 amcEstimate(const AmcReceiver* r, const AmcVpl* v, float dmin) {
             g *= amcSpotFalloff(-amcDot(amcLoad3(v->normal), w), v->cosInner, v->cosOuter);
         return amcScale(amcMul(power, fi), g);
     }
-    float dc = fmax(d, dmin);
-    return amcScale(amcMul(amcMul(power, amcVplEmission(v, amcScale(w, -1.0f))), fi), cosI / (dc * dc));
+    float dc = amcFmax(d, dmin);
+    return amcScale(amcMul(amcMul(power, amcVplEmission(v, vs, amcScale(w, -1.0f))), fi), cosI / (dc * dc));
+}
+
+AMC_FN AmcV3 amcEstimate(const AmcReceiver* r, const AmcVpl* v, float dmin) {
+    AmcBsdfSide rs = amcReceiverSide(r), vs = amcVplSide(v);
+    return amcEstimateSides(r, &rs, v, &vs, dmin);
 }
 
 /* ---- Virtual spherical lights (Hasan et al. 2009), shade --vsl.
@@ -112,18 +125,19 @@ AMC_FN float amcHashUniform(amc_u32* state) {
     return (float)(*state >> 8) * (1.0f / 16777216.0f);
 }
 
-AMC_FN AmcV3 amcEstimateVsl(const AmcReceiver* r, const AmcVpl* v, float dmin, float radius, amc_u32 seed) {
-    if (radius <= 0.0f || v->kind == AMC_VPL_POINT || v->kind == AMC_VPL_SPOT) return amcEstimate(r, v, dmin);
+AMC_FN AmcV3 amcEstimateVsl(const AmcReceiver* r, const AmcBsdfSide* rs, const AmcVpl* v, const AmcBsdfSide* vs, float dmin,
+                            float radius, amc_u32 seed) {
+    if (radius <= 0.0f || v->kind == AMC_VPL_POINT || v->kind == AMC_VPL_SPOT) return amcEstimateSides(r, rs, v, vs, dmin);
     AmcV3 zero = amcV3(0.0f, 0.0f, 0.0f), w;
     float d, cosI;
     if (!amcPairGeometry(r, v, &w, &d, &cosI)) return zero;
     AmcV3 ni = amcLoad3(r->normal), wo = amcLoad3(r->wo);
-    AmcV3 e = amcVplEmission(v, amcScale(w, -1.0f));
+    AmcV3 e = amcVplEmission(v, vs, amcScale(w, -1.0f));
     if (e.x <= 0.0f && e.y <= 0.0f && e.z <= 0.0f) return zero;
-    float sinC = fmin(radius / d, 1.0f);
-    float oneMinusCos = sinC * sinC / (1.0f + sqrt(fmax(0.0f, 1.0f - sinC * sinC))); /* 1 - cos, without cancellation */
+    float sinC = amcFmin(radius / d, 1.0f);
+    float oneMinusCos = sinC * sinC / (1.0f + sqrt(amcFmax(0.0f, 1.0f - sinC * sinC))); /* 1 - cos, without cancellation */
     float omega = 2.0f * AMC_PI * oneMinusCos;
-    if (omega < 1e-7f) return amcEstimate(r, v, dmin);
+    if (omega < 1e-7f) return amcEstimateSides(r, rs, v, vs, dmin);
     float cosC = 1.0f - oneMinusCos;
     AmcMaterial mi = amcReceiverMaterial(r);
     AmcV3 t, b;
@@ -136,20 +150,20 @@ AMC_FN AmcV3 amcEstimateVsl(const AmcReceiver* r, const AmcVpl* v, float dmin, f
         /* uniform in the cone, stratified in cos(theta), spread in phi by the golden angle */
         float u = ((float)k + amcHashUniform(&state)) / n;
         float cosT = 1.0f - u * oneMinusCos;
-        float sinT = sqrt(fmax(0.0f, 1.0f - cosT * cosT));
+        float sinT = sqrt(amcFmax(0.0f, 1.0f - cosT * cosT));
         float phi = rot + 2.39996323f * (float)k;
         AmcV3 wk = amcAdd(amcAdd(amcScale(t, sinT * cos(phi)), amcScale(b, sinT * sin(phi))), amcScale(w, cosT));
         float pb = amcBsdfPdf(mi, ni, wk, wo);
-        sum = amcAdd(sum, amcScale(amcBsdfEval(mi, ni, wk, wo), 1.0f / (n * (pc + pb))));
+        sum = amcAdd(sum, amcScale(amcBsdfEvalFixed(rs, wk), 1.0f / (n * (pc + pb))));
     }
     for (int k = 0; k < AMC_VSL_SAMPLES; ++k) {
         float u0 = amcHashUniform(&state), u1 = amcHashUniform(&state), u2 = amcHashUniform(&state);
         AmcV3 wk;
         float pb = amcBsdfSample(mi, ni, wo, u0, u1, u2, &wk);
         if (pb <= 0.0f || amcDot(wk, w) < cosC) continue;
-        sum = amcAdd(sum, amcScale(amcBsdfEval(mi, ni, wk, wo), 1.0f / (n * (pc + pb))));
+        sum = amcAdd(sum, amcScale(amcBsdfEvalFixed(rs, wk), 1.0f / (n * (pc + pb))));
     }
-    float dc = fmax(d, dmin);
+    float dc = amcFmax(d, dmin);
     return amcScale(amcMul(amcMul(amcLoad3(v->power), e), sum), cosI * pc / (dc * dc));
 }
 

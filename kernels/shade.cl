@@ -15,7 +15,8 @@ __kernel void shadeRows(__global const AmcReceiver* receivers, /* one per row of
                         const float dmin, const uint rows,
                         __global float* out,                    /* RGB per row */
                         __global const float* lightRadius,      /* per cluster light: VSL sphere radius */
-                        const uint vsl)                         /* 1: virtual spherical lights */
+                        const uint vsl,                         /* 1: virtual spherical lights */
+                        __global const AmcBsdfSide* lightSides) /* per cluster light: amcVplSide */
 {
     uint gid = get_global_id(0);
     if (gid >= rows) return;
@@ -26,10 +27,13 @@ __kernel void shadeRows(__global const AmcReceiver* receivers, /* one per row of
     ulong m = (ulong)1 << (i % 64);
     float sx = 0.0f, sy = 0.0f, sz = 0.0f;
     if ((r.flags & AMC_RCV_BACKGROUND) == 0) {
+        AmcBsdfSide rs = amcReceiverSide(&r); /* once per receiver */
         for (uint j = 0; j < cols; ++j) {
             if ((b[(size_t)j * W] & m) == 0) continue;
             AmcVpl v = lights[first + j];
-            AmcV3 c = vsl ? amcEstimateVsl(&r, &v, dmin, lightRadius[first + j], amcVslSeed(&r, j)) : amcEstimate(&r, &v, dmin);
+            AmcBsdfSide vs = lightSides[first + j];
+            AmcV3 c = vsl ? amcEstimateVsl(&r, &rs, &v, &vs, dmin, lightRadius[first + j], amcVslSeed(&r, j))
+                          : amcEstimateSides(&r, &rs, &v, &vs, dmin);
             sx += c.x;
             sy += c.y;
             sz += c.z;

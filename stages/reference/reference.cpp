@@ -23,6 +23,8 @@ RadianceFile renderReference(const Scene& s, const VplFile& vpls, const Receiver
     out.radiance.assign(rcv.receivers.size(), {0.0f, 0.0f, 0.0f});
     const float dmin = vpls.clampDistance;
     std::atomic<uint64_t> rays{0};
+    std::vector<AmcBsdfSide> vplSides(vpls.vpls.size());  // each VPL's BSDF with w_in fixed, once
+    for (size_t j = 0; j < vpls.vpls.size(); ++j) vplSides[j] = amcVplSide(&vpls.vpls[j]);
     Progress progress("receivers", rcv.receivers.size());
     tbb::parallel_for(tbb::blocked_range<size_t>(0, rcv.receivers.size(), 16), [&](const tbb::blocked_range<size_t>& range) {
         uint64_t localRays = 0;
@@ -39,8 +41,10 @@ RadianceFile renderReference(const Scene& s, const VplFile& vpls, const Receiver
             org.clear();
             dir.clear();
             tfar.clear();
-            for (const AmcVpl& v : vpls.vpls) {
-                AmcV3 c = amcEstimate(&r, &v, dmin);
+            const AmcBsdfSide rs = amcReceiverSide(&r);
+            for (size_t j = 0; j < vpls.vpls.size(); ++j) {
+                const AmcVpl& v = vpls.vpls[j];
+                AmcV3 c = amcEstimateSides(&r, &rs, &v, &vplSides[j], dmin);
                 if (!(c.x > 0 || c.y > 0 || c.z > 0)) continue;
                 glm::vec3 o, d;
                 float t;

@@ -8,8 +8,12 @@
 #include <stdexcept>
 
 #include "shade.h"
+#include "../../kernels/estimator.h"
 
 namespace amc {
+
+// Uploaded as it is: 18 floats, the same layout in C++ and OpenCL C.
+static_assert(sizeof(AmcBsdfSide) == 72, "AmcBsdfSide size");
 
 namespace {
 
@@ -145,6 +149,7 @@ void ClShader::shade(const ReceiverFile& rcv, const VplFile& vpls, const CutFile
                      std::vector<std::array<float, 3>>& radiance, const std::vector<float>& vslRadius) {
     if (batch.empty()) return;
     std::vector<cl_float> lightRadius;
+    std::vector<AmcBsdfSide> lightSides;
     // Gather the batch: rows, per-slice tables, cluster lights, bits. Each slice's data is uploaded once.
     std::vector<AmcReceiver> rows;
     std::vector<cl_uint> rowSlice, rowIndex, sliceLights, sliceCols, sliceBits, sliceWords;
@@ -160,6 +165,7 @@ void ClShader::shade(const ReceiverFile& rcv, const VplFile& vpls, const CutFile
         sliceWords.push_back(v.wordsPerColumn());
         for (uint32_t id : cut) {
             lights.push_back(clusterLight(vpls, cuts.nodes[id]));
+            lightSides.push_back(amcVplSide(&lights.back()));
             lightRadius.push_back(clusterVslRadius(vslRadius, cuts.nodes[id]));
         }
         bits.insert(bits.end(), v.bits.begin(), v.bits.end());
@@ -186,7 +192,8 @@ void ClShader::shade(const ReceiverFile& rcv, const VplFile& vpls, const CutFile
                                 buffer(sliceWords.data(), sliceWords.size() * 4),
                                 buffer(lights.data(), lights.size() * sizeof(AmcVpl)),
                                 buffer(bits.data(), bits.size() * 8),
-                                buffer(lightRadius.data(), lightRadius.size() * 4)};
+                                buffer(lightRadius.data(), lightRadius.size() * 4),
+                                buffer(lightSides.data(), lightSides.size() * sizeof(AmcBsdfSide))};
     cl_mem outBuf = clCreateBuffer(p_->ctx, CL_MEM_WRITE_ONLY, std::max<size_t>(rows.size() * 12, 4), nullptr, &e);
     check(e, "clCreateBuffer");
     struct Release {
@@ -206,6 +213,7 @@ void ClShader::shade(const ReceiverFile& rcv, const VplFile& vpls, const CutFile
     check(clSetKernelArg(p_->kernel, 11, sizeof(cl_mem), &outBuf), "clSetKernelArg");
     check(clSetKernelArg(p_->kernel, 12, sizeof(cl_mem), &mems[9]), "clSetKernelArg");
     check(clSetKernelArg(p_->kernel, 13, sizeof vsl, &vsl), "clSetKernelArg");
+    check(clSetKernelArg(p_->kernel, 14, sizeof(cl_mem), &mems[10]), "clSetKernelArg");
     size_t local = 64, global = (rows.size() + local - 1) / local * local;
     cl_event ev;
     check(clEnqueueNDRangeKernel(p_->queue, p_->kernel, 1, nullptr, &global, &local, 0, nullptr, &ev), "launching shadeRows");

@@ -24,9 +24,11 @@ void shadeSliceHost(const ReceiverFile& rcv, const VplFile& vpls, const CutFile&
                     std::vector<std::array<float, 3>>& radiance, const std::vector<float>& vslRadius) {
     const std::vector<uint32_t>& cut = cuts.cuts[vis.slice];
     std::vector<AmcVpl> lights(cut.size());
+    std::vector<AmcBsdfSide> sides(cut.size());
     std::vector<float> radius(cut.size(), 0.0f);
     for (size_t j = 0; j < cut.size(); ++j) {
         lights[j] = clusterLight(vpls, cuts.nodes[cut[j]]);
+        sides[j] = amcVplSide(&lights[j]);
         radius[j] = clusterVslRadius(vslRadius, cuts.nodes[cut[j]]);
     }
     const bool vsl = !vslRadius.empty();
@@ -34,10 +36,12 @@ void shadeSliceHost(const ReceiverFile& rcv, const VplFile& vpls, const CutFile&
     tbb::parallel_for(uint32_t(0), vis.rows, [&](uint32_t i) {
         const AmcReceiver& r = rcv.receivers[vis.receivers[i]];
         if (r.flags & AMC_RCV_BACKGROUND) return;
+        const AmcBsdfSide rs = amcReceiverSide(&r);
         double sum[3] = {0, 0, 0};
         for (uint32_t j = 0; j < vis.cols; ++j) {
             if (!vis.get(i, j)) continue;
-            AmcV3 c = vsl ? amcEstimateVsl(&r, &lights[j], dmin, radius[j], amcVslSeed(&r, j)) : amcEstimate(&r, &lights[j], dmin);
+            AmcV3 c = vsl ? amcEstimateVsl(&r, &rs, &lights[j], &sides[j], dmin, radius[j], amcVslSeed(&r, j))
+                          : amcEstimateSides(&r, &rs, &lights[j], &sides[j], dmin);
             sum[0] += c.x;
             sum[1] += c.y;
             sum[2] += c.z;

@@ -92,7 +92,8 @@ TEST(Vsl, ConeEstimatorMatchesQuadrature) {
         const float radius = 0.3f;
         double mean = 0;
         const int seeds = 40000;
-        for (int k = 0; k < seeds; ++k) mean += amcEstimateVsl(&r, &v, 0.0f, radius, amcHash(uint32_t(k))).y;
+        AmcBsdfSide rs = amcReceiverSide(&r), vs = amcVplSide(&v);
+        for (int k = 0; k < seeds; ++k) mean += amcEstimateVsl(&r, &rs, &v, &vs, 0.0f, radius, amcHash(uint32_t(k))).y;
         mean /= seeds;
         // quadrature: (1/Omega) int_cone f dw, uniform in cos(theta) and phi
         AmcV3 w = amcNormalize(amcV3(-0.6f, 0.8f, 0.0f)), t, b;
@@ -107,9 +108,9 @@ TEST(Vsl, ConeEstimatorMatchesQuadrature) {
                 q += amcBsdfEval(m, amcLoad3(r.normal), d, amcLoad3(r.wo)).y;
             }
         // times the receiver cosine and the VPL's emission toward the receiver, at the centre
-        q *= amcDot(amcLoad3(r.normal), w) * amcVplEmission(&v, amcScale(w, -1.0f)).y / (double(nt) * np);
+        q *= amcDot(amcLoad3(r.normal), w) * amcVplEmission(&v, &vs, amcScale(w, -1.0f)).y / (double(nt) * np);
         EXPECT_NEAR(mean, q, 0.01 * q) << "roughness " << roughness;
-        AmcV3 point = amcEstimate(&r, &v, 0.0f), tiny = amcEstimateVsl(&r, &v, 0.0f, 1e-5f, 3);
+        AmcV3 point = amcEstimate(&r, &v, 0.0f), tiny = amcEstimateVsl(&r, &rs, &v, &vs, 0.0f, 1e-5f, 3);
         EXPECT_NEAR(tiny.y, point.y, 1e-3 * point.y) << "roughness " << roughness;
         // the point estimate of a narrow lobe is far above the cone mean: the spike VSL removes
         if (roughness < 0.2f) {
