@@ -72,7 +72,7 @@ $(OBJ)/%.o: %.cpp
 	$(CXX) $(CXXFLAGS) -c $< -o $@
 
 # The OpenCL kernel with the shared headers inlined, as a C++ string literal for stages/shade.
-KERNEL_PARTS := kernels/types.h kernels/bsdf.h kernels/estimator.h kernels/shade.cl
+KERNEL_PARTS := kernels/types.h kernels/bsdf.h kernels/estimator.h kernels/lanes.h kernels/shade.cl
 $(BUILD)/gen/shade_cl.inc: $(KERNEL_PARTS)
 	@mkdir -p $(@D)
 	{ echo 'R"AMCCL('; sed '/^#include "/d' $(KERNEL_PARTS); echo ')AMCCL"'; } > $@

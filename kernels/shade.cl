@@ -1,7 +1,10 @@
 /* shade: S o V summed over each receiver's slice cut (paper sec. 4.4, 4.6).
  * One work-item per receiver row of a batch of slices; the estimator and the BSDF are the
- * shared headers the C++ path compiles too. */
+ * shared headers the C++ path compiles too. Two kernels: shadeRows, one cluster at a time
+ * (GPUs, and virtual spherical lights), and shadeLanes, AMC_LANES clusters at a time in vector
+ * types (CPU devices; lanes.h). */
 #include "estimator.h"
+#include "lanes.h"
 
 __kernel void shadeRows(__global const AmcReceiver* receivers, /* one per row of the batch */
                         __global const uint* rowSlice,          /* the row's slice, in the batch */
@@ -38,6 +41,50 @@ __kernel void shadeRows(__global const AmcReceiver* receivers, /* one per row of
             sy += c.y;
             sz += c.z;
         }
+    }
+    out[3 * gid] = sx;
+    out[3 * gid + 1] = sy;
+    out[3 * gid + 2] = sz;
+}
+
+__kernel void shadeLanes(__global const AmcReceiver* receivers, /* one per row of the batch */
+                         __global const uint* rowSlice,          /* the row's slice, in the batch */
+                         __global const uint* rowIndex,          /* the row's index inside its slice */
+                         __global const uint* sliceLights,       /* per slice: first light, a multiple of AMC_LANES */
+                         __global const uint* sliceCols,         /* per slice: clusters */
+                         __global const uint* sliceBits,         /* per slice: first word of its bits */
+                         __global const uint* sliceWords,        /* per slice: words per column */
+                         __global const float* table,            /* cluster lights, field-major (lanes.h) */
+                         const uint stride,                      /* lights in the table */
+                         __global const ulong* bits,             /* visibility, column-major per slice */
+                         const float dmin, const uint rows,
+                         __global float* out)                    /* RGB per row */
+{
+    uint gid = get_global_id(0);
+    if (gid >= rows) return;
+    AmcReceiver r = receivers[gid];
+    uint s = rowSlice[gid], i = rowIndex[gid];
+    uint first = sliceLights[s], cols = sliceCols[s], W = sliceWords[s];
+    __global const ulong* b = bits + sliceBits[s] + i / 64;
+    uint shift = i % 64;
+    float sx = 0.0f, sy = 0.0f, sz = 0.0f;
+    AmcBsdfSide rs = amcReceiverSide(&r); /* once per receiver */
+    if ((r.flags & AMC_RCV_BACKGROUND) == 0 && rs.cv > 0.0f) {
+        AmcLane ax = amcLaneZero, ay = amcLaneZero, az = amcLaneZero;
+        for (uint j0 = 0; j0 < cols; j0 += AMC_LANES) {
+            int vb[AMC_LANES];
+            int any = 0;
+            for (uint k = 0; k < AMC_LANES; ++k) {
+                uint j = j0 + k;
+                vb[k] = j < cols ? -(int)((b[(size_t)j * W] >> shift) & 1) : 0;
+                any |= vb[k];
+            }
+            if (!any) continue;
+            amcLaneEstimate(&r, &rs, table, stride, first + j0, vload16(0, vb), dmin, &ax, &ay, &az);
+        }
+        sx = amcLaneSum(ax);
+        sy = amcLaneSum(ay);
+        sz = amcLaneSum(az);
     }
     out[3 * gid] = sx;
     out[3 * gid + 1] = sy;

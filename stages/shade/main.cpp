@@ -10,7 +10,7 @@
 
 int main(int argc, char** argv) {
     amc::StageCli cli("shade", "Shade each slice: sum over its cut's clusters of S (shading without visibility) times V.");
-    std::string rcvPath, vplPath, cutPath, visPath, output, device;
+    std::string rcvPath, vplPath, cutPath, visPath, output, device, kernel = "auto";
     bool listDevices = false, stats = false, vsl = false;
     uint32_t batchSlices = 32;
     // required
@@ -23,6 +23,11 @@ int main(int argc, char** argv) {
     cli.app.add_option("--device", device,
                        "OpenCL device: an index from --list-devices ('D' or 'P:D'), part of a device or platform name, "
                        "or 'host' for the C++ path (default: the first CPU device, PoCL's)");
+    cli.app.add_option("--kernel", kernel,
+                       "OpenCL kernel for point lights: 'lanes' (16 clusters per step in vector types, for CPU devices), "
+                       "'rows' (one cluster per step, for GPUs) or 'auto' (by the device type); --vsl always uses 'rows'")
+        ->capture_default_str()
+        ->check(CLI::IsMember({"auto", "rows", "lanes"}));
     cli.app.add_flag("--list-devices", listDevices, "List the OpenCL platforms and devices, then exit");
     cli.app.add_flag("--vsl", vsl, "Virtual spherical lights for glossy receivers: each VPL spread over a sphere of twice the "
                                    "distance to its 10th nearest VPL, the BSDF integrated over the sphere's cone");
@@ -65,8 +70,9 @@ int main(int argc, char** argv) {
         const bool host = device == "host";
         std::unique_ptr<amc::ClShader> cl;
         if (!host) {
-            cl.reset(new amc::ClShader(device));
-            amc::detail("OpenCL device " + cl->device().deviceName + " (" + cl->device().platformName + ")");
+            cl.reset(new amc::ClShader(device, amc::parseClKernel(kernel)));
+            amc::detail("OpenCL device " + cl->device().deviceName + " (" + cl->device().platformName + "), kernel " +
+                        (vsl ? "shadeRows" : cl->pointKernelName()));
         }
         amc::SliceVisibility sv;
         std::vector<amc::SliceVisibility> batch;
@@ -96,8 +102,8 @@ int main(int argc, char** argv) {
         progress.done();
         if (stats) {
             if (cl)
-                fprintf(stderr, "shade: kernel shadeRows on %s: %llu launches, %.3f s, %.1f M pair evaluations/s\n",
-                        cl->device().deviceName.c_str(), (unsigned long long)cl->stats().launches, cl->stats().seconds,
+                fprintf(stderr, "shade: kernel %s on %s: %llu launches, %.3f s, %.1f M pair evaluations/s\n",
+                        vsl ? "shadeRows" : cl->pointKernelName(), cl->device().deviceName.c_str(), (unsigned long long)cl->stats().launches, cl->stats().seconds,
                         double(cl->stats().pairs) / std::max(cl->stats().seconds, 1e-9) / 1e6);
             else
                 fprintf(stderr, "shade: host path: %.3f s, %.1f M pair evaluations/s\n", hostSeconds, double(entries) / std::max(hostSeconds, 1e-9) / 1e6);

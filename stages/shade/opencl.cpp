@@ -9,6 +9,7 @@
 
 #include "shade.h"
 #include "../../kernels/estimator.h"
+#include "../../kernels/lanes.h"
 
 namespace amc {
 
@@ -88,16 +89,24 @@ struct ClShader::Impl {
     cl_context ctx = nullptr;
     cl_command_queue queue = nullptr;
     cl_program program = nullptr;
-    cl_kernel kernel = nullptr;
+    cl_kernel kernel = nullptr, lanes = nullptr;
     ~Impl() {
         if (kernel) clReleaseKernel(kernel);
+        if (lanes) clReleaseKernel(lanes);
         if (program) clReleaseProgram(program);
         if (queue) clReleaseCommandQueue(queue);
         if (ctx) clReleaseContext(ctx);
     }
 };
 
-ClShader::ClShader(const std::string& spec) : p_(new Impl) {
+ClKernel parseClKernel(const std::string& name) {
+    if (name == "auto") return ClKernel::Auto;
+    if (name == "rows") return ClKernel::Rows;
+    if (name == "lanes") return ClKernel::Lanes;
+    throw std::runtime_error("unknown kernel '" + name + "' (auto, rows or lanes)");
+}
+
+ClShader::ClShader(const std::string& spec, ClKernel kernel) : p_(new Impl) {
     std::vector<Found> all = enumerate();
     if (all.empty()) throw std::runtime_error("no OpenCL device found (is an ICD such as pocl-opencl-icd installed?)");
     const Found* pick = nullptr;
@@ -141,13 +150,45 @@ ClShader::ClShader(const std::string& spec) : p_(new Impl) {
     }
     p_->kernel = clCreateKernel(p_->program, "shadeRows", &e);
     check(e, "clCreateKernel(shadeRows)");
+    p_->lanes = clCreateKernel(p_->program, "shadeLanes", &e);
+    check(e, "clCreateKernel(shadeLanes)");
+    lanes_ = kernel == ClKernel::Lanes || (kernel == ClKernel::Auto && info_.type == "CPU");
 }
+
+namespace {
+
+// The cluster lights of a slice appended to the field-major table of the lanes kernel
+// (kernels/lanes.h), padded with zero lights to a multiple of AMC_LANES. Each field is its own
+// vector until the upload.
+void appendLaneLights(const std::vector<AmcVpl>& lights, std::vector<std::vector<cl_float>>& table) {
+    size_t n = (lights.size() + AMC_LANES - 1) / AMC_LANES * AMC_LANES;
+    for (auto& f : table) f.reserve(f.size() + n);
+    for (size_t k = 0; k < n; ++k) {
+        AmcVpl v{};
+        AmcBsdfSide s{};
+        float mode = AMC_LM_SURFACE;
+        if (k < lights.size()) {
+            v = lights[k];
+            s = amcVplSide(&v);
+            mode = v.kind == AMC_VPL_AREA ? AMC_LM_AREA : v.kind == AMC_VPL_POINT ? AMC_LM_POINT : v.kind == AMC_VPL_SPOT ? AMC_LM_SPOT : AMC_LM_SURFACE;
+        }
+        const float f[AMC_LF_COUNT] = {v.pos[0], v.pos[1], v.pos[2], v.normal[0], v.normal[1], v.normal[2], v.power[0], v.power[1],
+                                       v.power[2], mode, s.v.x, s.v.y, s.v.z, s.baseColor.x, s.baseColor.y, s.baseColor.z,
+                                       s.f0.x, s.f0.y, s.f0.z, s.f90, s.fs, s.alpha, s.kdv, s.g1v, s.cv, v.cosInner, v.cosOuter};
+        for (uint32_t i = 0; i < AMC_LF_COUNT; ++i) table[i].push_back(f[i]);
+    }
+}
+
+}  // namespace
 
 ClShader::~ClShader() = default;
 
 void ClShader::shade(const ReceiverFile& rcv, const VplFile& vpls, const CutFile& cuts, const std::vector<SliceVisibility>& batch,
                      std::vector<std::array<float, 3>>& radiance, const std::vector<float>& vslRadius) {
     if (batch.empty()) return;
+    const bool lanes = lanes_ && vslRadius.empty();
+    std::vector<std::vector<cl_float>> table(lanes ? AMC_LF_COUNT : 0);
+    size_t tableLights = 0;
     std::vector<cl_float> lightRadius;
     std::vector<AmcBsdfSide> lightSides;
     // Gather the batch: rows, per-slice tables, cluster lights, bits. Each slice's data is uploaded once.
@@ -159,14 +200,21 @@ void ClShader::shade(const ReceiverFile& rcv, const VplFile& vpls, const CutFile
     for (size_t s = 0; s < batch.size(); ++s) {
         const SliceVisibility& v = batch[s];
         const std::vector<uint32_t>& cut = cuts.cuts[v.slice];
-        sliceLights.push_back(cl_uint(lights.size()));
+        sliceLights.push_back(cl_uint(lanes ? tableLights : lights.size()));
         sliceCols.push_back(v.cols);
         sliceBits.push_back(cl_uint(bits.size()));
         sliceWords.push_back(v.wordsPerColumn());
-        for (uint32_t id : cut) {
-            lights.push_back(clusterLight(vpls, cuts.nodes[id]));
-            lightSides.push_back(amcVplSide(&lights.back()));
-            lightRadius.push_back(clusterVslRadius(vslRadius, cuts.nodes[id]));
+        if (lanes) {
+            std::vector<AmcVpl> cutLights(cut.size());
+            for (size_t j = 0; j < cut.size(); ++j) cutLights[j] = clusterLight(vpls, cuts.nodes[cut[j]]);
+            appendLaneLights(cutLights, table);
+            tableLights = table[0].size();
+        } else {
+            for (uint32_t id : cut) {
+                lights.push_back(clusterLight(vpls, cuts.nodes[id]));
+                lightSides.push_back(amcVplSide(&lights.back()));
+                lightRadius.push_back(clusterVslRadius(vslRadius, cuts.nodes[id]));
+            }
         }
         bits.insert(bits.end(), v.bits.begin(), v.bits.end());
         for (uint32_t i = 0; i < v.rows; ++i) {
@@ -183,6 +231,8 @@ void ClShader::shade(const ReceiverFile& rcv, const VplFile& vpls, const CutFile
         check(e, "clCreateBuffer");
         return m;
     };
+    cl_mem outBuf = clCreateBuffer(p_->ctx, CL_MEM_WRITE_ONLY, std::max<size_t>(rows.size() * 12, 4), nullptr, &e);
+    check(e, "clCreateBuffer");
     std::vector<cl_mem> mems = {buffer(rows.data(), rows.size() * sizeof(AmcReceiver)),
                                 buffer(rowSlice.data(), rowSlice.size() * 4),
                                 buffer(rowIndex.data(), rowIndex.size() * 4),
@@ -190,12 +240,7 @@ void ClShader::shade(const ReceiverFile& rcv, const VplFile& vpls, const CutFile
                                 buffer(sliceCols.data(), sliceCols.size() * 4),
                                 buffer(sliceBits.data(), sliceBits.size() * 4),
                                 buffer(sliceWords.data(), sliceWords.size() * 4),
-                                buffer(lights.data(), lights.size() * sizeof(AmcVpl)),
-                                buffer(bits.data(), bits.size() * 8),
-                                buffer(lightRadius.data(), lightRadius.size() * 4),
-                                buffer(lightSides.data(), lightSides.size() * sizeof(AmcBsdfSide))};
-    cl_mem outBuf = clCreateBuffer(p_->ctx, CL_MEM_WRITE_ONLY, std::max<size_t>(rows.size() * 12, 4), nullptr, &e);
-    check(e, "clCreateBuffer");
+                                buffer(bits.data(), bits.size() * 8)};
     struct Release {
         std::vector<cl_mem>& m;
         cl_mem o;
@@ -206,17 +251,40 @@ void ClShader::shade(const ReceiverFile& rcv, const VplFile& vpls, const CutFile
     } release{mems, outBuf};
     cl_float dmin = vpls.clampDistance;
     cl_uint n = cl_uint(rows.size());
-    cl_uint vsl = vslRadius.empty() ? 0 : 1;
-    for (cl_uint a = 0; a < 9; ++a) check(clSetKernelArg(p_->kernel, a, sizeof(cl_mem), &mems[a]), "clSetKernelArg");
-    check(clSetKernelArg(p_->kernel, 9, sizeof dmin, &dmin), "clSetKernelArg");
-    check(clSetKernelArg(p_->kernel, 10, sizeof n, &n), "clSetKernelArg");
-    check(clSetKernelArg(p_->kernel, 11, sizeof(cl_mem), &outBuf), "clSetKernelArg");
-    check(clSetKernelArg(p_->kernel, 12, sizeof(cl_mem), &mems[9]), "clSetKernelArg");
-    check(clSetKernelArg(p_->kernel, 13, sizeof vsl, &vsl), "clSetKernelArg");
-    check(clSetKernelArg(p_->kernel, 14, sizeof(cl_mem), &mems[10]), "clSetKernelArg");
+    cl_kernel kern = lanes ? p_->lanes : p_->kernel;
+    auto arg = [&](cl_uint a, size_t size, const void* value) { check(clSetKernelArg(kern, a, size, value), "clSetKernelArg"); };
+    for (cl_uint a = 0; a < 7; ++a) arg(a, sizeof(cl_mem), &mems[a]);
+    if (lanes) {
+        // One buffer, field after field.
+        std::vector<cl_float> flat;
+        flat.reserve(AMC_LF_COUNT * tableLights);
+        for (const auto& f : table) flat.insert(flat.end(), f.begin(), f.end());
+        mems.push_back(buffer(flat.data(), flat.size() * 4));
+        cl_uint stride = cl_uint(tableLights);
+        arg(7, sizeof(cl_mem), &mems.back());
+        arg(8, sizeof stride, &stride);
+        arg(9, sizeof(cl_mem), &mems[7]);
+        arg(10, sizeof dmin, &dmin);
+        arg(11, sizeof n, &n);
+        arg(12, sizeof(cl_mem), &outBuf);
+    } else {
+        mems.push_back(buffer(lights.data(), lights.size() * sizeof(AmcVpl)));
+        mems.push_back(buffer(lightRadius.data(), lightRadius.size() * 4));
+        mems.push_back(buffer(lightSides.data(), lightSides.size() * sizeof(AmcBsdfSide)));
+        cl_uint vsl = vslRadius.empty() ? 0 : 1;
+        arg(7, sizeof(cl_mem), &mems[8]);
+        arg(8, sizeof(cl_mem), &mems[7]);
+        arg(9, sizeof dmin, &dmin);
+        arg(10, sizeof n, &n);
+        arg(11, sizeof(cl_mem), &outBuf);
+        arg(12, sizeof(cl_mem), &mems[9]);
+        arg(13, sizeof vsl, &vsl);
+        arg(14, sizeof(cl_mem), &mems[10]);
+    }
     size_t local = 64, global = (rows.size() + local - 1) / local * local;
     cl_event ev;
-    check(clEnqueueNDRangeKernel(p_->queue, p_->kernel, 1, nullptr, &global, &local, 0, nullptr, &ev), "launching shadeRows");
+    check(clEnqueueNDRangeKernel(p_->queue, kern, 1, nullptr, &global, &local, 0, nullptr, &ev),
+          lanes ? "launching shadeLanes" : "launching shadeRows");
     std::vector<float> out(rows.size() * 3);
     check(clEnqueueReadBuffer(p_->queue, outBuf, CL_TRUE, 0, out.size() * 4, out.data(), 1, &ev, nullptr), "reading the radiance");
     cl_ulong t0 = 0, t1 = 0;

@@ -22,13 +22,21 @@ struct KernelStats {
     double uploadSeconds = 0;
 };
 
+// Which kernel of kernels/shade.cl shades point lights: shadeRows (one cluster at a time per
+// work-item, for GPUs) or shadeLanes (AMC_LANES clusters at a time in vector types, for CPU
+// devices); Auto picks by the device type. Virtual spherical lights always use shadeRows.
+enum class ClKernel { Auto, Rows, Lanes };
+ClKernel parseClKernel(const std::string& name);  // "auto" | "rows" | "lanes"; throws otherwise
+
 class ClShader {
 public:
     // spec: "" (the first CPU device, else the first device), an index "P:D" or "D" into
     // listClDevices(), or a substring of a device or platform name.
-    explicit ClShader(const std::string& spec);
+    explicit ClShader(const std::string& spec, ClKernel kernel = ClKernel::Auto);
     ~ClShader();
     const ClDeviceInfo& device() const { return info_; }
+    // The kernel used for point lights: "shadeRows" or "shadeLanes".
+    const char* pointKernelName() const { return lanes_ ? "shadeLanes" : "shadeRows"; }
     // Shades a batch of slices into radiance (indexed by receiver).
     // vslRadius non-empty: virtual spherical lights (as shadeSliceHost).
     void shade(const ReceiverFile& rcv, const VplFile& vpls, const CutFile& cuts, const std::vector<SliceVisibility>& batch,
@@ -39,6 +47,7 @@ private:
     struct Impl;
     std::unique_ptr<Impl> p_;
     ClDeviceInfo info_;
+    bool lanes_ = false;
     KernelStats stats_;
 };
 

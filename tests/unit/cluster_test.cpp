@@ -216,26 +216,52 @@ TEST(Cluster, ErrorThresholdCuts) {
     }
 }
 
-// The OpenCL kernel (PoCL's CPU device here) and the C++ path agree on every receiver.
-TEST(Shade, OpenClAgreesWithHost) {
+// Both OpenCL kernels (on PoCL's CPU device here) and the C++ path agree on every receiver:
+// shadeRows, one cluster per step, and shadeLanes, 16 clusters per step in vector types. 500
+// clusters per slice leave a partial last step of lanes; some VPLs are turned into point and
+// spot lights so that every emission mode of the lanes kernel is exercised.
+TEST(Shade, OpenClKernelsAgreeWithHost) {
     Cornell c(20000, 64, 48, 1);
+    size_t points = 0, spots = 0;
+    for (size_t k = 0; k < c.vpls.vpls.size(); ++k) {
+        AmcVpl& v = c.vpls.vpls[k];
+        if (v.kind != AMC_VPL_SURFACE) continue;
+        if (k % 7 == 0) {
+            v.kind = AMC_VPL_POINT;
+            ++points;
+        } else if (k % 11 == 0) {
+            v.kind = AMC_VPL_SPOT;  // the cone around the surface normal
+            v.cosInner = 0.9f;
+            v.cosOuter = 0.5f;
+            ++spots;
+        }
+    }
+    ASSERT_GT(points, 100u);
+    ASSERT_GT(spots, 100u);
     SliceFile slices = c.slices(400);
     CutFile cuts = c.cuts(slices, 500);
     std::vector<SliceVisibility> all;
     completeVisibility(*c.scene, c.rcv, slices, cuts, CompleteVisOptions{}, [&](const SliceVisibility& v) { all.push_back(v); });
-    std::vector<std::array<float, 3>> host(c.rcv.receivers.size(), {0, 0, 0}), dev = host;
+    std::vector<std::array<float, 3>> host(c.rcv.receivers.size(), {0, 0, 0});
     for (const auto& v : all) shadeSliceHost(c.rcv, c.vpls, cuts, v, host);
-    ClShader cl("");
-    // Two launches of several slices each, as shade batches them.
-    std::vector<SliceVisibility> first(all.begin(), all.begin() + all.size() / 2), second(all.begin() + all.size() / 2, all.end());
-    cl.shade(c.rcv, c.vpls, cuts, first, dev);
-    cl.shade(c.rcv, c.vpls, cuts, second, dev);
-    EXPECT_EQ(cl.stats().launches, 2u);
     size_t lit = 0;
-    for (size_t i = 0; i < host.size(); ++i)
-        for (int ch = 0; ch < 3; ++ch) {
-            EXPECT_NEAR(dev[i][ch], host[i][ch], 1e-4 * std::max(host[i][ch], 1e-3f)) << "receiver " << i;
-            lit += host[i][ch] > 0;
-        }
+    for (const auto& h : host)
+        for (int ch = 0; ch < 3; ++ch) lit += h[ch] > 0;
     EXPECT_GT(lit, host.size());  // most receivers are lit: the comparison is not vacuous
+    for (ClKernel kernel : {ClKernel::Rows, ClKernel::Lanes}) {
+        ClShader cl("", kernel);
+        EXPECT_STREQ(cl.pointKernelName(), kernel == ClKernel::Rows ? "shadeRows" : "shadeLanes");
+        // Two launches of several slices each, as shade batches them.
+        std::vector<std::array<float, 3>> dev(c.rcv.receivers.size(), {0, 0, 0});
+        std::vector<SliceVisibility> first(all.begin(), all.begin() + all.size() / 2), second(all.begin() + all.size() / 2, all.end());
+        cl.shade(c.rcv, c.vpls, cuts, first, dev);
+        cl.shade(c.rcv, c.vpls, cuts, second, dev);
+        EXPECT_EQ(cl.stats().launches, 2u);
+        for (size_t i = 0; i < host.size(); ++i)
+            for (int ch = 0; ch < 3; ++ch)
+                ASSERT_NEAR(dev[i][ch], host[i][ch], 1e-4 * std::max(host[i][ch], 1e-3f))
+                    << cl.pointKernelName() << ", receiver " << i << " channel " << ch;
+    }
+    // The PoCL device is a CPU: the automatic choice is the lanes kernel.
+    EXPECT_STREQ(ClShader("").pointKernelName(), "shadeLanes");
 }
