@@ -8,7 +8,8 @@
  *
  * The lights of a batch are stored field-major (AMC_LF_* below): field f of light k at
  * table[f * stride + k], each slice's lights starting at a multiple of AMC_LANES and padded
- * with zero lights. The host fills the table (stages/shade/opencl.cpp); the values are those
+ * with zero lights. A step whose lights are all hidden from the receiver or all behind it is
+ * skipped after the visibility test or after the geometry. The host fills the table (stages/shade/opencl.cpp); the values are those
  * of the light's AmcVpl and of its amcVplSide. The arithmetic follows amcEstimateSides
  * operation by operation, every branch a select: results agree with the C++ path to float
  * rounding of the per-lane partial sums (tests/unit/cluster_test.cpp). */
@@ -118,6 +119,7 @@ AMC_FN void amcLaneEstimate(const AmcReceiver* r, const AmcBsdfSide* rs, __globa
     AmcLane wx = dx * id, wy = dy * id, wz = dz * id;
     AmcLane cosI = r->normal[0] * wx + r->normal[1] * wy + r->normal[2] * wz;
     AmcMask ok = vis & (d2 > 0.0f) & (cosI > 0.0f);
+    if (!any(ok)) return; /* every light of the step behind the receiver or hidden */
     /* the receiver's BSDF toward w: rs.n is the receiver's normal, so n.w = cosI */
     AmcLane fir, fig, fib;
     amcLaneBsdf((AmcLane)(rs->n.x), (AmcLane)(rs->n.y), (AmcLane)(rs->n.z), (AmcLane)(rs->v.x), (AmcLane)(rs->v.y),

@@ -6,7 +6,7 @@
 #include "estimator.h"
 #include "lanes.h"
 
-__kernel void shadeRows(__global const AmcReceiver* receivers, /* one per row of the batch */
+__kernel void shadeRows(__global const AmcReceiver* receivers, /* every receiver of the file */
                         __global const uint* rowSlice,          /* the row's slice, in the batch */
                         __global const uint* rowIndex,          /* the row's index inside its slice */
                         __global const uint* sliceLights,       /* per slice: first light */
@@ -19,11 +19,12 @@ __kernel void shadeRows(__global const AmcReceiver* receivers, /* one per row of
                         __global float* out,                    /* RGB per row */
                         __global const float* lightRadius,      /* per cluster light: VSL sphere radius */
                         const uint vsl,                         /* 1: virtual spherical lights */
-                        __global const AmcBsdfSide* lightSides) /* per cluster light: amcVplSide */
+                        __global const AmcBsdfSide* lightSides, /* per cluster light: amcVplSide */
+                        __global const uint* rowReceiver)       /* the row's receiver */
 {
     uint gid = get_global_id(0);
     if (gid >= rows) return;
-    AmcReceiver r = receivers[gid];
+    AmcReceiver r = receivers[rowReceiver[gid]];
     uint s = rowSlice[gid], i = rowIndex[gid];
     uint first = sliceLights[s], cols = sliceCols[s], W = sliceWords[s];
     __global const ulong* b = bits + sliceBits[s] + i / 64;
@@ -47,7 +48,7 @@ __kernel void shadeRows(__global const AmcReceiver* receivers, /* one per row of
     out[3 * gid + 2] = sz;
 }
 
-__kernel void shadeLanes(__global const AmcReceiver* receivers, /* one per row of the batch */
+__kernel void shadeLanes(__global const AmcReceiver* receivers, /* every receiver of the file */
                          __global const uint* rowSlice,          /* the row's slice, in the batch */
                          __global const uint* rowIndex,          /* the row's index inside its slice */
                          __global const uint* sliceLights,       /* per slice: first light, a multiple of AMC_LANES */
@@ -58,11 +59,12 @@ __kernel void shadeLanes(__global const AmcReceiver* receivers, /* one per row o
                          const uint stride,                      /* lights in the table */
                          __global const ulong* bits,             /* visibility, column-major per slice */
                          const float dmin, const uint rows,
-                         __global float* out)                    /* RGB per row */
+                         __global float* out,                    /* RGB per row */
+                         __global const uint* rowReceiver)       /* the row's receiver */
 {
     uint gid = get_global_id(0);
     if (gid >= rows) return;
-    AmcReceiver r = receivers[gid];
+    AmcReceiver r = receivers[rowReceiver[gid]];
     uint s = rowSlice[gid], i = rowIndex[gid];
     uint first = sliceLights[s], cols = sliceCols[s], W = sliceWords[s];
     __global const ulong* b = bits + sliceBits[s] + i / 64;

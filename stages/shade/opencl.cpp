@@ -90,7 +90,12 @@ struct ClShader::Impl {
     cl_command_queue queue = nullptr;
     cl_program program = nullptr;
     cl_kernel kernel = nullptr, lanes = nullptr;
+    // Every receiver of the file, uploaded with the first batch and kept for the next ones.
+    cl_mem receivers = nullptr;
+    const AmcReceiver* receiversSource = nullptr;
+    size_t receiversCount = 0;
     ~Impl() {
+        if (receivers) clReleaseMemObject(receivers);
         if (kernel) clReleaseKernel(kernel);
         if (lanes) clReleaseKernel(lanes);
         if (program) clReleaseProgram(program);
@@ -192,7 +197,7 @@ void ClShader::shade(const ReceiverFile& rcv, const VplFile& vpls, const CutFile
     std::vector<cl_float> lightRadius;
     std::vector<AmcBsdfSide> lightSides;
     // Gather the batch: rows, per-slice tables, cluster lights, bits. Each slice's data is uploaded once.
-    std::vector<AmcReceiver> rows;
+    std::vector<cl_uint> rows;  // the receiver of each row
     std::vector<cl_uint> rowSlice, rowIndex, sliceLights, sliceCols, sliceBits, sliceWords;
     std::vector<AmcVpl> lights;
     std::vector<cl_ulong> bits;
@@ -218,7 +223,7 @@ void ClShader::shade(const ReceiverFile& rcv, const VplFile& vpls, const CutFile
         }
         bits.insert(bits.end(), v.bits.begin(), v.bits.end());
         for (uint32_t i = 0; i < v.rows; ++i) {
-            rows.push_back(rcv.receivers[v.receivers[i]]);
+            rows.push_back(v.receivers[i]);
             rowSlice.push_back(cl_uint(s));
             rowIndex.push_back(i);
         }
@@ -231,9 +236,16 @@ void ClShader::shade(const ReceiverFile& rcv, const VplFile& vpls, const CutFile
         check(e, "clCreateBuffer");
         return m;
     };
+    if (p_->receiversSource != rcv.receivers.data() || p_->receiversCount != rcv.receivers.size()) {
+        if (p_->receivers) clReleaseMemObject(p_->receivers);
+        p_->receivers = nullptr;
+        p_->receivers = buffer(rcv.receivers.data(), rcv.receivers.size() * sizeof(AmcReceiver));
+        p_->receiversSource = rcv.receivers.data();
+        p_->receiversCount = rcv.receivers.size();
+    }
     cl_mem outBuf = clCreateBuffer(p_->ctx, CL_MEM_WRITE_ONLY, std::max<size_t>(rows.size() * 12, 4), nullptr, &e);
     check(e, "clCreateBuffer");
-    std::vector<cl_mem> mems = {buffer(rows.data(), rows.size() * sizeof(AmcReceiver)),
+    std::vector<cl_mem> mems = {buffer(rows.data(), rows.size() * 4),
                                 buffer(rowSlice.data(), rowSlice.size() * 4),
                                 buffer(rowIndex.data(), rowIndex.size() * 4),
                                 buffer(sliceLights.data(), sliceLights.size() * 4),
@@ -253,7 +265,8 @@ void ClShader::shade(const ReceiverFile& rcv, const VplFile& vpls, const CutFile
     cl_uint n = cl_uint(rows.size());
     cl_kernel kern = lanes ? p_->lanes : p_->kernel;
     auto arg = [&](cl_uint a, size_t size, const void* value) { check(clSetKernelArg(kern, a, size, value), "clSetKernelArg"); };
-    for (cl_uint a = 0; a < 7; ++a) arg(a, sizeof(cl_mem), &mems[a]);
+    arg(0, sizeof(cl_mem), &p_->receivers);
+    for (cl_uint a = 1; a < 7; ++a) arg(a, sizeof(cl_mem), &mems[a]);
     if (lanes) {
         // One buffer, field after field.
         std::vector<cl_float> flat;
@@ -267,6 +280,7 @@ void ClShader::shade(const ReceiverFile& rcv, const VplFile& vpls, const CutFile
         arg(10, sizeof dmin, &dmin);
         arg(11, sizeof n, &n);
         arg(12, sizeof(cl_mem), &outBuf);
+        arg(13, sizeof(cl_mem), &mems[0]);
     } else {
         mems.push_back(buffer(lights.data(), lights.size() * sizeof(AmcVpl)));
         mems.push_back(buffer(lightRadius.data(), lightRadius.size() * 4));
@@ -280,6 +294,7 @@ void ClShader::shade(const ReceiverFile& rcv, const VplFile& vpls, const CutFile
         arg(12, sizeof(cl_mem), &mems[9]);
         arg(13, sizeof vsl, &vsl);
         arg(14, sizeof(cl_mem), &mems[10]);
+        arg(15, sizeof(cl_mem), &mems[0]);
     }
     size_t local = 64, global = (rows.size() + local - 1) / local * local;
     cl_event ev;

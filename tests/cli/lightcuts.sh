@@ -116,8 +116,15 @@ test_shade_devices() {
     expect_error 1 "^shade: error: no OpenCL device matches 'no-such-device'" "$BIN/shade" r.rcv v.vpl c.cut --vis v.vis -o x.rad --device no-such-device
     [ ! -e x.rad ]
     "$BIN/shade" r.rcv v.vpl c.cut --vis v.vis -o a.rad --device 0 --stats -q 2> stats.txt
-    grep -q "pair evaluations/s" stats.txt
+    grep -q "kernel shadeLanes on .*pair evaluations/s" stats.txt  # a CPU device: the lanes kernel
+    "$BIN/shade" r.rcv v.vpl c.cut --vis v.vis -o r.rad --kernel rows --stats -q 2> rows.txt
+    grep -q "kernel shadeRows on .*pair evaluations/s" rows.txt
     "$BIN/shade" r.rcv v.vpl c.cut --vis v.vis -o b.rad --device host -q
+    for f in a r b; do "$BIN/combine" r.rcv $f.rad -o $f.exr -q; done
+    idiff -q -fail 1e-4 -failrelative 1e-4 b.exr a.exr || { idiff b.exr a.exr; return 1; }
+    idiff -q -fail 1e-4 -failrelative 1e-4 b.exr r.exr || { idiff b.exr r.exr; return 1; }
+    expect_error 2 "^shade: error: --kernel: scalar not in" "$BIN/shade" r.rcv v.vpl c.cut --vis v.vis -o y.rad --kernel scalar
+    [ ! -e y.rad ]
     expect_error 2 "^shade: error: RECEIVERS is required" "$BIN/shade" --vis v.vis -o y.rad
 }
 
