@@ -48,21 +48,74 @@ Json completeVisParameters(const CompleteVisOptions& o) {
     return p;
 }
 
-void ColumnTracer::trace(const Slice& slice, uint32_t node, const uint32_t* rows, size_t n, uint8_t* out) const {
-    auto t0 = std::chrono::steady_clock::now();
-    const AmcLightNode& rep = c_.nodes[node];
-    thread_local std::vector<glm::vec3> org, dir;
-    thread_local std::vector<float> tfar;
-    org.resize(n);
-    dir.resize(n);
-    tfar.resize(n);
-    for (size_t k = 0; k < n; ++k) {
-        const AmcReceiver& r = r_.receivers[slice.receivers[rows[k]]];
-        if (!pairShadowRay(s_, r, rep, org[k], dir[k], tfar[k])) tfar[k] = 0;  // too short to be blocked
+#if defined(__x86_64__) || defined(__i386__)
+#include <x86intrin.h>
+uint64_t TraceClock::now() { return __rdtsc(); }
+#else
+uint64_t TraceClock::now() {
+    return uint64_t(std::chrono::duration_cast<std::chrono::nanoseconds>(std::chrono::steady_clock::now().time_since_epoch()).count());
+}
+#endif
+TraceClock::TraceClock() : t0_(now()), s0_(std::chrono::steady_clock::now()) {}
+double TraceClock::seconds(uint64_t ticks) const {
+    double elapsed = std::chrono::duration<double>(std::chrono::steady_clock::now() - s0_).count();
+    uint64_t dt = now() - t0_;
+    return dt > 0 ? double(ticks) * elapsed / double(dt) : 0.0;
+}
+
+SliceRays ColumnTracer::prepare(const Slice& slice) const {
+    SliceRays s;
+    size_t n = slice.receivers.size();
+    for (auto* v : {&s.px, &s.py, &s.pz, &s.nx, &s.ny, &s.nz}) v->resize(n);
+    for (size_t i = 0; i < n; ++i) {
+        const AmcReceiver& r = r_.receivers[slice.receivers[i]];
+        s.px[i] = r.pos[0], s.py[i] = r.pos[1], s.pz[i] = r.pos[2];
+        s.nx[i] = r.geomNormal[0], s.ny[i] = r.geomNormal[1], s.nz[i] = r.geomNormal[2];
     }
-    s_.occludedBatch(n, org.data(), dir.data(), tfar.data(), out);
-    for (size_t k = 0; k < n; ++k) out[k] = out[k] ? 0 : 1;
-    ns_ += uint64_t(std::chrono::duration_cast<std::chrono::nanoseconds>(std::chrono::steady_clock::now() - t0).count());
+    return s;
+}
+
+void ColumnTracer::trace(const SliceRays& sr, uint32_t node, const uint32_t* rows, size_t n, uint8_t* out) const {
+    const uint64_t t0 = TraceClock::now();
+    const AmcLightNode& rep = c_.nodes[node];
+    const bool oriented = rep.repKind == AMC_VPL_AREA || rep.repKind == AMC_VPL_SURFACE;
+    const float bx = rep.repPos[0], by = rep.repPos[1], bz = rep.repPos[2];
+    const float nbx = oriented ? rep.repNormal[0] : 0.0f, nby = oriented ? rep.repNormal[1] : 0.0f,
+                nbz = oriented ? rep.repNormal[2] : 0.0f;
+    const bool hasNb = (nbx * nbx + nby * nby) + nbz * nbz > 0;
+    const float eps = s_.rayEpsilon;
+    alignas(64) Scene::RayPacket16 p;
+    alignas(64) int valid[16];
+    for (int k = 0; k < 16; ++k) p.tnear[k] = 0.0f, p.time[k] = 0.0f, p.mask[k] = 0xffffffffu, p.id[k] = 0, p.flags[k] = 0;
+    for (size_t base = 0; base < n; base += 16) {
+        const size_t m = std::min<size_t>(16, n - base);
+        float ax[16], ay[16], az[16], nx[16], ny[16], nz[16];
+        for (size_t k = 0; k < 16; ++k) {
+            uint32_t i = rows[base + std::min(k, m - 1)];  // the last row repeated past the end
+            ax[k] = sr.px[i], ay[k] = sr.py[i], az[k] = sr.pz[i];
+            nx[k] = sr.nx[i], ny[k] = sr.ny[i], nz[k] = sr.nz[i];
+        }
+        // Scene::shadowRay lane by lane, operation for operation (glm's dot is (x + y) + z).
+        for (size_t k = 0; k < 16; ++k) {
+            float dx = bx - ax[k], dy = by - ay[k], dz = bz - az[k];
+            bool hasNa = (nx[k] * nx[k] + ny[k] * ny[k]) + nz[k] * nz[k] > 0;
+            float ea = (nx[k] * dx + ny[k] * dy) + nz[k] * dz >= 0 ? eps : -eps;
+            float oax = hasNa ? ax[k] + ea * nx[k] : ax[k], oay = hasNa ? ay[k] + ea * ny[k] : ay[k],
+                  oaz = hasNa ? az[k] + ea * nz[k] : az[k];
+            float eb = (nbx * -dx + nby * -dy) + nbz * -dz >= 0 ? eps : -eps;
+            float obx = hasNb ? bx + eb * nbx : bx, oby = hasNb ? by + eb * nby : by, obz = hasNb ? bz + eb * nbz : bz;
+            float sx = obx - oax, sy = oby - oay, sz = obz - oaz;
+            float len = std::sqrt((sx * sx + sy * sy) + sz * sz);
+            bool on = k < m && !(len <= eps);
+            valid[k] = on ? -1 : 0;
+            p.orgX[k] = oax, p.orgY[k] = oay, p.orgZ[k] = oaz;
+            p.dirX[k] = on ? sx / len : 0.0f, p.dirY[k] = on ? sy / len : 0.0f, p.dirZ[k] = on ? sz / len : 1.0f;
+            p.tfar[k] = on ? len - eps : 0.0f;
+        }
+        s_.occluded16(valid, p);
+        for (size_t k = 0; k < m; ++k) out[base + k] = valid[k] && p.tfar[k] < 0.0f ? 0 : 1;
+    }
+    sr.ticks += TraceClock::now() - t0;
 }
 
 namespace {
@@ -75,10 +128,12 @@ SliceVisibility fullSlice(const ColumnTracer& tracer, const Slice& slice, const 
     std::vector<uint32_t> rows(v.rows);
     for (uint32_t i = 0; i < v.rows; ++i) rows[i] = i;
     std::vector<uint8_t> bits(v.rows);
+    const SliceRays rays = tracer.prepare(slice);
     for (uint32_t j = 0; j < v.cols; ++j) {
-        tracer.trace(slice, cut[j], rows.data(), rows.size(), bits.data());
+        tracer.trace(rays, cut[j], rows.data(), rows.size(), bits.data());
         for (uint32_t i = 0; i < v.rows; ++i) v.set(i, j, bits[i]);
     }
+    tracer.finish(rays);
     if (keepMask) std::fill(v.mask.begin(), v.mask.end(), ~uint64_t(0));
     if (keepMask && v.rows % 64) {
         uint32_t W = v.wordsPerColumn();
@@ -115,13 +170,15 @@ SliceVisibility bamcSlice(const ColumnTracer& tracer, const CutFile& cuts, const
         double ba = bright(a), bb = bright(b);
         return ba > bb || (ba == bb && a < b);
     });
-    ColumnOracle oracle = [&](uint32_t j, const uint32_t* rows, size_t n, uint8_t* out) { tracer.trace(slice, cut[j], rows, n, out); };
+    const SliceRays rays = tracer.prepare(slice);
+    ColumnOracle oracle = [&](uint32_t j, const uint32_t* rows, size_t n, uint8_t* out) { tracer.trace(rays, cut[j], rows, n, out); };
     std::vector<std::array<float, 3>> positions(v.cols);
     for (uint32_t j = 0; j < v.cols; ++j)
         for (int c = 0; c < 3; ++c) positions[j][c] = cuts.nodes[cut[j]].repPos[c];
     if (o.method == VisMethod::Amc) completeAmc(v.rows, groups, order, o.bamc.alpha, o.seed, index, oracle, v);
     else if (o.method == VisMethod::Gauss) completeGauss(v.rows, groups, order, o.bamc.alpha, o.seed, index, oracle, v);
     else completeBamc(v.rows, v.cols, groups, order, o.bamc, o.seed, index, oracle, v, positions);
+    tracer.finish(rays);
     return v;
 }
 

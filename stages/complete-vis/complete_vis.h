@@ -2,6 +2,7 @@
 #pragma once
 
 #include <atomic>
+#include <chrono>
 #include <functional>
 
 #include "../../formats/files.h"
@@ -23,15 +24,41 @@ Json completeVisParameters(const CompleteVisOptions& o);
 bool parseMethod(const std::string& name, VisMethod* out);
 const char* methodName(VisMethod m);
 
+// A slice's receivers as the tracer reads them: position and geometric normal per row, one
+// array per coordinate (built once per slice).
+struct SliceRays {
+    std::vector<float> px, py, pz, nx, ny, nz;
+    mutable uint64_t ticks = 0;  // time in ColumnTracer::trace for this slice (TraceClock ticks)
+};
+
+// The clock of the time spent tracing: the CPU's time-stamp counter where there is one (a read
+// costs a few cycles, where a system clock read would weigh on millions of short trace calls),
+// converted to seconds against the steady clock over the tracer's lifetime.
+class TraceClock {
+public:
+    TraceClock();
+    static uint64_t now();
+    double seconds(uint64_t ticks) const;
+private:
+    uint64_t t0_;
+    std::chrono::steady_clock::time_point s0_;
+};
+
 // Traces V_ij for the given rows of one column: receiver rows[k] of the slice toward the
-// representative of cluster `node`. out[k] = 1 when visible.
+// representative of cluster `node`. out[k] = 1 when visible. The rays are the ones
+// Scene::shadowRay makes (the same floats, so every stage agrees on visibility bit for bit),
+// set up 16 at a time straight into Embree's packet layout.
 class ColumnTracer {
 public:
     ColumnTracer(const Scene& s, const ReceiverFile& r, const CutFile& c) : s_(s), r_(r), c_(c) {}
-    void trace(const Slice& slice, uint32_t node, const uint32_t* rows, size_t n, uint8_t* out) const;
-    double traceSeconds() const { return double(ns_.load()) * 1e-9; }  // summed over threads
+    SliceRays prepare(const Slice& slice) const;
+    void trace(const SliceRays& slice, uint32_t node, const uint32_t* rows, size_t n, uint8_t* out) const;
+    // Adds a finished slice's trace time to the total (once per slice: no shared counter per call).
+    void finish(const SliceRays& slice) const { ticks_ += slice.ticks; }
+    double traceSeconds() const { return clock_.seconds(ticks_.load()); }  // summed over threads
 private:
-    mutable std::atomic<uint64_t> ns_{0};
+    mutable std::atomic<uint64_t> ticks_{0};
+    TraceClock clock_;
     const Scene& s_;
     const ReceiverFile& r_;
     const CutFile& c_;

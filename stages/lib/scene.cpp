@@ -1,6 +1,7 @@
 #include "scene.h"
 
 #include <algorithm>
+#include <cstddef>
 #include <cmath>
 #include <cstring>
 #include <fstream>
@@ -227,6 +228,18 @@ bool Scene::visible(glm::vec3 a, glm::vec3 na, glm::vec3 b, glm::vec3 nb) const 
     float tfar;
     if (!shadowRay(a, na, b, nb, org, dir, tfar)) return true;
     return !occluded(org, dir, tfar);
+}
+
+static_assert(sizeof(Scene::RayPacket16) == sizeof(RTCRay16), "RayPacket16 is RTCRay16");
+static_assert(offsetof(Scene::RayPacket16, tfar) == offsetof(RTCRay16, tfar), "RayPacket16.tfar");
+static_assert(offsetof(Scene::RayPacket16, flags) == offsetof(RTCRay16, flags), "RayPacket16.flags");
+static_assert(offsetof(Scene::RayPacket16, dirX) == offsetof(RTCRay16, dir_x), "RayPacket16.dirX");
+
+void Scene::occluded16(const int* valid, RayPacket16& p) const {
+    RTCIntersectContext ctx;
+    rtcInitIntersectContext(&ctx);
+    ctx.flags = RTC_INTERSECT_CONTEXT_FLAG_COHERENT;
+    rtcOccluded16(valid, static_cast<RTCScene>(scene_), &ctx, reinterpret_cast<RTCRay16*>(&p));
 }
 
 void Scene::occludedBatch(size_t n, const glm::vec3* org, const glm::vec3* dir, const float* tfar, uint8_t* blocked) const {

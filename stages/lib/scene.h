@@ -135,6 +135,14 @@ public:
     // n shadow rays through Embree's 16-wide packets; blocked[k] = 1 when ray k is occluded.
     // Rays with tfar <= 0 are not traced (not blocked).
     void occludedBatch(size_t n, const glm::vec3* org, const glm::vec3* dir, const float* tfar, uint8_t* blocked) const;
+    // 16 rays in Embree's RTCRay16 layout (checked in scene.cpp), for callers that fill packets
+    // themselves. occluded16 traces the rays whose valid[k] is -1 (valid aligned to 64 bytes);
+    // afterwards tfar[k] < 0 marks an occluded ray.
+    struct alignas(64) RayPacket16 {
+        float orgX[16], orgY[16], orgZ[16], tnear[16], dirX[16], dirY[16], dirZ[16], time[16], tfar[16];
+        uint32_t mask[16], id[16], flags[16];
+    };
+    void occluded16(const int* valid, RayPacket16& p) const;
     glm::vec3 offset(glm::vec3 p, glm::vec3 ng, glm::vec3 dir) const {  // p moved off the surface toward dir
         return p + (glm::dot(ng, dir) >= 0 ? rayEpsilon : -rayEpsilon) * ng;
     }
