@@ -78,6 +78,9 @@ $(BUILD)/gen/shade_cl.inc: $(KERNEL_PARTS)
 	{ echo 'R"AMCCL('; sed '/^#include "/d' $(KERNEL_PARTS); echo ')AMCCL"'; } > $@
 $(OBJ)/stages/shade/opencl.o: $(BUILD)/gen/shade_cl.inc
 $(OBJ)/stages/shade/opencl.o: CXXFLAGS += -I$(BUILD)/gen
+# The shadow-ray set-up loop of complete-vis vectorizes (sqrt without errno; no contraction keeps
+# the floats those of Scene::shadowRay).
+$(OBJ)/stages/complete-vis/complete_vis.o: CXXFLAGS += -O3 -fno-math-errno -ffp-contract=off
 
 $(BUILD)/libamc.a: $(CORE_OBJ) $(STAGE_LIB_OBJ)
 	@mkdir -p $(@D)

@@ -23,35 +23,35 @@ void updateRowDistribution(std::vector<double>& d, const std::vector<uint8_t>& c
 
 void RowSampler::build(const std::vector<double>& w) {
     n_ = w.size();
-    w_ = w;
+    w_ = w.data();
     total_ = 0;
     for (double x : w) total_ += x;
-    prob_.assign(n_, 1.0f);
+    prob_.resize(n_);
     alias_.resize(n_);
-    for (size_t i = 0; i < n_; ++i) alias_[i] = uint32_t(i);
+    for (size_t i = 0; i < n_; ++i) prob_[i] = 1.0f, alias_[i] = uint32_t(i);
     if (n_ == 0 || total_ <= 0) return;
     // Vose: scaled weights below 1 are topped up by one row above 1.
     std::vector<double>& q = scaled_;
     q.resize(n_);
-    small_.clear();
-    large_.clear();
+    small_.resize(n_);
+    large_.resize(n_);
+    size_t ns = 0, nl = 0;
     for (size_t i = 0; i < n_; ++i) {
         q[i] = w[i] * double(n_) / total_;
-        (q[i] < 1.0 ? small_ : large_).push_back(uint32_t(i));
+        if (q[i] < 1.0) small_[ns++] = uint32_t(i);
+        else large_[nl++] = uint32_t(i);
     }
-    while (!small_.empty() && !large_.empty()) {
-        uint32_t s = small_.back(), l = large_.back();
-        small_.pop_back();
-        prob_[s] = float(q[s]);
-        alias_[s] = l;
-        q[l] -= 1.0 - q[s];
+    while (ns > 0 && nl > 0) {
+        uint32_t sm = small_[--ns], l = large_[nl - 1];
+        prob_[sm] = float(q[sm]);
+        alias_[sm] = l;
+        q[l] -= 1.0 - q[sm];
         if (q[l] < 1.0) {
-            large_.pop_back();
-            small_.push_back(l);
+            --nl;
+            small_[ns++] = l;
         }
     }
-    for (uint32_t i : small_) prob_[i] = 1.0f;  // rounding leftovers
-    for (uint32_t i : large_) prob_[i] = 1.0f;
+    // rounding leftovers keep prob 1
 }
 
 void RowSampler::draw(uint32_t k, Rng& rng, std::vector<uint32_t>& taken, uint32_t stamp, std::vector<uint32_t>& out) {
@@ -136,16 +136,34 @@ void completeBamc(uint32_t rows, uint32_t /*cols*/, const std::vector<uint8_t>& 
     struct Group {
         std::vector<std::vector<uint64_t>> basis;  // fully sampled columns, bit-packed like v.bits
         std::vector<uint32_t> basisColumn;         // the column each came from
+        // The basis transposed: row i's bit of basis column b at rowBits[i * words + b / 64],
+        // so that a column is matched against the whole basis a word at a time.
+        std::vector<uint64_t> rowBits;
+        uint32_t words = 0;
         std::vector<double> d;                     // row distribution
-        RowSampler sampler;                        // over d, rebuilt when d changes
-        void rebuild() { sampler.build(d); }
+        RowSampler sampler;                        // over d, rebuilt before a draw after d changed
+        bool stale = true;
+        void add(const uint64_t* bits, uint32_t W, uint32_t rows, uint32_t column) {
+            uint32_t b = uint32_t(basis.size());
+            basis.emplace_back(bits, bits + W);
+            basisColumn.push_back(column);
+            if (b / 64 >= words) {  // one more word per row
+                std::vector<uint64_t> grown(size_t(rows) * (words + 1), 0);
+                for (uint32_t i = 0; i < rows; ++i)
+                    for (uint32_t w = 0; w < words; ++w) grown[size_t(i) * (words + 1) + w] = rowBits[size_t(i) * words + w];
+                rowBits.swap(grown);
+                ++words;
+            }
+            for (uint32_t i = 0; i < rows; ++i)
+                rowBits[size_t(i) * words + b / 64] |= ((bits[i / 64] >> (i % 64)) & 1u) << (b % 64);
+        }
     };
     std::vector<Group> gs(8);
     std::vector<uint8_t> col(rows), buf(rows);
     std::vector<uint32_t> traced(rows, 0);  // traced[i] == stamp: row i of the current column is traced
     uint32_t stamp = 0;
     std::vector<uint32_t> omega, pi, rest;
-    std::vector<uint8_t> sampled, check;
+    std::vector<uint8_t> sampled;
     std::vector<std::pair<uint32_t, uint8_t>> matches;  // (basis index, complemented)
     auto bit = [](const std::vector<uint64_t>& q, uint32_t i) { return uint8_t((q[i / 64] >> (i % 64)) & 1u); };
 
@@ -167,37 +185,52 @@ void completeBamc(uint32_t rows, uint32_t /*cols*/, const std::vector<uint8_t>& 
 
     for (uint32_t j : order) {
         Group& g = gs[groups[j] & 7];
-        if (g.d.empty()) {
-            g.d.assign(rows, 1.0 / rows);
-            g.rebuild();
-        }
+        if (g.d.empty()) g.d.assign(rows, 1.0 / rows);
         ++stamp;
         uint64_t* out = v.bits.data() + size_t(j) * W;
         if (!g.basis.empty()) {
             uint32_t k = std::min<uint32_t>(rows, uint32_t(std::ceil(double(alpha) * rows)));
-            if (o.importance) g.sampler.draw(k, rng, traced, stamp, omega);
-            else sampleUniform(rows, k, rng, traced, stamp, omega);
+            if (o.importance) {
+                if (g.stale) g.sampler.build(g.d);
+                g.stale = false;
+                g.sampler.draw(k, rng, traced, stamp, omega);
+            } else {
+                sampleUniform(rows, k, rng, traced, stamp, omega);
+            }
+            // The verification rows (Algorithm 4: beta x rows, uniform, disjoint from the sampled
+            // ones) do not depend on the match, so they are drawn now and traced with the sampled
+            // rows in one batch: fuller ray packets. Without a match they are part of the full column.
+            uint32_t kv = uint32_t(std::ceil(double(o.beta) * rows));
+            sampleUniform(rows, kv, rng, traced, stamp, pi);
+            const size_t ns = omega.size(), nv = pi.size();
+            omega.insert(omega.end(), pi.begin(), pi.end());
             sampled.resize(omega.size());
             oracle(j, omega.data(), omega.size(), sampled.data());
-            v.stats.raysSampled += omega.size();
             for (size_t q = 0; q < omega.size(); ++q) {
                 col[omega[q]] = sampled[q];
                 markTraced(j, omega[q]);
             }
-            // Boolean match (sec. 4.5.1): a basis column, or its complement, equal on the sampled rows.
+            v.stats.raysSampled += ns;
+            // Boolean match (sec. 4.5.1): a basis column, or its complement, equal on the sampled
+            // rows; 64 basis columns at a time, in basis order.
             matches.clear();
-            for (uint32_t b = 0; b < g.basis.size(); ++b) {
-                const std::vector<uint64_t>& q = g.basis[b];
-                bool same = true, comp = true;
-                for (size_t t = 0; t < omega.size() && (same || comp); ++t) {
-                    uint8_t x = bit(q, omega[t]);
-                    same &= x == sampled[t];
-                    comp &= x != sampled[t];
+            const uint32_t nb = uint32_t(g.basis.size());
+            for (uint32_t w = 0; w < g.words; ++w) {
+                uint64_t same = nb - w * 64 >= 64 ? ~uint64_t(0) : (uint64_t(1) << (nb - w * 64)) - 1, comp = same;
+                for (size_t t = 0; t < ns && (same | comp); ++t) {
+                    uint64_t r = g.rowBits[size_t(omega[t]) * g.words + w];
+                    uint64_t x = sampled[t] ? r : ~r;  // bit b set: basis column b agrees with the sample
+                    same &= x;
+                    comp &= ~x;
                 }
-                if (same) matches.push_back({b, 0});
-                else if (comp) matches.push_back({b, 1});
+                for (uint64_t m = same | comp; m; m &= m - 1) {
+                    uint32_t b = uint32_t(__builtin_ctzll(m));
+                    matches.push_back({w * 64 + b, uint8_t((same >> b) & 1u ? 0 : 1)});
+                }
             }
-            if (!matches.empty()) {
+            if (matches.empty()) {
+                v.stats.raysFull += nv;  // traced ahead for a verification that does not happen
+            } else {
                 size_t pick = 0;
                 if (matches.size() > 1 && nearest) {
                     auto dist = [&](uint32_t b) {
@@ -212,18 +245,10 @@ void completeBamc(uint32_t rows, uint32_t /*cols*/, const std::vector<uint8_t>& 
                 }
                 const std::vector<uint64_t>& q = g.basis[matches[pick].first];
                 const bool complement = matches[pick].second;
-                // Verification (Algorithm 4): beta x rows uniform rows disjoint from the sampled ones.
-                uint32_t kv = uint32_t(std::ceil(double(o.beta) * rows));
-                sampleUniform(rows, kv, rng, traced, stamp, pi);
-                check.resize(pi.size());
-                oracle(j, pi.data(), pi.size(), check.data());
-                v.stats.raysVerification += pi.size();
+                // Verification (Algorithm 4) on the rows traced after the sampled ones.
+                v.stats.raysVerification += nv;
                 bool ok = true;
-                for (size_t t = 0; t < pi.size(); ++t) {
-                    ok &= uint8_t(bit(q, pi[t]) ^ complement) == check[t];
-                    col[pi[t]] = check[t];
-                    markTraced(j, pi[t]);
-                }
+                for (size_t t = ns; t < omega.size(); ++t) ok &= uint8_t(bit(q, omega[t]) ^ complement) == sampled[t];
                 if (ok) {
                     // The match agrees with every traced entry: the column is the basis column (or its complement).
                     for (uint32_t w = 0; w < W; ++w) out[w] = complement ? ~q[w] : q[w];
@@ -242,11 +267,10 @@ void completeBamc(uint32_t rows, uint32_t /*cols*/, const std::vector<uint8_t>& 
         v.stats.columnsFull++;
         std::fill(out, out + W, 0);
         for (uint32_t i = 0; i < rows; ++i) out[i / 64] |= uint64_t(col[i]) << (i % 64);
-        g.basis.emplace_back(out, out + W);
-        g.basisColumn.push_back(j);
+        g.add(out, W, rows, j);
         if (o.importance) {
             updateRowDistribution(g.d, col);
-            g.rebuild();
+            g.stale = true;
         }
     }
     v.stats.finalAlpha = alpha;

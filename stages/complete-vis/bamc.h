@@ -41,15 +41,16 @@ class Rng;
 // remaining rows explicitly. build is O(rows).
 class RowSampler {
 public:
+    // weights must outlive the sampler's draws (it is read, not copied); rebuild after a change.
     void build(const std::vector<double>& weights);
     // k distinct rows (rows with taken[i] == stamp are never drawn; drawn rows are marked),
     // in the order drawn (not sorted: the order of the rays does not change any result).
     void draw(uint32_t k, Rng& rng, std::vector<uint32_t>& taken, uint32_t stamp, std::vector<uint32_t>& out);
 private:
-    std::vector<double> w_;
+    const double* w_ = nullptr;
     std::vector<float> prob_;     // alias table: keep row i with probability prob_[i], else alias_[i]
     std::vector<uint32_t> alias_;
-    std::vector<uint32_t> small_, large_;  // build scratch
+    std::vector<uint32_t> small_, large_;  // build scratch (stacks, sized once)
     std::vector<double> scaled_;
     size_t n_ = 0;
     double total_ = 0;

@@ -63,6 +63,47 @@ double TraceClock::seconds(uint64_t ticks) const {
     return dt > 0 ? double(ticks) * elapsed / double(dt) : 0.0;
 }
 
+namespace {
+
+struct PacketLight {
+    float bx, by, bz, nbx, nby, nbz;
+    bool hasNb;
+    float eps;
+};
+
+// Scene::shadowRay for 16 receivers (a, na) toward one light (b, nb), lane by lane and operation
+// for operation (glm's dot is (x + y) + z), into Embree's packet layout; lanes from m on, and
+// segments too short to hold an occluder, are left out (valid 0). A loop the compiler vectorizes:
+// cloned for AVX-512 and AVX2 where the compiler can, picked at run time (the same floats on
+// every path: IEEE operations, no contraction).
+#if defined(__GNUC__) && !defined(__clang__) && defined(__x86_64__)
+__attribute__((target_clones("arch=x86-64-v4", "arch=x86-64-v3", "default")))
+#endif
+void setupPacket(const float* ax, const float* ay, const float* az, const float* nx, const float* ny, const float* nz,
+                 const PacketLight& l, size_t m, Scene::RayPacket16& p, int* valid) {
+    const float bx = l.bx, by = l.by, bz = l.bz, nbx = l.nbx, nby = l.nby, nbz = l.nbz, eps = l.eps;
+    const bool hasNb = l.hasNb;
+    for (size_t k = 0; k < 16; ++k) {
+        float dx = bx - ax[k], dy = by - ay[k], dz = bz - az[k];
+        bool hasNa = (nx[k] * nx[k] + ny[k] * ny[k]) + nz[k] * nz[k] > 0;
+        float ea = (nx[k] * dx + ny[k] * dy) + nz[k] * dz >= 0 ? eps : -eps;
+        float oax = hasNa ? ax[k] + ea * nx[k] : ax[k], oay = hasNa ? ay[k] + ea * ny[k] : ay[k],
+              oaz = hasNa ? az[k] + ea * nz[k] : az[k];
+        float eb = (nbx * -dx + nby * -dy) + nbz * -dz >= 0 ? eps : -eps;
+        float obx = hasNb ? bx + eb * nbx : bx, oby = hasNb ? by + eb * nby : by, obz = hasNb ? bz + eb * nbz : bz;
+        float sx = obx - oax, sy = oby - oay, sz = obz - oaz;
+        float len = std::sqrt((sx * sx + sy * sy) + sz * sz);
+        bool on = k < m && !(len <= eps);
+        float qx = sx / len, qy = sy / len, qz = sz / len;  // unconditional, so that the loop vectorizes
+        valid[k] = on ? -1 : 0;
+        p.orgX[k] = oax, p.orgY[k] = oay, p.orgZ[k] = oaz;
+        p.dirX[k] = on ? qx : 0.0f, p.dirY[k] = on ? qy : 0.0f, p.dirZ[k] = on ? qz : 1.0f;
+        p.tfar[k] = on ? len - eps : 0.0f;
+    }
+}
+
+}  // namespace
+
 SliceRays ColumnTracer::prepare(const Slice& slice) const {
     SliceRays s;
     size_t n = slice.receivers.size();
@@ -79,11 +120,10 @@ void ColumnTracer::trace(const SliceRays& sr, uint32_t node, const uint32_t* row
     const uint64_t t0 = TraceClock::now();
     const AmcLightNode& rep = c_.nodes[node];
     const bool oriented = rep.repKind == AMC_VPL_AREA || rep.repKind == AMC_VPL_SURFACE;
-    const float bx = rep.repPos[0], by = rep.repPos[1], bz = rep.repPos[2];
+    const float bx = rep.repPos[0], by = rep.repPos[1], bz = rep.repPos[2];  // b: the light end
     const float nbx = oriented ? rep.repNormal[0] : 0.0f, nby = oriented ? rep.repNormal[1] : 0.0f,
                 nbz = oriented ? rep.repNormal[2] : 0.0f;
-    const bool hasNb = (nbx * nbx + nby * nby) + nbz * nbz > 0;
-    const float eps = s_.rayEpsilon;
+    const PacketLight light = {bx, by, bz, nbx, nby, nbz, (nbx * nbx + nby * nby) + nbz * nbz > 0, s_.rayEpsilon};
     alignas(64) Scene::RayPacket16 p;
     alignas(64) int valid[16];
     for (int k = 0; k < 16; ++k) p.tnear[k] = 0.0f, p.time[k] = 0.0f, p.mask[k] = 0xffffffffu, p.id[k] = 0, p.flags[k] = 0;
@@ -95,23 +135,7 @@ void ColumnTracer::trace(const SliceRays& sr, uint32_t node, const uint32_t* row
             ax[k] = sr.px[i], ay[k] = sr.py[i], az[k] = sr.pz[i];
             nx[k] = sr.nx[i], ny[k] = sr.ny[i], nz[k] = sr.nz[i];
         }
-        // Scene::shadowRay lane by lane, operation for operation (glm's dot is (x + y) + z).
-        for (size_t k = 0; k < 16; ++k) {
-            float dx = bx - ax[k], dy = by - ay[k], dz = bz - az[k];
-            bool hasNa = (nx[k] * nx[k] + ny[k] * ny[k]) + nz[k] * nz[k] > 0;
-            float ea = (nx[k] * dx + ny[k] * dy) + nz[k] * dz >= 0 ? eps : -eps;
-            float oax = hasNa ? ax[k] + ea * nx[k] : ax[k], oay = hasNa ? ay[k] + ea * ny[k] : ay[k],
-                  oaz = hasNa ? az[k] + ea * nz[k] : az[k];
-            float eb = (nbx * -dx + nby * -dy) + nbz * -dz >= 0 ? eps : -eps;
-            float obx = hasNb ? bx + eb * nbx : bx, oby = hasNb ? by + eb * nby : by, obz = hasNb ? bz + eb * nbz : bz;
-            float sx = obx - oax, sy = oby - oay, sz = obz - oaz;
-            float len = std::sqrt((sx * sx + sy * sy) + sz * sz);
-            bool on = k < m && !(len <= eps);
-            valid[k] = on ? -1 : 0;
-            p.orgX[k] = oax, p.orgY[k] = oay, p.orgZ[k] = oaz;
-            p.dirX[k] = on ? sx / len : 0.0f, p.dirY[k] = on ? sy / len : 0.0f, p.dirZ[k] = on ? sz / len : 1.0f;
-            p.tfar[k] = on ? len - eps : 0.0f;
-        }
+        setupPacket(ax, ay, az, nx, ny, nz, light, m, p, valid);
         s_.occluded16(valid, p);
         for (size_t k = 0; k < m; ++k) out[base + k] = valid[k] && p.tfar[k] < 0.0f ? 0 : 1;
     }
@@ -162,13 +186,13 @@ SliceVisibility bamcSlice(const ColumnTracer& tracer, const CutFile& cuts, const
         groups[j] = g;
         order[j] = j;
     }
-    auto bright = [&](uint32_t j) {
+    std::vector<double> bright(v.cols);
+    for (uint32_t j = 0; j < v.cols; ++j) {
         const float* I = cuts.nodes[cut[j]].intensity;
-        return double(I[0]) + I[1] + I[2];
-    };
+        bright[j] = double(I[0]) + I[1] + I[2];
+    }
     std::sort(order.begin(), order.end(), [&](uint32_t a, uint32_t b) {
-        double ba = bright(a), bb = bright(b);
-        return ba > bb || (ba == bb && a < b);
+        return bright[a] > bright[b] || (bright[a] == bright[b] && a < b);
     });
     const SliceRays rays = tracer.prepare(slice);
     ColumnOracle oracle = [&](uint32_t j, const uint32_t* rows, size_t n, uint8_t* out) { tracer.trace(rays, cut[j], rows, n, out); };

@@ -115,6 +115,37 @@ TEST(Bamc, DistinctColumnsAndComplementsCompletedExactly) {
     expectCountersAddUp(r);
 }
 
+// A basis of more than 64 columns in one group: the transposed basis grows past one word per
+// row, and a column repeated (or complemented) is still matched to the right basis column.
+TEST(Bamc, LargeBasisMatchedAcrossWords) {
+    const uint32_t rows = 600, distinct = 150;
+    std::mt19937 rng(17);
+    Matrix m;
+    for (uint32_t k = 0; k < distinct; ++k) {
+        std::vector<uint8_t> c(rows);
+        for (auto& x : c) x = rng() & 1;  // random: 15 sampled rows tell any two apart
+        m.push_back(c);
+    }
+    for (uint32_t k = 0; k < 2 * distinct; ++k) {
+        std::vector<uint8_t> c = m[(k * 37) % distinct];
+        if (k % 2)
+            for (auto& x : c) x = !x;
+        m.push_back(c);
+    }
+    BamcOptions o;
+    o.nearestMatch = false;
+    Result r = complete(m, o);
+    EXPECT_EQ(r.mismatches, 0u);
+    // Each repeat is matched to its basis column, but for the few that also agree with another
+    // one by chance on the sampled rows and take it: their verification fails and they are
+    // fully sampled.
+    const uint64_t failures = r.v.stats.verificationFailures;
+    EXPECT_LT(failures, 10u);
+    EXPECT_LE(r.v.stats.columnsFull, distinct + failures);
+    EXPECT_GE(r.v.stats.matches + failures, 2 * distinct);
+    expectCountersAddUp(r);
+}
+
 TEST(Bamc, AlphaOneIsExact) {
     std::mt19937 rng(9);
     Matrix m(80, std::vector<uint8_t>(300));
