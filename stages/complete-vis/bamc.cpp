@@ -21,75 +21,72 @@ void updateRowDistribution(std::vector<double>& d, const std::vector<uint8_t>& c
         }
 }
 
-void RowSampler::build(const std::vector<double>& w) {
-    n_ = w.size();
-    w_ = w.data();
-    total_ = 0;
-    for (double x : w) total_ += x;
-    prob_.resize(n_);
-    alias_.resize(n_);
-    for (size_t i = 0; i < n_; ++i) prob_[i] = 1.0f, alias_[i] = uint32_t(i);
-    if (n_ == 0 || total_ <= 0) return;
-    // Vose: scaled weights below 1 are topped up by one row above 1.
-    std::vector<double>& q = scaled_;
-    q.resize(n_);
-    small_.resize(n_);
-    large_.resize(n_);
-    size_t ns = 0, nl = 0;
-    for (size_t i = 0; i < n_; ++i) {
-        q[i] = w[i] * double(n_) / total_;
-        if (q[i] < 1.0) small_[ns++] = uint32_t(i);
-        else large_[nl++] = uint32_t(i);
-    }
-    while (ns > 0 && nl > 0) {
-        uint32_t sm = small_[--ns], l = large_[nl - 1];
-        prob_[sm] = float(q[sm]);
-        alias_[sm] = l;
-        q[l] -= 1.0 - q[sm];
-        if (q[l] < 1.0) {
-            --nl;
-            small_[ns++] = l;
-        }
-    }
-    // rounding leftovers keep prob 1
+void RowDistribution::reset(uint32_t rows) {
+    rows_ = rows;
+    runStart_.clear();
+    runEnd_.clear();
+    componentRuns_.assign(1, 0);
 }
 
-void RowSampler::draw(uint32_t k, Rng& rng, std::vector<uint32_t>& taken, uint32_t stamp, std::vector<uint32_t>& out) {
-    out.clear();
-    k = std::min<uint32_t>(k, uint32_t(n_));
-    if (k == 0) return;
-    if (total_ > 0) {
-        // With replacement, rejecting taken rows: expected tries k / (weight left / total).
-        size_t tries = 0, limit = 8 * size_t(k) + 64;
-        while (out.size() < k && tries < limit) {
-            ++tries;
-            uint32_t r = rng.next();
-            size_t i = size_t((uint64_t(r) * n_) >> 32);
-            if (rng.uniform() >= prob_[i]) i = alias_[i];
-            if (taken[i] == stamp || w_[i] <= 0) continue;
-            taken[i] = stamp;
-            out.push_back(uint32_t(i));
+void RowDistribution::addColumn(const std::vector<uint8_t>& col) {
+    for (uint32_t i = 0, start = 0; i < rows_; ++i)
+        if (i + 1 == rows_ || col[i + 1] != col[i]) {
+            runStart_.push_back(start);
+            runEnd_.push_back(i + 1);
+            start = i + 1;
+        }
+    componentRuns_.push_back(uint32_t(runStart_.size()));
+}
+
+std::vector<double> RowDistribution::weights() const {
+    std::vector<double> d(rows_, rows_ ? 1.0 / rows_ : 0.0);
+    for (size_t c = 0; c + 1 < componentRuns_.size(); ++c) {
+        uint32_t r0 = componentRuns_[c], r1 = componentRuns_[c + 1];
+        for (uint32_t r = r0; r < r1; ++r) {
+            double w = 1.0 / (double(r1 - r0) * double(runEnd_[r] - runStart_[r]));
+            for (uint32_t i = runStart_[r]; i < runEnd_[r]; ++i) d[i] += w;
         }
     }
+    return d;
+}
+
+void RowDistribution::draw(uint32_t k, Rng& rng, std::vector<uint32_t>& taken, uint32_t stamp, std::vector<uint32_t>& out) const {
+    out.clear();
+    k = std::min(k, rows_);
+    if (k == 0) return;
+    // With replacement, rejecting taken rows: expected tries k / (weight left / total).
+    const uint32_t columns = uint32_t(componentRuns_.size() - 1);
+    size_t tries = 0, limit = 8 * size_t(k) + 64;
+    while (out.size() < k && tries < limit) {
+        ++tries;
+        uint32_t c = rng.below(columns + 1), i;
+        if (c == 0) {
+            i = rng.below(rows_);
+        } else {
+            uint32_t r0 = componentRuns_[c - 1], r = r0 + rng.below(componentRuns_[c] - r0);
+            i = runStart_[r] + rng.below(runEnd_[r] - runStart_[r]);
+        }
+        if (taken[i] == stamp) continue;
+        taken[i] = stamp;
+        out.push_back(i);
+    }
     if (out.size() < k) {
-        // Most of the weight is taken (or there is none): successive draws from the free rows in
-        // proportion to their weight (uniformly where all of it is zero), O(rows) each.
+        // Most of the weight is taken: successive draws from the free rows in proportion to their
+        // weight, O(rows) each.
+        const std::vector<double> w = weights();
         std::vector<uint32_t> rows;
-        for (size_t i = 0; i < n_; ++i)
-            if (taken[i] != stamp) rows.push_back(uint32_t(i));
+        for (uint32_t i = 0; i < rows_; ++i)
+            if (taken[i] != stamp) rows.push_back(i);
         while (out.size() < k && !rows.empty()) {
             double sum = 0;
-            size_t pick = rows.size(), lastPositive = rows.size();
+            for (uint32_t i : rows) sum += w[i];
+            double u = double(rng.uniform()) * sum;
+            size_t pick = rows.size() - 1;  // rounding past the end
             for (size_t t = 0; t < rows.size(); ++t)
-                if (w_[rows[t]] > 0) sum += w_[rows[t]], lastPositive = t;
-            if (sum > 0) {
-                double u = double(rng.uniform()) * sum;
-                for (size_t t = 0; t < rows.size() && pick == rows.size(); ++t)
-                    if ((u -= w_[rows[t]]) < 0) pick = t;
-                if (pick == rows.size()) pick = lastPositive;  // rounding past the end
-            } else {
-                pick = rng.below(uint32_t(rows.size()));
-            }
+                if ((u -= w[rows[t]]) < 0) {
+                    pick = t;
+                    break;
+                }
             taken[rows[pick]] = stamp;
             out.push_back(rows[pick]);
             rows.erase(rows.begin() + ptrdiff_t(pick));
@@ -140,9 +137,7 @@ void completeBamc(uint32_t rows, uint32_t /*cols*/, const std::vector<uint8_t>& 
         // so that a column is matched against the whole basis a word at a time.
         std::vector<uint64_t> rowBits;
         uint32_t words = 0;
-        std::vector<double> d;                     // row distribution
-        RowSampler sampler;                        // over d, rebuilt before a draw after d changed
-        bool stale = true;
+        RowDistribution d;                         // Algorithm 3's row distribution
         void add(const uint64_t* bits, uint32_t W, uint32_t rows, uint32_t column) {
             uint32_t b = uint32_t(basis.size());
             basis.emplace_back(bits, bits + W);
@@ -185,18 +180,13 @@ void completeBamc(uint32_t rows, uint32_t /*cols*/, const std::vector<uint8_t>& 
 
     for (uint32_t j : order) {
         Group& g = gs[groups[j] & 7];
-        if (g.d.empty()) g.d.assign(rows, 1.0 / rows);
+        if (g.d.rows() != rows) g.d.reset(rows);
         ++stamp;
         uint64_t* out = v.bits.data() + size_t(j) * W;
         if (!g.basis.empty()) {
             uint32_t k = std::min<uint32_t>(rows, uint32_t(std::ceil(double(alpha) * rows)));
-            if (o.importance) {
-                if (g.stale) g.sampler.build(g.d);
-                g.stale = false;
-                g.sampler.draw(k, rng, traced, stamp, omega);
-            } else {
-                sampleUniform(rows, k, rng, traced, stamp, omega);
-            }
+            if (o.importance) g.d.draw(k, rng, traced, stamp, omega);
+            else sampleUniform(rows, k, rng, traced, stamp, omega);
             // The verification rows (Algorithm 4: beta x rows, uniform, disjoint from the sampled
             // ones) do not depend on the match, so they are drawn now and traced with the sampled
             // rows in one batch: fuller ray packets. Without a match they are part of the full column.
@@ -268,10 +258,7 @@ void completeBamc(uint32_t rows, uint32_t /*cols*/, const std::vector<uint8_t>& 
         std::fill(out, out + W, 0);
         for (uint32_t i = 0; i < rows; ++i) out[i / 64] |= uint64_t(col[i]) << (i % 64);
         g.add(out, W, rows, j);
-        if (o.importance) {
-            updateRowDistribution(g.d, col);
-            g.stale = true;
-        }
+        if (o.importance) g.d.addColumn(col);
     }
     v.stats.finalAlpha = alpha;
 }

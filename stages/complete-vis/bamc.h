@@ -34,30 +34,34 @@ void completeBamc(uint32_t rows, uint32_t cols, const std::vector<uint8_t>& grou
                   const std::vector<std::array<float, 3>>& positions = {});
 
 class Rng;
-// Draws rows in proportion to their weights without replacement (Algorithm 2's "sample Omega
-// from d"). Draws with replacement from an alias table (Walker/Vose, O(1) a draw) and rejects
-// rows already taken, which is the same distribution as successive draws in proportion to the
-// weight left; when rejections pile up (most of the weight taken), the rest is drawn from the
-// remaining rows explicitly. build is O(rows).
-class RowSampler {
+// Algorithm 3's row distribution d, held as the mixture it is: the initial uniform weight 1/rows
+// per row and one component per fully sampled column, each of total weight 1 (each run of equal
+// consecutive values gets 1/runs, spread evenly over its rows; eq. 5-6). Draws rows in proportion
+// to d without replacement (Algorithm 2's "sample Omega from d") in O(1) a draw and with nothing
+// to rebuild when a column is added: a component uniformly, a run of it uniformly, a row of the
+// run uniformly. Rows already taken are rejected, which gives the law of successive draws in
+// proportion to the weight left; when rejections pile up (most of the weight taken), the rest
+// is drawn from the remaining rows' explicit weights.
+class RowDistribution {
 public:
-    // weights must outlive the sampler's draws (it is read, not copied); rebuild after a change.
-    void build(const std::vector<double>& weights);
-    // k distinct rows (rows with taken[i] == stamp are never drawn; drawn rows are marked),
-    // in the order drawn (not sorted: the order of the rays does not change any result).
-    void draw(uint32_t k, Rng& rng, std::vector<uint32_t>& taken, uint32_t stamp, std::vector<uint32_t>& out);
+    explicit RowDistribution(uint32_t rows = 0) { reset(rows); }
+    void reset(uint32_t rows);
+    void addColumn(const std::vector<uint8_t>& column);  // column.size() == rows
+    std::vector<double> weights() const;                 // d, explicitly
+    // k distinct rows (rows with taken[i] == stamp are never drawn; drawn rows are marked), in
+    // the order drawn (not sorted: the order of the rays does not change any result).
+    void draw(uint32_t k, Rng& rng, std::vector<uint32_t>& taken, uint32_t stamp, std::vector<uint32_t>& out) const;
+    uint32_t rows() const { return rows_; }
+    size_t columns() const { return componentRuns_.size() - 1; }  // columns added
 private:
-    const double* w_ = nullptr;
-    std::vector<float> prob_;     // alias table: keep row i with probability prob_[i], else alias_[i]
-    std::vector<uint32_t> alias_;
-    std::vector<uint32_t> small_, large_;  // build scratch (stacks, sized once)
-    std::vector<double> scaled_;
-    size_t n_ = 0;
-    double total_ = 0;
+    uint32_t rows_ = 0;
+    std::vector<uint32_t> runStart_, runEnd_;     // every column's runs, one after the other
+    std::vector<uint32_t> componentRuns_ = {0};   // column c's runs: [componentRuns_[c], componentRuns_[c + 1])
 };
 
-// Algorithm 3: adds to d the run-based weights of a fully sampled column (runs of equal
-// consecutive values each get total weight 1/runs, spread evenly over their rows).
+// Algorithm 3 written out: adds to d the run-based weights of a fully sampled column (runs of equal
+// consecutive values each get total weight 1/runs, spread evenly over their rows). The explicit
+// form RowDistribution is checked against (tests/unit/bamc_test.cpp).
 void updateRowDistribution(std::vector<double>& d, const std::vector<uint8_t>& column);
 
 }  // namespace amc

@@ -44,10 +44,13 @@ int main(int argc, char** argv) {
         amc::detail("parameters " + amc::completeVisParameters(o).dump());
         amc::SceneOptions so;
         so.requireCamera = false;
+        auto rcvF = amc::inBackground([&] { return amc::readReceivers(rcvPath); });
+        auto slcF = amc::inBackground([&] { return amc::readSlices(slcPath); });
+        auto cutF = amc::inBackground([&] { return amc::readCuts(cutPath); });
         auto s = amc::loadScene(scene, so);
-        amc::ReceiverFile rcv = amc::readReceivers(rcvPath);
-        amc::SliceFile slices = amc::readSlices(slcPath);
-        amc::CutFile cuts = amc::readCuts(cutPath);
+        amc::ReceiverFile rcv = rcvF.get();
+        amc::SliceFile slices = slcF.get();
+        amc::CutFile cuts = cutF.get();
         amc::requireSameId(s->id, scene, rcv.sceneId, rcvPath, "its scene", "receivergen on this scene");
         amc::requireSameId(rcv.info.id, rcvPath, slices.receiversId, slcPath, "its receivers", "slice on these receivers");
         amc::requireSameId(slices.info.id, slcPath, cuts.slicesId, cutPath, "its slices", "cluster on these slices");

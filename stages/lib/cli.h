@@ -6,6 +6,7 @@
 
 #include <cstdint>
 #include <functional>
+#include <future>
 #include <memory>
 #include <string>
 
@@ -55,5 +56,13 @@ private:
 void requireWritableOutput(const std::string& path);
 
 double secondsSince(const std::chrono::steady_clock::time_point& t0);
+
+// Runs f on a thread of its own: a stage reads its independent input files side by side with
+// it. get() returns f's value or rethrows its exception; taking the results in the order of the
+// arguments reports, for several bad inputs, the error the one-after-the-other order would.
+template <class F>
+auto inBackground(F&& f) {
+    return std::async(std::launch::async, std::forward<F>(f));
+}
 
 }  // namespace amc

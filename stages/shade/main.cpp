@@ -49,9 +49,12 @@ int main(int argc, char** argv) {
         amc::requireWritableOutput(output);
         int stdinCount = (rcvPath == "-") + (vplPath == "-") + (cutPath == "-") + (visPath == "-");
         if (stdinCount > 1) throw amc::UsageError("only one input can be read from stdin");
-        amc::ReceiverFile rcv = amc::readReceivers(rcvPath);
-        amc::VplFile vpls = amc::readVpls(vplPath);
-        amc::CutFile cuts = amc::readCuts(cutPath);
+        auto rcvF = amc::inBackground([&] { return amc::readReceivers(rcvPath); });
+        auto vplF = amc::inBackground([&] { return amc::readVpls(vplPath); });
+        auto cutF = amc::inBackground([&] { return amc::readCuts(cutPath); });
+        amc::ReceiverFile rcv = rcvF.get();
+        amc::VplFile vpls = vplF.get();
+        amc::CutFile cuts = cutF.get();
         amc::requireSameId(vpls.info.id, vplPath, cuts.vplsId, cutPath, "its VPLs", "cluster with these VPLs");
         amc::VisibilityReader vis(visPath);
         amc::requireSameId(cuts.info.id, cutPath, vis.info().cutsId, visPath, "its cuts", "complete-vis with these cuts");

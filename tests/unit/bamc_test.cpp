@@ -195,23 +195,33 @@ TEST(Bamc, RowDistributionFollowsAlgorithm3) {
     EXPECT_DOUBLE_EQ(d[2], 1.0 / 9);
     EXPECT_DOUBLE_EQ(d[3], 1.0 / 6);
     EXPECT_DOUBLE_EQ(d[5], 1.0 / 3);
-    // The sampler draws rows with these frequencies (after a uniform start of 1/n each).
+    // The mixture holds the same d: the uniform start of 1/n each plus eq. 5-6 per column.
     const size_t n = 40;
     std::vector<double> w(n, 1.0 / n);
-    std::vector<uint8_t> col(n, 0);
-    for (size_t i = 10; i < 13; ++i) col[i] = 1;
-    updateRowDistribution(w, col);
+    RowDistribution mix(n);
+    std::vector<std::vector<uint8_t>> cols(3, std::vector<uint8_t>(n, 0));
+    for (size_t i = 10; i < 13; ++i) cols[0][i] = 1;
+    for (size_t i = 0; i < n; ++i) cols[1][i] = i % 7 == 0;
+    cols[2][n - 1] = 1;
+    for (const auto& c : cols) {
+        updateRowDistribution(w, c);
+        mix.addColumn(c);
+    }
+    std::vector<double> mw = mix.weights();
     double total = 0;
-    for (double x : w) total += x;
-    RowSampler sampler;
-    sampler.build(w);
+    for (size_t i = 0; i < n; ++i) {
+        EXPECT_NEAR(mw[i], w[i], 1e-12) << "row " << i;
+        total += w[i];
+    }
+    EXPECT_NEAR(total, 1.0 + cols.size(), 1e-9) << "each component weighs 1";
+    // Its draws follow d.
     Rng rng(3, 4);
     std::vector<int> hits(n, 0);
     const int N = 200000;
     std::vector<uint32_t> taken(n, 0);
     std::vector<uint32_t> out;
     for (int t = 0; t < N; ++t) {
-        sampler.draw(1, rng, taken, uint32_t(t + 1), out);
+        mix.draw(1, rng, taken, uint32_t(t + 1), out);
         hits[out[0]]++;
     }
     for (size_t i = 0; i < n; ++i) {
@@ -220,17 +230,30 @@ TEST(Bamc, RowDistributionFollowsAlgorithm3) {
     }
     // Without replacement: k draws are k distinct rows.
     std::vector<uint32_t> mark(n, 0);
-    sampler.draw(30, rng, mark, 1, out);
+    mix.draw(30, rng, mark, 1, out);
     std::set<uint32_t> distinct(out.begin(), out.end());
     EXPECT_EQ(distinct.size(), 30u);
+    // One row holding half the weight, every row drawn: the rejections exceed their budget and
+    // the explicit fallback draws the rest, still distinct rows.
+    RowDistribution heavy(200);
+    std::vector<uint8_t> one(200, 0);
+    one[0] = 1;
+    for (int c = 0; c < 30; ++c) heavy.addColumn(one);
+    std::vector<uint32_t> mark2(200, 0);
+    heavy.draw(200, rng, mark2, 1, out);
+    EXPECT_EQ(std::set<uint32_t>(out.begin(), out.end()).size(), 200u);
 }
 
 // Two rows drawn without replacement: row i is among them with probability
 // p_i + sum_{j != i} p_j p_i / (1 - p_j), the law of successive draws in proportion to the
-// weight left (the alias table's rejections must give exactly this). A row holding most of
-// the weight makes the rejections pile up and exercises the explicit fallback too.
-TEST(Bamc, RowSamplerWithoutReplacementFollowsSuccessiveDraws) {
-    for (std::vector<double> w : {std::vector<double>{5, 1, 1, 2, 0.5, 0}, std::vector<double>{1000, 1, 0.5, 0.25, 0.25, 0}}) {
+// weight left (the mixture's rejections must give exactly this). Drawing every row makes the
+// rejections pile up at the end and exercises the explicit fallback.
+TEST(Bamc, RowDrawsWithoutReplacementFollowSuccessiveDraws) {
+    using Cols = std::vector<std::vector<uint8_t>>;
+    for (const Cols& cols : {Cols{{0, 0, 0, 1, 1, 0}, {1, 0, 0, 0, 0, 0}}, Cols(12, std::vector<uint8_t>{1, 0, 0, 0, 0, 0})}) {
+        RowDistribution mix(6);
+        for (const auto& c : cols) mix.addColumn(c);
+        std::vector<double> w = mix.weights();
         double total = 0;
         for (double x : w) total += x;
         std::vector<double> p(w.size()), incl(w.size(), 0.0);
@@ -240,25 +263,28 @@ TEST(Bamc, RowSamplerWithoutReplacementFollowsSuccessiveDraws) {
             for (size_t j = 0; j < w.size(); ++j)
                 if (j != i) incl[i] += p[j] * p[i] / (1 - p[j]);
         }
-        RowSampler sampler;
-        sampler.build(w);
         Rng rng(11, 2);
         std::vector<uint32_t> taken(w.size(), 0), out;
         std::vector<int> hits(w.size(), 0);
         const int N = 100000;
         for (int t = 0; t < N; ++t) {
-            sampler.draw(2, rng, taken, uint32_t(t + 1), out);
+            mix.draw(2, rng, taken, uint32_t(t + 1), out);
             ASSERT_EQ(out.size(), 2u);
             ASSERT_NE(out[0], out[1]);
             for (uint32_t i : out) hits[i]++;
         }
         for (size_t i = 0; i < w.size(); ++i)
             EXPECT_NEAR(hits[i], incl[i] * N, 5 * std::sqrt(N * incl[i] * (1 - incl[i])) + 1) << "row " << i << " of weight " << w[i];
-        // every row, the zero-weight one last
-        sampler.draw(uint32_t(w.size()), rng, taken, uint32_t(N + 1), out);
+        // every row, each once
+        mix.draw(uint32_t(w.size()), rng, taken, uint32_t(N + 1), out);
         std::set<uint32_t> all(out.begin(), out.end());
         EXPECT_EQ(all.size(), w.size());
-        EXPECT_EQ(out.back(), w.size() - 1);
+        // rows taken before are never drawn
+        std::vector<uint32_t> some(w.size(), 0);
+        some[0] = some[3] = 7;
+        mix.draw(4, rng, some, 7, out);
+        EXPECT_EQ(out.size(), 4u);
+        for (uint32_t i : out) EXPECT_TRUE(i != 0 && i != 3);
     }
 }
 
