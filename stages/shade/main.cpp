@@ -83,7 +83,8 @@ int main(int argc, char** argv) {
         double hostSeconds = 0;
         amc::Progress progress("slices", vis.info().sliceCount);
         auto flush = [&] {
-            if (cl) cl->shade(rcv, vpls, cuts, batch, out.radiance, radius);
+            // The device shades this batch while the next one is read.
+            if (cl) cl->submit(rcv, vpls, cuts, batch, out.radiance, radius);
             progress.add(batch.size());
             batch.clear();
         };
@@ -102,6 +103,7 @@ int main(int argc, char** argv) {
             if (batch.size() >= batchSlices) flush();
         }
         if (!batch.empty()) flush();
+        if (cl) cl->wait();
         progress.done();
         if (stats) {
             if (cl)

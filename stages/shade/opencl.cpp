@@ -94,7 +94,28 @@ struct ClShader::Impl {
     cl_mem receivers = nullptr;
     const AmcReceiver* receiversSource = nullptr;
     size_t receiversCount = 0;
+    // The launch in flight: its buffers, its kernel and read events, where its radiance goes.
+    struct Launch {
+        bool active = false;
+        cl_event kernel = nullptr, read = nullptr;
+        std::vector<cl_mem> mems;
+        std::vector<float> out;
+        std::vector<uint32_t> receivers;  // the receiver of each row
+        std::vector<std::array<float, 3>>* radiance = nullptr;
+        const ReceiverFile* rcv = nullptr;
+        uint64_t pairs = 0;
+        void release() {
+            if (kernel) clReleaseEvent(kernel);
+            if (read) clReleaseEvent(read);
+            for (cl_mem m : mems) clReleaseMemObject(m);
+            kernel = read = nullptr;
+            mems.clear();
+            active = false;
+        }
+    } launch;
     ~Impl() {
+        if (launch.active && queue) clFinish(queue);
+        launch.release();
         if (receivers) clReleaseMemObject(receivers);
         if (kernel) clReleaseKernel(kernel);
         if (lanes) clReleaseKernel(lanes);
@@ -188,8 +209,9 @@ void appendLaneLights(const std::vector<AmcVpl>& lights, std::vector<std::vector
 
 ClShader::~ClShader() = default;
 
-void ClShader::shade(const ReceiverFile& rcv, const VplFile& vpls, const CutFile& cuts, const std::vector<SliceVisibility>& batch,
-                     std::vector<std::array<float, 3>>& radiance, const std::vector<float>& vslRadius) {
+void ClShader::submit(const ReceiverFile& rcv, const VplFile& vpls, const CutFile& cuts, const std::vector<SliceVisibility>& batch,
+                      std::vector<std::array<float, 3>>& radiance, const std::vector<float>& vslRadius) {
+    wait();
     if (batch.empty()) return;
     const bool lanes = lanes_ && vslRadius.empty();
     std::vector<std::vector<cl_float>> table(lanes ? AMC_LF_COUNT : 0);
@@ -243,24 +265,28 @@ void ClShader::shade(const ReceiverFile& rcv, const VplFile& vpls, const CutFile
         p_->receiversSource = rcv.receivers.data();
         p_->receiversCount = rcv.receivers.size();
     }
+    Impl::Launch& L = p_->launch;
+    struct Abandon {  // releases what was made if the launch does not start
+        Impl::Launch& l;
+        ~Abandon() {
+            if (!l.active) l.release();
+        }
+    } abandon{L};
     cl_mem outBuf = clCreateBuffer(p_->ctx, CL_MEM_WRITE_ONLY, std::max<size_t>(rows.size() * 12, 4), nullptr, &e);
     check(e, "clCreateBuffer");
-    std::vector<cl_mem> mems = {buffer(rows.data(), rows.size() * 4),
-                                buffer(rowSlice.data(), rowSlice.size() * 4),
-                                buffer(rowIndex.data(), rowIndex.size() * 4),
-                                buffer(sliceLights.data(), sliceLights.size() * 4),
-                                buffer(sliceCols.data(), sliceCols.size() * 4),
-                                buffer(sliceBits.data(), sliceBits.size() * 4),
-                                buffer(sliceWords.data(), sliceWords.size() * 4),
-                                buffer(bits.data(), bits.size() * 8)};
-    struct Release {
-        std::vector<cl_mem>& m;
-        cl_mem o;
-        ~Release() {
-            for (cl_mem x : m) clReleaseMemObject(x);
-            clReleaseMemObject(o);
-        }
-    } release{mems, outBuf};
+    L.mems.push_back(outBuf);
+    for (const auto& [data, bytes] : std::initializer_list<std::pair<const void*, size_t>>{
+             {rows.data(), rows.size() * 4},
+             {rowSlice.data(), rowSlice.size() * 4},
+             {rowIndex.data(), rowIndex.size() * 4},
+             {sliceLights.data(), sliceLights.size() * 4},
+             {sliceCols.data(), sliceCols.size() * 4},
+             {sliceBits.data(), sliceBits.size() * 4},
+             {sliceWords.data(), sliceWords.size() * 4},
+             {bits.data(), bits.size() * 8}})
+        L.mems.push_back(buffer(data, bytes));
+    // mems[0..7]: rows, rowSlice, rowIndex, sliceLights, sliceCols, sliceBits, sliceWords, bits
+    cl_mem* mems = L.mems.data() + 1;
     cl_float dmin = vpls.clampDistance;
     cl_uint n = cl_uint(rows.size());
     cl_kernel kern = lanes ? p_->lanes : p_->kernel;
@@ -272,9 +298,10 @@ void ClShader::shade(const ReceiverFile& rcv, const VplFile& vpls, const CutFile
         std::vector<cl_float> flat;
         flat.reserve(AMC_LF_COUNT * tableLights);
         for (const auto& f : table) flat.insert(flat.end(), f.begin(), f.end());
-        mems.push_back(buffer(flat.data(), flat.size() * 4));
+        L.mems.push_back(buffer(flat.data(), flat.size() * 4));
+        mems = L.mems.data() + 1;
         cl_uint stride = cl_uint(tableLights);
-        arg(7, sizeof(cl_mem), &mems.back());
+        arg(7, sizeof(cl_mem), &L.mems.back());
         arg(8, sizeof stride, &stride);
         arg(9, sizeof(cl_mem), &mems[7]);
         arg(10, sizeof dmin, &dmin);
@@ -282,9 +309,10 @@ void ClShader::shade(const ReceiverFile& rcv, const VplFile& vpls, const CutFile
         arg(12, sizeof(cl_mem), &outBuf);
         arg(13, sizeof(cl_mem), &mems[0]);
     } else {
-        mems.push_back(buffer(lights.data(), lights.size() * sizeof(AmcVpl)));
-        mems.push_back(buffer(lightRadius.data(), lightRadius.size() * 4));
-        mems.push_back(buffer(lightSides.data(), lightSides.size() * sizeof(AmcBsdfSide)));
+        L.mems.push_back(buffer(lights.data(), lights.size() * sizeof(AmcVpl)));
+        L.mems.push_back(buffer(lightRadius.data(), lightRadius.size() * 4));
+        L.mems.push_back(buffer(lightSides.data(), lightSides.size() * sizeof(AmcBsdfSide)));
+        mems = L.mems.data() + 1;
         cl_uint vsl = vslRadius.empty() ? 0 : 1;
         arg(7, sizeof(cl_mem), &mems[8]);
         arg(8, sizeof(cl_mem), &mems[7]);
@@ -297,25 +325,40 @@ void ClShader::shade(const ReceiverFile& rcv, const VplFile& vpls, const CutFile
         arg(15, sizeof(cl_mem), &mems[0]);
     }
     size_t local = 64, global = (rows.size() + local - 1) / local * local;
-    cl_event ev;
-    check(clEnqueueNDRangeKernel(p_->queue, kern, 1, nullptr, &global, &local, 0, nullptr, &ev),
+    check(clEnqueueNDRangeKernel(p_->queue, kern, 1, nullptr, &global, &local, 0, nullptr, &L.kernel),
           lanes ? "launching shadeLanes" : "launching shadeRows");
-    std::vector<float> out(rows.size() * 3);
-    check(clEnqueueReadBuffer(p_->queue, outBuf, CL_TRUE, 0, out.size() * 4, out.data(), 1, &ev, nullptr), "reading the radiance");
+    L.out.resize(rows.size() * 3);
+    check(clEnqueueReadBuffer(p_->queue, outBuf, CL_FALSE, 0, L.out.size() * 4, L.out.data(), 1, &L.kernel, &L.read),
+          "reading the radiance");
+    check(clFlush(p_->queue), "clFlush");
+    L.receivers = std::move(rows);
+    L.radiance = &radiance;
+    L.rcv = &rcv;
+    L.pairs = pairs;
+    L.active = true;
+}
+
+void ClShader::wait() {
+    Impl::Launch& L = p_->launch;
+    if (!L.active) return;
+    struct Done {
+        Impl::Launch& l;
+        ~Done() { l.release(); }
+    } done{L};
+    check(clWaitForEvents(1, &L.read), "waiting for the kernel");
     cl_ulong t0 = 0, t1 = 0;
-    clGetEventProfilingInfo(ev, CL_PROFILING_COMMAND_START, sizeof t0, &t0, nullptr);
-    clGetEventProfilingInfo(ev, CL_PROFILING_COMMAND_END, sizeof t1, &t1, nullptr);
-    clReleaseEvent(ev);
+    clGetEventProfilingInfo(L.kernel, CL_PROFILING_COMMAND_START, sizeof t0, &t0, nullptr);
+    clGetEventProfilingInfo(L.kernel, CL_PROFILING_COMMAND_END, sizeof t1, &t1, nullptr);
     stats_.launches++;
-    stats_.pairs += pairs;
+    stats_.pairs += L.pairs;
     stats_.seconds += double(t1 - t0) * 1e-9;
-    size_t k = 0;
-    for (const SliceVisibility& v : batch)
-        for (uint32_t i = 0; i < v.rows; ++i, ++k) {
-            const AmcReceiver& r = rcv.receivers[v.receivers[i]];
-            radiance[v.receivers[i]] = (r.flags & AMC_RCV_BACKGROUND) ? std::array<float, 3>{0, 0, 0}
-                                                                       : std::array<float, 3>{out[3 * k], out[3 * k + 1], out[3 * k + 2]};
-        }
+    const std::vector<float>& out = L.out;
+    for (size_t k = 0; k < L.receivers.size(); ++k) {
+        uint32_t id = L.receivers[k];
+        const AmcReceiver& r = L.rcv->receivers[id];
+        (*L.radiance)[id] = (r.flags & AMC_RCV_BACKGROUND) ? std::array<float, 3>{0, 0, 0}
+                                                           : std::array<float, 3>{out[3 * k], out[3 * k + 1], out[3 * k + 2]};
+    }
 }
 
 }  // namespace amc

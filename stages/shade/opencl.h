@@ -40,7 +40,17 @@ public:
     // Shades a batch of slices into radiance (indexed by receiver).
     // vslRadius non-empty: virtual spherical lights (as shadeSliceHost).
     void shade(const ReceiverFile& rcv, const VplFile& vpls, const CutFile& cuts, const std::vector<SliceVisibility>& batch,
-               std::vector<std::array<float, 3>>& radiance, const std::vector<float>& vslRadius = {});
+               std::vector<std::array<float, 3>>& radiance, const std::vector<float>& vslRadius = {}) {
+        submit(rcv, vpls, cuts, batch, radiance, vslRadius);
+        wait();
+    }
+    // The same in two steps, so that the caller reads the next batch while the device works:
+    // submit uploads the batch and starts the kernel (after waiting for the one before, if any);
+    // wait blocks until it is done and writes its radiance. rcv and radiance must stay alive
+    // until then; the batch itself may go.
+    void submit(const ReceiverFile& rcv, const VplFile& vpls, const CutFile& cuts, const std::vector<SliceVisibility>& batch,
+                std::vector<std::array<float, 3>>& radiance, const std::vector<float>& vslRadius = {});
+    void wait();
     const KernelStats& stats() const { return stats_; }
 
 private:

@@ -251,11 +251,20 @@ TEST(Shade, OpenClKernelsAgreeWithHost) {
     for (ClKernel kernel : {ClKernel::Rows, ClKernel::Lanes}) {
         ClShader cl("", kernel);
         EXPECT_STREQ(cl.pointKernelName(), kernel == ClKernel::Rows ? "shadeRows" : "shadeLanes");
-        // Two launches of several slices each, as shade batches them.
+        // Two launches of several slices each, as shade batches them: one after the other, or
+        // the second submitted while the first runs (and the batches gone before the wait).
         std::vector<std::array<float, 3>> dev(c.rcv.receivers.size(), {0, 0, 0});
         std::vector<SliceVisibility> first(all.begin(), all.begin() + all.size() / 2), second(all.begin() + all.size() / 2, all.end());
-        cl.shade(c.rcv, c.vpls, cuts, first, dev);
-        cl.shade(c.rcv, c.vpls, cuts, second, dev);
+        if (kernel == ClKernel::Rows) {
+            cl.shade(c.rcv, c.vpls, cuts, first, dev);
+            cl.shade(c.rcv, c.vpls, cuts, second, dev);
+        } else {
+            cl.submit(c.rcv, c.vpls, cuts, first, dev);
+            first.clear();
+            cl.submit(c.rcv, c.vpls, cuts, second, dev);
+            second.clear();
+            cl.wait();
+        }
         EXPECT_EQ(cl.stats().launches, 2u);
         for (size_t i = 0; i < host.size(); ++i)
             for (int ch = 0; ch < 3; ++ch)
