@@ -106,12 +106,10 @@ void setupPacket(const float* ax, const float* ay, const float* az, const float*
 
 SliceRays ColumnTracer::prepare(const Slice& slice) const {
     SliceRays s;
-    size_t n = slice.receivers.size();
-    for (auto* v : {&s.px, &s.py, &s.pz, &s.nx, &s.ny, &s.nz}) v->resize(n);
-    for (size_t i = 0; i < n; ++i) {
+    s.rows.resize(slice.receivers.size());
+    for (size_t i = 0; i < s.rows.size(); ++i) {
         const AmcReceiver& r = r_.receivers[slice.receivers[i]];
-        s.px[i] = r.pos[0], s.py[i] = r.pos[1], s.pz[i] = r.pos[2];
-        s.nx[i] = r.geomNormal[0], s.ny[i] = r.geomNormal[1], s.nz[i] = r.geomNormal[2];
+        s.rows[i] = {{r.pos[0], r.pos[1], r.pos[2]}, {r.geomNormal[0], r.geomNormal[1], r.geomNormal[2]}};
     }
     return s;
 }
@@ -131,9 +129,9 @@ void ColumnTracer::trace(const SliceRays& sr, uint32_t node, const uint32_t* row
         const size_t m = std::min<size_t>(16, n - base);
         float ax[16], ay[16], az[16], nx[16], ny[16], nz[16];
         for (size_t k = 0; k < 16; ++k) {
-            uint32_t i = rows[base + std::min(k, m - 1)];  // the last row repeated past the end
-            ax[k] = sr.px[i], ay[k] = sr.py[i], az[k] = sr.pz[i];
-            nx[k] = sr.nx[i], ny[k] = sr.ny[i], nz[k] = sr.nz[i];
+            const SliceRays::Row& r = sr.rows[rows[base + std::min(k, m - 1)]];  // the last row repeated past the end
+            ax[k] = r.p[0], ay[k] = r.p[1], az[k] = r.p[2];
+            nx[k] = r.n[0], ny[k] = r.n[1], nz[k] = r.n[2];
         }
         setupPacket(ax, ay, az, nx, ny, nz, light, m, p, valid);
         s_.occluded16(valid, p);

@@ -24,10 +24,13 @@ Json completeVisParameters(const CompleteVisOptions& o);
 bool parseMethod(const std::string& name, VisMethod* out);
 const char* methodName(VisMethod m);
 
-// A slice's receivers as the tracer reads them: position and geometric normal per row, one
-// array per coordinate (built once per slice).
+// A slice's receivers as the tracer reads them: position and geometric normal per row, side by
+// side (built once per slice).
 struct SliceRays {
-    std::vector<float> px, py, pz, nx, ny, nz;
+    struct Row {
+        float p[3], n[3];
+    };
+    std::vector<Row> rows;
     mutable uint64_t ticks = 0;  // time in ColumnTracer::trace for this slice (TraceClock ticks)
 };
 
