@@ -350,14 +350,18 @@ std::unique_ptr<Scene> loadScene(const std::string& path, const SceneOptions& op
         t.width = im.width;
         t.height = im.height;
         t.texels.resize(size_t(im.width) * im.height);
+        // 8-bit values through tables: the same floats as the formulas, without a pow per texel.
+        float unit8[256], linear8[256];
+        for (int v = 0; v < 256; ++v) unit8[v] = v / 255.0f, linear8[v] = srgbToLinear(unit8[v]);
         for (size_t i = 0; i < t.texels.size(); ++i) {
             float c[4] = {0, 0, 0, 1};
             for (int k = 0; k < im.component && k < 4; ++k) {
                 size_t o = (i * im.component + k) * (im.bits / 8);
-                c[k] = im.bits == 8 ? im.image[o] / 255.0f : (im.image[o] | im.image[o + 1] << 8) / 65535.0f;
+                if (im.bits == 8) c[k] = srgb && k < 3 ? linear8[im.image[o]] : unit8[im.image[o]];
+                else c[k] = (im.image[o] | im.image[o + 1] << 8) / 65535.0f;
             }
             if (im.component < 3) c[1] = c[2] = c[0];
-            if (srgb)
+            if (srgb && im.bits != 8)
                 for (int k = 0; k < 3; ++k) c[k] = srgbToLinear(c[k]);
             t.texels[i] = glm::vec4(c[0], c[1], c[2], c[3]);
         }
