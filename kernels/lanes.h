@@ -9,7 +9,9 @@
  * The lights of a batch are stored field-major (AMC_LF_* below): field f of light k at
  * table[f * stride + k], each slice's lights starting at a multiple of AMC_LANES and padded
  * with zero lights. A step whose lights are all hidden from the receiver or all behind it is
- * skipped after the visibility test or after the geometry. The host fills the table (stages/shade/opencl.cpp); the values are those
+ * skipped after the visibility test or after the geometry. The kernel reads the visibility row
+ * by row (the host transposes each slice's bits, appendRowMajorBits): a step's 16 bits are one
+ * shift of one word. The host fills the table (stages/shade/opencl.cpp); the values are those
  * of the light's AmcVpl and of its amcVplSide. The arithmetic follows amcEstimateSides
  * operation by operation, every branch a select: results agree with the C++ path to float
  * rounding of the per-lane partial sums (tests/unit/cluster_test.cpp). */

@@ -54,10 +54,10 @@ __kernel void shadeLanes(__global const AmcReceiver* receivers, /* every receive
                          __global const uint* sliceLights,       /* per slice: first light, a multiple of AMC_LANES */
                          __global const uint* sliceCols,         /* per slice: clusters */
                          __global const uint* sliceBits,         /* per slice: first word of its bits */
-                         __global const uint* sliceWords,        /* per slice: words per column */
+                         __global const uint* sliceWords,        /* per slice: words per row */
                          __global const float* table,            /* cluster lights, field-major (lanes.h) */
                          const uint stride,                      /* lights in the table */
-                         __global const ulong* bits,             /* visibility, column-major per slice */
+                         __global const ulong* bits,             /* visibility, row-major per slice */
                          const float dmin, const uint rows,
                          __global float* out,                    /* RGB per row */
                          __global const uint* rowReceiver)       /* the row's receiver */
@@ -67,22 +67,17 @@ __kernel void shadeLanes(__global const AmcReceiver* receivers, /* every receive
     AmcReceiver r = receivers[rowReceiver[gid]];
     uint s = rowSlice[gid], i = rowIndex[gid];
     uint first = sliceLights[s], cols = sliceCols[s], W = sliceWords[s];
-    __global const ulong* b = bits + sliceBits[s] + i / 64;
-    uint shift = i % 64;
+    __global const ulong* b = bits + sliceBits[s] + (size_t)i * W; /* the row's bits: column j at bit j % 64 of b[j / 64] */
     float sx = 0.0f, sy = 0.0f, sz = 0.0f;
     AmcBsdfSide rs = amcReceiverSide(&r); /* once per receiver */
     if ((r.flags & AMC_RCV_BACKGROUND) == 0 && rs.cv > 0.0f) {
         AmcLane ax = amcLaneZero, ay = amcLaneZero, az = amcLaneZero;
+        const uint16 lane = (uint16)(0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 12, 13, 14, 15);
         for (uint j0 = 0; j0 < cols; j0 += AMC_LANES) {
-            int vb[AMC_LANES];
-            int any = 0;
-            for (uint k = 0; k < AMC_LANES; ++k) {
-                uint j = j0 + k;
-                vb[k] = j < cols ? -(int)((b[(size_t)j * W] >> shift) & 1) : 0;
-                any |= vb[k];
-            }
-            if (!any) continue;
-            amcLaneEstimate(&r, &rs, table, stride, first + j0, vload16(0, vb), dmin, &ax, &ay, &az);
+            uint m = (uint)(b[j0 / 64] >> (j0 % 64)) & 0xffffu; /* columns past cols are 0 */
+            if (m == 0) continue;
+            AmcMask vis = -convert_int16(((uint16)(m) >> lane) & 1u);
+            amcLaneEstimate(&r, &rs, table, stride, first + j0, vis, dmin, &ax, &ay, &az);
         }
         sx = amcLaneSum(ax);
         sy = amcLaneSum(ay);

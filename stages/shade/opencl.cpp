@@ -230,7 +230,7 @@ void ClShader::submit(const ReceiverFile& rcv, const VplFile& vpls, const CutFil
         sliceLights.push_back(cl_uint(lanes ? tableLights : lights.size()));
         sliceCols.push_back(v.cols);
         sliceBits.push_back(cl_uint(bits.size()));
-        sliceWords.push_back(v.wordsPerColumn());
+        sliceWords.push_back(lanes ? (v.cols + 63) / 64 : v.wordsPerColumn());  // lanes: row-major bits
         if (lanes) {
             std::vector<AmcVpl> cutLights(cut.size());
             for (size_t j = 0; j < cut.size(); ++j) cutLights[j] = clusterLight(vpls, cuts.nodes[cut[j]]);
@@ -243,7 +243,8 @@ void ClShader::submit(const ReceiverFile& rcv, const VplFile& vpls, const CutFil
                 lightRadius.push_back(clusterVslRadius(vslRadius, cuts.nodes[id]));
             }
         }
-        bits.insert(bits.end(), v.bits.begin(), v.bits.end());
+        if (lanes) appendRowMajorBits(v, bits);
+        else bits.insert(bits.end(), v.bits.begin(), v.bits.end());
         for (uint32_t i = 0; i < v.rows; ++i) {
             rows.push_back(v.receivers[i]);
             rowSlice.push_back(cl_uint(s));

@@ -20,6 +20,37 @@ void checkSliceShape(const VisibilityInfo& info, const CutFile& cuts, const Slic
                                               " columns, its cut " + std::to_string(cuts.cuts[vis.slice].size()) + " clusters");
 }
 
+namespace {
+
+// a[r] bit c -> a[c] bit r (the recursive block swap of Hacker's Delight, 7-3).
+void transpose64(uint64_t a[64]) {
+    uint64_t m = 0x00000000FFFFFFFFull;
+    for (int j = 32; j != 0; j >>= 1, m ^= (m << j))
+        for (int k = 0; k < 64; k = ((k | j) + 1) & ~j) {
+            uint64_t t = ((a[k] >> j) ^ a[k | j]) & m;
+            a[k] ^= t << j;
+            a[k | j] ^= t;
+        }
+}
+
+}  // namespace
+
+void appendRowMajorBits(const SliceVisibility& v, std::vector<uint64_t>& out) {
+    const uint32_t W = v.wordsPerColumn(), Wr = (v.cols + 63) / 64;
+    const size_t base = out.size();
+    out.resize(base + size_t(v.rows) * Wr, 0);
+    uint64_t a[64];
+    for (uint32_t rb = 0; rb < W; ++rb)
+        for (uint32_t cb = 0; cb < Wr; ++cb) {
+            for (uint32_t c = 0; c < 64; ++c) {
+                uint32_t j = cb * 64 + c;
+                a[c] = j < v.cols ? v.bits[size_t(j) * W + rb] : 0;  // a[c] bit r = V(rb * 64 + r, j)
+            }
+            transpose64(a);  // a[r] bit c = V(rb * 64 + r, cb * 64 + c)
+            for (uint32_t r = 0; r < 64 && rb * 64 + r < v.rows; ++r) out[base + size_t(rb * 64 + r) * Wr + cb] = a[r];
+        }
+}
+
 void shadeSliceHost(const ReceiverFile& rcv, const VplFile& vpls, const CutFile& cuts, const SliceVisibility& vis,
                     std::vector<std::array<float, 3>>& radiance, const std::vector<float>& vslRadius) {
     const std::vector<uint32_t>& cut = cuts.cuts[vis.slice];

@@ -18,6 +18,10 @@ inline float clusterVslRadius(const std::vector<float>& vslRadius, const AmcLigh
 void shadeSliceHost(const ReceiverFile& rcv, const VplFile& vpls, const CutFile& cuts, const SliceVisibility& vis,
                     std::vector<std::array<float, 3>>& radiance, const std::vector<float>& vslRadius = {});
 
+// Appends the slice's visibility row by row: V(i, j) at bit j % 64 of word i * ceil(cols / 64) + j / 64
+// (the file stores it column by column), 64 x 64 bits at a time.
+void appendRowMajorBits(const SliceVisibility& v, std::vector<uint64_t>& out);
+
 // Checks that a visibility slice belongs to these cuts (sizes, slice index); throws naming the file.
 void checkSliceShape(const VisibilityInfo& info, const CutFile& cuts, const SliceVisibility& vis);
 

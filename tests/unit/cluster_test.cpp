@@ -2,6 +2,7 @@
 // intensity, and lightcut images converging to the brute-force reference.
 #include <cmath>
 #include <map>
+#include <random>
 #include <set>
 
 #include <gtest/gtest.h>
@@ -213,6 +214,28 @@ TEST(Cluster, ErrorThresholdCuts) {
             if (n.child0 == AMC_NO_CHILD) continue;
             EXPECT_LT(nodeErrorBound(n, s, cone, c.vpls.clampDistance), 0.02 * est * (1 + 1e-9)) << "slice " << k << " node " << id;
         }
+    }
+}
+
+// The lanes kernel reads visibility row by row: the 64 x 64 block transpose of the file's
+// column-major bits, on sizes that leave partial blocks both ways.
+TEST(Shade, RowMajorBitsAreTheTranspose) {
+    std::mt19937 rng(23);
+    for (auto [rows, cols] : {std::pair<uint32_t, uint32_t>{150, 130}, {64, 64}, {1, 200}, {1000, 17}}) {
+        SliceVisibility v;
+        v.resize(rows, cols, false);
+        for (uint32_t i = 0; i < rows; ++i)
+            for (uint32_t j = 0; j < cols; ++j) v.set(i, j, rng() & 1);
+        std::vector<uint64_t> out = {42};  // appended after what is there
+        appendRowMajorBits(v, out);
+        const uint32_t Wr = (cols + 63) / 64;
+        ASSERT_EQ(out.size(), 1 + size_t(rows) * Wr);
+        EXPECT_EQ(out[0], 42u);
+        for (uint32_t i = 0; i < rows; ++i)
+            for (uint32_t j = 0; j < Wr * 64; ++j) {
+                bool bit = (out[1 + size_t(i) * Wr + j / 64] >> (j % 64)) & 1;
+                ASSERT_EQ(bit, j < cols && v.get(i, j)) << rows << " x " << cols << ": row " << i << " column " << j;
+            }
     }
 }
 
