@@ -52,7 +52,6 @@ public:
     // the order drawn (not sorted: the order of the rays does not change any result).
     void draw(uint32_t k, Rng& rng, std::vector<uint32_t>& taken, uint32_t stamp, std::vector<uint32_t>& out) const;
     uint32_t rows() const { return rows_; }
-    size_t columns() const { return componentRuns_.size() - 1; }  // columns added
 private:
     uint32_t rows_ = 0;
     std::vector<uint32_t> runStart_, runEnd_;     // every column's runs, one after the other

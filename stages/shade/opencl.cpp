@@ -90,10 +90,12 @@ struct ClShader::Impl {
     cl_command_queue queue = nullptr;
     cl_program program = nullptr;
     cl_kernel kernel = nullptr, lanes = nullptr;
-    // Every receiver of the file, uploaded with the first batch and kept for the next ones.
+    // Every receiver of the file, uploaded with the first batch and kept for the next ones while
+    // the batches come from the same ReceiverFile (its address, count and id).
     cl_mem receivers = nullptr;
     const AmcReceiver* receiversSource = nullptr;
     size_t receiversCount = 0;
+    uint64_t receiversId = 0;
     // The launch in flight: its buffers, its kernel and read events, where its radiance goes.
     struct Launch {
         bool active = false;
@@ -259,12 +261,14 @@ void ClShader::submit(const ReceiverFile& rcv, const VplFile& vpls, const CutFil
         check(e, "clCreateBuffer");
         return m;
     };
-    if (p_->receiversSource != rcv.receivers.data() || p_->receiversCount != rcv.receivers.size()) {
+    if (!p_->receivers || p_->receiversSource != rcv.receivers.data() || p_->receiversCount != rcv.receivers.size() ||
+        p_->receiversId != rcv.info.id) {
         if (p_->receivers) clReleaseMemObject(p_->receivers);
         p_->receivers = nullptr;
         p_->receivers = buffer(rcv.receivers.data(), rcv.receivers.size() * sizeof(AmcReceiver));
         p_->receiversSource = rcv.receivers.data();
         p_->receiversCount = rcv.receivers.size();
+        p_->receiversId = rcv.info.id;
     }
     Impl::Launch& L = p_->launch;
     struct Abandon {  // releases what was made if the launch does not start

@@ -38,7 +38,9 @@ public:
     // The kernel used for point lights: "shadeRows" or "shadeLanes".
     const char* pointKernelName() const { return lanes_ ? "shadeLanes" : "shadeRows"; }
     // Shades a batch of slices into radiance (indexed by receiver).
-    // vslRadius non-empty: virtual spherical lights (as shadeSliceHost).
+    // vslRadius non-empty: virtual spherical lights (as shadeSliceHost). The receivers are
+    // uploaded once and reused while rcv is the same ReceiverFile (address, count, id): one whose
+    // contents change in place between calls needs a new ClShader.
     void shade(const ReceiverFile& rcv, const VplFile& vpls, const CutFile& cuts, const std::vector<SliceVisibility>& batch,
                std::vector<std::array<float, 3>>& radiance, const std::vector<float>& vslRadius = {}) {
         submit(rcv, vpls, cuts, batch, radiance, vslRadius);
