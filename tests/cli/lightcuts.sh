@@ -120,6 +120,11 @@ test_shade_devices() {
     "$BIN/shade" r.rcv v.vpl c.cut --vis v.vis -o r.rad --kernel rows --stats -q 2> rows.txt
     grep -q "kernel shadeRows on .*pair evaluations/s" rows.txt
     "$BIN/shade" r.rcv v.vpl c.cut --vis v.vis -o b.rad --device host -q
+    # one slice per launch: many launches, each submitted while the one before runs; each
+    # receiver's sum lies within one launch, so the file is the same
+    "$BIN/shade" r.rcv v.vpl c.cut --vis v.vis -o one.rad --batch 1 --stats -q 2> one.txt
+    cmp a.rad one.rad
+    [ "$(grep -o '[0-9]* launches' one.txt | cut -d' ' -f1)" -gt 1 ]
     for f in a r b; do "$BIN/combine" r.rcv $f.rad -o $f.exr -q; done
     idiff -q -fail 1e-4 -failrelative 1e-4 b.exr a.exr || { idiff b.exr a.exr; return 1; }
     idiff -q -fail 1e-4 -failrelative 1e-4 b.exr r.exr || { idiff b.exr r.exr; return 1; }
