@@ -97,10 +97,11 @@ void RowDistribution::draw(uint32_t k, Rng& rng, std::vector<uint32_t>& taken, u
 namespace {
 
 // k distinct rows uniformly among those not yet taken (taken is updated), in the order drawn.
-void sampleUniform(uint32_t rows, uint32_t k, Rng& rng, std::vector<uint32_t>& taken, uint32_t stamp, std::vector<uint32_t>& out) {
+// `used`: how many rows are taken already (so no scan counts them).
+void sampleUniform(uint32_t rows, uint32_t used, uint32_t k, Rng& rng, std::vector<uint32_t>& taken, uint32_t stamp,
+                   std::vector<uint32_t>& out) {
     out.clear();
-    uint32_t free = 0;
-    for (uint32_t i = 0; i < rows && free < 2 * k + 1; ++i) free += taken[i] != stamp;
+    const uint32_t free = rows - std::min(used, rows);
     if (free <= 2 * k) {  // few free rows left: choose among them explicitly
         std::vector<uint32_t> f;
         for (uint32_t i = 0; i < rows; ++i)
@@ -186,12 +187,12 @@ void completeBamc(uint32_t rows, uint32_t /*cols*/, const std::vector<uint8_t>& 
         if (!g.basis.empty()) {
             uint32_t k = std::min<uint32_t>(rows, uint32_t(std::ceil(double(alpha) * rows)));
             if (o.importance) g.d.draw(k, rng, traced, stamp, omega);
-            else sampleUniform(rows, k, rng, traced, stamp, omega);
+            else sampleUniform(rows, 0, k, rng, traced, stamp, omega);
             // The verification rows (Algorithm 4: beta x rows, uniform, disjoint from the sampled
             // ones) do not depend on the match, so they are drawn now and traced with the sampled
             // rows in one batch: fuller ray packets. Without a match they are part of the full column.
             uint32_t kv = uint32_t(std::ceil(double(o.beta) * rows));
-            sampleUniform(rows, kv, rng, traced, stamp, pi);
+            sampleUniform(rows, uint32_t(omega.size()), kv, rng, traced, stamp, pi);
             const size_t ns = omega.size(), nv = pi.size();
             omega.insert(omega.end(), pi.begin(), pi.end());
             sampled.resize(omega.size());
