@@ -106,11 +106,17 @@ int main(int argc, char** argv) {
         if (cl) cl->wait();
         progress.done();
         if (stats) {
-            if (cl)
+            if (cl) {
+                const amc::KernelStats& ks = cl->stats();
+                std::vector<double> t = ks.launchSeconds;
+                std::sort(t.begin(), t.end());
                 fprintf(stderr, "shade: kernel %s on %s: %llu launches, %.3f s, %.1f M pair evaluations/s\n",
-                        vsl ? "shadeRows" : cl->pointKernelName(), cl->device().deviceName.c_str(), (unsigned long long)cl->stats().launches, cl->stats().seconds,
-                        double(cl->stats().pairs) / std::max(cl->stats().seconds, 1e-9) / 1e6);
-            else
+                        vsl ? "shadeRows" : cl->pointKernelName(), cl->device().deviceName.c_str(), (unsigned long long)ks.launches,
+                        ks.seconds, double(ks.pairs) / std::max(ks.seconds, 1e-9) / 1e6);
+                if (!t.empty())
+                    fprintf(stderr, "shade: launch time: min %.2f ms, median %.2f ms, max %.2f ms\n", 1e3 * t.front(),
+                            1e3 * t[t.size() / 2], 1e3 * t.back());
+            } else
                 fprintf(stderr, "shade: host path: %.3f s, %.1f M pair evaluations/s\n", hostSeconds, double(entries) / std::max(hostSeconds, 1e-9) / 1e6);
         }
         // The device is not part of the lineage: every device computes the same radiance (within float rounding).

@@ -4,10 +4,12 @@
 #include <CL/cl.h>
 
 #include <algorithm>
+#include <cstdio>
 #include <cstring>
 #include <stdexcept>
 
 #include "shade.h"
+#include "../lib/cli.h"
 #include "../../kernels/estimator.h"
 #include "../../kernels/lanes.h"
 
@@ -106,6 +108,8 @@ struct ClShader::Impl {
         std::vector<std::array<float, 3>>* radiance = nullptr;
         const ReceiverFile* rcv = nullptr;
         uint64_t pairs = 0;
+        const char* name = "";
+        size_t slices = 0;
         void release() {
             if (kernel) clReleaseEvent(kernel);
             if (read) clReleaseEvent(read);
@@ -340,6 +344,8 @@ void ClShader::submit(const ReceiverFile& rcv, const VplFile& vpls, const CutFil
     L.radiance = &radiance;
     L.rcv = &rcv;
     L.pairs = pairs;
+    L.name = lanes ? "shadeLanes" : "shadeRows";
+    L.slices = batch.size();
     L.active = true;
 }
 
@@ -354,9 +360,15 @@ void ClShader::wait() {
     cl_ulong t0 = 0, t1 = 0;
     clGetEventProfilingInfo(L.kernel, CL_PROFILING_COMMAND_START, sizeof t0, &t0, nullptr);
     clGetEventProfilingInfo(L.kernel, CL_PROFILING_COMMAND_END, sizeof t1, &t1, nullptr);
+    const double seconds = double(t1 - t0) * 1e-9;
     stats_.launches++;
     stats_.pairs += L.pairs;
-    stats_.seconds += double(t1 - t0) * 1e-9;
+    stats_.seconds += seconds;
+    stats_.launchSeconds.push_back(seconds);
+    char line[200];
+    snprintf(line, sizeof line, "%s launch %llu: %zu slices, %zu receivers, %llu pairs, %.2f ms", L.name,
+             (unsigned long long)stats_.launches, L.slices, L.receivers.size(), (unsigned long long)L.pairs, seconds * 1e3);
+    detail(line);
     const std::vector<float>& out = L.out;
     for (size_t k = 0; k < L.receivers.size(); ++k) {
         uint32_t id = L.receivers[k];

@@ -18,8 +18,8 @@ std::vector<ClDeviceInfo> listClDevices();
 
 struct KernelStats {
     uint64_t launches = 0, pairs = 0;
-    double seconds = 0;  // kernel execution, from OpenCL profiling events
-    double uploadSeconds = 0;
+    double seconds = 0;                // kernel execution, from OpenCL profiling events
+    std::vector<double> launchSeconds;  // each launch's
 };
 
 // Which kernel of kernels/shade.cl shades point lights: shadeRows (one cluster at a time per
