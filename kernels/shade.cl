@@ -6,6 +6,27 @@
 #include "estimator.h"
 #include "lanes.h"
 
+/* Row gid of the batch: its receiver, its index in its slice and the slice's first light,
+ * clusters, first word of bits and words per column (shadeRows) or per row (shadeLanes). */
+typedef struct AmcBatchRow {
+    AmcReceiver r;
+    uint index, first, cols, bits, words;
+} AmcBatchRow;
+
+AMC_FN AmcBatchRow amcBatchRow(uint gid, __global const AmcReceiver* receivers, __global const uint* rowReceiver,
+                               __global const uint* rowSlice, __global const uint* rowIndex, __global const uint* sliceLights,
+                               __global const uint* sliceCols, __global const uint* sliceBits, __global const uint* sliceWords) {
+    AmcBatchRow b;
+    uint s = rowSlice[gid];
+    b.r = receivers[rowReceiver[gid]];
+    b.index = rowIndex[gid];
+    b.first = sliceLights[s];
+    b.cols = sliceCols[s];
+    b.bits = sliceBits[s];
+    b.words = sliceWords[s];
+    return b;
+}
+
 __kernel void shadeRows(__global const AmcReceiver* receivers, /* every receiver of the file */
                         __global const uint* rowSlice,          /* the row's slice, in the batch */
                         __global const uint* rowIndex,          /* the row's index inside its slice */
@@ -24,11 +45,11 @@ __kernel void shadeRows(__global const AmcReceiver* receivers, /* every receiver
 {
     uint gid = get_global_id(0);
     if (gid >= rows) return;
-    AmcReceiver r = receivers[rowReceiver[gid]];
-    uint s = rowSlice[gid], i = rowIndex[gid];
-    uint first = sliceLights[s], cols = sliceCols[s], W = sliceWords[s];
-    __global const ulong* b = bits + sliceBits[s] + i / 64;
-    ulong m = (ulong)1 << (i % 64);
+    AmcBatchRow row = amcBatchRow(gid, receivers, rowReceiver, rowSlice, rowIndex, sliceLights, sliceCols, sliceBits, sliceWords);
+    AmcReceiver r = row.r;
+    uint first = row.first, cols = row.cols, W = row.words;
+    __global const ulong* b = bits + row.bits + row.index / 64;
+    ulong m = (ulong)1 << (row.index % 64);
     float sx = 0.0f, sy = 0.0f, sz = 0.0f;
     if ((r.flags & AMC_RCV_BACKGROUND) == 0) {
         AmcBsdfSide rs = amcReceiverSide(&r); /* once per receiver */
@@ -64,10 +85,10 @@ __kernel void shadeLanes(__global const AmcReceiver* receivers, /* every receive
 {
     uint gid = get_global_id(0);
     if (gid >= rows) return;
-    AmcReceiver r = receivers[rowReceiver[gid]];
-    uint s = rowSlice[gid], i = rowIndex[gid];
-    uint first = sliceLights[s], cols = sliceCols[s], W = sliceWords[s];
-    __global const ulong* b = bits + sliceBits[s] + (size_t)i * W; /* the row's bits: column j at bit j % 64 of b[j / 64] */
+    AmcBatchRow row = amcBatchRow(gid, receivers, rowReceiver, rowSlice, rowIndex, sliceLights, sliceCols, sliceBits, sliceWords);
+    AmcReceiver r = row.r;
+    uint first = row.first, cols = row.cols;
+    __global const ulong* b = bits + row.bits + (size_t)row.index * row.words; /* column j at bit j % 64 of b[j / 64] */
     float sx = 0.0f, sy = 0.0f, sz = 0.0f;
     AmcBsdfSide rs = amcReceiverSide(&r); /* once per receiver */
     if ((r.flags & AMC_RCV_BACKGROUND) == 0 && rs.cv > 0.0f) {
