@@ -189,25 +189,24 @@ ClShader::ClShader(const std::string& spec, ClKernel kernel) : p_(new Impl) {
 
 namespace {
 
-// The cluster lights of a slice appended to the field-major table of the lanes kernel
-// (kernels/lanes.h), padded with zero lights to a multiple of AMC_LANES. Each field is its own
-// vector until the upload.
-void appendLaneLights(const std::vector<AmcVpl>& lights, std::vector<std::vector<cl_float>>& table) {
-    size_t n = (lights.size() + AMC_LANES - 1) / AMC_LANES * AMC_LANES;
-    for (auto& f : table) f.reserve(f.size() + n);
+// The cluster lights of one slice's cut written into the field-major table of the lanes kernel
+// (kernels/lanes.h) from light `first` on, padded with zero lights to a multiple of AMC_LANES.
+void writeLaneLights(const VplFile& vpls, const CutFile& cuts, const std::vector<uint32_t>& cut, std::vector<cl_float>& table,
+                     size_t stride, size_t first) {
+    const size_t n = (cut.size() + AMC_LANES - 1) / AMC_LANES * AMC_LANES;
     for (size_t k = 0; k < n; ++k) {
         AmcVpl v{};
         AmcBsdfSide s{};
         float mode = AMC_LM_SURFACE;
-        if (k < lights.size()) {
-            v = lights[k];
+        if (k < cut.size()) {
+            v = clusterLight(vpls, cuts.nodes[cut[k]]);
             s = amcVplSide(&v);
             mode = v.kind == AMC_VPL_AREA ? AMC_LM_AREA : v.kind == AMC_VPL_POINT ? AMC_LM_POINT : v.kind == AMC_VPL_SPOT ? AMC_LM_SPOT : AMC_LM_SURFACE;
         }
         const float f[AMC_LF_COUNT] = {v.pos[0], v.pos[1], v.pos[2], v.normal[0], v.normal[1], v.normal[2], v.power[0], v.power[1],
                                        v.power[2], mode, s.v.x, s.v.y, s.v.z, s.baseColor.x, s.baseColor.y, s.baseColor.z,
                                        s.f0.x, s.f0.y, s.f0.z, s.f90, s.fs, s.alpha, s.kdv, s.g1v, s.cv, v.cosInner, v.cosOuter};
-        for (uint32_t i = 0; i < AMC_LF_COUNT; ++i) table[i].push_back(f[i]);
+        for (uint32_t i = 0; i < AMC_LF_COUNT; ++i) table[i * stride + first + k] = f[i];
     }
 }
 
@@ -220,8 +219,13 @@ void ClShader::submit(const ReceiverFile& rcv, const VplFile& vpls, const CutFil
     wait();
     if (batch.empty()) return;
     const bool lanes = lanes_ && vslRadius.empty();
-    std::vector<std::vector<cl_float>> table(lanes ? AMC_LF_COUNT : 0);
+    // lanes: every slice's lights in one field-major table, each slice from a multiple of AMC_LANES
     size_t tableLights = 0;
+    std::vector<cl_float> table;
+    if (lanes) {
+        for (const SliceVisibility& v : batch) tableLights += (cuts.cuts[v.slice].size() + AMC_LANES - 1) / AMC_LANES * AMC_LANES;
+        table.resize(AMC_LF_COUNT * tableLights);
+    }
     std::vector<cl_float> lightRadius;
     std::vector<AmcBsdfSide> lightSides;
     // Gather the batch: rows, per-slice tables, cluster lights, bits. Each slice's data is uploaded once.
@@ -230,27 +234,28 @@ void ClShader::submit(const ReceiverFile& rcv, const VplFile& vpls, const CutFil
     std::vector<AmcVpl> lights;
     std::vector<cl_ulong> bits;
     uint64_t pairs = 0;
+    size_t laneFirst = 0;
     for (size_t s = 0; s < batch.size(); ++s) {
         const SliceVisibility& v = batch[s];
         const std::vector<uint32_t>& cut = cuts.cuts[v.slice];
-        sliceLights.push_back(cl_uint(lanes ? tableLights : lights.size()));
         sliceCols.push_back(v.cols);
         sliceBits.push_back(cl_uint(bits.size()));
-        sliceWords.push_back(lanes ? (v.cols + 63) / 64 : v.wordsPerColumn());  // lanes: row-major bits
         if (lanes) {
-            std::vector<AmcVpl> cutLights(cut.size());
-            for (size_t j = 0; j < cut.size(); ++j) cutLights[j] = clusterLight(vpls, cuts.nodes[cut[j]]);
-            appendLaneLights(cutLights, table);
-            tableLights = table[0].size();
+            sliceLights.push_back(cl_uint(laneFirst));
+            sliceWords.push_back((v.cols + 63) / 64);  // row-major bits
+            writeLaneLights(vpls, cuts, cut, table, tableLights, laneFirst);
+            laneFirst += (cut.size() + AMC_LANES - 1) / AMC_LANES * AMC_LANES;
+            appendRowMajorBits(v, bits);
         } else {
+            sliceLights.push_back(cl_uint(lights.size()));
+            sliceWords.push_back(v.wordsPerColumn());
             for (uint32_t id : cut) {
                 lights.push_back(clusterLight(vpls, cuts.nodes[id]));
                 lightSides.push_back(amcVplSide(&lights.back()));
                 lightRadius.push_back(clusterVslRadius(vslRadius, cuts.nodes[id]));
             }
+            bits.insert(bits.end(), v.bits.begin(), v.bits.end());
         }
-        if (lanes) appendRowMajorBits(v, bits);
-        else bits.insert(bits.end(), v.bits.begin(), v.bits.end());
         for (uint32_t i = 0; i < v.rows; ++i) {
             rows.push_back(v.receivers[i]);
             rowSlice.push_back(cl_uint(s));
@@ -303,11 +308,7 @@ void ClShader::submit(const ReceiverFile& rcv, const VplFile& vpls, const CutFil
     arg(0, sizeof(cl_mem), &p_->receivers);
     for (cl_uint a = 1; a < 7; ++a) arg(a, sizeof(cl_mem), &mems[a]);
     if (lanes) {
-        // One buffer, field after field.
-        std::vector<cl_float> flat;
-        flat.reserve(AMC_LF_COUNT * tableLights);
-        for (const auto& f : table) flat.insert(flat.end(), f.begin(), f.end());
-        L.mems.push_back(buffer(flat.data(), flat.size() * 4));
+        L.mems.push_back(buffer(table.data(), table.size() * 4));
         mems = L.mems.data() + 1;
         cl_uint stride = cl_uint(tableLights);
         arg(7, sizeof(cl_mem), &L.mems.back());
