@@ -189,11 +189,14 @@ ClShader::ClShader(const std::string& spec, ClKernel kernel) : p_(new Impl) {
 
 namespace {
 
+// Lights a slice takes in the lanes table: its cut, padded to a multiple of AMC_LANES.
+size_t lanePadded(size_t clusters) { return (clusters + AMC_LANES - 1) / AMC_LANES * AMC_LANES; }
+
 // The cluster lights of one slice's cut written into the field-major table of the lanes kernel
 // (kernels/lanes.h) from light `first` on, padded with zero lights to a multiple of AMC_LANES.
 void writeLaneLights(const VplFile& vpls, const CutFile& cuts, const std::vector<uint32_t>& cut, std::vector<cl_float>& table,
                      size_t stride, size_t first) {
-    const size_t n = (cut.size() + AMC_LANES - 1) / AMC_LANES * AMC_LANES;
+    const size_t n = lanePadded(cut.size());
     for (size_t k = 0; k < n; ++k) {
         AmcVpl v{};
         AmcBsdfSide s{};
@@ -223,7 +226,7 @@ void ClShader::submit(const ReceiverFile& rcv, const VplFile& vpls, const CutFil
     size_t tableLights = 0;
     std::vector<cl_float> table;
     if (lanes) {
-        for (const SliceVisibility& v : batch) tableLights += (cuts.cuts[v.slice].size() + AMC_LANES - 1) / AMC_LANES * AMC_LANES;
+        for (const SliceVisibility& v : batch) tableLights += lanePadded(cuts.cuts[v.slice].size());
         table.resize(AMC_LF_COUNT * tableLights);
     }
     std::vector<cl_float> lightRadius;
@@ -244,7 +247,7 @@ void ClShader::submit(const ReceiverFile& rcv, const VplFile& vpls, const CutFil
             sliceLights.push_back(cl_uint(laneFirst));
             sliceWords.push_back((v.cols + 63) / 64);  // row-major bits
             writeLaneLights(vpls, cuts, cut, table, tableLights, laneFirst);
-            laneFirst += (cut.size() + AMC_LANES - 1) / AMC_LANES * AMC_LANES;
+            laneFirst += lanePadded(cut.size());
             appendRowMajorBits(v, bits);
         } else {
             sliceLights.push_back(cl_uint(lights.size()));
