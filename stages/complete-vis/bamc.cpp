@@ -7,20 +7,6 @@
 
 namespace amc {
 
-void updateRowDistribution(std::vector<double>& d, const std::vector<uint8_t>& col) {
-    size_t n = col.size();
-    if (!n) return;
-    size_t runs = 1;
-    for (size_t i = 1; i < n; ++i) runs += col[i] != col[i - 1];
-    size_t start = 0;
-    for (size_t i = 1; i <= n; ++i)
-        if (i == n || col[i] != col[i - 1]) {
-            double w = 1.0 / (double(runs) * double(i - start));
-            for (size_t k = start; k < i; ++k) d[k] += w;
-            start = i;
-        }
-}
-
 void RowDistribution::reset(uint32_t rows) {
     rows_ = rows;
     runStart_.clear();
@@ -131,17 +117,18 @@ void completeBamc(uint32_t rows, uint32_t /*cols*/, const std::vector<uint8_t>& 
     const bool keepMask = !v.mask.empty();
     const uint32_t W = v.wordsPerColumn();
     const uint64_t lastMask = rows % 64 ? (uint64_t(1) << (rows % 64)) - 1 : ~uint64_t(0);
+    // A group's basis Q: its fully sampled columns, whose bits are those v.bits holds for them.
     struct Group {
-        std::vector<std::vector<uint64_t>> basis;  // fully sampled columns, bit-packed like v.bits
-        std::vector<uint32_t> basisColumn;         // the column each came from
-        // The basis transposed: row i's bit of basis column b at rowBits[i * words + b / 64],
-        // so that a column is matched against the whole basis a word at a time.
+        std::vector<uint32_t> basisColumn;  // the column each basis column is
+        // Q transposed: row i's bit of basis column b at rowBits[i * words + b / 64], so that a
+        // column is matched against the whole basis a word at a time.
         std::vector<uint64_t> rowBits;
         uint32_t words = 0;
-        RowDistribution d;                         // Algorithm 3's row distribution
-        void add(const uint64_t* bits, uint32_t W, uint32_t rows, uint32_t column) {
-            uint32_t b = uint32_t(basis.size());
-            basis.emplace_back(bits, bits + W);
+        RowDistribution d;  // Algorithm 3's row distribution
+        uint32_t size() const { return uint32_t(basisColumn.size()); }
+        uint8_t bit(uint32_t b, uint32_t i) const { return uint8_t((rowBits[size_t(i) * words + b / 64] >> (b % 64)) & 1u); }
+        void add(const std::vector<uint8_t>& col, uint32_t column) {
+            const uint32_t b = size(), rows = uint32_t(col.size());
             basisColumn.push_back(column);
             if (b / 64 >= words) {  // one more word per row
                 std::vector<uint64_t> grown(size_t(rows) * (words + 1), 0);
@@ -150,8 +137,7 @@ void completeBamc(uint32_t rows, uint32_t /*cols*/, const std::vector<uint8_t>& 
                 rowBits.swap(grown);
                 ++words;
             }
-            for (uint32_t i = 0; i < rows; ++i)
-                rowBits[size_t(i) * words + b / 64] |= ((bits[i / 64] >> (i % 64)) & 1u) << (b % 64);
+            for (uint32_t i = 0; i < rows; ++i) rowBits[size_t(i) * words + b / 64] |= uint64_t(col[i]) << (b % 64);
         }
     };
     std::vector<Group> gs(8);
@@ -161,7 +147,6 @@ void completeBamc(uint32_t rows, uint32_t /*cols*/, const std::vector<uint8_t>& 
     std::vector<uint32_t> omega, pi, rest;
     std::vector<uint8_t> sampled;
     std::vector<std::pair<uint32_t, uint8_t>> matches;  // (basis index, complemented)
-    auto bit = [](const std::vector<uint64_t>& q, uint32_t i) { return uint8_t((q[i / 64] >> (i % 64)) & 1u); };
 
     auto markTraced = [&](uint32_t j, uint32_t i) {
         if (keepMask) v.mask[size_t(j) * W + i / 64] |= uint64_t(1) << (i % 64);
@@ -184,7 +169,7 @@ void completeBamc(uint32_t rows, uint32_t /*cols*/, const std::vector<uint8_t>& 
         if (g.d.rows() != rows) g.d.reset(rows);
         ++stamp;
         uint64_t* out = v.bits.data() + size_t(j) * W;
-        if (!g.basis.empty()) {
+        if (g.size() > 0) {
             uint32_t k = std::min<uint32_t>(rows, uint32_t(std::ceil(double(alpha) * rows)));
             if (o.importance) g.d.draw(k, rng, traced, stamp, omega);
             else sampleUniform(rows, 0, k, rng, traced, stamp, omega);
@@ -205,7 +190,7 @@ void completeBamc(uint32_t rows, uint32_t /*cols*/, const std::vector<uint8_t>& 
             // Boolean match (sec. 4.5.1): a basis column, or its complement, equal on the sampled
             // rows; 64 basis columns at a time, in basis order.
             matches.clear();
-            const uint32_t nb = uint32_t(g.basis.size());
+            const uint32_t nb = g.size();
             for (uint32_t w = 0; w < g.words; ++w) {
                 uint64_t same = nb - w * 64 >= 64 ? ~uint64_t(0) : (uint64_t(1) << (nb - w * 64)) - 1, comp = same;
                 for (size_t t = 0; t < ns && (same | comp); ++t) {
@@ -234,14 +219,15 @@ void completeBamc(uint32_t rows, uint32_t /*cols*/, const std::vector<uint8_t>& 
                 } else if (matches.size() > 1) {
                     pick = rng.below(uint32_t(matches.size()));
                 }
-                const std::vector<uint64_t>& q = g.basis[matches[pick].first];
+                const uint32_t b = matches[pick].first;
                 const bool complement = matches[pick].second;
                 // Verification (Algorithm 4) on the rows traced after the sampled ones.
                 v.stats.raysVerification += nv;
                 bool ok = true;
-                for (size_t t = ns; t < omega.size(); ++t) ok &= uint8_t(bit(q, omega[t]) ^ complement) == sampled[t];
+                for (size_t t = ns; t < omega.size(); ++t) ok &= uint8_t(g.bit(b, omega[t]) ^ complement) == sampled[t];
                 if (ok) {
                     // The match agrees with every traced entry: the column is the basis column (or its complement).
+                    const uint64_t* q = v.bits.data() + size_t(g.basisColumn[b]) * W;
                     for (uint32_t w = 0; w < W; ++w) out[w] = complement ? ~q[w] : q[w];
                     out[W - 1] &= lastMask;
                     v.stats.matches++;
@@ -258,7 +244,7 @@ void completeBamc(uint32_t rows, uint32_t /*cols*/, const std::vector<uint8_t>& 
         v.stats.columnsFull++;
         std::fill(out, out + W, 0);
         for (uint32_t i = 0; i < rows; ++i) out[i / 64] |= uint64_t(col[i]) << (i % 64);
-        g.add(out, W, rows, j);
+        g.add(col, j);
         if (o.importance) g.d.addColumn(col);
     }
     v.stats.finalAlpha = alpha;

@@ -58,9 +58,4 @@ private:
     std::vector<uint32_t> componentRuns_ = {0};   // column c's runs: [componentRuns_[c], componentRuns_[c + 1])
 };
 
-// Algorithm 3 written out: adds to d the run-based weights of a fully sampled column (runs of equal
-// consecutive values each get total weight 1/runs, spread evenly over their rows). The explicit
-// form RowDistribution is checked against (tests/unit/bamc_test.cpp).
-void updateRowDistribution(std::vector<double>& d, const std::vector<uint8_t>& column);
-
 }  // namespace amc

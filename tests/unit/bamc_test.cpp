@@ -23,6 +23,23 @@ using namespace amc;
 
 namespace {
 
+// Algorithm 3 (eq. 5-6) written out, the explicit form RowDistribution must hold: adds to d the
+// weights of a fully sampled column, each run of equal consecutive values getting a total weight
+// of 1/runs spread evenly over its rows.
+void updateRowDistribution(std::vector<double>& d, const std::vector<uint8_t>& col) {
+    size_t n = col.size();
+    if (!n) return;
+    size_t runs = 1;
+    for (size_t i = 1; i < n; ++i) runs += col[i] != col[i - 1];
+    size_t start = 0;
+    for (size_t i = 1; i <= n; ++i)
+        if (i == n || col[i] != col[i - 1]) {
+            double w = 1.0 / (double(runs) * double(i - start));
+            for (size_t k = start; k < i; ++k) d[k] += w;
+            start = i;
+        }
+}
+
 using Matrix = std::vector<std::vector<uint8_t>>;  // [col][row]
 
 struct Result {
