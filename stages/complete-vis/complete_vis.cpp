@@ -117,7 +117,7 @@ SliceRays ColumnTracer::prepare(const Slice& slice) const {
 void ColumnTracer::trace(const SliceRays& sr, uint32_t node, const uint32_t* rows, size_t n, uint8_t* out) const {
     const uint64_t t0 = TraceClock::now();
     const AmcLightNode& rep = c_.nodes[node];
-    const bool oriented = rep.repKind == AMC_VPL_AREA || rep.repKind == AMC_VPL_SURFACE;
+    const bool oriented = orientedKind(rep.repKind);  // as pairShadowRay
     const float bx = rep.repPos[0], by = rep.repPos[1], bz = rep.repPos[2];  // b: the light end
     const float nbx = oriented ? rep.repNormal[0] : 0.0f, nby = oriented ? rep.repNormal[1] : 0.0f,
                 nbz = oriented ? rep.repNormal[2] : 0.0f;

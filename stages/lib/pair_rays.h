@@ -8,17 +8,13 @@
 
 namespace amc {
 
-inline bool orientedVpl(const AmcVpl& v) { return v.kind == AMC_VPL_AREA || v.kind == AMC_VPL_SURFACE; }
+// VPLs of these kinds lie on a surface: their end of a shadow ray is offset along their normal.
+inline bool orientedKind(uint32_t kind) { return kind == AMC_VPL_AREA || kind == AMC_VPL_SURFACE; }
+inline bool orientedVpl(const AmcVpl& v) { return orientedKind(v.kind); }
 
 // False when the segment is too short to hold an occluder (then it counts as visible).
 inline bool pairShadowRay(const Scene& s, const AmcReceiver& r, const AmcVpl& v, glm::vec3& org, glm::vec3& dir, float& tfar) {
     return s.shadowRay(load3(r.pos), load3(r.geomNormal), load3(v.pos), orientedVpl(v) ? load3(v.normal) : glm::vec3(0.0f), org, dir, tfar);
-}
-
-// The same toward a cluster's representative, from the copy of its geometry in the node.
-inline bool pairShadowRay(const Scene& s, const AmcReceiver& r, const AmcLightNode& n, glm::vec3& org, glm::vec3& dir, float& tfar) {
-    bool oriented = n.repKind == AMC_VPL_AREA || n.repKind == AMC_VPL_SURFACE;
-    return s.shadowRay(load3(r.pos), load3(r.geomNormal), load3(n.repPos), oriented ? load3(n.repNormal) : glm::vec3(0.0f), org, dir, tfar);
 }
 
 inline bool pairVisible(const Scene& s, const AmcReceiver& r, const AmcVpl& v) {

@@ -11,6 +11,7 @@
 #include "stages/combine/combine.h"
 #include "stages/complete-vis/complete_vis.h"
 #include "stages/lib/cli.h"
+#include "stages/lib/pair_rays.h"
 #include "stages/receivergen/receivergen.h"
 #include "stages/reference/reference.h"
 #include "stages/shade/opencl.h"
@@ -215,6 +216,33 @@ TEST(Cluster, ErrorThresholdCuts) {
             EXPECT_LT(nodeErrorBound(n, s, cone, c.vpls.clampDistance), 0.02 * est * (1 + 1e-9)) << "slice " << k << " node " << id;
         }
     }
+}
+
+// complete-vis sets its shadow rays up 16 at a time in its own vectorized loop: every entry of
+// full visibility must equal pairVisible toward the cluster's representative, the one-ray
+// Scene::shadowRay path the reference traces.
+TEST(CompleteVis, PacketRaysMatchTheSingleRayPath) {
+    Cornell c(5000, 48, 36, 1);
+    SliceFile slices = c.slices(300);
+    CutFile cuts = c.cuts(slices, 200);
+    CompleteVisOptions full;
+    full.method = VisMethod::Full;
+    uint64_t entries = 0, visible = 0;
+    completeVisibility(*c.scene, c.rcv, slices, cuts, full, [&](const SliceVisibility& v) {
+        const std::vector<uint32_t>& cut = cuts.cuts[v.slice];
+        for (uint32_t j = 0; j < v.cols; ++j) {
+            const AmcVpl& rep = c.vpls.vpls[cuts.nodes[cut[j]].representative];
+            for (uint32_t i = 0; i < v.rows; ++i) {
+                bool want = pairVisible(*c.scene, c.rcv.receivers[v.receivers[i]], rep);
+                ASSERT_EQ(v.get(i, j), want) << "slice " << v.slice << " row " << i << " column " << j;
+                ++entries;
+                visible += want;
+            }
+        }
+    });
+    EXPECT_GT(entries, 100000u);
+    EXPECT_GT(visible, entries / 4);  // both outcomes occur: the comparison is not vacuous
+    EXPECT_LT(visible, entries);
 }
 
 // The lanes kernel reads visibility row by row: the 64 x 64 block transpose of the file's
