@@ -75,7 +75,7 @@ int main(int argc, char** argv) {
         if (!host) {
             cl.reset(new amc::ClShader(device, amc::parseClKernel(kernel)));
             amc::detail("OpenCL device " + cl->device().deviceName + " (" + cl->device().platformName + "), kernel " +
-                        (vsl ? "shadeRows" : cl->pointKernelName()));
+                        cl->kernelName(vsl));
         }
         amc::SliceVisibility sv;
         std::vector<amc::SliceVisibility> batch;
@@ -111,7 +111,7 @@ int main(int argc, char** argv) {
                 std::vector<double> t = ks.launchSeconds;
                 std::sort(t.begin(), t.end());
                 fprintf(stderr, "shade: kernel %s on %s: %llu launches, %.3f s, %.1f M pair evaluations/s\n",
-                        vsl ? "shadeRows" : cl->pointKernelName(), cl->device().deviceName.c_str(), (unsigned long long)ks.launches,
+                        cl->kernelName(vsl), cl->device().deviceName.c_str(), (unsigned long long)ks.launches,
                         ks.seconds, double(ks.pairs) / std::max(ks.seconds, 1e-9) / 1e6);
                 if (!t.empty())
                     fprintf(stderr, "shade: launch time: min %.2f ms, median %.2f ms, max %.2f ms\n", 1e3 * t.front(),

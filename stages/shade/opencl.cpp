@@ -339,7 +339,7 @@ void ClShader::submit(const ReceiverFile& rcv, const VplFile& vpls, const CutFil
     }
     size_t local = 64, global = (rows.size() + local - 1) / local * local;
     check(clEnqueueNDRangeKernel(p_->queue, kern, 1, nullptr, &global, &local, 0, nullptr, &L.kernel),
-          lanes ? "launching shadeLanes" : "launching shadeRows");
+          (std::string("launching ") + kernelName(!vslRadius.empty())).c_str());
     L.out.resize(rows.size() * 3);
     check(clEnqueueReadBuffer(p_->queue, outBuf, CL_FALSE, 0, L.out.size() * 4, L.out.data(), 1, &L.kernel, &L.read),
           "reading the radiance");
@@ -348,7 +348,7 @@ void ClShader::submit(const ReceiverFile& rcv, const VplFile& vpls, const CutFil
     L.radiance = &radiance;
     L.rcv = &rcv;
     L.pairs = pairs;
-    L.name = lanes ? "shadeLanes" : "shadeRows";
+    L.name = kernelName(!vslRadius.empty());
     L.slices = batch.size();
     L.active = true;
 }
