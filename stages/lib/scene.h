@@ -119,7 +119,8 @@ public:
     bool visible(glm::vec3 a, glm::vec3 na, glm::vec3 b, glm::vec3 nb) const;
     bool occluded(glm::vec3 origin, glm::vec3 dir, float tmax) const;
     // The shadow ray of visible(): false when the segment is too short to be occluded.
-    // Inline: complete-vis sets up hundreds of millions of them.
+    // Inline: the reference sets up hundreds of millions of them (complete-vis sets up the same
+    // floats 16 at a time, tests/unit/cluster_test.cpp).
     bool shadowRay(glm::vec3 a, glm::vec3 na, glm::vec3 b, glm::vec3 nb, glm::vec3& org, glm::vec3& dir, float& tfar) const {
         glm::vec3 d = b - a;
         glm::vec3 oa = glm::dot(na, na) > 0 ? offset(a, na, d) : a;
