@@ -4,6 +4,7 @@
 #include <cerrno>
 #include <cmath>
 #include <cstring>
+#include <fcntl.h>
 #include <sys/stat.h>
 #include <unistd.h>
 
@@ -158,6 +159,7 @@ void ContainerWriter::release() {
 void ContainerWriter::put(const void* data, size_t size) {
     if (size && fwrite(data, 1, size, f_) != size)
         throw IoError(path_.empty() || path_ == "-" ? name_ : path_, std::string("write failed: ") + strerror(errno));
+    written_ += size;
 }
 
 void ContainerWriter::begin(const Header& h) {
@@ -201,6 +203,16 @@ void ContainerWriter::writeChunk(uint32_t tag, const void* data, size_t size) {
     ++chunks_;
     // Streams are flushed per chunk, so a downstream stage sees each slice as it completes.
     if (!owned_ && fflush(f_) != 0) throw IoError(name_, std::string("write failed: ") + strerror(errno));
+#ifdef __linux__
+    // A file's pages are sent to the disk as it grows, so that finish()'s fsync has little left
+    // to wait for (the write-back starts here and does not block).
+    constexpr uint64_t kWriteBackStep = uint64_t(32) << 20;
+    if (owned_ && written_ - flushed_ >= kWriteBackStep) {
+        if (fflush(f_) != 0) throw IoError(path_, std::string("write failed: ") + strerror(errno));
+        sync_file_range(fileno(f_), off64_t(flushed_), off64_t(written_ - flushed_), SYNC_FILE_RANGE_WRITE);
+        flushed_ = written_;
+    }
+#endif
 }
 
 void ContainerWriter::finish() {
@@ -333,7 +345,9 @@ void ContainerReader::begin(std::optional<Kind> expected) {
     st.add(mh);
 }
 
-bool ContainerReader::next(Chunk& c) {
+bool ContainerReader::next(Chunk& c) { return next(c, nullptr); }
+
+bool ContainerReader::next(Chunk& c, const std::function<void*(uint32_t tag, uint64_t size)>& place) {
     if (done_) return false;
     uint64_t start = offset_;
     uint32_t tag, reserved;
@@ -361,7 +375,11 @@ bool ContainerReader::next(Chunk& c) {
     c.tag = tag;
     c.index = chunks_;
     c.offset = offset_;
-    if (fileSize_ >= 0) {
+    void* dst = place ? place(tag, size) : nullptr;
+    if (dst) {
+        c.data.clear();
+        get(dst, size, "chunk payload");
+    } else if (fileSize_ >= 0) {
         c.data.resize(size);
         get(c.data.data(), size, "chunk payload");
     } else {
@@ -378,7 +396,7 @@ bool ContainerReader::next(Chunk& c) {
     }
     uint64_t stored;
     get(&stored, 8, "chunk checksum");
-    uint64_t h = XXH64(c.data.data(), size, kHashSeed + chunks_);
+    uint64_t h = XXH64(dst ? dst : c.data.data(), size, kHashSeed + chunks_);
     if (h != stored) fail(offset_ - 8, "checksum mismatch in chunk " + std::to_string(chunks_));
     Hasher(state_).add(h);
     ++chunks_;

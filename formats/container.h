@@ -4,6 +4,7 @@
 
 #include <cstdint>
 #include <cstdio>
+#include <functional>
 #include <memory>
 #include <optional>
 #include <stdexcept>
@@ -102,6 +103,7 @@ private:
     FILE* f_ = nullptr;
     bool owned_ = false, finished_ = false;
     uint64_t chunks_ = 0;
+    uint64_t written_ = 0, flushed_ = 0;  // bytes put, and bytes handed to the kernel for write-back
     void* state_ = nullptr;  // running XXH64 state over the structure hashes
 };
 
@@ -126,6 +128,12 @@ public:
     const Header& header() const { return header_; }
     // Next chunk, or false once the trailer has been read and verified.
     bool next(Chunk& chunk);
+    // The same, but place(tag, size) may name where the payload goes (then chunk.data stays
+    // empty and chunk.size() is not its size: use the size given to place); nullptr reads it into
+    // chunk.data. Lets a reader fill its records in place, with no copy.
+    bool next(Chunk& chunk, const std::function<void*(uint32_t tag, uint64_t size)>& place);
+    // Bytes left in the file after the current offset; -1 when unknown (a stream).
+    int64_t bytesLeft() const { return fileSize_ >= 0 ? fileSize_ - int64_t(offset_) : -1; }
     const std::string& name() const { return name_; }
     [[noreturn]] void fail(uint64_t offset, const std::string& problem) const;
     uint64_t offset() const { return offset_; }

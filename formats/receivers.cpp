@@ -1,3 +1,5 @@
+#include <array>
+
 #include "records.h"
 
 namespace amc {
@@ -56,17 +58,24 @@ ReceiverFile readReceivers(ContainerReader& r) {
     if (n != uint64_t(f.width) * f.height * f.spp)
         r.fail(40, "receiver count " + std::to_string(n) + " is not width x height x spp");
     uint64_t pixels = uint64_t(f.width) * f.height;
+    // The 32-bit words of a receiver that hold floats (all but flags, pixel and sample).
+    static const std::array<uint32_t, sizeof(AmcReceiver) / 4> floatWord = [] {
+        std::array<uint32_t, sizeof(AmcReceiver) / 4> m;
+        m.fill(1);
+        m[offsetof(AmcReceiver, flags) / 4] = m[offsetof(AmcReceiver, pixel) / 4] = m[offsetof(AmcReceiver, sample) / 4] = 0;
+        return m;
+    }();
     f.receivers = readRecords<AmcReceiver>(r, kReceiverChunk, n, "receivers", [&](const AmcReceiver& v, uint64_t at) {
         if (v.flags & ~AMC_RCV_BACKGROUND) r.fail(at + offsetof(AmcReceiver, flags), "unknown receiver flags");
         if (v.pixel >= pixels) r.fail(at + offsetof(AmcReceiver, pixel), "pixel index out of range");
         if (v.sample >= f.spp) r.fail(at + offsetof(AmcReceiver, sample), "sample index out of range");
-        const float* p = reinterpret_cast<const float*>(&v);
-        for (size_t i = 0; i < sizeof(AmcReceiver) / 4; ++i) {
-            size_t o = i * 4;
-            if (o == offsetof(AmcReceiver, flags) || o == offsetof(AmcReceiver, pixel) || o == offsetof(AmcReceiver, sample))
-                continue;
-            if (!std::isfinite(p[i])) r.fail(at + o, "receiver holds a non-finite number");
-        }
+        uint32_t w[sizeof(AmcReceiver) / 4];
+        memcpy(w, &v, sizeof w);
+        uint32_t bad = 0;  // any float word with an all-ones exponent (inf or NaN); no branch per word
+        for (size_t i = 0; i < floatWord.size(); ++i) bad |= uint32_t((w[i] & 0x7f800000u) == 0x7f800000u) & floatWord[i];
+        if (bad)
+            for (size_t i = 0; i < floatWord.size(); ++i)
+                if (floatWord[i] && (w[i] & 0x7f800000u) == 0x7f800000u) r.fail(at + i * 4, "receiver holds a non-finite number");
     });
     return f;
 }

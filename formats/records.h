@@ -24,26 +24,43 @@ template <class T> void writeRecords(ContainerWriter& w, uint32_t tag, const std
 }
 
 // Reads `count` records; `check` validates one record (given its file offset) and throws
-// through r.fail on a bad value.
+// through r.fail on a bad value. Well-formed chunks are read straight into the result (room for
+// all records is reserved up front, bounded by what the file can hold); any other chunk goes
+// through a buffer and gets its error below.
 template <class T, class Check>
 std::vector<T> readRecords(ContainerReader& r, uint32_t tag, uint64_t count, const char* what, Check check) {
     std::vector<T> v;
+    const int64_t left = r.bytesLeft();
+    v.reserve(size_t(std::min<uint64_t>(count, left >= 0 ? uint64_t(left) / sizeof(T) : uint64_t(kRecordsPerChunk) * 16)));
     Chunk c;
+    uint64_t placed = 0;  // records of the current chunk read in place
+    auto place = [&](uint32_t t, uint64_t size) -> void* {
+        placed = 0;
+        if (t != tag || size == 0 || size % sizeof(T) != 0) return nullptr;
+        uint64_t n = size / sizeof(T);
+        if (n > kRecordsPerChunk || v.size() + n > count) return nullptr;
+        placed = n;
+        v.resize(v.size() + size_t(n));
+        return v.data() + (v.size() - n);
+    };
     while (v.size() < count) {
         uint64_t at = r.offset();
-        if (!r.next(c))
+        size_t before = v.size();
+        if (!r.next(c, place))
             r.fail(at, "file holds " + std::to_string(v.size()) + " " + what + ", metadata says " + std::to_string(count));
-        if (c.tag != tag) r.fail(c.offset - 16, "unexpected chunk '" + fourccString(c.tag) + "' among the " + what);
-        if (c.data.size() % sizeof(T) != 0)
-            r.fail(c.offset - 8, "chunk size " + std::to_string(c.data.size()) + " is not a whole number of " + what);
-        size_t n = c.data.size() / sizeof(T);
-        if (n == 0 || n > kRecordsPerChunk || v.size() + n > count)
-            r.fail(c.offset - 8, "chunk of " + std::to_string(n) + " " + what + " does not fit the count " +
-                                     std::to_string(count));
-        size_t base = v.size();
-        v.resize(base + n);
-        memcpy(v.data() + base, c.data.data(), n * sizeof(T));
-        for (size_t i = 0; i < n; ++i) check(v[base + i], c.offset + i * sizeof(T));
+        size_t base = before;
+        if (placed == 0) {
+            if (c.tag != tag) r.fail(c.offset - 16, "unexpected chunk '" + fourccString(c.tag) + "' among the " + what);
+            if (c.data.size() % sizeof(T) != 0)
+                r.fail(c.offset - 8, "chunk size " + std::to_string(c.data.size()) + " is not a whole number of " + what);
+            size_t n = c.data.size() / sizeof(T);
+            if (n == 0 || n > kRecordsPerChunk || v.size() + n > count)
+                r.fail(c.offset - 8, "chunk of " + std::to_string(n) + " " + what + " does not fit the count " +
+                                         std::to_string(count));
+            v.resize(base + n);
+            memcpy(v.data() + base, c.data.data(), n * sizeof(T));
+        }
+        for (size_t i = base; i < v.size(); ++i) check(v[i], c.offset + (i - base) * sizeof(T));
     }
     expectEndOfFile(r);
     return v;

@@ -44,6 +44,7 @@ int main(int argc, char** argv) {
         amc::detail("parameters " + amc::completeVisParameters(o).dump());
         amc::SceneOptions so;
         so.requireCamera = false;
+        const auto t0 = std::chrono::steady_clock::now();
         auto rcvF = amc::inBackground([&] { return amc::readReceivers(rcvPath); });
         auto slcF = amc::inBackground([&] { return amc::readSlices(slcPath); });
         auto cutF = amc::inBackground([&] { return amc::readCuts(cutPath); });
@@ -56,6 +57,7 @@ int main(int argc, char** argv) {
         amc::requireSameId(slices.info.id, slcPath, cuts.slicesId, cutPath, "its slices", "cluster on these slices");
         if (cuts.cuts.size() != slices.slices.size())
             throw amc::IoError(cutPath, "holds " + std::to_string(cuts.cuts.size()) + " cuts for " + std::to_string(slices.slices.size()) + " slices");
+        amc::detail("scene and inputs read in " + std::to_string(amc::secondsSince(t0)) + " s");
         amc::VisibilityInfo info = amc::visibilityInfo(rcv, cuts, *s, o);
         amc::VisibilityWriter w(output, info);
         uint64_t rays = 0, entries = 0;
@@ -65,7 +67,9 @@ int main(int argc, char** argv) {
             rays += v.stats.rays();
             entries += uint64_t(v.rows) * v.cols;
         }, &timing);
+        const auto t1 = std::chrono::steady_clock::now();
         w.finish();
+        amc::detail("output finished in " + std::to_string(amc::secondsSince(t1)) + " s");
         amc::note(std::to_string(rays) + " rays for " + std::to_string(entries) + " entries (" +
                   std::to_string(entries ? 100.0 * double(rays) / double(entries) : 0.0) + " %)");
         amc::detail("time in slices " + std::to_string(timing.sliceSeconds) + " s (thread time), of which ray tracing " +

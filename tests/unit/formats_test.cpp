@@ -497,6 +497,55 @@ TEST(Formats, NonFiniteAndOutOfRangeValuesAreRefused) {
     EXPECT_THROW(readReceivers(d.path("oor.rcv")), FormatError);
 }
 
+// Receivers are read in place and checked a word at a time: every float word of a record is
+// checked, the error names that word's offset, and the integer words are not taken for floats.
+TEST(Formats, ReceiverNonFiniteWordIsFoundAtItsOffset) {
+    TempDir d;
+    const size_t words = sizeof(AmcReceiver) / 4;
+    auto offsetOf = [](const std::string& msg) {
+        size_t at = msg.find("offset ");
+        return at == std::string::npos ? int64_t(-1) : int64_t(std::stoll(msg.substr(at + 7)));
+    };
+    ReceiverFile big = sampleReceivers();
+    big.width = 300;
+    big.height = 300;  // 180000 receivers: three chunks, the last one partial
+    big.receivers.resize(size_t(big.width) * big.height * big.spp);
+    std::mt19937 rng(5);
+    for (size_t i = 0; i < big.receivers.size(); ++i) {
+        fillRandom(big.receivers[i], rng);
+        big.receivers[i].flags = 0;
+        big.receivers[i].pixel = uint32_t(i / 2);
+        big.receivers[i].sample = uint32_t(i % 2);
+    }
+    writeReceivers(d.path("big.rcv"), big);
+    compare(big, readReceivers(d.path("big.rcv")));
+    int64_t first = -1;
+    const size_t k = 150001;  // a record of the third chunk
+    for (size_t w = 0; w < words; ++w) {
+        size_t o = w * 4;
+        if (o == offsetof(AmcReceiver, flags) || o == offsetof(AmcReceiver, pixel) || o == offsetof(AmcReceiver, sample)) continue;
+        ReceiverFile bad = big;
+        float x = w % 2 ? std::numeric_limits<float>::infinity() : -std::numeric_limits<float>::quiet_NaN();
+        memcpy(reinterpret_cast<char*>(&bad.receivers[k]) + o, &x, 4);
+        writeReceivers(d.path("bad.rcv"), bad);
+        try {
+            readReceivers(d.path("bad.rcv"));
+            ADD_FAILURE() << "word " << w << " not checked";
+        } catch (const FormatError& e) {
+            std::string msg = e.what();
+            EXPECT_NE(msg.find("non-finite"), std::string::npos) << msg;
+            if (first < 0) first = offsetOf(msg) - int64_t(o);
+            EXPECT_EQ(offsetOf(msg), first + int64_t(o)) << "word " << w << ": " << msg;
+        }
+    }
+    // Largest finite floats pass.
+    ReceiverFile edge = sampleReceivers();
+    edge.receivers[1].pos[0] = std::numeric_limits<float>::max();
+    edge.receivers[1].pad2[3] = -std::numeric_limits<float>::max();
+    writeReceivers(d.path("edge.rcv"), edge);
+    compare(edge, readReceivers(d.path("edge.rcv")));
+}
+
 TEST(Formats, CountsThatDoNotFitTheSizeAreRefused) {
     TempDir d;
     VplFile v = sampleVpls(3);
