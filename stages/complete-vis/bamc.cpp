@@ -151,17 +151,22 @@ void completeBamc(uint32_t rows, uint32_t /*cols*/, const std::vector<uint8_t>& 
     auto markTraced = [&](uint32_t j, uint32_t i) {
         if (keepMask) v.mask[size_t(j) * W + i / 64] |= uint64_t(1) << (i % 64);
     };
-    // Traces every row of column j not yet traced, completing col; returns the rays.
+    // Traces every row of column j not yet traced, completing col; returns the rays. Every
+    // entry of the column is traced afterwards.
+    rest.resize(rows);
     auto fullySample = [&](uint32_t j) {
-        rest.clear();
-        for (uint32_t i = 0; i < rows; ++i)
-            if (traced[i] != stamp) rest.push_back(i);
-        oracle(j, rest.data(), rest.size(), buf.data());
-        for (size_t k = 0; k < rest.size(); ++k) {
-            col[rest[k]] = buf[k];
-            markTraced(j, rest[k]);
+        size_t n = 0;
+        for (uint32_t i = 0; i < rows; ++i) {  // no branch per row
+            rest[n] = i;
+            n += traced[i] != stamp;
         }
-        return uint64_t(rest.size());
+        oracle(j, rest.data(), n, buf.data());
+        for (size_t k = 0; k < n; ++k) col[rest[k]] = buf[k];
+        if (keepMask) {
+            std::fill(v.mask.begin() + ptrdiff_t(size_t(j) * W), v.mask.begin() + ptrdiff_t(size_t(j) * W + W), ~uint64_t(0));
+            v.mask[size_t(j) * W + W - 1] = lastMask;
+        }
+        return uint64_t(n);
     };
 
     for (uint32_t j : order) {
@@ -242,8 +247,12 @@ void completeBamc(uint32_t rows, uint32_t /*cols*/, const std::vector<uint8_t>& 
         // (traced entries keep their traced values), add it to the basis and to d.
         v.stats.raysFull += fullySample(j);
         v.stats.columnsFull++;
-        std::fill(out, out + W, 0);
-        for (uint32_t i = 0; i < rows; ++i) out[i / 64] |= uint64_t(col[i]) << (i % 64);
+        for (uint32_t w = 0; w < W; ++w) {  // 64 rows to a word, built in a register
+            const uint32_t i0 = w * 64, n = std::min<uint32_t>(64, rows - i0);
+            uint64_t word = 0;
+            for (uint32_t b = 0; b < n; ++b) word |= uint64_t(col[i0 + b] & 1u) << b;
+            out[w] = word;
+        }
         g.add(col, j);
         if (o.importance) g.d.addColumn(col);
     }

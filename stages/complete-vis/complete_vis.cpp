@@ -65,12 +65,6 @@ double TraceClock::seconds(uint64_t ticks) const {
 
 namespace {
 
-struct PacketLight {
-    float bx, by, bz, nbx, nby, nbz;
-    bool hasNb;
-    float eps;
-};
-
 // Scene::shadowRay for 16 receivers (a, na) toward one light (b, nb), lane by lane and operation
 // for operation (glm's dot is (x + y) + z), into Embree's packet layout; lanes from m on, and
 // segments too short to hold an occluder, are left out (valid 0). A loop the compiler vectorizes:
@@ -80,8 +74,8 @@ struct PacketLight {
 __attribute__((target_clones("arch=x86-64-v4", "arch=x86-64-v3", "default")))
 #endif
 void setupPacket(const float* ax, const float* ay, const float* az, const float* nx, const float* ny, const float* nz,
-                 const PacketLight& l, size_t m, Scene::RayPacket16& p, int* valid) {
-    const float bx = l.bx, by = l.by, bz = l.bz, nbx = l.nbx, nby = l.nby, nbz = l.nbz, eps = l.eps;
+                 const SliceRays::Light& l, size_t m, Scene::RayPacket16& p, int* valid) {
+    const float bx = l.b[0], by = l.b[1], bz = l.b[2], nbx = l.nb[0], nby = l.nb[1], nbz = l.nb[2], eps = l.eps;
     const bool hasNb = l.hasNb;
     for (size_t k = 0; k < 16; ++k) {
         float dx = bx - ax[k], dy = by - ay[k], dz = bz - az[k];
@@ -104,24 +98,28 @@ void setupPacket(const float* ax, const float* ay, const float* az, const float*
 
 }  // namespace
 
-SliceRays ColumnTracer::prepare(const Slice& slice) const {
+SliceRays ColumnTracer::prepare(const Slice& slice, const std::vector<uint32_t>& cut) const {
     SliceRays s;
     s.rows.resize(slice.receivers.size());
     for (size_t i = 0; i < s.rows.size(); ++i) {
         const AmcReceiver& r = r_.receivers[slice.receivers[i]];
         s.rows[i] = {{r.pos[0], r.pos[1], r.pos[2]}, {r.geomNormal[0], r.geomNormal[1], r.geomNormal[2]}};
     }
+    s.lights.resize(cut.size());
+    for (size_t j = 0; j < cut.size(); ++j) {
+        const AmcLightNode& rep = c_.nodes[cut[j]];
+        const bool oriented = orientedKind(rep.repKind);  // as pairShadowRay
+        SliceRays::Light& l = s.lights[j];
+        for (int c = 0; c < 3; ++c) l.b[c] = rep.repPos[c], l.nb[c] = oriented ? rep.repNormal[c] : 0.0f;
+        l.hasNb = (l.nb[0] * l.nb[0] + l.nb[1] * l.nb[1]) + l.nb[2] * l.nb[2] > 0;
+        l.eps = s_.rayEpsilon;
+    }
     return s;
 }
 
-void ColumnTracer::trace(const SliceRays& sr, uint32_t node, const uint32_t* rows, size_t n, uint8_t* out) const {
+void ColumnTracer::trace(const SliceRays& sr, uint32_t column, const uint32_t* rows, size_t n, uint8_t* out) const {
     const uint64_t t0 = TraceClock::now();
-    const AmcLightNode& rep = c_.nodes[node];
-    const bool oriented = orientedKind(rep.repKind);  // as pairShadowRay
-    const float bx = rep.repPos[0], by = rep.repPos[1], bz = rep.repPos[2];  // b: the light end
-    const float nbx = oriented ? rep.repNormal[0] : 0.0f, nby = oriented ? rep.repNormal[1] : 0.0f,
-                nbz = oriented ? rep.repNormal[2] : 0.0f;
-    const PacketLight light = {bx, by, bz, nbx, nby, nbz, (nbx * nbx + nby * nby) + nbz * nbz > 0, s_.rayEpsilon};
+    const SliceRays::Light& light = sr.lights[column];
     alignas(64) Scene::RayPacket16 p;
     alignas(64) int valid[16];
     for (int k = 0; k < 16; ++k) p.tnear[k] = 0.0f, p.time[k] = 0.0f, p.mask[k] = 0xffffffffu, p.id[k] = 0, p.flags[k] = 0;
@@ -150,9 +148,9 @@ SliceVisibility fullSlice(const ColumnTracer& tracer, const Slice& slice, const 
     std::vector<uint32_t> rows(v.rows);
     for (uint32_t i = 0; i < v.rows; ++i) rows[i] = i;
     std::vector<uint8_t> bits(v.rows);
-    const SliceRays rays = tracer.prepare(slice);
+    const SliceRays rays = tracer.prepare(slice, cut);
     for (uint32_t j = 0; j < v.cols; ++j) {
-        tracer.trace(rays, cut[j], rows.data(), rows.size(), bits.data());
+        tracer.trace(rays, j, rows.data(), rows.size(), bits.data());
         for (uint32_t i = 0; i < v.rows; ++i) v.set(i, j, bits[i]);
     }
     tracer.finish(rays);
@@ -173,30 +171,27 @@ SliceVisibility bamcSlice(const ColumnTracer& tracer, const CutFile& cuts, const
     v.slice = index;
     v.resize(uint32_t(slice.receivers.size()), uint32_t(cut.size()), o.keepMask);
     v.receivers = slice.receivers;
+    const SliceRays rays = tracer.prepare(slice, cut);
+    ColumnOracle oracle = [&](uint32_t j, const uint32_t* rows, size_t n, uint8_t* out) { tracer.trace(rays, j, rows, n, out); };
     // Columns grouped by the octant of the direction from the slice centroid to the
     // representative; brightest first.
     std::vector<uint8_t> groups(v.cols);
     std::vector<uint32_t> order(v.cols);
-    for (uint32_t j = 0; j < v.cols; ++j) {
-        const AmcLightNode& n = cuts.nodes[cut[j]];
-        uint8_t g = 0;
-        for (int c = 0; c < 3; ++c) g |= uint8_t(n.repPos[c] - slice.centroid[c] > 0 ? 1 << c : 0);
-        groups[j] = g;
-        order[j] = j;
-    }
-    std::vector<double> bright(v.cols);
-    for (uint32_t j = 0; j < v.cols; ++j) {
-        const float* I = cuts.nodes[cut[j]].intensity;
-        bright[j] = double(I[0]) + I[1] + I[2];
-    }
-    std::sort(order.begin(), order.end(), [&](uint32_t a, uint32_t b) {
-        return bright[a] > bright[b] || (bright[a] == bright[b] && a < b);
-    });
-    const SliceRays rays = tracer.prepare(slice);
-    ColumnOracle oracle = [&](uint32_t j, const uint32_t* rows, size_t n, uint8_t* out) { tracer.trace(rays, cut[j], rows, n, out); };
     std::vector<std::array<float, 3>> positions(v.cols);
-    for (uint32_t j = 0; j < v.cols; ++j)
-        for (int c = 0; c < 3; ++c) positions[j][c] = cuts.nodes[cut[j]].repPos[c];
+    std::vector<std::pair<double, uint32_t>> bright(v.cols);  // (brightness, column), sorted in place
+    for (uint32_t j = 0; j < v.cols; ++j) {
+        const float* p = rays.lights[j].b;  // the representative's position
+        uint8_t g = 0;
+        for (int c = 0; c < 3; ++c) g |= uint8_t(p[c] - slice.centroid[c] > 0 ? 1 << c : 0);
+        groups[j] = g;
+        positions[j] = {p[0], p[1], p[2]};
+        const float* I = cuts.nodes[cut[j]].intensity;
+        bright[j] = {double(I[0]) + I[1] + I[2], j};
+    }
+    std::sort(bright.begin(), bright.end(), [](const std::pair<double, uint32_t>& a, const std::pair<double, uint32_t>& b) {
+        return a.first > b.first || (a.first == b.first && a.second < b.second);
+    });
+    for (uint32_t j = 0; j < v.cols; ++j) order[j] = bright[j].second;
     if (o.method == VisMethod::Amc) completeAmc(v.rows, groups, order, o.bamc.alpha, o.seed, index, oracle, v);
     else if (o.method == VisMethod::Gauss) completeGauss(v.rows, groups, order, o.bamc.alpha, o.seed, index, oracle, v);
     else completeBamc(v.rows, v.cols, groups, order, o.bamc, o.seed, index, oracle, v, positions);

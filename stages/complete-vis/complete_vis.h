@@ -24,13 +24,20 @@ Json completeVisParameters(const CompleteVisOptions& o);
 bool parseMethod(const std::string& name, VisMethod* out);
 const char* methodName(VisMethod m);
 
-// A slice's receivers as the tracer reads them: position and geometric normal per row, side by
-// side (built once per slice).
+// A slice as the tracer reads it (built once per slice): its receivers' positions and geometric
+// normals, row by row, and the light end of each column's rays (the representative of each
+// cluster of the cut: position, the normal its rays are offset along, the offset).
 struct SliceRays {
     struct Row {
         float p[3], n[3];
     };
+    struct Light {
+        float b[3], nb[3];
+        bool hasNb;
+        float eps;
+    };
     std::vector<Row> rows;
+    std::vector<Light> lights;
     mutable uint64_t ticks = 0;  // time in ColumnTracer::trace for this slice (TraceClock ticks)
 };
 
@@ -48,14 +55,15 @@ private:
 };
 
 // Traces V_ij for the given rows of one column: receiver rows[k] of the slice toward the
-// representative of cluster `node`. out[k] = 1 when visible. The rays are the ones
+// representative of the column's cluster. out[k] = 1 when visible. The rays are the ones
 // Scene::shadowRay makes (the same floats, so every stage agrees on visibility bit for bit),
 // set up 16 at a time straight into Embree's packet layout.
 class ColumnTracer {
 public:
     ColumnTracer(const Scene& s, const ReceiverFile& r, const CutFile& c) : s_(s), r_(r), c_(c) {}
-    SliceRays prepare(const Slice& slice) const;
-    void trace(const SliceRays& slice, uint32_t node, const uint32_t* rows, size_t n, uint8_t* out) const;
+    SliceRays prepare(const Slice& slice, const std::vector<uint32_t>& cut) const;
+    // column: the index in the slice's cut.
+    void trace(const SliceRays& slice, uint32_t column, const uint32_t* rows, size_t n, uint8_t* out) const;
     // Adds a finished slice's trace time to the total (once per slice: no shared counter per call).
     void finish(const SliceRays& slice) const { ticks_ += slice.ticks; }
     double traceSeconds() const { return clock_.seconds(ticks_.load()); }  // summed over threads
