@@ -1,6 +1,7 @@
 #include "complete_vis.h"
 
 #include <chrono>
+#include <cstring>
 #include <condition_variable>
 #include <map>
 #include <mutex>
@@ -133,7 +134,9 @@ void ColumnTracer::trace(const SliceRays& sr, uint32_t column, const uint32_t* r
         }
         setupPacket(ax, ay, az, nx, ny, nz, light, m, p, valid);
         s_.occluded16(valid, p);
-        for (size_t k = 0; k < m; ++k) out[base + k] = valid[k] && p.tfar[k] < 0.0f ? 0 : 1;
+        uint8_t vis[16];  // all 16 lanes (a loop the compiler vectorizes), then the m in use
+        for (size_t k = 0; k < 16; ++k) vis[k] = valid[k] != 0 && p.tfar[k] < 0.0f ? 0 : 1;
+        memcpy(out + base, vis, m);
     }
     sr.ticks += TraceClock::now() - t0;
 }
