@@ -168,6 +168,32 @@ SliceVisibility fullSlice(const ColumnTracer& tracer, const Slice& slice, const 
     return v;
 }
 
+}  // namespace
+
+ColumnOrder columnOrder(const CutFile& cuts, const Slice& slice, const std::vector<uint32_t>& cut) {
+    ColumnOrder c;
+    const size_t n = cut.size();
+    c.groups.resize(n);
+    c.order.resize(n);
+    c.positions.resize(n);
+    std::vector<std::pair<double, uint32_t>> bright(n);  // (brightness, column), sorted in place
+    for (uint32_t j = 0; j < n; ++j) {
+        const AmcLightNode& node = cuts.nodes[cut[j]];
+        uint8_t g = 0;
+        for (int k = 0; k < 3; ++k) g |= uint8_t(node.repPos[k] - slice.centroid[k] > 0 ? 1 << k : 0);
+        c.groups[j] = g;
+        c.positions[j] = {node.repPos[0], node.repPos[1], node.repPos[2]};
+        bright[j] = {double(node.intensity[0]) + node.intensity[1] + node.intensity[2], j};
+    }
+    std::sort(bright.begin(), bright.end(), [](const std::pair<double, uint32_t>& a, const std::pair<double, uint32_t>& b) {
+        return a.first > b.first || (a.first == b.first && a.second < b.second);
+    });
+    for (uint32_t j = 0; j < n; ++j) c.order[j] = bright[j].second;
+    return c;
+}
+
+namespace {
+
 SliceVisibility bamcSlice(const ColumnTracer& tracer, const CutFile& cuts, const Slice& slice, const std::vector<uint32_t>& cut,
                           uint32_t index, const CompleteVisOptions& o) {
     SliceVisibility v;
@@ -176,25 +202,10 @@ SliceVisibility bamcSlice(const ColumnTracer& tracer, const CutFile& cuts, const
     v.receivers = slice.receivers;
     const SliceRays rays = tracer.prepare(slice, cut);
     ColumnOracle oracle = [&](uint32_t j, const uint32_t* rows, size_t n, uint8_t* out) { tracer.trace(rays, j, rows, n, out); };
-    // Columns grouped by the octant of the direction from the slice centroid to the
-    // representative; brightest first.
-    std::vector<uint8_t> groups(v.cols);
-    std::vector<uint32_t> order(v.cols);
-    std::vector<std::array<float, 3>> positions(v.cols);
-    std::vector<std::pair<double, uint32_t>> bright(v.cols);  // (brightness, column), sorted in place
-    for (uint32_t j = 0; j < v.cols; ++j) {
-        const float* p = rays.lights[j].b;  // the representative's position
-        uint8_t g = 0;
-        for (int c = 0; c < 3; ++c) g |= uint8_t(p[c] - slice.centroid[c] > 0 ? 1 << c : 0);
-        groups[j] = g;
-        positions[j] = {p[0], p[1], p[2]};
-        const float* I = cuts.nodes[cut[j]].intensity;
-        bright[j] = {double(I[0]) + I[1] + I[2], j};
-    }
-    std::sort(bright.begin(), bright.end(), [](const std::pair<double, uint32_t>& a, const std::pair<double, uint32_t>& b) {
-        return a.first > b.first || (a.first == b.first && a.second < b.second);
-    });
-    for (uint32_t j = 0; j < v.cols; ++j) order[j] = bright[j].second;
+    const ColumnOrder c = columnOrder(cuts, slice, cut);
+    const std::vector<uint8_t>& groups = c.groups;
+    const std::vector<uint32_t>& order = c.order;
+    const std::vector<std::array<float, 3>>& positions = c.positions;
     if (o.method == VisMethod::Amc) completeAmc(v.rows, groups, order, o.bamc.alpha, o.seed, index, oracle, v);
     else if (o.method == VisMethod::Gauss) completeGauss(v.rows, groups, order, o.bamc.alpha, o.seed, index, oracle, v);
     else completeBamc(v.rows, v.cols, groups, order, o.bamc, o.seed, index, oracle, v, positions);

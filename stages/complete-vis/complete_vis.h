@@ -81,6 +81,16 @@ struct VisTiming {
     double traceSeconds = 0, sliceSeconds = 0;
 };
 
+// bamc's view of a slice's columns: each column's group (the octant of the direction from the
+// slice centroid to its representative), the columns brightest first (ties by index), and each
+// column's representative position.
+struct ColumnOrder {
+    std::vector<uint8_t> groups;
+    std::vector<uint32_t> order;
+    std::vector<std::array<float, 3>> positions;
+};
+ColumnOrder columnOrder(const CutFile& cuts, const Slice& slice, const std::vector<uint32_t>& cut);
+
 // Computes every slice (in parallel) and hands each to sink in slice order as soon as it and
 // all before it are done, so a writer can stream them.
 void completeVisibility(const Scene& scene, const ReceiverFile& rcv, const SliceFile& slices,

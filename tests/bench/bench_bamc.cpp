@@ -1,0 +1,64 @@
+// bench_bamc: the time bamc spends outside ray tracing, alone. Completes slices of a real
+// visibility matrix (a `complete-vis --method full` file) with the matrix itself as the oracle,
+// so that no ray is traced: what is left is drawing rows, matching, verification and the
+// full-column bookkeeping. Single-threaded, each slice several times, the fastest kept.
+//   bench_bamc SLICES CUTS FULL.VIS [SLICE_COUNT=200] [REPEATS=5]
+// Prints ns per column and checks that every run of a slice gives the same matrix.
+#include <algorithm>
+#include <chrono>
+#include <cstdio>
+#include <string>
+
+#include "formats/files.h"
+#include "stages/complete-vis/bamc.h"
+#include "stages/complete-vis/complete_vis.h"
+#include "stages/lib/cli.h"
+
+using namespace amc;
+using Clock = std::chrono::steady_clock;
+
+int main(int argc, char** argv) {
+    if (argc < 4) {
+        fprintf(stderr, "usage: bench_bamc SLICES CUTS FULL.VIS [SLICE_COUNT] [REPEATS]\n");
+        return 2;
+    }
+    const size_t count = argc > 4 ? std::stoul(argv[4]) : 200;
+    const int repeats = argc > 5 ? std::stoi(argv[5]) : 5;
+    SliceFile slices = readSlices(argv[1]);
+    CutFile cuts = readCuts(argv[2]);
+    VisibilityReader full(argv[3]);
+    double best = 0;
+    uint64_t columns = 0, rays = 0, entries = 0;
+    SliceVisibility truth;
+    for (size_t k = 0; k < count && full.next(truth); ++k) {
+        const Slice& slice = slices.slices.at(truth.slice);
+        const std::vector<uint32_t>& cut = cuts.cuts.at(truth.slice);
+        ColumnOracle oracle = [&](uint32_t j, const uint32_t* rows, size_t n, uint8_t* out) {
+            for (size_t q = 0; q < n; ++q) out[q] = truth.get(rows[q], j);
+        };
+        double fastest = 1e30;
+        std::vector<uint64_t> first;
+        for (int r = 0; r < repeats; ++r) {
+            auto t0 = Clock::now();
+            const ColumnOrder c = columnOrder(cuts, slice, cut);
+            SliceVisibility v;
+            v.resize(truth.rows, truth.cols, false);
+            completeBamc(v.rows, v.cols, c.groups, c.order, BamcOptions{}, 1, truth.slice, oracle, v, c.positions);
+            fastest = std::min(fastest, std::chrono::duration<double>(Clock::now() - t0).count());
+            if (r == 0) {
+                first = v.bits;
+                rays += v.stats.rays();
+            } else if (v.bits != first) {
+                fprintf(stderr, "bench_bamc: slice %u completed differently on run %d\n", truth.slice, r + 1);
+                return 1;
+            }
+        }
+        best += fastest;
+        columns += truth.cols;
+        entries += uint64_t(truth.rows) * truth.cols;
+    }
+    printf("%llu columns of %zu slices: %.1f ns per column outside ray tracing (%.3f s), %.2f %% of the entries traced\n",
+           (unsigned long long)columns, count, columns ? 1e9 * best / double(columns) : 0.0, best,
+           entries ? 100.0 * double(rays) / double(entries) : 0.0);
+    return 0;
+}
