@@ -152,7 +152,7 @@ bench-cluster: deps
 	$(BIN)/bench_cluster bench/cluster.md
 
 bench-vis: deps
-	$(MAKE) --no-print-directory all
+	$(MAKE) --no-print-directory all $(BIN)/bench_bamc
 	pipelines/bench-vis $(BIN)
 
 bench-shade: deps

@@ -3,7 +3,8 @@
 // so that no ray is traced: what is left is drawing rows, matching, verification and the
 // full-column bookkeeping. Single-threaded, each slice several times, the fastest kept.
 //   bench_bamc SLICES CUTS FULL.VIS [SLICE_COUNT=200] [REPEATS=5]
-// Prints ns per column and checks that every run of a slice gives the same matrix.
+// Prints ns per column, less the time spent reading the matrix in place of tracing (timed with
+// the tracer's clock), and checks that every run of a slice gives the same matrix.
 #include <algorithm>
 #include <chrono>
 #include <cstdio>
@@ -27,24 +28,30 @@ int main(int argc, char** argv) {
     SliceFile slices = readSlices(argv[1]);
     CutFile cuts = readCuts(argv[2]);
     VisibilityReader full(argv[3]);
-    double best = 0;
+    TraceClock clock;
+    uint64_t oracleTicks = 0;
+    double best = 0, bestOracle = 0;
     uint64_t columns = 0, rays = 0, entries = 0;
     SliceVisibility truth;
     for (size_t k = 0; k < count && full.next(truth); ++k) {
         const Slice& slice = slices.slices.at(truth.slice);
         const std::vector<uint32_t>& cut = cuts.cuts.at(truth.slice);
         ColumnOracle oracle = [&](uint32_t j, const uint32_t* rows, size_t n, uint8_t* out) {
+            const uint64_t t0 = TraceClock::now();
             for (size_t q = 0; q < n; ++q) out[q] = truth.get(rows[q], j);
+            oracleTicks += TraceClock::now() - t0;
         };
-        double fastest = 1e30;
+        double fastest = 1e30, fastestOracle = 0;
         std::vector<uint64_t> first;
         for (int r = 0; r < repeats; ++r) {
+            oracleTicks = 0;
             auto t0 = Clock::now();
             const ColumnOrder c = columnOrder(cuts, slice, cut);
             SliceVisibility v;
             v.resize(truth.rows, truth.cols, false);
             completeBamc(v.rows, v.cols, c.groups, c.order, BamcOptions{}, 1, truth.slice, oracle, v, c.positions);
-            fastest = std::min(fastest, std::chrono::duration<double>(Clock::now() - t0).count());
+            const double t = std::chrono::duration<double>(Clock::now() - t0).count();
+            if (t < fastest) fastest = t, fastestOracle = clock.seconds(oracleTicks);
             if (r == 0) {
                 first = v.bits;
                 rays += v.stats.rays();
@@ -54,11 +61,14 @@ int main(int argc, char** argv) {
             }
         }
         best += fastest;
+        bestOracle += fastestOracle;
         columns += truth.cols;
         entries += uint64_t(truth.rows) * truth.cols;
     }
-    printf("%llu columns of %zu slices: %.1f ns per column outside ray tracing (%.3f s), %.2f %% of the entries traced\n",
-           (unsigned long long)columns, count, columns ? 1e9 * best / double(columns) : 0.0, best,
+    const double perColumn = columns ? 1e9 * (best - bestOracle) / double(columns) : 0.0;
+    printf("%llu columns of %zu slices: %.0f ns per column outside ray tracing (%.0f ns more reading the matrix in place of "
+           "rays), %.2f %% of the entries read\n",
+           (unsigned long long)columns, count, perColumn, columns ? 1e9 * bestOracle / double(columns) : 0.0,
            entries ? 100.0 * double(rays) / double(entries) : 0.0);
     return 0;
 }
