@@ -49,12 +49,20 @@ int main(int argc, char** argv) {
         amc::requireWritableOutput(output);
         int stdinCount = (rcvPath == "-") + (vplPath == "-") + (cutPath == "-") + (visPath == "-");
         if (stdinCount > 1) throw amc::UsageError("only one input can be read from stdin");
+        const auto t0 = std::chrono::steady_clock::now();
+        const bool host = device == "host";
+        // The OpenCL device is set up (context, program build) while the inputs are read; its
+        // errors are reported after theirs, as when one followed the other.
+        const amc::ClKernel clKernel = amc::parseClKernel(kernel);
+        std::future<std::unique_ptr<amc::ClShader>> clF;
+        if (!host) clF = amc::inBackground([&] { return std::make_unique<amc::ClShader>(device, clKernel); });
         auto rcvF = amc::inBackground([&] { return amc::readReceivers(rcvPath); });
         auto vplF = amc::inBackground([&] { return amc::readVpls(vplPath); });
         auto cutF = amc::inBackground([&] { return amc::readCuts(cutPath); });
         amc::ReceiverFile rcv = rcvF.get();
         amc::VplFile vpls = vplF.get();
         amc::CutFile cuts = cutF.get();
+        amc::detail("inputs read in " + std::to_string(amc::secondsSince(t0)) + " s");
         amc::requireSameId(vpls.info.id, vplPath, cuts.vplsId, cutPath, "its VPLs", "cluster with these VPLs");
         amc::VisibilityReader vis(visPath);
         amc::requireSameId(cuts.info.id, cutPath, vis.info().cutsId, visPath, "its cuts", "complete-vis with these cuts");
@@ -70,10 +78,9 @@ int main(int argc, char** argv) {
         amc::RadianceFile out;
         out.receiversId = rcv.info.id;
         out.radiance.assign(rcv.receivers.size(), {0.0f, 0.0f, 0.0f});
-        const bool host = device == "host";
         std::unique_ptr<amc::ClShader> cl;
         if (!host) {
-            cl.reset(new amc::ClShader(device, amc::parseClKernel(kernel)));
+            cl = clF.get();
             amc::detail("OpenCL device " + cl->device().deviceName + " (" + cl->device().platformName + "), kernel " +
                         cl->kernelName(vsl));
         }
