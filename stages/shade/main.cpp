@@ -50,12 +50,6 @@ int main(int argc, char** argv) {
         int stdinCount = (rcvPath == "-") + (vplPath == "-") + (cutPath == "-") + (visPath == "-");
         if (stdinCount > 1) throw amc::UsageError("only one input can be read from stdin");
         const auto t0 = std::chrono::steady_clock::now();
-        const bool host = device == "host";
-        // The OpenCL device is set up (context, program build) while the inputs are read; its
-        // errors are reported after theirs, as when one followed the other.
-        const amc::ClKernel clKernel = amc::parseClKernel(kernel);
-        std::future<std::unique_ptr<amc::ClShader>> clF;
-        if (!host) clF = amc::inBackground([&] { return std::make_unique<amc::ClShader>(device, clKernel); });
         auto rcvF = amc::inBackground([&] { return amc::readReceivers(rcvPath); });
         auto vplF = amc::inBackground([&] { return amc::readVpls(vplPath); });
         auto cutF = amc::inBackground([&] { return amc::readCuts(cutPath); });
@@ -78,9 +72,15 @@ int main(int argc, char** argv) {
         amc::RadianceFile out;
         out.receiversId = rcv.info.id;
         out.radiance.assign(rcv.receivers.size(), {0.0f, 0.0f, 0.0f});
+        const bool host = device == "host";
         std::unique_ptr<amc::ClShader> cl;
         if (!host) {
-            cl = clF.get();
+            // On this thread: an OpenCL platform may tie per-thread state to the thread that
+            // creates its context (PoCL's, made on a short-lived thread, broke that thread's exit
+            // under AddressSanitizer).
+            const auto t1 = std::chrono::steady_clock::now();
+            cl.reset(new amc::ClShader(device, amc::parseClKernel(kernel)));
+            amc::detail("OpenCL set up in " + std::to_string(amc::secondsSince(t1)) + " s");
             amc::detail("OpenCL device " + cl->device().deviceName + " (" + cl->device().platformName + "), kernel " +
                         cl->kernelName(vsl));
         }
