@@ -128,9 +128,9 @@ public:
     const Header& header() const { return header_; }
     // Next chunk, or false once the trailer has been read and verified.
     bool next(Chunk& chunk);
-    // The same, but place(tag, size) may name where the payload goes (then chunk.data stays
-    // empty and chunk.size() is not its size: use the size given to place); nullptr reads it into
-    // chunk.data. Lets a reader fill its records in place, with no copy.
+    // The same, but place(tag, size) may name where the payload goes: then it is read there (and
+    // checksummed there) and chunk.data is left empty; nullptr reads it into chunk.data. Lets a
+    // reader fill its records in place, with no copy.
     bool next(Chunk& chunk, const std::function<void*(uint32_t tag, uint64_t size)>& place);
     // Bytes left in the file after the current offset; -1 when unknown (a stream).
     int64_t bytesLeft() const { return fileSize_ >= 0 ? fileSize_ - int64_t(offset_) : -1; }
