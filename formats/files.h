@@ -2,6 +2,7 @@
 // Byte layouts: formats/README.md.
 #pragma once
 
+#include <algorithm>
 #include <array>
 #include <cstdint>
 #include <functional>
@@ -113,6 +114,13 @@ struct SliceVisibility {
         w = v ? (w | m) : (w & ~m);
     }
     void resize(uint32_t r, uint32_t c, bool withMask);
+    // Marks every entry of column `col` traced (when the mask is kept).
+    void maskColumn(uint32_t col) {
+        if (mask.empty()) return;
+        const uint32_t W = wordsPerColumn();
+        std::fill(mask.begin() + ptrdiff_t(size_t(col) * W), mask.begin() + ptrdiff_t(size_t(col) * W + W), ~uint64_t(0));
+        if (rows % 64) mask[size_t(col) * W + W - 1] = (uint64_t(1) << (rows % 64)) - 1;
+    }
 };
 struct VisibilityInfo {
     FileInfo info;

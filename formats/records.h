@@ -44,11 +44,10 @@ std::vector<T> readRecords(ContainerReader& r, uint32_t tag, uint64_t count, con
         return v.data() + (v.size() - n);
     };
     while (v.size() < count) {
-        uint64_t at = r.offset();
-        size_t before = v.size();
+        const uint64_t at = r.offset();
+        const size_t base = v.size();
         if (!r.next(c, place))
             r.fail(at, "file holds " + std::to_string(v.size()) + " " + what + ", metadata says " + std::to_string(count));
-        size_t base = before;
         if (placed == 0) {
             if (c.tag != tag) r.fail(c.offset - 16, "unexpected chunk '" + fourccString(c.tag) + "' among the " + what);
             if (c.data.size() % sizeof(T) != 0)

@@ -162,10 +162,7 @@ void completeBamc(uint32_t rows, uint32_t /*cols*/, const std::vector<uint8_t>& 
         }
         oracle(j, rest.data(), n, buf.data());
         for (size_t k = 0; k < n; ++k) col[rest[k]] = buf[k];
-        if (keepMask) {
-            std::fill(v.mask.begin() + ptrdiff_t(size_t(j) * W), v.mask.begin() + ptrdiff_t(size_t(j) * W + W), ~uint64_t(0));
-            v.mask[size_t(j) * W + W - 1] = lastMask;
-        }
+        v.maskColumn(j);
         return uint64_t(n);
     };
 

@@ -1,8 +1,8 @@
 #include "complete_vis.h"
 
 #include <chrono>
-#include <cstring>
 #include <condition_variable>
+#include <cstring>
 #include <map>
 #include <mutex>
 
@@ -157,11 +157,7 @@ SliceVisibility fullSlice(const ColumnTracer& tracer, const Slice& slice, const 
         for (uint32_t i = 0; i < v.rows; ++i) v.set(i, j, bits[i]);
     }
     tracer.finish(rays);
-    if (keepMask) std::fill(v.mask.begin(), v.mask.end(), ~uint64_t(0));
-    if (keepMask && v.rows % 64) {
-        uint32_t W = v.wordsPerColumn();
-        for (uint32_t j = 0; j < v.cols; ++j) v.mask[size_t(j) * W + W - 1] = (uint64_t(1) << (v.rows % 64)) - 1;
-    }
+    for (uint32_t j = 0; j < v.cols; ++j) v.maskColumn(j);
     v.stats.raysFull = uint64_t(v.rows) * v.cols;
     v.stats.columnsFull = v.cols;
     v.stats.finalAlpha = 1.0f;

@@ -37,7 +37,6 @@ public:
     const ClDeviceInfo& device() const { return info_; }
     // The kernel that shades point lights (vsl false) or virtual spherical lights: "shadeRows" or "shadeLanes".
     const char* kernelName(bool vsl) const { return lanes_ && !vsl ? "shadeLanes" : "shadeRows"; }
-    const char* pointKernelName() const { return kernelName(false); }
     // Shades a batch of slices into radiance (indexed by receiver).
     // vslRadius non-empty: virtual spherical lights (as shadeSliceHost). The receivers are
     // uploaded once and reused while rcv is the same ReceiverFile (address, count, id): one whose

@@ -301,7 +301,7 @@ TEST(Shade, OpenClKernelsAgreeWithHost) {
     EXPECT_GT(lit, host.size());  // most receivers are lit: the comparison is not vacuous
     for (ClKernel kernel : {ClKernel::Rows, ClKernel::Lanes}) {
         ClShader cl("", kernel);
-        EXPECT_STREQ(cl.pointKernelName(), kernel == ClKernel::Rows ? "shadeRows" : "shadeLanes");
+        EXPECT_STREQ(cl.kernelName(false), kernel == ClKernel::Rows ? "shadeRows" : "shadeLanes");
         // Two launches of several slices each, as shade batches them: one after the other, or
         // the second submitted while the first runs (and the batches gone before the wait).
         std::vector<std::array<float, 3>> dev(c.rcv.receivers.size(), {0, 0, 0});
@@ -320,8 +320,8 @@ TEST(Shade, OpenClKernelsAgreeWithHost) {
         for (size_t i = 0; i < host.size(); ++i)
             for (int ch = 0; ch < 3; ++ch)
                 ASSERT_NEAR(dev[i][ch], host[i][ch], 1e-4 * std::max(host[i][ch], 1e-3f))
-                    << cl.pointKernelName() << ", receiver " << i << " channel " << ch;
+                    << cl.kernelName(false) << ", receiver " << i << " channel " << ch;
     }
     // The PoCL device is a CPU: the automatic choice is the lanes kernel.
-    EXPECT_STREQ(ClShader("").pointKernelName(), "shadeLanes");
+    EXPECT_STREQ(ClShader("").kernelName(false), "shadeLanes");
 }
