@@ -91,6 +91,18 @@ test_bamc_byte_identical_on_1_and_2_threads_and_diff() {
     python3 -c 'import json,sys; d=json.load(open("d.json")); f=d["mismatch_fraction"]; sys.exit(0 if 0 <= f < 0.01 and len(d["slices"]) > 0 else 1)'
     "$BIN/inspect" b1.vis --json > b.json
     python3 -c 'import json,sys; c=json.load(open("b.json"))["counts"]; sys.exit(0 if c["rays_traced"] == c["rays_sampled"] + c["rays_verification"] + c["rays_full"] and c["sample_fraction"] < 1 else 1)'
+    # each ablation, and the paper's own rate: recorded in the parameters, another lineage, and
+    # under 1 % of the entries wrong (all three ablations at once reach 1.2 % on these inputs)
+    for opt in "sampling uniform" "rate static" "match random" "rate adaptive"; do
+        set -- $opt
+        "$BIN/complete-vis" "$SCENE" r.rcv s.slc c.cut -o abl.vis --$1 $2 -q
+        "$BIN/inspect" abl.vis --json > abl.json
+        [ "$(json_get abl.json parameters.$1)" = $2 ]
+        [ "$(json_get abl.json id)" != "$(json_get b.json id)" ]
+        "$BIN/inspect" --diff full.vis abl.vis --json > da.json
+        python3 -c 'import json,sys; f=json.load(open("da.json"))["mismatch_fraction"]; sys.exit(0 if 0 <= f < 0.01 else 1)' ||
+            { echo "--$1 $2: mismatch $(json_get da.json mismatch_fraction)"; return 1; }
+    done
     "$BIN/cluster" v.vpl r.rcv s.slc -o other.cut --clusters 100 -q
     "$BIN/complete-vis" "$SCENE" r.rcv s.slc other.cut -o other.vis -q
     expect_error 1 "^inspect: error: other.vis: made from other cuts than full.vis" "$BIN/inspect" --diff full.vis other.vis

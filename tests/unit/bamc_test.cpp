@@ -132,6 +132,64 @@ TEST(Bamc, DistinctColumnsAndComplementsCompletedExactly) {
     expectCountersAddUp(r);
 }
 
+// The ablations of paper Fig. 13 and 15 and the match rule. Columns that differ from a base
+// column in a block of 60 of 1000 rows make verifications fail now and then. --rate static
+// keeps alpha; --rate adaptive raises it by beta per failure up to omega (exactly, in the same
+// float steps); decay also lowers it after matches, never below its start. Uniform sampling and
+// a random match complete copies and complements exactly. Every run's counters add up.
+TEST(Bamc, RateSamplingAndMatchAblations) {
+    const uint32_t rows = 1000, cols = 300;
+    std::mt19937 rng(37);
+    Matrix base;
+    for (int k = 0; k < 4; ++k) base.push_back(runColumn(rows, rng, 3 + k));
+    Matrix blocks;
+    for (uint32_t j = 0; j < cols; ++j) {
+        std::vector<uint8_t> c = base[rng() % base.size()];
+        uint32_t at = rng() % (rows - 60);
+        for (uint32_t i = at; i < at + 60; ++i) c[i] = !c[i];
+        blocks.push_back(c);
+    }
+    BamcOptions fixed;
+    fixed.adaptive = false;
+    Result st = complete(blocks, fixed);
+    expectCountersAddUp(st);
+    EXPECT_GT(st.v.stats.verificationFailures, 0u) << "the matrix must make verifications fail";
+    EXPECT_EQ(st.v.stats.finalAlpha, fixed.alpha);
+
+    BamcOptions raise;
+    raise.decay = false;
+    Result ad = complete(blocks, raise);
+    expectCountersAddUp(ad);
+    ASSERT_GT(ad.v.stats.verificationFailures, 0u);
+    float want = raise.alpha;
+    for (uint64_t f = 0; f < ad.v.stats.verificationFailures; ++f) want = std::min(want + raise.beta, raise.omega);
+    EXPECT_EQ(ad.v.stats.finalAlpha, want);
+    EXPECT_GT(ad.v.stats.raysSampled, st.v.stats.raysSampled) << "a raised alpha samples more rows";
+
+    Result dc = complete(blocks, BamcOptions{});
+    expectCountersAddUp(dc);
+    EXPECT_GE(dc.v.stats.finalAlpha, BamcOptions{}.alpha);
+    EXPECT_LE(dc.v.stats.finalAlpha, ad.v.stats.finalAlpha);
+
+    Matrix copies;
+    for (uint32_t j = 0; j < cols; ++j) {
+        std::vector<uint8_t> c = base[rng() % base.size()];
+        if (rng() & 1)
+            for (auto& x : c) x = !x;
+        copies.push_back(c);
+    }
+    BamcOptions uniform;
+    uniform.importance = false;
+    BamcOptions randomMatch;
+    randomMatch.nearestMatch = false;
+    for (const BamcOptions& o : {uniform, randomMatch}) {
+        Result r = complete(copies, o);
+        EXPECT_EQ(r.mismatches, 0u) << (o.importance ? "random match" : "uniform sampling");
+        EXPECT_LE(r.v.stats.columnsFull, 8u);
+        expectCountersAddUp(r);
+    }
+}
+
 // A basis of more than 64 columns in one group: the transposed basis grows past one word per
 // row, and a column repeated (or complemented) is still matched to the right basis column.
 TEST(Bamc, LargeBasisMatchedAcrossWords) {
