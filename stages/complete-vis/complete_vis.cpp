@@ -133,7 +133,7 @@ void ColumnTracer::trace(const SliceRays& sr, uint32_t column, const uint32_t* r
             nx[k] = r.n[0], ny[k] = r.n[1], nz[k] = r.n[2];
         }
         setupPacket(ax, ay, az, nx, ny, nz, light, m, p, valid);
-        s_.occluded16(valid, p);
+        s_.occludedFirst(m, valid, p);
         uint8_t vis[16];  // all 16 lanes (a loop the compiler vectorizes), then the m in use
         for (size_t k = 0; k < 16; ++k) vis[k] = valid[k] != 0 && p.tfar[k] < 0.0f ? 0 : 1;
         memcpy(out + base, vis, m);

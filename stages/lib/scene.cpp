@@ -242,6 +242,32 @@ void Scene::occluded16(const int* valid, RayPacket16& p) const {
     rtcOccluded16(valid, static_cast<RTCScene>(scene_), &ctx, reinterpret_cast<RTCRay16*>(&p));
 }
 
+void Scene::occludedFirst(size_t m, const int* valid, RayPacket16& p) const {
+    RTCIntersectContext ctx;
+    rtcInitIntersectContext(&ctx);
+    ctx.flags = RTC_INTERSECT_CONTEXT_FLAG_COHERENT;
+    const RTCScene sc = static_cast<RTCScene>(scene_);
+    if (m > 8) {
+        rtcOccluded16(valid, sc, &ctx, reinterpret_cast<RTCRay16*>(&p));
+        return;
+    }
+    // Up to 8 rays: Embree's 8-wide packet costs about two thirds of a 16-wide one, whatever the
+    // lanes in use, and its results are the 16-wide packet's (all 1.3 billion rays of the
+    // Cornell box's full visibility at 800 x 600 came out the same through either; single rays
+    // do not: rtcOccluded1 differed on one of them).
+    alignas(32) RTCRay8 r;
+    alignas(32) int v8[8];
+    for (size_t k = 0; k < 8; ++k) {
+        v8[k] = k < m ? valid[k] : 0;
+        r.org_x[k] = p.orgX[k], r.org_y[k] = p.orgY[k], r.org_z[k] = p.orgZ[k];
+        r.dir_x[k] = p.dirX[k], r.dir_y[k] = p.dirY[k], r.dir_z[k] = p.dirZ[k];
+        r.tnear[k] = p.tnear[k], r.tfar[k] = p.tfar[k], r.time[k] = p.time[k];
+        r.mask[k] = p.mask[k], r.id[k] = p.id[k], r.flags[k] = p.flags[k];
+    }
+    rtcOccluded8(v8, sc, &ctx, &r);
+    for (size_t k = 0; k < m; ++k) p.tfar[k] = r.tfar[k];
+}
+
 void Scene::occludedBatch(size_t n, const glm::vec3* org, const glm::vec3* dir, const float* tfar, uint8_t* blocked) const {
     RTCIntersectContext ctx;
     rtcInitIntersectContext(&ctx);

@@ -144,6 +144,9 @@ public:
         uint32_t mask[16], id[16], flags[16];
     };
     void occluded16(const int* valid, RayPacket16& p) const;
+    // occluded16 for a packet whose lanes from m on are left out (valid[k] == 0 for k >= m):
+    // through an 8-wide packet when m <= 8, which costs Embree less for a packet's tail.
+    void occludedFirst(size_t m, const int* valid, RayPacket16& p) const;
     glm::vec3 offset(glm::vec3 p, glm::vec3 ng, glm::vec3 dir) const {  // p moved off the surface toward dir
         return p + (glm::dot(ng, dir) >= 0 ? rayEpsilon : -rayEpsilon) * ng;
     }

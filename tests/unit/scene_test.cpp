@@ -2,6 +2,7 @@
 // one clear error each.
 #include <cmath>
 #include <cstring>
+#include <random>
 
 #include <gtest/gtest.h>
 
@@ -106,6 +107,45 @@ TEST(Scene, CornellBoxRaysHitWhatTheGeometrySays) {
     EXPECT_NEAR(h.t, 500.0f - 165.0f, 0.1f);
     EXPECT_FALSE(s->visible(glm::vec3(186, 100, 168), glm::vec3(0), glm::vec3(186, 500, 168), glm::vec3(0)));
     EXPECT_TRUE(s->visible(glm::vec3(150, 0, 450), glm::vec3(0, 1, 0), glm::vec3(150, 548.8f, 450), glm::vec3(0, -1, 0)));
+}
+
+// occludedFirst traces a packet's first m lanes through an 8-wide packet when m <= 8: for every
+// m, each of those lanes must come out as the 16-wide packet says, and no lane from m on may be
+// traced. Segments between random points of the Cornell box, some through its boxes.
+TEST(Scene, FirstLanesOfAPacketAreTracedAsTheWholePacket) {
+    auto s = loadScene("scenes/cornell-box.gltf");
+    std::mt19937 rng(5);
+    std::uniform_real_distribution<float> u(0.0f, 1.0f);
+    size_t blocked = 0, lanes = 0;
+    for (int packet = 0; packet < 200; ++packet) {
+        alignas(64) Scene::RayPacket16 p;
+        for (int k = 0; k < 16; ++k) {
+            glm::vec3 a(u(rng) * 550, u(rng) * 540 + 1, u(rng) * 550), b(u(rng) * 550, u(rng) * 540 + 1, u(rng) * 550);
+            glm::vec3 d = b - a;
+            float len = glm::length(d);
+            p.orgX[k] = a.x, p.orgY[k] = a.y, p.orgZ[k] = a.z;
+            p.dirX[k] = d.x / len, p.dirY[k] = d.y / len, p.dirZ[k] = d.z / len;
+            p.tnear[k] = 0.0f, p.tfar[k] = len, p.time[k] = 0.0f, p.mask[k] = ~0u, p.id[k] = 0, p.flags[k] = 0;
+        }
+        alignas(64) int valid[16];
+        for (int k = 0; k < 16; ++k) valid[k] = -1;
+        alignas(64) Scene::RayPacket16 whole = p;
+        s->occluded16(valid, whole);
+        for (size_t m = 1; m <= 16; ++m) {
+            alignas(64) int v[16];
+            for (size_t k = 0; k < 16; ++k) v[k] = k < m ? -1 : 0;
+            alignas(64) Scene::RayPacket16 q = p;
+            s->occludedFirst(m, v, q);
+            for (size_t k = 0; k < 16; ++k) {
+                if (k < m) ASSERT_EQ(q.tfar[k] < 0, whole.tfar[k] < 0) << "packet " << packet << " m " << m << " lane " << k;
+                else ASSERT_EQ(q.tfar[k], p.tfar[k]) << "lane " << k << " past m " << m << " was traced";
+            }
+        }
+        for (int k = 0; k < 16; ++k) blocked += whole.tfar[k] < 0;
+        lanes += 16;
+    }
+    EXPECT_GT(blocked, lanes / 20);  // both outcomes occur
+    EXPECT_LT(blocked, lanes - lanes / 20);
 }
 
 TEST(Scene, ShippedScenesLoadWithTheirFilesCounts) {
