@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstring>
 
 #include "../lib/sampling.h"
 
@@ -15,12 +16,30 @@ void RowDistribution::reset(uint32_t rows) {
 }
 
 void RowDistribution::addColumn(const std::vector<uint8_t>& col) {
-    for (uint32_t i = 0, start = 0; i < rows_; ++i)
-        if (i + 1 == rows_ || col[i + 1] != col[i]) {
-            runStart_.push_back(start);
-            runEnd_.push_back(i + 1);
-            start = i + 1;
+    std::vector<uint64_t> bits((rows_ + 63) / 64, 0);
+    for (uint32_t i = 0; i < rows_; ++i) bits[i / 64] |= uint64_t(col[i] != 0) << (i % 64);
+    addColumnBits(bits.data());
+}
+
+void RowDistribution::addColumnBits(const uint64_t* bits) {
+    const uint32_t W = (rows_ + 63) / 64;
+    uint32_t start = 0;
+    for (uint32_t w = 0; w < W; ++w) {
+        // Bit t of `ends`: row 64 w + t differs from the next row (or is the last row).
+        const uint64_t next = (bits[w] >> 1) | (w + 1 < W ? bits[w + 1] << 63 : 0);
+        uint64_t ends = bits[w] ^ next;
+        const uint32_t inWord = std::min<uint32_t>(64, rows_ - 64 * w);
+        if (w + 1 == W) {  // the last row ends the last run; rows past it are not rows
+            const uint64_t valid = inWord == 64 ? ~uint64_t(0) : (uint64_t(1) << inWord) - 1;
+            ends = (ends & (valid >> 1)) | uint64_t(1) << (inWord - 1);
         }
+        for (; ends; ends &= ends - 1) {
+            const uint32_t end = 64 * w + uint32_t(__builtin_ctzll(ends)) + 1;
+            runStart_.push_back(start);
+            runEnd_.push_back(end);
+            start = end;
+        }
+    }
     componentRuns_.push_back(uint32_t(runStart_.size()));
 }
 
@@ -127,8 +146,8 @@ void completeBamc(uint32_t rows, uint32_t /*cols*/, const std::vector<uint8_t>& 
         RowDistribution d;  // Algorithm 3's row distribution
         uint32_t size() const { return uint32_t(basisColumn.size()); }
         uint8_t bit(uint32_t b, uint32_t i) const { return uint8_t((rowBits[size_t(i) * words + b / 64] >> (b % 64)) & 1u); }
-        void add(const std::vector<uint8_t>& col, uint32_t column) {
-            const uint32_t b = size(), rows = uint32_t(col.size());
+        void add(const std::vector<uint8_t>& col, uint32_t rows, uint32_t column) {
+            const uint32_t b = size();
             basisColumn.push_back(column);
             if (b / 64 >= words) {  // one more word per row
                 std::vector<uint64_t> grown(size_t(rows) * (words + 1), 0);
@@ -137,11 +156,17 @@ void completeBamc(uint32_t rows, uint32_t /*cols*/, const std::vector<uint8_t>& 
                 rowBits.swap(grown);
                 ++words;
             }
-            for (uint32_t i = 0; i < rows; ++i) rowBits[size_t(i) * words + b / 64] |= uint64_t(col[i]) << (b % 64);
+            uint64_t* r = rowBits.data() + b / 64;
+            const uint32_t shift = b % 64;
+            if (words == 1) {  // the usual case: a loop the compiler vectorizes
+                for (uint32_t i = 0; i < rows; ++i) r[i] |= uint64_t(col[i] & 1u) << shift;
+            } else {
+                for (uint32_t i = 0; i < rows; ++i) r[size_t(i) * words] |= uint64_t(col[i] & 1u) << shift;
+            }
         }
     };
     std::vector<Group> gs(8);
-    std::vector<uint8_t> col(rows), buf(rows);
+    std::vector<uint8_t> col(size_t(W) * 64, 0), buf(rows);  // col: whole words of rows, 0 past the last
     std::vector<uint32_t> traced(rows, 0);  // traced[i] == stamp: row i of the current column is traced
     uint32_t stamp = 0;
     std::vector<uint32_t> omega, pi, rest;
@@ -244,14 +269,19 @@ void completeBamc(uint32_t rows, uint32_t /*cols*/, const std::vector<uint8_t>& 
         // (traced entries keep their traced values), add it to the basis and to d.
         v.stats.raysFull += fullySample(j);
         v.stats.columnsFull++;
-        for (uint32_t w = 0; w < W; ++w) {  // 64 rows to a word, built in a register
-            const uint32_t i0 = w * 64, n = std::min<uint32_t>(64, rows - i0);
+        for (uint32_t w = 0; w < W; ++w) {  // 64 rows to a word, 8 at a time (col is 0 past the last row)
             uint64_t word = 0;
-            for (uint32_t b = 0; b < n; ++b) word |= uint64_t(col[i0 + b] & 1u) << b;
+            for (uint32_t q = 0; q < 8; ++q) {
+                uint64_t x;
+                memcpy(&x, &col[size_t(w) * 64 + 8 * q], 8);
+                // Bytes of 0 or 1 into 8 bits, byte t to bit t: each byte's bit lands in the top
+                // byte of the product, at no carry from the others.
+                word |= (((x & 0x0101010101010101ull) * 0x0102040810204080ull) >> 56) << (8 * q);
+            }
             out[w] = word;
         }
-        g.add(col, j);
-        if (o.importance) g.d.addColumn(col);
+        g.add(col, rows, j);
+        if (o.importance) g.d.addColumnBits(out);
     }
     v.stats.finalAlpha = alpha;
 }

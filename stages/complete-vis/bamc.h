@@ -47,6 +47,9 @@ public:
     explicit RowDistribution(uint32_t rows = 0) { reset(rows); }
     void reset(uint32_t rows);
     void addColumn(const std::vector<uint8_t>& column);  // column.size() == rows
+    // The same, from the column's bits: row i at bit i % 64 of bits[i / 64], ceil(rows / 64)
+    // words (bits past the last row ignored). A word at a time: its runs are where the bits change.
+    void addColumnBits(const uint64_t* bits);
     std::vector<double> weights() const;                 // d, explicitly
     // k distinct rows (rows with taken[i] == stamp are never drawn; drawn rows are marked), in
     // the order drawn (not sorted: the order of the rays does not change any result).

@@ -319,6 +319,40 @@ TEST(Bamc, RowDistributionFollowsAlgorithm3) {
     EXPECT_EQ(std::set<uint32_t>(out.begin(), out.end()).size(), 200u);
 }
 
+// The runs of a column are found a word of bits at a time: runs that cross words, a last word
+// full or partial, a change at the very last row, one row: the mixture must still hold d as
+// eq. 5-6 write it.
+TEST(Bamc, RowDistributionRunsCrossWords) {
+    std::mt19937 gen(17);
+    for (uint32_t n : {1u, 2u, 63u, 64u, 65u, 128u, 150u, 1000u}) {
+        std::vector<std::vector<uint8_t>> cols;
+        cols.push_back(std::vector<uint8_t>(n, 1));  // one run
+        std::vector<uint8_t> alt(n);
+        for (uint32_t i = 0; i < n; ++i) alt[i] = i % 2;  // every row its own run
+        cols.push_back(alt);
+        std::vector<uint8_t> last(n, 0);
+        last[n - 1] = 1;  // a change at the last row
+        cols.push_back(last);
+        for (int r = 0; r < 4; ++r) {  // runs of random lengths, across the word boundaries
+            std::vector<uint8_t> c(n);
+            uint8_t b = gen() & 1;
+            for (uint32_t i = 0; i < n; ++i) {
+                if (gen() % 23 == 0) b ^= 1;
+                c[i] = b;
+            }
+            cols.push_back(c);
+        }
+        std::vector<double> want(n, 1.0 / n);
+        RowDistribution mix(n);
+        for (const auto& c : cols) {
+            updateRowDistribution(want, c);
+            mix.addColumn(c);
+        }
+        std::vector<double> got = mix.weights();
+        for (uint32_t i = 0; i < n; ++i) ASSERT_NEAR(got[i], want[i], 1e-12) << n << " rows, row " << i;
+    }
+}
+
 // Two rows drawn without replacement: row i is among them with probability
 // p_i + sum_{j != i} p_j p_i / (1 - p_j), the law of successive draws in proportion to the
 // weight left (the mixture's rejections must give exactly this). Drawing every row makes the
