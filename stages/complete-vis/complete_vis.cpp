@@ -1,5 +1,6 @@
 #include "complete_vis.h"
 
+#include <algorithm>
 #include <chrono>
 #include <condition_variable>
 #include <cstring>
@@ -172,19 +173,37 @@ ColumnOrder columnOrder(const CutFile& cuts, const Slice& slice, const std::vect
     c.groups.resize(n);
     c.order.resize(n);
     c.positions.resize(n);
-    std::vector<std::pair<double, uint32_t>> bright(n);  // (brightness, column), sorted in place
+    // Brightest first, ties by column: a stable sort, by a key that orders as the brightness
+    // descends (the bits of a double >= 0 order as its value), of the columns in index order.
+    // Radix, a byte a time (bytes all columns share are skipped).
+    std::vector<uint64_t> key(n), keyTmp(n);
+    std::vector<uint32_t> tmp(n);
     for (uint32_t j = 0; j < n; ++j) {
         const AmcLightNode& node = cuts.nodes[cut[j]];
         uint8_t g = 0;
         for (int k = 0; k < 3; ++k) g |= uint8_t(node.repPos[k] - slice.centroid[k] > 0 ? 1 << k : 0);
         c.groups[j] = g;
         c.positions[j] = {node.repPos[0], node.repPos[1], node.repPos[2]};
-        bright[j] = {double(node.intensity[0]) + node.intensity[1] + node.intensity[2], j};
+        double bright = double(node.intensity[0]) + node.intensity[1] + node.intensity[2];
+        if (!(bright > 0)) bright = 0;  // -0 and NaN (never in a checked cut file) sort as 0
+        uint64_t bits;
+        memcpy(&bits, &bright, 8);
+        key[j] = ~bits;
+        c.order[j] = j;
     }
-    std::sort(bright.begin(), bright.end(), [](const std::pair<double, uint32_t>& a, const std::pair<double, uint32_t>& b) {
-        return a.first > b.first || (a.first == b.first && a.second < b.second);
-    });
-    for (uint32_t j = 0; j < n; ++j) c.order[j] = bright[j].second;
+    for (int shift = 0; shift < 64; shift += 8) {
+        size_t count[257] = {0};
+        for (size_t j = 0; j < n; ++j) count[((key[j] >> shift) & 255) + 1]++;
+        if (std::find(count + 1, count + 257, n) != count + 257) continue;  // one byte value: nothing moves
+        for (int b = 0; b < 256; ++b) count[b + 1] += count[b];
+        for (size_t j = 0; j < n; ++j) {
+            const size_t to = count[(key[j] >> shift) & 255]++;
+            keyTmp[to] = key[j];
+            tmp[to] = c.order[j];
+        }
+        key.swap(keyTmp);
+        c.order.swap(tmp);
+    }
     return c;
 }
 

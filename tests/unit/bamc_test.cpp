@@ -397,6 +397,49 @@ TEST(Bamc, RowDrawsWithoutReplacementFollowSuccessiveDraws) {
     }
 }
 
+// bamc's column order: brightest first, ties by column index; groups the octant of the
+// representative seen from the slice centroid. Brightnesses spread over many orders of magnitude,
+// with ties (a node twice in the cut) and zeros, against a comparison sort written out.
+TEST(Bamc, ColumnOrderIsBrightestFirstTiesByIndex) {
+    std::mt19937 gen(29);
+    CutFile cuts;
+    const uint32_t n = 3000;
+    cuts.nodes.resize(n);
+    for (uint32_t k = 0; k < n; ++k) {
+        AmcLightNode& node = cuts.nodes[k];
+        const float scale = std::ldexp(1.0f, int(gen() % 60) - 30);
+        for (int c = 0; c < 3; ++c) {
+            node.intensity[c] = gen() % 5 == 0 ? 0.0f : float(gen() % 100000) / 7.0f * scale;  // every mantissa bit; zeros
+            node.repPos[c] = float(int(gen() % 200) - 100);
+        }
+    }
+    // Two nodes a hair apart, their sums differing in the last bits of a double's mantissa only.
+    for (int c = 0; c < 3; ++c) cuts.nodes[0].intensity[c] = cuts.nodes[1].intensity[c] = c == 0 ? 1.0f : 0.0f;
+    cuts.nodes[1].intensity[2] = std::ldexp(1.0f, -50);
+    Slice slice;
+    slice.centroid = {1.5f, -2.5f, 3.5f};
+    std::vector<uint32_t> cut;
+    for (uint32_t k = 0; k < 1000; ++k) cut.push_back(gen() % n);  // some nodes twice: ties
+    for (uint32_t k = 0; k < 20; ++k) cut.push_back(cut[k * 7]);
+    cut.push_back(0);
+    cut.push_back(1);  // the brighter one after
+    const ColumnOrder c = columnOrder(cuts, slice, cut);
+    std::vector<uint32_t> want(cut.size());
+    for (uint32_t j = 0; j < want.size(); ++j) want[j] = j;
+    auto bright = [&](uint32_t j) {
+        const AmcLightNode& node = cuts.nodes[cut[j]];
+        return double(node.intensity[0]) + node.intensity[1] + node.intensity[2];
+    };
+    std::stable_sort(want.begin(), want.end(), [&](uint32_t a, uint32_t b) { return bright(a) > bright(b); });
+    ASSERT_EQ(c.order, want);
+    for (uint32_t j = 0; j < cut.size(); ++j) {
+        const AmcLightNode& node = cuts.nodes[cut[j]];
+        uint8_t g = uint8_t((node.repPos[0] > 1.5f) | (node.repPos[1] > -2.5f) << 1 | (node.repPos[2] > 3.5f) << 2);
+        ASSERT_EQ(c.groups[j], g) << "column " << j;
+        ASSERT_EQ(c.positions[j][1], node.repPos[1]);
+    }
+}
+
 TEST(Bamc, CornellBoxAgainstFullVisibility) {
     gVerbosity = 0;
     auto scene = loadScene("scenes/cornell-box.gltf");
