@@ -165,6 +165,7 @@ void completeBamc(uint32_t rows, uint32_t /*cols*/, const std::vector<uint8_t>& 
             }
         }
     };
+    const uint32_t kv = uint32_t(std::ceil(double(o.beta) * rows));  // verification rows
     std::vector<Group> gs(8);
     std::vector<uint8_t> col(size_t(W) * 64, 0), buf(rows);  // col: whole words of rows, 0 past the last
     std::vector<uint32_t> traced(rows, 0);  // traced[i] == stamp: row i of the current column is traced
@@ -179,12 +180,16 @@ void completeBamc(uint32_t rows, uint32_t /*cols*/, const std::vector<uint8_t>& 
     // Traces every row of column j not yet traced, completing col; returns the rays. Every
     // entry of the column is traced afterwards.
     rest.resize(rows);
-    auto fullySample = [&](uint32_t j) {
+    // tracedRows: the rows of the column traced already (none when null).
+    std::vector<uint64_t> tracedBits(W);
+    auto fullySample = [&](uint32_t j, const std::vector<uint32_t>* tracedRows) {
+        std::fill(tracedBits.begin(), tracedBits.end(), 0);
+        if (tracedRows)
+            for (uint32_t i : *tracedRows) tracedBits[i / 64] |= uint64_t(1) << (i % 64);
         size_t n = 0;
-        for (uint32_t i = 0; i < rows; ++i) {  // no branch per row
-            rest[n] = i;
-            n += traced[i] != stamp;
-        }
+        for (uint32_t w = 0; w < W; ++w)  // the rows left, a word at a time, in row order
+            for (uint64_t m = ~tracedBits[w] & (w + 1 == W ? lastMask : ~uint64_t(0)); m; m &= m - 1)
+                rest[n++] = w * 64 + uint32_t(__builtin_ctzll(m));
         oracle(j, rest.data(), n, buf.data());
         for (size_t k = 0; k < n; ++k) col[rest[k]] = buf[k];
         v.maskColumn(j);
@@ -203,7 +208,6 @@ void completeBamc(uint32_t rows, uint32_t /*cols*/, const std::vector<uint8_t>& 
             // The verification rows (Algorithm 4: beta x rows, uniform, disjoint from the sampled
             // ones) do not depend on the match, so they are drawn now and traced with the sampled
             // rows in one batch: fuller ray packets. Without a match they are part of the full column.
-            uint32_t kv = uint32_t(std::ceil(double(o.beta) * rows));
             sampleUniform(rows, uint32_t(omega.size()), kv, rng, traced, stamp, pi);
             const size_t ns = omega.size(), nv = pi.size();
             omega.insert(omega.end(), pi.begin(), pi.end());
@@ -222,7 +226,7 @@ void completeBamc(uint32_t rows, uint32_t /*cols*/, const std::vector<uint8_t>& 
                 uint64_t same = nb - w * 64 >= 64 ? ~uint64_t(0) : (uint64_t(1) << (nb - w * 64)) - 1, comp = same;
                 for (size_t t = 0; t < ns && (same | comp); ++t) {
                     uint64_t r = g.rowBits[size_t(omega[t]) * g.words + w];
-                    uint64_t x = sampled[t] ? r : ~r;  // bit b set: basis column b agrees with the sample
+                    uint64_t x = r ^ (uint64_t(sampled[t] & 1u) - 1);  // bit b set: basis column b agrees with the sample
                     same &= x;
                     comp &= ~x;
                 }
@@ -267,7 +271,7 @@ void completeBamc(uint32_t rows, uint32_t /*cols*/, const std::vector<uint8_t>& 
         }
         // No basis yet, no match, or a failed verification: trace the rest of the column
         // (traced entries keep their traced values), add it to the basis and to d.
-        v.stats.raysFull += fullySample(j);
+        v.stats.raysFull += fullySample(j, g.size() > 0 ? &omega : nullptr);
         v.stats.columnsFull++;
         for (uint32_t w = 0; w < W; ++w) {  // 64 rows to a word, 8 at a time (col is 0 past the last row)
             uint64_t word = 0;
