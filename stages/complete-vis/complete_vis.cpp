@@ -139,6 +139,7 @@ void ColumnTracer::trace(const SliceRays& sr, uint32_t column, const uint32_t* r
         for (size_t k = 0; k < 16; ++k) vis[k] = valid[k] != 0 && p.tfar[k] < 0.0f ? 0 : 1;
         memcpy(out + base, vis, m);
     }
+    sr.calls += (n + 15) / 16;
     sr.ticks += TraceClock::now() - t0;
 }
 
@@ -282,6 +283,7 @@ void completeVisibility(const Scene& scene, const ReceiverFile& rcv, const Slice
     if (timing) {
         timing->traceSeconds = tracer.traceSeconds();
         timing->sliceSeconds = double(sliceNs.load()) * 1e-9;
+        timing->calls = tracer.calls();
     }
 }
 

@@ -39,6 +39,7 @@ struct SliceRays {
     std::vector<Row> rows;
     std::vector<Light> lights;
     mutable uint64_t ticks = 0;  // time in ColumnTracer::trace for this slice (TraceClock ticks)
+    mutable uint64_t calls = 0;  // Embree packet calls for this slice
 };
 
 // The clock of the time spent tracing: the CPU's time-stamp counter where there is one (a read
@@ -65,10 +66,14 @@ public:
     // column: the index in the slice's cut.
     void trace(const SliceRays& slice, uint32_t column, const uint32_t* rows, size_t n, uint8_t* out) const;
     // Adds a finished slice's trace time to the total (once per slice: no shared counter per call).
-    void finish(const SliceRays& slice) const { ticks_ += slice.ticks; }
+    void finish(const SliceRays& slice) const {
+        ticks_ += slice.ticks;
+        calls_ += slice.calls;
+    }
     double traceSeconds() const { return clock_.seconds(ticks_.load()); }  // summed over threads
+    uint64_t calls() const { return calls_.load(); }  // Embree packet calls, all slices
 private:
-    mutable std::atomic<uint64_t> ticks_{0};
+    mutable std::atomic<uint64_t> ticks_{0}, calls_{0};
     TraceClock clock_;
     const Scene& s_;
     const ReceiverFile& r_;
@@ -79,6 +84,7 @@ private:
 // Embree) and in all of the slice's work.
 struct VisTiming {
     double traceSeconds = 0, sliceSeconds = 0;
+    uint64_t calls = 0;  // Embree packet calls (up to 16 rays each): what sets the time in Embree here
 };
 
 // bamc's view of a slice's columns: each column's group (the octant of the direction from the

@@ -72,6 +72,7 @@ int main(int argc, char** argv) {
         amc::detail("output finished in " + std::to_string(amc::secondsSince(t1)) + " s");
         amc::note(std::to_string(rays) + " rays for " + std::to_string(entries) + " entries (" +
                   std::to_string(entries ? 100.0 * double(rays) / double(entries) : 0.0) + " %)");
+        amc::detail(std::to_string(timing.calls) + " Embree calls (packets of up to 16 rays)");
         amc::detail("time in slices " + std::to_string(timing.sliceSeconds) + " s (thread time), of which ray tracing " +
                     std::to_string(timing.traceSeconds) + " s, outside ray tracing " +
                     std::to_string(timing.sliceSeconds > 0 ? 100.0 * (1.0 - timing.traceSeconds / timing.sliceSeconds) : 0.0) + " %");

@@ -227,9 +227,11 @@ TEST(CompleteVis, PacketRaysMatchTheSingleRayPath) {
     CutFile cuts = c.cuts(slices, 200);
     CompleteVisOptions full;
     full.method = VisMethod::Full;
-    uint64_t entries = 0, visible = 0;
+    uint64_t entries = 0, visible = 0, packets = 0;
+    VisTiming timing;
     completeVisibility(*c.scene, c.rcv, slices, cuts, full, [&](const SliceVisibility& v) {
         const std::vector<uint32_t>& cut = cuts.cuts[v.slice];
+        packets += uint64_t(v.cols) * ((v.rows + 15) / 16);  // a column's rows, 16 to a packet
         for (uint32_t j = 0; j < v.cols; ++j) {
             const AmcVpl& rep = c.vpls.vpls[cuts.nodes[cut[j]].representative];
             for (uint32_t i = 0; i < v.rows; ++i) {
@@ -239,10 +241,11 @@ TEST(CompleteVis, PacketRaysMatchTheSingleRayPath) {
                 visible += want;
             }
         }
-    });
+    }, &timing);
     EXPECT_GT(entries, 100000u);
     EXPECT_GT(visible, entries / 4);  // both outcomes occur: the comparison is not vacuous
     EXPECT_LT(visible, entries);
+    EXPECT_EQ(timing.calls, packets) << "Embree calls counted";
 }
 
 // The lanes kernel reads visibility row by row: the 64 x 64 block transpose of the file's
