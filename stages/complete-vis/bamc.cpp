@@ -15,9 +15,27 @@ void RowDistribution::reset(uint32_t rows) {
     componentRuns_.assign(1, 0);
 }
 
+namespace {
+
+// n entries of 0 or 1 into bits, entry i at bit i % 64 of words[i / 64] (ceil(n / 64) words,
+// 0 past the last entry); 8 entries a multiply.
+void packBits(const uint8_t* bytes, uint32_t n, uint64_t* words) {
+    std::fill(words, words + (n + 63) / 64, 0);
+    uint32_t i = 0;
+    for (; i + 8 <= n; i += 8) {
+        uint64_t x;
+        memcpy(&x, bytes + i, 8);
+        // Byte t's low bit to bit t: each lands in the product's top byte, with no carry from the others.
+        words[i / 64] |= (((x & 0x0101010101010101ull) * 0x0102040810204080ull) >> 56) << (i % 64);
+    }
+    for (; i < n; ++i) words[i / 64] |= uint64_t(bytes[i] & 1u) << (i % 64);
+}
+
+}  // namespace
+
 void RowDistribution::addColumn(const std::vector<uint8_t>& col) {
-    std::vector<uint64_t> bits((rows_ + 63) / 64, 0);
-    for (uint32_t i = 0; i < rows_; ++i) bits[i / 64] |= uint64_t(col[i] != 0) << (i % 64);
+    std::vector<uint64_t> bits((rows_ + 63) / 64);
+    packBits(col.data(), rows_, bits.data());
     addColumnBits(bits.data());
 }
 
@@ -31,7 +49,7 @@ void RowDistribution::addColumnBits(const uint64_t* bits) {
         const uint32_t inWord = std::min<uint32_t>(64, rows_ - 64 * w);
         if (w + 1 == W) {  // the last row ends the last run; rows past it are not rows
             const uint64_t valid = inWord == 64 ? ~uint64_t(0) : (uint64_t(1) << inWord) - 1;
-            ends = (ends & (valid >> 1)) | uint64_t(1) << (inWord - 1);
+            ends = (ends & valid) | uint64_t(1) << (inWord - 1);
         }
         for (; ends; ends &= ends - 1) {
             const uint32_t end = 64 * w + uint32_t(__builtin_ctzll(ends)) + 1;
@@ -167,7 +185,7 @@ void completeBamc(uint32_t rows, uint32_t /*cols*/, const std::vector<uint8_t>& 
     };
     const uint32_t kv = uint32_t(std::ceil(double(o.beta) * rows));  // verification rows
     std::vector<Group> gs(8);
-    std::vector<uint8_t> col(size_t(W) * 64, 0), buf(rows);  // col: whole words of rows, 0 past the last
+    std::vector<uint8_t> col(rows), buf(rows);
     std::vector<uint32_t> traced(rows, 0);  // traced[i] == stamp: row i of the current column is traced
     uint32_t stamp = 0;
     std::vector<uint32_t> omega, pi, rest;
@@ -177,10 +195,9 @@ void completeBamc(uint32_t rows, uint32_t /*cols*/, const std::vector<uint8_t>& 
     auto markTraced = [&](uint32_t j, uint32_t i) {
         if (keepMask) v.mask[size_t(j) * W + i / 64] |= uint64_t(1) << (i % 64);
     };
-    // Traces every row of column j not yet traced, completing col; returns the rays. Every
-    // entry of the column is traced afterwards.
+    // Traces every row of column j not traced yet (tracedRows: those traced; none when null),
+    // completing col; returns the rays. Every entry of the column is traced afterwards.
     rest.resize(rows);
-    // tracedRows: the rows of the column traced already (none when null).
     std::vector<uint64_t> tracedBits(W);
     auto fullySample = [&](uint32_t j, const std::vector<uint32_t>* tracedRows) {
         std::fill(tracedBits.begin(), tracedBits.end(), 0);
@@ -273,17 +290,7 @@ void completeBamc(uint32_t rows, uint32_t /*cols*/, const std::vector<uint8_t>& 
         // (traced entries keep their traced values), add it to the basis and to d.
         v.stats.raysFull += fullySample(j, g.size() > 0 ? &omega : nullptr);
         v.stats.columnsFull++;
-        for (uint32_t w = 0; w < W; ++w) {  // 64 rows to a word, 8 at a time (col is 0 past the last row)
-            uint64_t word = 0;
-            for (uint32_t q = 0; q < 8; ++q) {
-                uint64_t x;
-                memcpy(&x, &col[size_t(w) * 64 + 8 * q], 8);
-                // Bytes of 0 or 1 into 8 bits, byte t to bit t: each byte's bit lands in the top
-                // byte of the product, at no carry from the others.
-                word |= (((x & 0x0101010101010101ull) * 0x0102040810204080ull) >> 56) << (8 * q);
-            }
-            out[w] = word;
-        }
+        packBits(col.data(), rows, out);
         g.add(col, rows, j);
         if (o.importance) g.d.addColumnBits(out);
     }

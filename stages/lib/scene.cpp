@@ -243,14 +243,7 @@ void Scene::occluded16(const int* valid, RayPacket16& p) const {
 }
 
 void Scene::occludedFirst(size_t m, const int* valid, RayPacket16& p) const {
-    RTCIntersectContext ctx;
-    rtcInitIntersectContext(&ctx);
-    ctx.flags = RTC_INTERSECT_CONTEXT_FLAG_COHERENT;
-    const RTCScene sc = static_cast<RTCScene>(scene_);
-    if (m > 8) {
-        rtcOccluded16(valid, sc, &ctx, reinterpret_cast<RTCRay16*>(&p));
-        return;
-    }
+    if (m > 8) return occluded16(valid, p);
     // Up to 8 rays: Embree's 8-wide packet costs about two thirds of a 16-wide one, whatever the
     // lanes in use, and its results are the 16-wide packet's (all 1.3 billion rays of the
     // Cornell box's full visibility at 800 x 600 came out the same through either; single rays
@@ -264,7 +257,10 @@ void Scene::occludedFirst(size_t m, const int* valid, RayPacket16& p) const {
         r.tnear[k] = p.tnear[k], r.tfar[k] = p.tfar[k], r.time[k] = p.time[k];
         r.mask[k] = p.mask[k], r.id[k] = p.id[k], r.flags[k] = p.flags[k];
     }
-    rtcOccluded8(v8, sc, &ctx, &r);
+    RTCIntersectContext ctx;
+    rtcInitIntersectContext(&ctx);
+    ctx.flags = RTC_INTERSECT_CONTEXT_FLAG_COHERENT;
+    rtcOccluded8(v8, static_cast<RTCScene>(scene_), &ctx, &r);
     for (size_t k = 0; k < m; ++k) p.tfar[k] = r.tfar[k];
 }
 

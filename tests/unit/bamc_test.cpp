@@ -99,6 +99,18 @@ std::vector<uint8_t> runColumn(uint32_t rows, std::mt19937& rng, int runs) {
     return c;
 }
 
+// cols columns, each one of base's at random, complemented half the time.
+Matrix copiesAndComplements(const Matrix& base, uint32_t cols, std::mt19937& rng) {
+    Matrix m;
+    for (uint32_t j = 0; j < cols; ++j) {
+        std::vector<uint8_t> c = base[rng() % base.size()];
+        if (rng() & 1)
+            for (auto& x : c) x = !x;
+        m.push_back(c);
+    }
+    return m;
+}
+
 }  // namespace
 
 TEST(Bamc, RankOneBlockMatrixFromFewSamples) {
@@ -118,13 +130,7 @@ TEST(Bamc, DistinctColumnsAndComplementsCompletedExactly) {
     std::mt19937 rng(5);
     Matrix base;
     for (int k = 0; k < 6; ++k) base.push_back(runColumn(rows, rng, 4 + k));
-    Matrix m;
-    for (uint32_t j = 0; j < cols; ++j) {
-        std::vector<uint8_t> c = base[rng() % base.size()];
-        if (rng() & 1)
-            for (auto& x : c) x = !x;
-        m.push_back(c);
-    }
+    Matrix m = copiesAndComplements(base, cols, rng);
     Result r = complete(m, BamcOptions{});
     EXPECT_EQ(r.mismatches, 0u);
     EXPECT_LE(r.v.stats.columnsFull, 12u) << "only the distinct columns need full sampling";
@@ -171,13 +177,7 @@ TEST(Bamc, RateSamplingAndMatchAblations) {
     EXPECT_GE(dc.v.stats.finalAlpha, BamcOptions{}.alpha);
     EXPECT_LE(dc.v.stats.finalAlpha, ad.v.stats.finalAlpha);
 
-    Matrix copies;
-    for (uint32_t j = 0; j < cols; ++j) {
-        std::vector<uint8_t> c = base[rng() % base.size()];
-        if (rng() & 1)
-            for (auto& x : c) x = !x;
-        copies.push_back(c);
-    }
+    Matrix copies = copiesAndComplements(base, cols, rng);
     BamcOptions uniform;
     uniform.importance = false;
     BamcOptions randomMatch;
