@@ -73,7 +73,16 @@ std::vector<double> RowDistribution::weights() const {
     return d;
 }
 
-void RowDistribution::draw(uint32_t k, Rng& rng, std::vector<uint32_t>& taken, uint32_t stamp, std::vector<uint32_t>& out) const {
+void RowDistribution::draw(uint32_t k, Rng& shared, std::vector<uint32_t>& taken, uint32_t stamp, std::vector<uint32_t>& out) const {
+    // A copy of the generator, handed back at the end: its state stays in a register (through
+    // the reference it went through memory on every draw, since the stores to taken and out
+    // might have changed it), and the draws' only chain is the generator's own step.
+    Rng rng = shared;
+    struct HandBack {
+        Rng& to;
+        const Rng& from;
+        ~HandBack() { to = from; }
+    } handBack{shared, rng};
     out.clear();
     k = std::min(k, rows_);
     if (k == 0) return;
@@ -121,8 +130,14 @@ namespace {
 
 // k distinct rows uniformly among those not yet taken (taken is updated), in the order drawn.
 // `used`: how many rows are taken already (so no scan counts them).
-void sampleUniform(uint32_t rows, uint32_t used, uint32_t k, Rng& rng, std::vector<uint32_t>& taken, uint32_t stamp,
+void sampleUniform(uint32_t rows, uint32_t used, uint32_t k, Rng& shared, std::vector<uint32_t>& taken, uint32_t stamp,
                    std::vector<uint32_t>& out) {
+    Rng rng = shared;  // in a register (as in RowDistribution::draw)
+    struct HandBack {
+        Rng& to;
+        const Rng& from;
+        ~HandBack() { to = from; }
+    } handBack{shared, rng};
     out.clear();
     const uint32_t free = rows - std::min(used, rows);
     if (free <= 2 * k) {  // few free rows left: choose among them explicitly
@@ -190,7 +205,7 @@ void completeBamc(uint32_t rows, uint32_t /*cols*/, const std::vector<uint8_t>& 
     uint32_t stamp = 0;
     std::vector<uint32_t> omega, pi, rest;
     std::vector<uint8_t> sampled;
-    std::vector<std::pair<uint32_t, uint8_t>> matches;  // (basis index, complemented)
+    std::vector<uint64_t> matchWords, sameWords;
 
     auto markTraced = [&](uint32_t j, uint32_t i) {
         if (keepMask) v.mask[size_t(j) * W + i / 64] |= uint64_t(1) << (i % 64);
@@ -230,15 +245,16 @@ void completeBamc(uint32_t rows, uint32_t /*cols*/, const std::vector<uint8_t>& 
             omega.insert(omega.end(), pi.begin(), pi.end());
             sampled.resize(omega.size());
             oracle(j, omega.data(), omega.size(), sampled.data());
-            for (size_t q = 0; q < omega.size(); ++q) {
-                col[omega[q]] = sampled[q];
-                markTraced(j, omega[q]);
-            }
+            if (keepMask)
+                for (uint32_t i : omega) markTraced(j, i);
             v.stats.raysSampled += ns;
             // Boolean match (sec. 4.5.1): a basis column, or its complement, equal on the sampled
-            // rows; 64 basis columns at a time, in basis order.
-            matches.clear();
+            // rows; 64 basis columns at a time. matchWords[w]: bit b set, basis column 64 w + b
+            // matches (sameWords: as it is; otherwise complemented).
             const uint32_t nb = g.size();
+            uint32_t count = 0;
+            matchWords.resize(g.words);
+            sameWords.resize(g.words);
             for (uint32_t w = 0; w < g.words; ++w) {
                 uint64_t same = nb - w * 64 >= 64 ? ~uint64_t(0) : (uint64_t(1) << (nb - w * 64)) - 1, comp = same;
                 for (size_t t = 0; t < ns && (same | comp); ++t) {
@@ -247,28 +263,40 @@ void completeBamc(uint32_t rows, uint32_t /*cols*/, const std::vector<uint8_t>& 
                     same &= x;
                     comp &= ~x;
                 }
-                for (uint64_t m = same | comp; m; m &= m - 1) {
-                    uint32_t b = uint32_t(__builtin_ctzll(m));
-                    matches.push_back({w * 64 + b, uint8_t((same >> b) & 1u ? 0 : 1)});
-                }
+                matchWords[w] = same | comp;
+                sameWords[w] = same;
+                count += uint32_t(__builtin_popcountll(same | comp));
             }
-            if (matches.empty()) {
+            if (count == 0) {
                 v.stats.raysFull += nv;  // traced ahead for a verification that does not happen
             } else {
-                size_t pick = 0;
-                if (matches.size() > 1 && nearest) {
-                    auto dist = [&](uint32_t b) {
-                        const auto& p = positions[g.basisColumn[b]];
-                        const auto& q = positions[j];
-                        return (p[0] - q[0]) * (p[0] - q[0]) + (p[1] - q[1]) * (p[1] - q[1]) + (p[2] - q[2]) * (p[2] - q[2]);
-                    };
-                    for (size_t t = 1; t < matches.size(); ++t)
-                        if (dist(matches[t].first) < dist(matches[pick].first)) pick = t;
-                } else if (matches.size() > 1) {
-                    pick = rng.below(uint32_t(matches.size()));
+                // One match: the first in basis order; with nearest, the first of those whose light
+                // is nearest; otherwise the pick-th at random.
+                uint32_t b = ~0u;
+                if (count > 1 && nearest) {
+                    const auto& q = positions[j];
+                    float best = 0;
+                    for (uint32_t w = 0; w < g.words; ++w)
+                        for (uint64_t m = matchWords[w]; m; m &= m - 1) {
+                            const uint32_t c = w * 64 + uint32_t(__builtin_ctzll(m));
+                            const auto& p = positions[g.basisColumn[c]];
+                            const float d = (p[0] - q[0]) * (p[0] - q[0]) + (p[1] - q[1]) * (p[1] - q[1]) + (p[2] - q[2]) * (p[2] - q[2]);
+                            if (b == ~0u || d < best) b = c, best = d;
+                        }
+                } else {
+                    uint32_t pick = count > 1 ? rng.below(count) : 0;
+                    for (uint32_t w = 0; b == ~0u; ++w) {
+                        uint64_t m = matchWords[w];
+                        const uint32_t here = uint32_t(__builtin_popcountll(m));
+                        if (pick >= here) {
+                            pick -= here;
+                            continue;
+                        }
+                        for (; pick; --pick) m &= m - 1;
+                        b = w * 64 + uint32_t(__builtin_ctzll(m));
+                    }
                 }
-                const uint32_t b = matches[pick].first;
-                const bool complement = matches[pick].second;
+                const bool complement = !((sameWords[b / 64] >> (b % 64)) & 1u);
                 // Verification (Algorithm 4) on the rows traced after the sampled ones.
                 v.stats.raysVerification += nv;
                 bool ok = true;
@@ -288,6 +316,8 @@ void completeBamc(uint32_t rows, uint32_t /*cols*/, const std::vector<uint8_t>& 
         }
         // No basis yet, no match, or a failed verification: trace the rest of the column
         // (traced entries keep their traced values), add it to the basis and to d.
+        if (g.size() > 0)
+            for (size_t q = 0; q < omega.size(); ++q) col[omega[q]] = sampled[q];
         v.stats.raysFull += fullySample(j, g.size() > 0 ? &omega : nullptr);
         v.stats.columnsFull++;
         packBits(col.data(), rows, out);
