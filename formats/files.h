@@ -55,6 +55,21 @@ void writeReceivers(const std::string& path, const ReceiverFile& f);
 ReceiverFile readReceivers(ContainerReader& r);
 ReceiverFile readReceivers(FILE* stream, const std::string& name);
 ReceiverFile readReceivers(const std::string& path);
+// What tracing needs of a receiver: its position and geometric normal (24 of its 128 bytes).
+struct ReceiverPoint {
+    float pos[3], geomNormal[3];
+};
+// A receiver file read for its points alone, with every check readReceivers makes, a chunk at a
+// time through one buffer: a fifth of the memory, and no pass over memory that only the points
+// would later read. Path "-" is stdin.
+struct ReceiverPoints {
+    FileInfo info;
+    uint64_t sceneId = 0;
+    std::vector<ReceiverPoint> points;  // in the file's order
+};
+ReceiverPoints readReceiverPoints(const std::string& path);
+ReceiverPoints readReceiverPoints(FILE* stream, const std::string& name);
+ReceiverPoints receiverPoints(const ReceiverFile& f);  // the points of a file read in full
 
 // ---- Slices ('SLCS'): one chunk 'SLCE' per slice.
 struct Slice {

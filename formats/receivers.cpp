@@ -37,9 +37,11 @@ void writeReceivers(FILE* stream, const std::string& name, const ReceiverFile& f
     writeBody(w, f);
 }
 
-ReceiverFile readReceivers(ContainerReader& r) {
+namespace {
+
+// The header of a receiver file, checked (everything of f but the receivers); returns the count.
+uint64_t readReceiverHeader(ContainerReader& r, ReceiverFile& f) {
     requireNoFlags(r);
-    ReceiverFile f;
     f.info = infoOf(r);
     f.sceneId = metaId(r, "scene_id");
     double w = metaNumber(r, "width"), h = metaNumber(r, "height"), s = metaNumber(r, "spp");
@@ -57,27 +59,79 @@ ReceiverFile readReceivers(ContainerReader& r) {
     uint64_t n = metaCount(r, "receivers");
     if (n != uint64_t(f.width) * f.height * f.spp)
         r.fail(40, "receiver count " + std::to_string(n) + " is not width x height x spp");
-    uint64_t pixels = uint64_t(f.width) * f.height;
-    // The 32-bit words of a receiver that hold floats (all but flags, pixel and sample).
-    static const std::array<uint32_t, sizeof(AmcReceiver) / 4> floatWord = [] {
-        std::array<uint32_t, sizeof(AmcReceiver) / 4> m;
-        m.fill(1);
-        m[offsetof(AmcReceiver, flags) / 4] = m[offsetof(AmcReceiver, pixel) / 4] = m[offsetof(AmcReceiver, sample) / 4] = 0;
-        return m;
-    }();
-    f.receivers = readRecords<AmcReceiver>(r, kReceiverChunk, n, "receivers", [&](const AmcReceiver& v, uint64_t at) {
-        if (v.flags & ~AMC_RCV_BACKGROUND) r.fail(at + offsetof(AmcReceiver, flags), "unknown receiver flags");
-        if (v.pixel >= pixels) r.fail(at + offsetof(AmcReceiver, pixel), "pixel index out of range");
-        if (v.sample >= f.spp) r.fail(at + offsetof(AmcReceiver, sample), "sample index out of range");
+    return n;
+}
+
+// Checks one receiver of f's file (given its file offset); throws through r.fail.
+class ReceiverCheck {
+public:
+    ReceiverCheck(const ContainerReader& r, const ReceiverFile& f) : r_(r), pixels_(uint64_t(f.width) * f.height), spp_(f.spp) {}
+    void operator()(const AmcReceiver& v, uint64_t at) const {
+        if (v.flags & ~AMC_RCV_BACKGROUND) r_.fail(at + offsetof(AmcReceiver, flags), "unknown receiver flags");
+        if (v.pixel >= pixels_) r_.fail(at + offsetof(AmcReceiver, pixel), "pixel index out of range");
+        if (v.sample >= spp_) r_.fail(at + offsetof(AmcReceiver, sample), "sample index out of range");
         uint32_t w[sizeof(AmcReceiver) / 4];
         memcpy(w, &v, sizeof w);
-        uint32_t bad = 0;  // any float word with an all-ones exponent (inf or NaN); no branch per word
-        for (size_t i = 0; i < floatWord.size(); ++i) bad |= uint32_t((w[i] & 0x7f800000u) == 0x7f800000u) & floatWord[i];
+        uint32_t bad = 0;  // a float word with an all-ones exponent (inf or NaN); a loop the compiler vectorizes
+        for (uint32_t i = 0; i < 32; ++i) bad |= (~w[i] & 0x7f800000u) == 0 ? uint32_t(!(kNotFloats >> i & 1u)) : 0u;
         if (bad)
-            for (size_t i = 0; i < floatWord.size(); ++i)
-                if (floatWord[i] && (w[i] & 0x7f800000u) == 0x7f800000u) r.fail(at + i * 4, "receiver holds a non-finite number");
+            for (uint32_t i = 0; i < 32; ++i)
+                if (!(kNotFloats >> i & 1u) && (~w[i] & 0x7f800000u) == 0) r_.fail(at + 4 * i, "receiver holds a non-finite number");
+    }
+private:
+    static_assert(sizeof(AmcReceiver) == 128, "a receiver is 32 words");
+    // The words of a receiver that do not hold floats: flags, pixel and sample.
+    static constexpr uint32_t kNotFloats = 1u << (offsetof(AmcReceiver, flags) / 4) | 1u << (offsetof(AmcReceiver, pixel) / 4) |
+                                           1u << (offsetof(AmcReceiver, sample) / 4);
+    const ContainerReader& r_;
+    uint64_t pixels_;
+    uint32_t spp_;
+};
+
+ReceiverPoints readReceiverPoints(ContainerReader& r) {
+    ReceiverFile header;
+    const uint64_t n = readReceiverHeader(r, header);
+    ReceiverPoints p;
+    p.info = header.info;
+    p.sceneId = header.sceneId;
+    const ReceiverCheck check(r, header);
+    const int64_t left = r.bytesLeft();
+    p.points.reserve(size_t(std::min<uint64_t>(n, left >= 0 ? uint64_t(left) / sizeof(AmcReceiver) : uint64_t(kRecordsPerChunk) * 16)));
+    visitRecords<AmcReceiver>(r, kReceiverChunk, n, "receivers", check, [&](const AmcReceiver& v, uint64_t) {
+        ReceiverPoint q;
+        for (int k = 0; k < 3; ++k) q.pos[k] = v.pos[k], q.geomNormal[k] = v.geomNormal[k];
+        p.points.push_back(q);
     });
+    return p;
+}
+
+}  // namespace
+
+ReceiverFile readReceivers(ContainerReader& r) {
+    ReceiverFile f;
+    const uint64_t n = readReceiverHeader(r, f);
+    f.receivers = readRecords<AmcReceiver>(r, kReceiverChunk, n, "receivers", ReceiverCheck(r, f));
     return f;
+}
+
+ReceiverPoints readReceiverPoints(FILE* stream, const std::string& name) {
+    ContainerReader r(stream, name, Kind::Receivers);
+    return readReceiverPoints(r);
+}
+
+ReceiverPoints readReceiverPoints(const std::string& path) {
+    ContainerReader r(path, Kind::Receivers);
+    return readReceiverPoints(r);
+}
+
+ReceiverPoints receiverPoints(const ReceiverFile& f) {
+    ReceiverPoints p;
+    p.info = f.info;
+    p.sceneId = f.sceneId;
+    p.points.resize(f.receivers.size());
+    for (size_t i = 0; i < f.receivers.size(); ++i)
+        for (int k = 0; k < 3; ++k) p.points[i].pos[k] = f.receivers[i].pos[k], p.points[i].geomNormal[k] = f.receivers[i].geomNormal[k];
+    return p;
 }
 
 ReceiverFile readReceivers(FILE* stream, const std::string& name) {

@@ -65,4 +65,31 @@ std::vector<T> readRecords(ContainerReader& r, uint32_t tag, uint64_t count, con
     return v;
 }
 
+// Reads `count` records chunk by chunk through one buffer, checks each (as readRecords) and
+// hands it to visit(record, file offset): for a reader that keeps only part of each record.
+template <class T, class Check, class Visit>
+void visitRecords(ContainerReader& r, uint32_t tag, uint64_t count, const char* what, Check check, Visit visit) {
+    Chunk c;  // its buffer is reused from chunk to chunk
+    uint64_t seen = 0;
+    while (seen < count) {
+        const uint64_t at = r.offset();
+        if (!r.next(c))
+            r.fail(at, "file holds " + std::to_string(seen) + " " + what + ", metadata says " + std::to_string(count));
+        if (c.tag != tag) r.fail(c.offset - 16, "unexpected chunk '" + fourccString(c.tag) + "' among the " + what);
+        if (c.data.size() % sizeof(T) != 0)
+            r.fail(c.offset - 8, "chunk size " + std::to_string(c.data.size()) + " is not a whole number of " + what);
+        const size_t n = c.data.size() / sizeof(T);
+        if (n == 0 || n > kRecordsPerChunk || seen + n > count)
+            r.fail(c.offset - 8, "chunk of " + std::to_string(n) + " " + what + " does not fit the count " + std::to_string(count));
+        for (size_t i = 0; i < n; ++i) {
+            T v;
+            memcpy(&v, c.data.data() + i * sizeof(T), sizeof(T));
+            check(v, c.offset + i * sizeof(T));
+            visit(v, c.offset + i * sizeof(T));
+        }
+        seen += n;
+    }
+    expectEndOfFile(r);
+}
+
 }  // namespace amc

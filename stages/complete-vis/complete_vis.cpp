@@ -104,7 +104,7 @@ SliceRays ColumnTracer::prepare(const Slice& slice, const std::vector<uint32_t>&
     SliceRays s;
     s.rows.resize(slice.receivers.size());
     for (size_t i = 0; i < s.rows.size(); ++i) {
-        const AmcReceiver& r = r_.receivers[slice.receivers[i]];
+        const ReceiverPoint& r = r_.points[slice.receivers[i]];
         s.rows[i] = {{r.pos[0], r.pos[1], r.pos[2]}, {r.geomNormal[0], r.geomNormal[1], r.geomNormal[2]}};
     }
     s.lights.resize(cut.size());
@@ -231,12 +231,12 @@ SliceVisibility bamcSlice(const ColumnTracer& tracer, const CutFile& cuts, const
 
 }  // namespace
 
-VisibilityInfo visibilityInfo(const ReceiverFile& rcv, const CutFile& cuts, const Scene& scene, const CompleteVisOptions& o) {
+VisibilityInfo visibilityInfo(const ReceiverPoints& rcv, const CutFile& cuts, const Scene& scene, const CompleteVisOptions& o) {
     VisibilityInfo info;
     info.cutsId = cuts.info.id;
     info.receiversId = rcv.info.id;
     info.sliceCount = cuts.cuts.size();
-    info.receiverCount = rcv.receivers.size();
+    info.receiverCount = rcv.points.size();
     info.method = methodName(o.method);
     Json params = completeVisParameters(o);
     std::vector<InputRef> inputs = {{"scene", scene.id}, {"receivers", rcv.info.id}, {"cuts", cuts.info.id}};
@@ -245,7 +245,7 @@ VisibilityInfo visibilityInfo(const ReceiverFile& rcv, const CutFile& cuts, cons
     return info;
 }
 
-void completeVisibility(const Scene& scene, const ReceiverFile& rcv, const SliceFile& slices,
+void completeVisibility(const Scene& scene, const ReceiverPoints& rcv, const SliceFile& slices,
                         const CutFile& cuts, const CompleteVisOptions& o, const std::function<void(const SliceVisibility&)>& sink,
                         VisTiming* timing) {
     std::atomic<uint64_t> sliceNs{0};

@@ -61,7 +61,7 @@ private:
 // set up 16 at a time straight into Embree's packet layout.
 class ColumnTracer {
 public:
-    ColumnTracer(const Scene& s, const ReceiverFile& r, const CutFile& c) : s_(s), r_(r), c_(c) {}
+    ColumnTracer(const Scene& s, const ReceiverPoints& r, const CutFile& c) : s_(s), r_(r), c_(c) {}
     SliceRays prepare(const Slice& slice, const std::vector<uint32_t>& cut) const;
     // column: the index in the slice's cut.
     void trace(const SliceRays& slice, uint32_t column, const uint32_t* rows, size_t n, uint8_t* out) const;
@@ -76,7 +76,7 @@ private:
     mutable std::atomic<uint64_t> ticks_{0}, calls_{0};
     TraceClock clock_;
     const Scene& s_;
-    const ReceiverFile& r_;
+    const ReceiverPoints& r_;
     const CutFile& c_;
 };
 
@@ -99,10 +99,15 @@ ColumnOrder columnOrder(const CutFile& cuts, const Slice& slice, const std::vect
 
 // Computes every slice (in parallel) and hands each to sink in slice order as soon as it and
 // all before it are done, so a writer can stream them.
-void completeVisibility(const Scene& scene, const ReceiverFile& rcv, const SliceFile& slices,
+void completeVisibility(const Scene& scene, const ReceiverPoints& rcv, const SliceFile& slices,
                         const CutFile& cuts, const CompleteVisOptions& o, const std::function<void(const SliceVisibility&)>& sink,
                         VisTiming* timing = nullptr);
+inline void completeVisibility(const Scene& scene, const ReceiverFile& rcv, const SliceFile& slices, const CutFile& cuts,
+                               const CompleteVisOptions& o, const std::function<void(const SliceVisibility&)>& sink,
+                               VisTiming* timing = nullptr) {
+    completeVisibility(scene, receiverPoints(rcv), slices, cuts, o, sink, timing);
+}
 
-VisibilityInfo visibilityInfo(const ReceiverFile& rcv, const CutFile& cuts, const Scene& scene, const CompleteVisOptions& o);
+VisibilityInfo visibilityInfo(const ReceiverPoints& rcv, const CutFile& cuts, const Scene& scene, const CompleteVisOptions& o);
 
 }  // namespace amc

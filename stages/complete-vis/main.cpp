@@ -45,11 +45,11 @@ int main(int argc, char** argv) {
         amc::SceneOptions so;
         so.requireCamera = false;
         const auto t0 = std::chrono::steady_clock::now();
-        auto rcvF = amc::inBackground([&] { return amc::readReceivers(rcvPath); });
+        auto rcvF = amc::inBackground([&] { return amc::readReceiverPoints(rcvPath); });
         auto slcF = amc::inBackground([&] { return amc::readSlices(slcPath); });
         auto cutF = amc::inBackground([&] { return amc::readCuts(cutPath); });
         auto s = amc::loadScene(scene, so);
-        amc::ReceiverFile rcv = rcvF.get();
+        amc::ReceiverPoints rcv = rcvF.get();
         amc::SliceFile slices = slcF.get();
         amc::CutFile cuts = cutF.get();
         amc::requireSameId(s->id, scene, rcv.sceneId, rcvPath, "its scene", "receivergen on this scene");

@@ -1,16 +1,20 @@
-// libFuzzer target: the receivers reader on arbitrary bytes must throw a clean error or succeed, never crash.
+// libFuzzer target: the receivers readers (in full, and the points alone) on arbitrary bytes must
+// throw a clean error or succeed, never crash.
 #include <cstdio>
 #include <exception>
 
 #include "formats/files.h"
 
 extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
-    FILE* f = size ? fmemopen(const_cast<uint8_t*>(data), size, "rb") : fopen("/dev/null", "rb");
-    if (!f) return 0;
-    try {
-        amc::readReceivers(f, "<fuzz>");
-    } catch (const std::exception&) {
+    for (int points = 0; points < 2; ++points) {
+        FILE* f = size ? fmemopen(const_cast<uint8_t*>(data), size, "rb") : fopen("/dev/null", "rb");
+        if (!f) return 0;
+        try {
+            if (points) amc::readReceiverPoints(f, "<fuzz>");
+            else amc::readReceivers(f, "<fuzz>");
+        } catch (const std::exception&) {
+        }
+        fclose(f);
     }
-    fclose(f);
     return 0;
 }

@@ -245,6 +245,8 @@ std::vector<KindCase> allKinds() {
         {"vpls", [](const std::string& p) { writeVpls(p, sampleVpls(3)); }, [](FILE* f) { readVpls(f, "<mem>"); }},
         {"receivers", [](const std::string& p) { writeReceivers(p, sampleReceivers()); },
          [](FILE* f) { readReceivers(f, "<mem>"); }},
+        {"receiver points", [](const std::string& p) { writeReceivers(p, sampleReceivers()); },
+         [](FILE* f) { readReceiverPoints(f, "<mem>"); }},
         {"slices", [](const std::string& p) { writeSlices(p, sampleSlices()); }, [](FILE* f) { readSlices(f, "<mem>"); }},
         {"cuts", [](const std::string& p) { writeCuts(p, sampleCuts()); }, [](FILE* f) { readCuts(f, "<mem>"); }},
         {"visibility",
@@ -519,6 +521,16 @@ TEST(Formats, ReceiverNonFiniteWordIsFoundAtItsOffset) {
     }
     writeReceivers(d.path("big.rcv"), big);
     compare(big, readReceivers(d.path("big.rcv")));
+    // The points alone (complete-vis's read): each receiver's position and geometric normal.
+    const ReceiverPoints pts = readReceiverPoints(d.path("big.rcv"));
+    EXPECT_EQ(pts.info.id, big.info.id);
+    EXPECT_EQ(pts.sceneId, big.sceneId);
+    ASSERT_EQ(pts.points.size(), big.receivers.size());
+    for (size_t i = 0; i < big.receivers.size(); ++i)
+        for (int c = 0; c < 3; ++c) {
+            ASSERT_EQ(pts.points[i].pos[c], big.receivers[i].pos[c]) << i;
+            ASSERT_EQ(pts.points[i].geomNormal[c], big.receivers[i].geomNormal[c]) << i;
+        }
     int64_t first = -1;
     const size_t k = 150001;  // a record of the third chunk
     for (size_t w = 0; w < words; ++w) {
@@ -528,15 +540,43 @@ TEST(Formats, ReceiverNonFiniteWordIsFoundAtItsOffset) {
         float x = w % 2 ? std::numeric_limits<float>::infinity() : -std::numeric_limits<float>::quiet_NaN();
         memcpy(reinterpret_cast<char*>(&bad.receivers[k]) + o, &x, 4);
         writeReceivers(d.path("bad.rcv"), bad);
+        std::string full;
         try {
             readReceivers(d.path("bad.rcv"));
             ADD_FAILURE() << "word " << w << " not checked";
         } catch (const FormatError& e) {
-            std::string msg = e.what();
-            EXPECT_NE(msg.find("non-finite"), std::string::npos) << msg;
-            if (first < 0) first = offsetOf(msg) - int64_t(o);
-            EXPECT_EQ(offsetOf(msg), first + int64_t(o)) << "word " << w << ": " << msg;
+            full = e.what();
+            EXPECT_NE(full.find("non-finite"), std::string::npos) << full;
+            if (first < 0) first = offsetOf(full) - int64_t(o);
+            EXPECT_EQ(offsetOf(full), first + int64_t(o)) << "word " << w << ": " << full;
         }
+        try {  // the points reader checks every word too, with the same message
+            readReceiverPoints(d.path("bad.rcv"));
+            ADD_FAILURE() << "word " << w << " not checked when reading points";
+        } catch (const FormatError& e) {
+            EXPECT_EQ(std::string(e.what()), full);
+        }
+    }
+    // Bad integer words: the same messages from either reader.
+    for (int field = 0; field < 3; ++field) {
+        ReceiverFile bad = big;
+        if (field == 0) bad.receivers[k].flags = 8;
+        if (field == 1) bad.receivers[k].pixel = big.width * big.height;
+        if (field == 2) bad.receivers[k].sample = big.spp;
+        writeReceivers(d.path("bad.rcv"), bad);
+        std::string full, points;
+        try {
+            readReceivers(d.path("bad.rcv"));
+        } catch (const FormatError& e) {
+            full = e.what();
+        }
+        try {
+            readReceiverPoints(d.path("bad.rcv"));
+        } catch (const FormatError& e) {
+            points = e.what();
+        }
+        EXPECT_FALSE(full.empty()) << "field " << field;
+        EXPECT_EQ(points, full) << "field " << field;
     }
     // Largest finite floats pass.
     ReceiverFile edge = sampleReceivers();

@@ -22,7 +22,14 @@ TEST(FuzzRegressions, KeptInputsNeverCrash) {
             try {
                 std::string k = kind;
                 if (k == "vpls") readVpls(p);
-                else if (k == "receivers") readReceivers(p);
+                else if (k == "receivers") {
+                    try {
+                        readReceiverPoints(p);
+                    } catch (const std::exception& e) {
+                        EXPECT_NE(std::string(e.what()).find(p), std::string::npos) << "error does not name the file: " << e.what();
+                    }
+                    readReceivers(p);
+                }
                 else if (k == "slices") readSlices(p);
                 else if (k == "cuts") readCuts(p);
                 else if (k == "radiance") readRadiance(p);
