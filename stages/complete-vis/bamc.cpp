@@ -252,7 +252,7 @@ void completeBamc(uint32_t rows, uint32_t /*cols*/, const std::vector<uint8_t>& 
             // rows; 64 basis columns at a time. matchWords[w]: bit b set, basis column 64 w + b
             // matches (sameWords: as it is; otherwise complemented).
             const uint32_t nb = g.size();
-            uint32_t count = 0;
+            bool any = false, several = false;  // (no popcount: without -mpopcnt it is a library call)
             matchWords.resize(g.words);
             sameWords.resize(g.words);
             for (uint32_t w = 0; w < g.words; ++w) {
@@ -263,17 +263,19 @@ void completeBamc(uint32_t rows, uint32_t /*cols*/, const std::vector<uint8_t>& 
                     same &= x;
                     comp &= ~x;
                 }
-                matchWords[w] = same | comp;
+                const uint64_t m = same | comp;
+                matchWords[w] = m;
                 sameWords[w] = same;
-                count += uint32_t(__builtin_popcountll(same | comp));
+                several |= (m & (m - 1)) != 0 || (any && m != 0);
+                any |= m != 0;
             }
-            if (count == 0) {
+            if (!any) {
                 v.stats.raysFull += nv;  // traced ahead for a verification that does not happen
             } else {
                 // One match: the first in basis order; with nearest, the first of those whose light
                 // is nearest; otherwise the pick-th at random.
                 uint32_t b = ~0u;
-                if (count > 1 && nearest) {
+                if (several && nearest) {
                     const auto& q = positions[j];
                     float best = 0;
                     for (uint32_t w = 0; w < g.words; ++w)
@@ -284,15 +286,21 @@ void completeBamc(uint32_t rows, uint32_t /*cols*/, const std::vector<uint8_t>& 
                             if (b == ~0u || d < best) b = c, best = d;
                         }
                 } else {
-                    uint32_t pick = count > 1 ? rng.below(count) : 0;
+                    uint32_t count = 0;
+                    if (several)
+                        for (uint32_t w = 0; w < g.words; ++w) count += uint32_t(__builtin_popcountll(matchWords[w]));
+                    uint32_t pick = several ? rng.below(count) : 0;
                     for (uint32_t w = 0; b == ~0u; ++w) {
                         uint64_t m = matchWords[w];
-                        const uint32_t here = uint32_t(__builtin_popcountll(m));
-                        if (pick >= here) {
-                            pick -= here;
-                            continue;
+                        if (!m) continue;
+                        if (pick) {
+                            const uint32_t here = uint32_t(__builtin_popcountll(m));
+                            if (pick >= here) {
+                                pick -= here;
+                                continue;
+                            }
+                            for (; pick; --pick) m &= m - 1;
                         }
-                        for (; pick; --pick) m &= m - 1;
                         b = w * 64 + uint32_t(__builtin_ctzll(m));
                     }
                 }
