@@ -15,6 +15,19 @@ Chunk expectChunk(ContainerReader& r, uint32_t tag, const char* what);
 
 constexpr size_t kRecordsPerChunk = 65536;
 
+// The records in chunk c, of which `seen` came before: throws unless c is a chunk of them
+// that fits the count.
+template <class T>
+size_t recordsIn(const ContainerReader& r, const Chunk& c, uint32_t tag, uint64_t seen, uint64_t count, const char* what) {
+    if (c.tag != tag) r.fail(c.offset - 16, "unexpected chunk '" + fourccString(c.tag) + "' among the " + what);
+    if (c.data.size() % sizeof(T) != 0)
+        r.fail(c.offset - 8, "chunk size " + std::to_string(c.data.size()) + " is not a whole number of " + what);
+    const size_t n = c.data.size() / sizeof(T);
+    if (n == 0 || n > kRecordsPerChunk || seen + n > count)
+        r.fail(c.offset - 8, "chunk of " + std::to_string(n) + " " + what + " does not fit the count " + std::to_string(count));
+    return n;
+}
+
 // Fixed-size records split over chunks of kRecordsPerChunk.
 template <class T> void writeRecords(ContainerWriter& w, uint32_t tag, const std::vector<T>& v) {
     for (size_t i = 0; i < v.size(); i += kRecordsPerChunk) {
@@ -49,13 +62,7 @@ std::vector<T> readRecords(ContainerReader& r, uint32_t tag, uint64_t count, con
         if (!r.next(c, place))
             r.fail(at, "file holds " + std::to_string(v.size()) + " " + what + ", metadata says " + std::to_string(count));
         if (placed == 0) {
-            if (c.tag != tag) r.fail(c.offset - 16, "unexpected chunk '" + fourccString(c.tag) + "' among the " + what);
-            if (c.data.size() % sizeof(T) != 0)
-                r.fail(c.offset - 8, "chunk size " + std::to_string(c.data.size()) + " is not a whole number of " + what);
-            size_t n = c.data.size() / sizeof(T);
-            if (n == 0 || n > kRecordsPerChunk || v.size() + n > count)
-                r.fail(c.offset - 8, "chunk of " + std::to_string(n) + " " + what + " does not fit the count " +
-                                         std::to_string(count));
+            const size_t n = recordsIn<T>(r, c, tag, v.size(), count, what);
             v.resize(base + n);
             memcpy(v.data() + base, c.data.data(), n * sizeof(T));
         }
@@ -75,12 +82,7 @@ void visitRecords(ContainerReader& r, uint32_t tag, uint64_t count, const char* 
         const uint64_t at = r.offset();
         if (!r.next(c))
             r.fail(at, "file holds " + std::to_string(seen) + " " + what + ", metadata says " + std::to_string(count));
-        if (c.tag != tag) r.fail(c.offset - 16, "unexpected chunk '" + fourccString(c.tag) + "' among the " + what);
-        if (c.data.size() % sizeof(T) != 0)
-            r.fail(c.offset - 8, "chunk size " + std::to_string(c.data.size()) + " is not a whole number of " + what);
-        const size_t n = c.data.size() / sizeof(T);
-        if (n == 0 || n > kRecordsPerChunk || seen + n > count)
-            r.fail(c.offset - 8, "chunk of " + std::to_string(n) + " " + what + " does not fit the count " + std::to_string(count));
+        const size_t n = recordsIn<T>(r, c, tag, seen, count, what);
         for (size_t i = 0; i < n; ++i) {
             T v;
             memcpy(&v, c.data.data() + i * sizeof(T), sizeof(T));
