@@ -57,8 +57,8 @@ private:
 
 // Traces V_ij for the given rows of one column: receiver rows[k] of the slice toward the
 // representative of the column's cluster. out[k] = 1 when visible. The rays are the ones
-// Scene::shadowRay makes (the same floats, so every stage agrees on visibility bit for bit),
-// set up 16 at a time straight into Embree's packet layout.
+// Scene::shadowRay makes (the same floats, so every stage traces the same rays), set up 16 at a
+// time straight into Embree's packet layout.
 class ColumnTracer {
 public:
     ColumnTracer(const Scene& s, const ReceiverPoints& r, const CutFile& c) : s_(s), r_(r), c_(c) {}

@@ -1,5 +1,6 @@
 // The shadow ray between a receiver and a VPL, the same for every stage that traces it
-// (reference, complete-vis), so their visibility agrees bit for bit.
+// (reference, complete-vis): the same floats, so their visibility agrees (but for Embree's
+// answer on rare rays, about one in a billion, depending on the other rays of a packet).
 #pragma once
 
 #include "../../kernels/types.h"

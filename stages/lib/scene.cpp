@@ -245,9 +245,9 @@ void Scene::occluded16(const int* valid, RayPacket16& p) const {
 void Scene::occludedFirst(size_t m, const int* valid, RayPacket16& p) const {
     if (m > 8) return occluded16(valid, p);
     // Up to 8 rays: Embree's 8-wide packet costs about two thirds of a 16-wide one, whatever the
-    // lanes in use, and its results are the 16-wide packet's (all 1.3 billion rays of the
-    // Cornell box's full visibility at 800 x 600 came out the same through either; single rays
-    // do not: rtcOccluded1 differed on one of them).
+    // lanes in use, and its results were the 16-wide packet's over all 1.3 billion rays of the
+    // Cornell box's full visibility at 800 x 600 (rtcOccluded1, 4-wide packets and 16-wide
+    // packets of shuffled rows each differed on one of them; rtcOccluded4 is no cheaper).
     alignas(32) RTCRay8 r;
     alignas(32) int v8[8];
     for (size_t k = 0; k < 8; ++k) {
