@@ -6,6 +6,7 @@
 #include <cstdio>
 #include <cstring>
 #include <mutex>
+#include <sys/resource.h>
 #include <unistd.h>
 
 #include <tbb/global_control.h>
@@ -79,7 +80,11 @@ int StageCli::run(int argc, char** argv, const std::function<void()>& body) {
         fprintf(stderr, "%s: error: %s\n", gProgram, e.what());
         return 1;
     }
-    if (gVerbosity >= 2) fprintf(stderr, "%s: done in %.3f s\n", gProgram, secondsSince(t0));
+    if (gVerbosity >= 2) {
+        struct rusage u;  // the peak resident memory (Linux: KiB)
+        const double peak = getrusage(RUSAGE_SELF, &u) == 0 ? double(u.ru_maxrss) / 1024 : 0.0;
+        fprintf(stderr, "%s: done in %.3f s, peak memory %.0f MiB\n", gProgram, secondsSince(t0), peak);
+    }
     return 0;
 }
 

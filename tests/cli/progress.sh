@@ -46,7 +46,7 @@ test_verbose_prints_options_first_and_elapsed_time_last() {
     while IFS='|' read -r prog what cmd; do
         $cmd -v 2> err.txt
         head -n 1 err.txt | grep -qE "^$prog: options .*--seed=|^$prog: options " || { echo "$prog -v: first line"; cat err.txt; return 1; }
-        tail -n 1 err.txt | grep -qE "^$prog: done in [0-9.]+ s$" || { echo "$prog -v: last line"; cat err.txt; return 1; }
+        tail -n 1 err.txt | grep -qE "^$prog: done in [0-9.]+ s, peak memory [1-9][0-9]* MiB$" || { echo "$prog -v: last line"; cat err.txt; return 1; }
     done < cmds
     "$BIN/vplgen" "$SCENE" -o x.vpl --count 500 --seed 7 -v 2> err.txt
     head -n 1 err.txt | grep -q -- "--count=500" && head -n 1 err.txt | grep -q -- "--seed=7"
