@@ -176,3 +176,17 @@ test_shade_vsl_on_opencl_and_host() {
     # the Cornell box is diffuse: VSL changes it little (only cones reaching below the horizon)
     idiff -q -fail 0.05 -failrelative 0.05 -failpercent 1 point.exr cl.exr || { idiff point.exr cl.exr; return 1; }
 }
+
+# complete-vis reads only the receivers' points, a chunk at a time: from a pipe as from the
+# file (the same visibility file), and a receiver stream cut short is refused with its offset
+# and no output (formats_test checks the points reader's every error against the full reader's).
+test_complete_vis_reads_receivers_from_a_pipe() {
+    make_inputs
+    "$BIN/cluster" v.vpl r.rcv s.slc -o c.cut --clusters 300 -q
+    "$BIN/complete-vis" "$SCENE" r.rcv s.slc c.cut -o file.vis -q
+    cat r.rcv | "$BIN/complete-vis" "$SCENE" - s.slc c.cut -o pipe.vis -q
+    cmp file.vis pipe.vis
+    head -c 100000 r.rcv | expect_error 1 "^complete-vis: error: <stdin>: offset [0-9]+: truncated" \
+        "$BIN/complete-vis" "$SCENE" - s.slc c.cut -o cut.vis
+    [ ! -e cut.vis ]
+}
