@@ -125,15 +125,23 @@ void ColumnTracer::trace(const SliceRays& sr, uint32_t column, const uint32_t* r
     alignas(64) Scene::RayPacket16 p;
     alignas(64) int valid[16];
     for (int k = 0; k < 16; ++k) p.tnear[k] = 0.0f, p.time[k] = 0.0f, p.mask[k] = 0xffffffffu, p.id[k] = 0, p.flags[k] = 0;
-    for (size_t base = 0; base < n; base += 16) {
+    // A packet's rows are gathered (scalar stores) one packet ahead, before the previous
+    // packet's Embree call: by the time the set-up loads them as vectors the stores are done,
+    // where loading them right after would wait on the store forwarding.
+    alignas(64) float ax[16], ay[16], az[16], nx[16], ny[16], nz[16];
+    auto gather = [&](size_t base) {
         const size_t m = std::min<size_t>(16, n - base);
-        float ax[16], ay[16], az[16], nx[16], ny[16], nz[16];
         for (size_t k = 0; k < 16; ++k) {
             const SliceRays::Row& r = sr.rows[rows[base + std::min(k, m - 1)]];  // the last row repeated past the end
             ax[k] = r.p[0], ay[k] = r.p[1], az[k] = r.p[2];
             nx[k] = r.n[0], ny[k] = r.n[1], nz[k] = r.n[2];
         }
+    };
+    if (n) gather(0);
+    for (size_t base = 0; base < n; base += 16) {
+        const size_t m = std::min<size_t>(16, n - base);
         setupPacket(ax, ay, az, nx, ny, nz, light, m, p, valid);
+        if (base + 16 < n) gather(base + 16);
         s_.occludedFirst(m, valid, p);
         uint8_t vis[16];  // all 16 lanes (a loop the compiler vectorizes), then the m in use
         for (size_t k = 0; k < 16; ++k) vis[k] = valid[k] != 0 && p.tfar[k] < 0.0f ? 0 : 1;
