@@ -88,6 +88,12 @@ private:
     uint32_t spp_;
 };
 
+ReceiverPoint pointOf(const AmcReceiver& v) {
+    ReceiverPoint q;
+    for (int k = 0; k < 3; ++k) q.pos[k] = v.pos[k], q.geomNormal[k] = v.geomNormal[k];
+    return q;
+}
+
 ReceiverPoints readReceiverPoints(ContainerReader& r) {
     ReceiverFile header;
     const uint64_t n = readReceiverHeader(r, header);
@@ -95,13 +101,8 @@ ReceiverPoints readReceiverPoints(ContainerReader& r) {
     p.info = header.info;
     p.sceneId = header.sceneId;
     const ReceiverCheck check(r, header);
-    const int64_t left = r.bytesLeft();
-    p.points.reserve(size_t(std::min<uint64_t>(n, left >= 0 ? uint64_t(left) / sizeof(AmcReceiver) : uint64_t(kRecordsPerChunk) * 16)));
-    visitRecords<AmcReceiver>(r, kReceiverChunk, n, "receivers", check, [&](const AmcReceiver& v, uint64_t) {
-        ReceiverPoint q;
-        for (int k = 0; k < 3; ++k) q.pos[k] = v.pos[k], q.geomNormal[k] = v.geomNormal[k];
-        p.points.push_back(q);
-    });
+    p.points.reserve(recordRoom<AmcReceiver>(r, n));
+    visitRecords<AmcReceiver>(r, kReceiverChunk, n, "receivers", check, [&](const AmcReceiver& v, uint64_t) { p.points.push_back(pointOf(v)); });
     return p;
 }
 
@@ -128,9 +129,8 @@ ReceiverPoints receiverPoints(const ReceiverFile& f) {
     ReceiverPoints p;
     p.info = f.info;
     p.sceneId = f.sceneId;
-    p.points.resize(f.receivers.size());
-    for (size_t i = 0; i < f.receivers.size(); ++i)
-        for (int k = 0; k < 3; ++k) p.points[i].pos[k] = f.receivers[i].pos[k], p.points[i].geomNormal[k] = f.receivers[i].geomNormal[k];
+    p.points.reserve(f.receivers.size());
+    for (const AmcReceiver& v : f.receivers) p.points.push_back(pointOf(v));
     return p;
 }
 

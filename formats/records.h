@@ -15,6 +15,13 @@ Chunk expectChunk(ContainerReader& r, uint32_t tag, const char* what);
 
 constexpr size_t kRecordsPerChunk = 65536;
 
+// How many records of `count` to make room for up front: no more than the file can hold (a
+// corrupt count allocates nothing it claims), 16 chunks' worth for a stream.
+template <class T> size_t recordRoom(const ContainerReader& r, uint64_t count) {
+    const int64_t left = r.bytesLeft();
+    return size_t(std::min<uint64_t>(count, left >= 0 ? uint64_t(left) / sizeof(T) : uint64_t(kRecordsPerChunk) * 16));
+}
+
 // The records in chunk c, of which `seen` came before: throws unless c is a chunk of them
 // that fits the count.
 template <class T>
@@ -43,8 +50,7 @@ template <class T> void writeRecords(ContainerWriter& w, uint32_t tag, const std
 template <class T, class Check>
 std::vector<T> readRecords(ContainerReader& r, uint32_t tag, uint64_t count, const char* what, Check check) {
     std::vector<T> v;
-    const int64_t left = r.bytesLeft();
-    v.reserve(size_t(std::min<uint64_t>(count, left >= 0 ? uint64_t(left) / sizeof(T) : uint64_t(kRecordsPerChunk) * 16)));
+    v.reserve(recordRoom<T>(r, count));
     Chunk c;
     uint64_t placed = 0;  // records of the current chunk read in place
     auto place = [&](uint32_t t, uint64_t size) -> void* {

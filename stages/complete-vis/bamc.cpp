@@ -31,6 +31,17 @@ void packBits(const uint8_t* bytes, uint32_t n, uint64_t* words) {
     for (; i < n; ++i) words[i / 64] |= uint64_t(bytes[i] & 1u) << (i % 64);
 }
 
+// A copy of a generator for a loop of draws, handed back when it goes out of scope: the copy's
+// state stays in a register, where through a reference it went to memory and back on every
+// step (the loop's stores to other arrays might have changed it).
+struct LocalRng {
+    explicit LocalRng(Rng& shared) : rng(shared), shared_(shared) {}
+    ~LocalRng() { shared_ = rng; }
+    Rng rng;
+private:
+    Rng& shared_;
+};
+
 }  // namespace
 
 void RowDistribution::addColumn(const std::vector<uint8_t>& col) {
@@ -74,15 +85,8 @@ std::vector<double> RowDistribution::weights() const {
 }
 
 void RowDistribution::draw(uint32_t k, Rng& shared, std::vector<uint32_t>& taken, uint32_t stamp, std::vector<uint32_t>& out) const {
-    // A copy of the generator, handed back at the end: its state stays in a register (through
-    // the reference it went through memory on every draw, since the stores to taken and out
-    // might have changed it), and the draws' only chain is the generator's own step.
-    Rng rng = shared;
-    struct HandBack {
-        Rng& to;
-        const Rng& from;
-        ~HandBack() { to = from; }
-    } handBack{shared, rng};
+    LocalRng local(shared);
+    Rng& rng = local.rng;
     out.clear();
     k = std::min(k, rows_);
     if (k == 0) return;
@@ -132,12 +136,8 @@ namespace {
 // `used`: how many rows are taken already (so no scan counts them).
 void sampleUniform(uint32_t rows, uint32_t used, uint32_t k, Rng& shared, std::vector<uint32_t>& taken, uint32_t stamp,
                    std::vector<uint32_t>& out) {
-    Rng rng = shared;  // in a register (as in RowDistribution::draw)
-    struct HandBack {
-        Rng& to;
-        const Rng& from;
-        ~HandBack() { to = from; }
-    } handBack{shared, rng};
+    LocalRng local(shared);
+    Rng& rng = local.rng;
     out.clear();
     const uint32_t free = rows - std::min(used, rows);
     if (free <= 2 * k) {  // few free rows left: choose among them explicitly

@@ -103,10 +103,7 @@ void setupPacket(const float* ax, const float* ay, const float* az, const float*
 SliceRays ColumnTracer::prepare(const Slice& slice, const std::vector<uint32_t>& cut) const {
     SliceRays s;
     s.rows.resize(slice.receivers.size());
-    for (size_t i = 0; i < s.rows.size(); ++i) {
-        const ReceiverPoint& r = r_.points[slice.receivers[i]];
-        s.rows[i] = {{r.pos[0], r.pos[1], r.pos[2]}, {r.geomNormal[0], r.geomNormal[1], r.geomNormal[2]}};
-    }
+    for (size_t i = 0; i < s.rows.size(); ++i) s.rows[i] = r_.points[slice.receivers[i]];
     s.lights.resize(cut.size());
     for (size_t j = 0; j < cut.size(); ++j) {
         const AmcLightNode& rep = c_.nodes[cut[j]];
@@ -132,9 +129,9 @@ void ColumnTracer::trace(const SliceRays& sr, uint32_t column, const uint32_t* r
     auto gather = [&](size_t base) {
         const size_t m = std::min<size_t>(16, n - base);
         for (size_t k = 0; k < 16; ++k) {
-            const SliceRays::Row& r = sr.rows[rows[base + std::min(k, m - 1)]];  // the last row repeated past the end
-            ax[k] = r.p[0], ay[k] = r.p[1], az[k] = r.p[2];
-            nx[k] = r.n[0], ny[k] = r.n[1], nz[k] = r.n[2];
+            const ReceiverPoint& r = sr.rows[rows[base + std::min(k, m - 1)]];  // the last row repeated past the end
+            ax[k] = r.pos[0], ay[k] = r.pos[1], az[k] = r.pos[2];
+            nx[k] = r.geomNormal[0], ny[k] = r.geomNormal[1], nz[k] = r.geomNormal[2];
         }
     };
     if (n) gather(0);

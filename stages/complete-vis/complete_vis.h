@@ -28,15 +28,12 @@ const char* methodName(VisMethod m);
 // normals, row by row, and the light end of each column's rays (the representative of each
 // cluster of the cut: position, the normal its rays are offset along, the offset).
 struct SliceRays {
-    struct Row {
-        float p[3], n[3];
-    };
     struct Light {
         float b[3], nb[3];
         bool hasNb;
         float eps;
     };
-    std::vector<Row> rows;
+    std::vector<ReceiverPoint> rows;
     std::vector<Light> lights;
     mutable uint64_t ticks = 0;  // time in ColumnTracer::trace for this slice (TraceClock ticks)
     mutable uint64_t calls = 0;  // Embree packet calls for this slice
