@@ -141,7 +141,7 @@ void ColumnTracer::trace(const SliceRays& sr, uint32_t column, const uint32_t* r
         if (base + 16 < n) gather(base + 16);
         s_.occludedFirst(m, valid, p);
         uint8_t vis[16];  // all 16 lanes (a loop the compiler vectorizes), then the m in use
-        for (size_t k = 0; k < 16; ++k) vis[k] = valid[k] != 0 && p.tfar[k] < 0.0f ? 0 : 1;
+        for (size_t k = 0; k < 16; ++k) vis[k] = uint8_t((valid[k] == 0) | (p.tfar[k] >= 0.0f));  // (|, not ||: no branch per lane)
         memcpy(out + base, vis, m);
     }
     sr.calls += (n + 15) / 16;
