@@ -113,6 +113,10 @@ struct SliceStats {
     float finalAlpha = 0;
     uint64_t rays() const { return raysSampled + raysVerification + raysFull; }
 };
+// n entries of 0 or 1 (each byte's low bit) into bits, entry i at bit i % 64 of words[i / 64]
+// (ceil(n / 64) words, 0 past the last entry); 8 entries a multiply.
+void packBits(const uint8_t* bytes, uint32_t n, uint64_t* words);
+
 struct SliceVisibility {
     uint32_t slice = 0, rows = 0, cols = 0;
     SliceStats stats;
@@ -128,6 +132,8 @@ struct SliceVisibility {
         uint64_t m = uint64_t(1) << (row % 64);
         w = v ? (w | m) : (w & ~m);
     }
+    // Column col's entries from one byte per row (0 or 1).
+    void setColumn(uint32_t col, const uint8_t* values) { packBits(values, rows, bits.data() + size_t(col) * wordsPerColumn()); }
     void resize(uint32_t r, uint32_t c, bool withMask);
     // Marks every entry of column `col` traced (when the mask is kept).
     void maskColumn(uint32_t col) {

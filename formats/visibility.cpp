@@ -1,3 +1,6 @@
+#include <algorithm>
+#include <cstring>
+
 #include "records.h"
 
 namespace amc {
@@ -25,6 +28,18 @@ constexpr uint32_t kSliceHasMask = 1;
 // u32 columnsFull, matches, verificationFailures; f32 finalAlpha; u32 receivers[rows] (+ u32 0 when rows is
 // odd, keeping the words 8-byte aligned); u64 bits[cols*W]; u64 mask[cols*W] if flags&1.
 constexpr size_t kVisHeadBytes = 16 + 24 + 16;
+
+void packBits(const uint8_t* bytes, uint32_t n, uint64_t* words) {
+    std::fill(words, words + (n + 63) / 64, 0);
+    uint32_t i = 0;
+    for (; i + 8 <= n; i += 8) {
+        uint64_t x;
+        memcpy(&x, bytes + i, 8);
+        // Byte t's low bit to bit t: each lands in the product's top byte, with no carry from the others.
+        words[i / 64] |= (((x & 0x0101010101010101ull) * 0x0102040810204080ull) >> 56) << (i % 64);
+    }
+    for (; i < n; ++i) words[i / 64] |= uint64_t(bytes[i] & 1u) << (i % 64);
+}
 
 void SliceVisibility::resize(uint32_t r, uint32_t c, bool withMask) {
     rows = r;

@@ -17,20 +17,6 @@ void RowDistribution::reset(uint32_t rows) {
 
 namespace {
 
-// n entries of 0 or 1 into bits, entry i at bit i % 64 of words[i / 64] (ceil(n / 64) words,
-// 0 past the last entry); 8 entries a multiply.
-void packBits(const uint8_t* bytes, uint32_t n, uint64_t* words) {
-    std::fill(words, words + (n + 63) / 64, 0);
-    uint32_t i = 0;
-    for (; i + 8 <= n; i += 8) {
-        uint64_t x;
-        memcpy(&x, bytes + i, 8);
-        // Byte t's low bit to bit t: each lands in the product's top byte, with no carry from the others.
-        words[i / 64] |= (((x & 0x0101010101010101ull) * 0x0102040810204080ull) >> 56) << (i % 64);
-    }
-    for (; i < n; ++i) words[i / 64] |= uint64_t(bytes[i] & 1u) << (i % 64);
-}
-
 // A copy of a generator for a loop of draws, handed back when it goes out of scope: the copy's
 // state stays in a register, where through a reference it went to memory and back on every
 // step (the loop's stores to other arrays might have changed it).

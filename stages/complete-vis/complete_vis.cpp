@@ -100,10 +100,18 @@ void setupPacket(const float* ax, const float* ay, const float* az, const float*
 
 }  // namespace
 
-SliceRays ColumnTracer::prepare(const Slice& slice, const std::vector<uint32_t>& cut) const {
+SliceRays ColumnTracer::prepare(const Slice& slice, const std::vector<uint32_t>& cut, bool allRows) const {
     SliceRays s;
     s.rows.resize(slice.receivers.size());
     for (size_t i = 0; i < s.rows.size(); ++i) s.rows[i] = r_.points[slice.receivers[i]];
+    if (allRows && !s.rows.empty()) {
+        s.stride = (s.rows.size() + 15) / 16 * 16;
+        s.coords.resize(6 * s.stride);
+        for (size_t i = 0; i < s.stride; ++i) {
+            const ReceiverPoint& r = s.rows[std::min(i, s.rows.size() - 1)];
+            for (int c = 0; c < 3; ++c) s.coords[c * s.stride + i] = r.pos[c], s.coords[(3 + c) * s.stride + i] = r.geomNormal[c];
+        }
+    }
     s.lights.resize(cut.size());
     for (size_t j = 0; j < cut.size(); ++j) {
         const AmcLightNode& rep = c_.nodes[cut[j]];
@@ -148,6 +156,26 @@ void ColumnTracer::trace(const SliceRays& sr, uint32_t column, const uint32_t* r
     sr.ticks += TraceClock::now() - t0;
 }
 
+void ColumnTracer::traceColumn(const SliceRays& sr, uint32_t column, uint8_t* out) const {
+    const uint64_t t0 = TraceClock::now();
+    const SliceRays::Light& light = sr.lights[column];
+    const size_t n = sr.rows.size(), S = sr.stride;
+    const float* c = sr.coords.data();
+    alignas(64) Scene::RayPacket16 p;
+    alignas(64) int valid[16];
+    for (int k = 0; k < 16; ++k) p.tnear[k] = 0.0f, p.time[k] = 0.0f, p.mask[k] = 0xffffffffu, p.id[k] = 0, p.flags[k] = 0;
+    for (size_t base = 0; base < n; base += 16) {
+        const size_t m = std::min<size_t>(16, n - base);
+        setupPacket(c + base, c + S + base, c + 2 * S + base, c + 3 * S + base, c + 4 * S + base, c + 5 * S + base, light, m, p, valid);
+        s_.occludedFirst(m, valid, p);
+        uint8_t vis[16];
+        for (size_t k = 0; k < 16; ++k) vis[k] = uint8_t((valid[k] == 0) | (p.tfar[k] >= 0.0f));
+        memcpy(out + base, vis, m);
+    }
+    sr.calls += (n + 15) / 16;
+    sr.ticks += TraceClock::now() - t0;
+}
+
 namespace {
 
 SliceVisibility fullSlice(const ColumnTracer& tracer, const Slice& slice, const std::vector<uint32_t>& cut, uint32_t index, bool keepMask) {
@@ -155,13 +183,11 @@ SliceVisibility fullSlice(const ColumnTracer& tracer, const Slice& slice, const 
     v.slice = index;
     v.resize(uint32_t(slice.receivers.size()), uint32_t(cut.size()), keepMask);
     v.receivers = slice.receivers;
-    std::vector<uint32_t> rows(v.rows);
-    for (uint32_t i = 0; i < v.rows; ++i) rows[i] = i;
     std::vector<uint8_t> bits(v.rows);
-    const SliceRays rays = tracer.prepare(slice, cut);
+    const SliceRays rays = tracer.prepare(slice, cut, true);
     for (uint32_t j = 0; j < v.cols; ++j) {
-        tracer.trace(rays, j, rows.data(), rows.size(), bits.data());
-        for (uint32_t i = 0; i < v.rows; ++i) v.set(i, j, bits[i]);
+        tracer.traceColumn(rays, j, bits.data());
+        v.setColumn(j, bits.data());
     }
     tracer.finish(rays);
     for (uint32_t j = 0; j < v.cols; ++j) v.maskColumn(j);

@@ -34,6 +34,10 @@ struct SliceRays {
         float eps;
     };
     std::vector<ReceiverPoint> rows;
+    // For tracing whole columns (prepare's allRows): the rows' coordinates as arrays, pos x, y,
+    // z then normal x, y, z, each of `stride` floats (rows rounded up to 16, the last row repeated).
+    std::vector<float> coords;
+    size_t stride = 0;
     std::vector<Light> lights;
     mutable uint64_t ticks = 0;  // time in ColumnTracer::trace for this slice (TraceClock ticks)
     mutable uint64_t calls = 0;  // Embree packet calls for this slice
@@ -59,9 +63,13 @@ private:
 class ColumnTracer {
 public:
     ColumnTracer(const Scene& s, const ReceiverPoints& r, const CutFile& c) : s_(s), r_(r), c_(c) {}
-    SliceRays prepare(const Slice& slice, const std::vector<uint32_t>& cut) const;
+    // allRows: also the coordinate arrays traceColumn reads.
+    SliceRays prepare(const Slice& slice, const std::vector<uint32_t>& cut, bool allRows = false) const;
     // column: the index in the slice's cut.
     void trace(const SliceRays& slice, uint32_t column, const uint32_t* rows, size_t n, uint8_t* out) const;
+    // Every row of the column, in order (the packets trace's would be for rows 0, 1, ...), read
+    // straight from the coordinate arrays: out[i] for row i. The slice prepared with allRows.
+    void traceColumn(const SliceRays& slice, uint32_t column, uint8_t* out) const;
     // Adds a finished slice's trace time to the total (once per slice: no shared counter per call).
     void finish(const SliceRays& slice) const {
         ticks_ += slice.ticks;

@@ -271,6 +271,29 @@ void readBytes(const KindCase& k, std::vector<uint8_t> bytes) {
 
 }  // namespace
 
+// A column packed from one byte per row reads back entry for entry, with nothing set past the
+// last row (the words' unused bits are 0) and the other columns untouched; sizes with partial
+// bytes and words.
+TEST(Formats, SetColumnPacksEachRowsBit) {
+    std::mt19937 rng(5);
+    for (uint32_t rows : {1u, 7u, 8u, 63u, 64u, 65u, 130u, 1000u}) {
+        SliceVisibility v;
+        v.resize(rows, 3, false);
+        std::fill(v.bits.begin(), v.bits.end(), ~uint64_t(0));
+        std::vector<uint8_t> col(rows);
+        for (uint8_t& b : col) b = uint8_t(rng() & 1) | uint8_t(rng() & 0xfe);  // only the low bit counts
+        v.setColumn(1, col.data());
+        const uint32_t W = v.wordsPerColumn();
+        for (uint32_t i = 0; i < rows; ++i) {
+            ASSERT_EQ(v.get(i, 1), bool(col[i] & 1)) << rows << " rows, row " << i;
+            ASSERT_TRUE(v.get(i, 0) && v.get(i, 2));
+        }
+        if (rows % 64) {
+            EXPECT_EQ(v.bits[W + W - 1] >> (rows % 64), 0u) << rows << " rows: bits past the last row";
+        }
+    }
+}
+
 TEST(Formats, VplsRoundTripFileAndPipe) {
     TempDir d;
     VplFile a = sampleVpls(70000);  // more than one chunk
