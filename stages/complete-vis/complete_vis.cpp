@@ -7,6 +7,10 @@
 #include <map>
 #include <mutex>
 
+#if defined(__GNUC__) && defined(__x86_64__)
+#include <immintrin.h>
+#endif
+
 #include <tbb/parallel_for.h>
 
 #include "../lib/cli.h"
@@ -98,7 +102,83 @@ void setupPacket(const float* ax, const float* ay, const float* az, const float*
     }
 }
 
+// Gathers 16 rows' coordinates (rows idx[0..15] of `rows`) into the set-up's arrays: ax[k] =
+// rows[idx[k]].pos[0], ..., nz[k] = rows[idx[k]].geomNormal[2]. Data movement only, so every
+// path gives the same floats.
+void gatherRowsScalar(const ReceiverPoint* rows, const uint32_t* idx, float* ax, float* ay, float* az, float* nx, float* ny,
+                      float* nz) {
+    for (size_t k = 0; k < 16; ++k) {
+        const ReceiverPoint& r = rows[idx[k]];
+        ax[k] = r.pos[0], ay[k] = r.pos[1], az[k] = r.pos[2];
+        nx[k] = r.geomNormal[0], ny[k] = r.geomNormal[1], nz[k] = r.geomNormal[2];
+    }
+}
+
+#if defined(__GNUC__) && defined(__x86_64__)
+// The same with AVX-512: a row's six floats in one masked load, two rows to a register, then a
+// transpose by two-source permutes (4 rows, then 8, then 16 per component) and six vector
+// stores, where the scalar gather makes 96 loads and 96 stores (and the set-up's vector loads
+// then wait on those stores).
+__attribute__((target("avx512f,avx512vl"))) void gatherRowsAvx512(const ReceiverPoint* rows, const uint32_t* idx, float* ax,
+                                                                   float* ay, float* az, float* nx, float* ny, float* nz) {
+    __m512 z[8];
+    for (int k = 0; k < 8; ++k) {  // z[k]: row 2k in floats 0-5, row 2k + 1 in floats 8-13
+        const __m512 lo = _mm512_maskz_loadu_ps(0x3f, reinterpret_cast<const float*>(rows + idx[2 * k]));
+        const __m512 hi = _mm512_maskz_loadu_ps(0x3f, reinterpret_cast<const float*>(rows + idx[2 * k + 1]));
+        z[k] = _mm512_maskz_shuffle_f32x4(0xffff, lo, hi, _MM_SHUFFLE(1, 0, 1, 0));  // lo's floats 0-7, then hi's
+    }
+    // Rows 4q..4q+3 (z[2q], z[2q+1]): a[q] = their x, y, z, nx (4 floats each); b[q] = ny, nz.
+    const __m512i four = _mm512_setr_epi32(0, 8, 16, 24, 1, 9, 17, 25, 2, 10, 18, 26, 3, 11, 19, 27);
+    const __m512i fourRest = _mm512_setr_epi32(4, 12, 20, 28, 5, 13, 21, 29, 4, 12, 20, 28, 5, 13, 21, 29);
+    __m512 a[4], b[4];
+    for (int q = 0; q < 4; ++q) {
+        a[q] = _mm512_permutex2var_ps(z[2 * q], four, z[2 * q + 1]);
+        b[q] = _mm512_permutex2var_ps(z[2 * q], fourRest, z[2 * q + 1]);
+    }
+    // Rows 8o..8o+7: c = x | y, d = z | nx, e = ny | nz (8 floats each).
+    const __m512i eightLo = _mm512_setr_epi32(0, 1, 2, 3, 16, 17, 18, 19, 4, 5, 6, 7, 20, 21, 22, 23);
+    const __m512i eightHi = _mm512_setr_epi32(8, 9, 10, 11, 24, 25, 26, 27, 12, 13, 14, 15, 28, 29, 30, 31);
+    __m512 c[2], d[2], e[2];
+    for (int o = 0; o < 2; ++o) {
+        c[o] = _mm512_permutex2var_ps(a[2 * o], eightLo, a[2 * o + 1]);
+        d[o] = _mm512_permutex2var_ps(a[2 * o], eightHi, a[2 * o + 1]);
+        e[o] = _mm512_permutex2var_ps(b[2 * o], eightLo, b[2 * o + 1]);
+    }
+    // All 16 rows of each component.
+    const __m512i first = _mm512_setr_epi32(0, 1, 2, 3, 4, 5, 6, 7, 16, 17, 18, 19, 20, 21, 22, 23);
+    const __m512i second = _mm512_setr_epi32(8, 9, 10, 11, 12, 13, 14, 15, 24, 25, 26, 27, 28, 29, 30, 31);
+    _mm512_store_ps(ax, _mm512_permutex2var_ps(c[0], first, c[1]));
+    _mm512_store_ps(ay, _mm512_permutex2var_ps(c[0], second, c[1]));
+    _mm512_store_ps(az, _mm512_permutex2var_ps(d[0], first, d[1]));
+    _mm512_store_ps(nx, _mm512_permutex2var_ps(d[0], second, d[1]));
+    _mm512_store_ps(ny, _mm512_permutex2var_ps(e[0], first, e[1]));
+    _mm512_store_ps(nz, _mm512_permutex2var_ps(e[0], second, e[1]));
+}
+#endif
+
+using GatherRows = void (*)(const ReceiverPoint*, const uint32_t*, float*, float*, float*, float*, float*, float*);
+GatherRows pickGatherRows() {
+#if defined(__GNUC__) && defined(__x86_64__)
+    __builtin_cpu_init();
+    if (__builtin_cpu_supports("avx512f") && __builtin_cpu_supports("avx512vl")) return gatherRowsAvx512;
+#endif
+    return gatherRowsScalar;
+}
+const GatherRows gatherRows = pickGatherRows();
+
 }  // namespace
+
+bool gatherRows16(const ReceiverPoint* rows, const uint32_t* idx, float* out, bool vector) {
+    GatherRows g = gatherRowsScalar;
+    if (vector) {
+        if (gatherRows == gatherRowsScalar) return false;
+        g = gatherRows;
+    }
+    alignas(64) float c[6][16];
+    g(rows, idx, c[0], c[1], c[2], c[3], c[4], c[5]);
+    memcpy(out, c, sizeof c);
+    return true;
+}
 
 SliceRays ColumnTracer::prepare(const Slice& slice, const std::vector<uint32_t>& cut, bool allRows) const {
     SliceRays s;
@@ -136,11 +216,10 @@ void ColumnTracer::trace(const SliceRays& sr, uint32_t column, const uint32_t* r
     alignas(64) float ax[16], ay[16], az[16], nx[16], ny[16], nz[16];
     auto gather = [&](size_t base) {
         const size_t m = std::min<size_t>(16, n - base);
-        for (size_t k = 0; k < 16; ++k) {
-            const ReceiverPoint& r = sr.rows[rows[base + std::min(k, m - 1)]];  // the last row repeated past the end
-            ax[k] = r.pos[0], ay[k] = r.pos[1], az[k] = r.pos[2];
-            nx[k] = r.geomNormal[0], ny[k] = r.geomNormal[1], nz[k] = r.geomNormal[2];
-        }
+        if (m == 16) return gatherRows(sr.rows.data(), rows + base, ax, ay, az, nx, ny, nz);
+        uint32_t idx[16];
+        for (size_t k = 0; k < 16; ++k) idx[k] = rows[base + std::min(k, m - 1)];  // the last row repeated past the end
+        gatherRows(sr.rows.data(), idx, ax, ay, az, nx, ny, nz);
     };
     if (n) gather(0);
     for (size_t base = 0; base < n; base += 16) {

@@ -85,6 +85,11 @@ private:
     const CutFile& c_;
 };
 
+// The tracer's gather of 16 rows (rows[idx[k]]) into six arrays of 16 floats, one after the
+// other in out: positions x, y, z, then normals x, y, z. vector: the AVX-512 path the tracer
+// takes where the CPU has it (false is returned when it does not); else the scalar path.
+bool gatherRows16(const ReceiverPoint* rows, const uint32_t* idx, float* out, bool vector);
+
 // Where the completion's time went, summed over threads: inside ColumnTracer (ray set-up and
 // Embree) and in all of the slice's work.
 struct VisTiming {

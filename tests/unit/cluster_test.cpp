@@ -248,6 +248,35 @@ TEST(CompleteVis, PacketRaysMatchTheSingleRayPath) {
     EXPECT_EQ(timing.calls, packets) << "Embree calls counted";
 }
 
+// bamc's packets gather their rows (AVX-512 where the CPU has it): both paths must give every
+// row's six floats, bit for bit, in lane order, for any rows (repeats included).
+TEST(CompleteVis, RowGatherPathsGiveTheRowsFloats) {
+    std::mt19937 rng(11);
+    std::uniform_real_distribution<float> u(-1e3f, 1e3f);
+    std::vector<ReceiverPoint> rows(37);
+    for (ReceiverPoint& r : rows)
+        for (int c = 0; c < 3; ++c) r.pos[c] = u(rng), r.geomNormal[c] = u(rng);
+    rows[5].pos[1] = -0.0f, rows[6].geomNormal[2] = 1e-40f;  // signed zero, subnormal
+    bool vectorRan = false;
+    for (int t = 0; t < 200; ++t) {
+        uint32_t idx[16];
+        for (uint32_t& i : idx) i = uint32_t(rng() % rows.size());
+        if (t == 0) idx[15] = uint32_t(rows.size() - 1);  // the last row: no read past the array
+        float scalar[96], vector[96];
+        ASSERT_TRUE(gatherRows16(rows.data(), idx, scalar, false));
+        for (int k = 0; k < 16; ++k)
+            for (int c = 0; c < 3; ++c) {
+                ASSERT_EQ(memcmp(&scalar[c * 16 + k], &rows[idx[k]].pos[c], 4), 0) << "lane " << k;
+                ASSERT_EQ(memcmp(&scalar[(3 + c) * 16 + k], &rows[idx[k]].geomNormal[c], 4), 0) << "lane " << k;
+            }
+        if (gatherRows16(rows.data(), idx, vector, true)) {
+            vectorRan = true;
+            ASSERT_EQ(memcmp(scalar, vector, sizeof scalar), 0) << "try " << t;
+        }
+    }
+    if (!vectorRan) GTEST_SKIP() << "no AVX-512 on this CPU: the scalar path alone checked";
+}
+
 // The lanes kernel reads visibility row by row: the 64 x 64 block transpose of the file's
 // column-major bits, on sizes that leave partial blocks both ways.
 TEST(Shade, RowMajorBitsAreTheTranspose) {
