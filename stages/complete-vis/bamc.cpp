@@ -151,7 +151,7 @@ void completeBamc(uint32_t rows, uint32_t /*cols*/, const std::vector<uint8_t>& 
                   const std::vector<std::array<float, 3>>& positions) {
     const bool nearest = o.nearestMatch && !positions.empty();
     Rng rng(seed, stream);
-    float alpha = o.alpha;
+    double alpha = o.alpha;
     const bool keepMask = !v.mask.empty();
     const uint32_t W = v.wordsPerColumn();
     const uint64_t lastMask = rows % 64 ? (uint64_t(1) << (rows % 64)) - 1 : ~uint64_t(0);
@@ -184,7 +184,7 @@ void completeBamc(uint32_t rows, uint32_t /*cols*/, const std::vector<uint8_t>& 
             }
         }
     };
-    const uint32_t kv = uint32_t(std::ceil(double(o.beta) * rows));  // verification rows
+    const uint32_t kv = rowsAtRate(o.beta, rows);  // verification rows
     std::vector<Group> gs(8);
     std::vector<uint8_t> col(rows), buf(rows);
     std::vector<uint32_t> traced(rows, 0);  // traced[i] == stamp: row i of the current column is traced
@@ -220,7 +220,7 @@ void completeBamc(uint32_t rows, uint32_t /*cols*/, const std::vector<uint8_t>& 
         ++stamp;
         uint64_t* out = v.bits.data() + size_t(j) * W;
         if (g.size() > 0) {
-            uint32_t k = std::min<uint32_t>(rows, uint32_t(std::ceil(double(alpha) * rows)));
+            const uint32_t k = rowsAtRate(alpha, rows);
             if (o.importance) g.d.draw(k, rng, traced, stamp, omega);
             else sampleUniform(rows, 0, k, rng, traced, stamp, omega);
             // The verification rows (Algorithm 4: beta x rows, uniform, disjoint from the sampled
@@ -318,7 +318,7 @@ void completeBamc(uint32_t rows, uint32_t /*cols*/, const std::vector<uint8_t>& 
         g.add(col, rows, j);
         if (o.importance) g.d.addColumnBits(out);
     }
-    v.stats.finalAlpha = alpha;
+    v.stats.finalAlpha = float(alpha);
 }
 
 }  // namespace amc

@@ -2,7 +2,9 @@
 // Algorithms 2-4; DESIGN.md sec. 4).
 #pragma once
 
+#include <algorithm>
 #include <array>
+#include <cmath>
 #include <cstdint>
 #include <functional>
 #include <vector>
@@ -12,9 +14,9 @@
 namespace amc {
 
 struct BamcOptions {
-    float alpha = 0.025f;  // initial row sample rate
-    float beta = 0.025f;   // verification rate, and the step alpha grows by on a failure
-    float omega = 0.4f;    // the most alpha grows to
+    double alpha = 0.025;  // initial row sample rate
+    double beta = 0.025;   // verification rate, and the step alpha grows by on a failure
+    double omega = 0.4;    // the most alpha grows to
     bool importance = true;  // Algorithm 3 row distribution; false: uniform rows
     bool adaptive = true;    // raise alpha on a failed verification; false: static rate
     bool decay = true;       // adaptive, and lower alpha by beta/8 after each verified match (not below its start)
@@ -32,6 +34,13 @@ using ColumnOracle = std::function<void(uint32_t col, const uint32_t* rows, size
 void completeBamc(uint32_t rows, uint32_t cols, const std::vector<uint8_t>& groups, const std::vector<uint32_t>& order,
                   const BamcOptions& o, uint64_t seed, uint64_t stream, const ColumnOracle& oracle, SliceVisibility& v,
                   const std::vector<std::array<float, 3>>& positions = {});
+
+// Rows a rate asks for: ceil(rate x rows), at most rows. A product a rounding error above an
+// integer counts as that integer (0.07 x 100 is 7.000000000000001 in binary: 7 rows, not 8).
+inline uint32_t rowsAtRate(double rate, uint32_t rows) {
+    const double x = rate * rows;
+    return uint32_t(std::min<double>(rows, std::ceil(x - 1e-9 * x)));
+}
 
 class Rng;
 // Algorithm 3's row distribution d, held as the mixture it is: the initial uniform weight 1/rows

@@ -23,10 +23,10 @@ void uniformRows(uint32_t rows, uint32_t k, Rng& rng, std::vector<uint32_t>& out
 // Shared loop: per group a basis and a row set Omega; `tryComplete` reconstructs column j from its
 // sampled entries (returns false when it cannot), `addBasis` takes a fully traced column.
 template <class Group>
-void completeLoop(uint32_t rows, const std::vector<uint8_t>& groups, const std::vector<uint32_t>& order, float alpha,
+void completeLoop(uint32_t rows, const std::vector<uint8_t>& groups, const std::vector<uint32_t>& order, double alpha,
                   uint64_t seed, uint64_t stream, const ColumnOracle& oracle, SliceVisibility& v) {
     Rng rng(seed, stream);
-    const uint32_t k = std::min<uint32_t>(rows, uint32_t(std::ceil(double(alpha) * rows)));
+    const uint32_t k = rowsAtRate(alpha, rows);
     const bool keepMask = !v.mask.empty();
     const uint32_t W = v.wordsPerColumn();
     std::vector<Group> gs(8, Group(rows));
@@ -66,7 +66,7 @@ void completeLoop(uint32_t rows, const std::vector<uint8_t>& groups, const std::
         }
         for (uint32_t i = 0; i < rows; ++i) v.set(i, j, col[i]);
     }
-    v.stats.finalAlpha = alpha;
+    v.stats.finalAlpha = float(alpha);
 }
 
 struct AmcGroup {
@@ -147,12 +147,12 @@ struct GaussGroup {
 
 }  // namespace
 
-void completeAmc(uint32_t rows, const std::vector<uint8_t>& groups, const std::vector<uint32_t>& order, float alpha,
+void completeAmc(uint32_t rows, const std::vector<uint8_t>& groups, const std::vector<uint32_t>& order, double alpha,
                  uint64_t seed, uint64_t stream, const ColumnOracle& oracle, SliceVisibility& v) {
     completeLoop<AmcGroup>(rows, groups, order, alpha, seed, stream, oracle, v);
 }
 
-void completeGauss(uint32_t rows, const std::vector<uint8_t>& groups, const std::vector<uint32_t>& order, float alpha,
+void completeGauss(uint32_t rows, const std::vector<uint8_t>& groups, const std::vector<uint32_t>& order, double alpha,
                    uint64_t seed, uint64_t stream, const ColumnOracle& oracle, SliceVisibility& v) {
     completeLoop<GaussGroup>(rows, groups, order, alpha, seed, stream, oracle, v);
 }

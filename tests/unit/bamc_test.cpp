@@ -125,6 +125,32 @@ TEST(Bamc, RankOneBlockMatrixFromFewSamples) {
     expectCountersAddUp(r);
 }
 
+// Algorithm 2 samples ceil(alpha x rows) rows and verifies on ceil(beta x rows): exactly that
+// many per matched column, also where the product is a whole number that binary floating point
+// misses by a rounding error (0.025 as a float times 1000 is 25.0000004, 0.07 x 100 is
+// 7.000000000000001).
+TEST(Bamc, SampleAndVerificationCountsAreCeilOfRateTimesRows) {
+    struct Case {
+        uint32_t rows;
+        double alpha, beta;
+        uint64_t sampled, verified;  // per matched column
+    };
+    for (const Case& c : {Case{1000, 0.025, 0.025, 25, 25}, Case{1001, 0.025, 0.025, 26, 26}, Case{100, 0.07, 0.03, 7, 3},
+                          Case{640, 0.1, 0.05, 64, 32}, Case{999, 0.025, 0.01, 25, 10}}) {
+        const uint32_t cols = 20;
+        Matrix m(cols, std::vector<uint8_t>(c.rows, 0));
+        for (uint32_t j = 0; j < cols; ++j)
+            for (uint32_t i = c.rows / 3; i < c.rows; ++i) m[j][i] = 1;  // one column, repeated: every later one matches
+        BamcOptions o;
+        o.alpha = c.alpha, o.beta = c.beta, o.adaptive = false;
+        Result r = complete(m, o);
+        expectCountersAddUp(r);
+        ASSERT_EQ(r.v.stats.matches, cols - 1u) << c.rows << " rows";
+        EXPECT_EQ(r.v.stats.raysSampled, (cols - 1) * c.sampled) << c.rows << " rows, alpha " << c.alpha;
+        EXPECT_EQ(r.v.stats.raysVerification, (cols - 1) * c.verified) << c.rows << " rows, beta " << c.beta;
+    }
+}
+
 TEST(Bamc, DistinctColumnsAndComplementsCompletedExactly) {
     const uint32_t rows = 1000, cols = 400;
     std::mt19937 rng(5);
@@ -160,21 +186,21 @@ TEST(Bamc, RateSamplingAndMatchAblations) {
     Result st = complete(blocks, fixed);
     expectCountersAddUp(st);
     EXPECT_GT(st.v.stats.verificationFailures, 0u) << "the matrix must make verifications fail";
-    EXPECT_EQ(st.v.stats.finalAlpha, fixed.alpha);
+    EXPECT_EQ(st.v.stats.finalAlpha, float(fixed.alpha));
 
     BamcOptions raise;
     raise.decay = false;
     Result ad = complete(blocks, raise);
     expectCountersAddUp(ad);
     ASSERT_GT(ad.v.stats.verificationFailures, 0u);
-    float want = raise.alpha;
+    double want = raise.alpha;
     for (uint64_t f = 0; f < ad.v.stats.verificationFailures; ++f) want = std::min(want + raise.beta, raise.omega);
-    EXPECT_EQ(ad.v.stats.finalAlpha, want);
+    EXPECT_EQ(ad.v.stats.finalAlpha, float(want));
     EXPECT_GT(ad.v.stats.raysSampled, st.v.stats.raysSampled) << "a raised alpha samples more rows";
 
     Result dc = complete(blocks, BamcOptions{});
     expectCountersAddUp(dc);
-    EXPECT_GE(dc.v.stats.finalAlpha, BamcOptions{}.alpha);
+    EXPECT_GE(dc.v.stats.finalAlpha, float(BamcOptions{}.alpha));
     EXPECT_LE(dc.v.stats.finalAlpha, ad.v.stats.finalAlpha);
 
     Matrix copies = copiesAndComplements(base, cols, rng);
@@ -482,7 +508,7 @@ TEST(Bamc, CornellBoxAgainstFullVisibility) {
 
 namespace {
 
-Result completeWith(const Matrix& m, float alpha, bool gauss) {
+Result completeWith(const Matrix& m, double alpha, bool gauss) {
     return run(m, [&](uint32_t rows, const std::vector<uint8_t>& g, const std::vector<uint32_t>& order, const ColumnOracle& oracle,
                       SliceVisibility& v) {
         if (gauss) completeGauss(rows, g, order, alpha, 1, 0, oracle, v);
