@@ -6,6 +6,7 @@
 #include <cstring>
 #include <map>
 #include <mutex>
+#include <stdexcept>
 
 #if defined(__GNUC__) && defined(__x86_64__)
 #include <immintrin.h>
@@ -239,6 +240,7 @@ void ColumnTracer::traceColumn(const SliceRays& sr, uint32_t column, uint8_t* ou
     const uint64_t t0 = TraceClock::now();
     const SliceRays::Light& light = sr.lights[column];
     const size_t n = sr.rows.size(), S = sr.stride;
+    if (n && S < n) throw std::logic_error("ColumnTracer::traceColumn: the slice was prepared without allRows");
     const float* c = sr.coords.data();
     alignas(64) Scene::RayPacket16 p;
     alignas(64) int valid[16];
