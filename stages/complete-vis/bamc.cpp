@@ -314,7 +314,7 @@ void completeBamc(uint32_t rows, uint32_t /*cols*/, const std::vector<uint8_t>& 
             for (size_t q = 0; q < omega.size(); ++q) col[omega[q]] = sampled[q];
         v.stats.raysFull += fullySample(j, g.size() > 0 ? &omega : nullptr);
         v.stats.columnsFull++;
-        packBits(col.data(), rows, out);
+        v.setColumn(j, col.data());
         g.add(col, rows, j);
         if (o.importance) g.d.addColumnBits(out);
     }

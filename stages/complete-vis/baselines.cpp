@@ -64,7 +64,7 @@ void completeLoop(uint32_t rows, const std::vector<uint8_t>& groups, const std::
             uniformRows(rows, k, rng, g.omega);  // Algorithm 1: resample Omega
             g.refresh();
         }
-        for (uint32_t i = 0; i < rows; ++i) v.set(i, j, col[i]);
+        v.setColumn(j, col.data());
     }
     v.stats.finalAlpha = float(alpha);
 }

@@ -167,6 +167,19 @@ GatherRows pickGatherRows() {
 }
 const GatherRows gatherRows = pickGatherRows();
 
+// A packet's lanes that setupPacket leaves alone, set once per trace call.
+void initPacket(Scene::RayPacket16& p) {
+    for (int k = 0; k < 16; ++k) p.tnear[k] = 0.0f, p.time[k] = 0.0f, p.mask[k] = 0xffffffffu, p.id[k] = 0, p.flags[k] = 0;
+}
+
+// Traces a set-up packet's first m lanes and writes their visibility (1: visible) to out.
+void tracePacket(const Scene& s, size_t m, const int* valid, Scene::RayPacket16& p, uint8_t* out) {
+    s.occludedFirst(m, valid, p);
+    uint8_t vis[16];  // all 16 lanes (a loop the compiler vectorizes), then the m in use
+    for (size_t k = 0; k < 16; ++k) vis[k] = uint8_t((valid[k] == 0) | (p.tfar[k] >= 0.0f));  // (|, not ||: no branch per lane)
+    memcpy(out, vis, m);
+}
+
 }  // namespace
 
 bool gatherRows16(const ReceiverPoint* rows, const uint32_t* idx, float* out, bool vector) {
@@ -210,7 +223,7 @@ void ColumnTracer::trace(const SliceRays& sr, uint32_t column, const uint32_t* r
     const SliceRays::Light& light = sr.lights[column];
     alignas(64) Scene::RayPacket16 p;
     alignas(64) int valid[16];
-    for (int k = 0; k < 16; ++k) p.tnear[k] = 0.0f, p.time[k] = 0.0f, p.mask[k] = 0xffffffffu, p.id[k] = 0, p.flags[k] = 0;
+    initPacket(p);
     // A packet's rows are gathered (scalar stores) one packet ahead, before the previous
     // packet's Embree call: by the time the set-up loads them as vectors the stores are done,
     // where loading them right after would wait on the store forwarding.
@@ -227,10 +240,7 @@ void ColumnTracer::trace(const SliceRays& sr, uint32_t column, const uint32_t* r
         const size_t m = std::min<size_t>(16, n - base);
         setupPacket(ax, ay, az, nx, ny, nz, light, m, p, valid);
         if (base + 16 < n) gather(base + 16);
-        s_.occludedFirst(m, valid, p);
-        uint8_t vis[16];  // all 16 lanes (a loop the compiler vectorizes), then the m in use
-        for (size_t k = 0; k < 16; ++k) vis[k] = uint8_t((valid[k] == 0) | (p.tfar[k] >= 0.0f));  // (|, not ||: no branch per lane)
-        memcpy(out + base, vis, m);
+        tracePacket(s_, m, valid, p, out + base);
     }
     sr.calls += (n + 15) / 16;
     sr.ticks += TraceClock::now() - t0;
@@ -244,14 +254,11 @@ void ColumnTracer::traceColumn(const SliceRays& sr, uint32_t column, uint8_t* ou
     const float* c = sr.coords.data();
     alignas(64) Scene::RayPacket16 p;
     alignas(64) int valid[16];
-    for (int k = 0; k < 16; ++k) p.tnear[k] = 0.0f, p.time[k] = 0.0f, p.mask[k] = 0xffffffffu, p.id[k] = 0, p.flags[k] = 0;
+    initPacket(p);
     for (size_t base = 0; base < n; base += 16) {
         const size_t m = std::min<size_t>(16, n - base);
         setupPacket(c + base, c + S + base, c + 2 * S + base, c + 3 * S + base, c + 4 * S + base, c + 5 * S + base, light, m, p, valid);
-        s_.occludedFirst(m, valid, p);
-        uint8_t vis[16];
-        for (size_t k = 0; k < 16; ++k) vis[k] = uint8_t((valid[k] == 0) | (p.tfar[k] >= 0.0f));
-        memcpy(out + base, vis, m);
+        tracePacket(s_, m, valid, p, out + base);
     }
     sr.calls += (n + 15) / 16;
     sr.ticks += TraceClock::now() - t0;
