@@ -10,25 +10,9 @@ namespace amc {
 
 void RowDistribution::reset(uint32_t rows) {
     rows_ = rows;
-    runStart_.clear();
-    runEnd_.clear();
-    componentRuns_.assign(1, 0);
+    runs_.assign(1, Span{0, rows});
+    components_.assign(1, Span{0, 1});
 }
-
-namespace {
-
-// A copy of a generator for a loop of draws, handed back when it goes out of scope: the copy's
-// state stays in a register, where through a reference it went to memory and back on every
-// step (the loop's stores to other arrays might have changed it).
-struct LocalRng {
-    explicit LocalRng(Rng& shared) : rng(shared), shared_(shared) {}
-    ~LocalRng() { shared_ = rng; }
-    Rng rng;
-private:
-    Rng& shared_;
-};
-
-}  // namespace
 
 void RowDistribution::addColumn(const std::vector<uint8_t>& col) {
     std::vector<uint64_t> bits((rows_ + 63) / 64);
@@ -38,6 +22,7 @@ void RowDistribution::addColumn(const std::vector<uint8_t>& col) {
 
 void RowDistribution::addColumnBits(const uint64_t* bits) {
     const uint32_t W = (rows_ + 63) / 64;
+    const uint32_t first = uint32_t(runs_.size());
     uint32_t start = 0;
     for (uint32_t w = 0; w < W; ++w) {
         // Bit t of `ends`: row 64 w + t differs from the next row (or is the last row).
@@ -50,49 +35,72 @@ void RowDistribution::addColumnBits(const uint64_t* bits) {
         }
         for (; ends; ends &= ends - 1) {
             const uint32_t end = 64 * w + uint32_t(__builtin_ctzll(ends)) + 1;
-            runStart_.push_back(start);
-            runEnd_.push_back(end);
+            runs_.push_back(Span{start, end - start});
             start = end;
         }
     }
-    componentRuns_.push_back(uint32_t(runStart_.size()));
+    components_.push_back(Span{first, uint32_t(runs_.size()) - first});
 }
 
 std::vector<double> RowDistribution::weights() const {
-    std::vector<double> d(rows_, rows_ ? 1.0 / rows_ : 0.0);
-    for (size_t c = 0; c + 1 < componentRuns_.size(); ++c) {
-        uint32_t r0 = componentRuns_[c], r1 = componentRuns_[c + 1];
-        for (uint32_t r = r0; r < r1; ++r) {
-            double w = 1.0 / (double(r1 - r0) * double(runEnd_[r] - runStart_[r]));
-            for (uint32_t i = runStart_[r]; i < runEnd_[r]; ++i) d[i] += w;
+    std::vector<double> d(rows_, 0.0);
+    for (const Span& c : components_)
+        for (uint32_t r = c.first; r < c.first + c.count; ++r) {
+            const double w = 1.0 / (double(c.count) * double(runs_[r].count));
+            for (uint32_t i = runs_[r].first; i < runs_[r].first + runs_[r].count; ++i) d[i] += w;
         }
-    }
     return d;
 }
 
-void RowDistribution::draw(uint32_t k, Rng& shared, std::vector<uint32_t>& taken, uint32_t stamp, std::vector<uint32_t>& out) const {
-    LocalRng local(shared);
-    Rng& rng = local.rng;
+namespace {
+
+// 16 candidate rows from three blocks of numbers u (u[k], u[16 + k], u[32 + k] for candidate k):
+// a component, a run of it, a row of the run, each uniformly. The candidates do not depend on
+// one another, so their loads overlap (and the loop vectorizes to gathers where it can).
+#if defined(__GNUC__) && !defined(__clang__) && defined(__x86_64__)
+__attribute__((target_clones("arch=x86-64-v4", "default")))
+#endif
+void mixtureCandidates(const uint32_t* u, uint32_t components, const RowDistribution::Span* comp, const RowDistribution::Span* runs,
+                       uint32_t* cand) {
+    for (int k = 0; k < 16; ++k) {
+        const RowDistribution::Span c = comp[BlockRng::below(u[k], components)];
+        const RowDistribution::Span r = runs[c.first + BlockRng::below(u[16 + k], c.count)];
+        cand[k] = r.first + BlockRng::below(u[32 + k], r.count);
+    }
+}
+
+// Takes candidates in order until out holds k rows or tries reach limit: a candidate already
+// taken is rejected (no branch: its slot in out is written over by the next).
+inline void takeCandidates(const uint32_t* cand, uint32_t k, size_t limit, std::vector<uint32_t>& taken, uint32_t stamp,
+                           uint32_t* out, uint32_t& n, size_t& tries) {
+    for (int t = 0; t < 16 && n < k && tries < limit; ++t, ++tries) {
+        const uint32_t i = cand[t];
+        const bool fresh = taken[i] != stamp;
+        taken[i] = stamp;
+        out[n] = i;
+        n += fresh;
+    }
+}
+
+}  // namespace
+
+void RowDistribution::draw(uint32_t k, BlockRng& rng, std::vector<uint32_t>& taken, uint32_t stamp, std::vector<uint32_t>& out) const {
     out.clear();
     k = std::min(k, rows_);
     if (k == 0) return;
     // With replacement, rejecting taken rows: expected tries k / (weight left / total).
-    const uint32_t columns = uint32_t(componentRuns_.size() - 1);
-    size_t tries = 0, limit = 8 * size_t(k) + 64;
-    while (out.size() < k && tries < limit) {
-        ++tries;
-        uint32_t c = rng.below(columns + 1), i;
-        if (c == 0) {
-            i = rng.below(rows_);
-        } else {
-            uint32_t r0 = componentRuns_[c - 1], r = r0 + rng.below(componentRuns_[c] - r0);
-            i = runStart_[r] + rng.below(runEnd_[r] - runStart_[r]);
-        }
-        if (taken[i] == stamp) continue;
-        taken[i] = stamp;
-        out.push_back(i);
+    out.resize(k);
+    uint32_t n = 0;
+    size_t tries = 0;
+    const size_t limit = 8 * size_t(k) + 64;
+    alignas(64) uint32_t u[48], cand[16];
+    while (n < k && tries < limit) {
+        rng.block(u), rng.block(u + 16), rng.block(u + 32);
+        mixtureCandidates(u, uint32_t(components_.size()), components_.data(), runs_.data(), cand);
+        takeCandidates(cand, k, limit, taken, stamp, out.data(), n, tries);
     }
-    if (out.size() < k) {
+    out.resize(n);
+    if (n < k) {
         // Most of the weight is taken: successive draws from the free rows in proportion to their
         // weight, O(rows) each.
         const std::vector<double> w = weights();
@@ -102,10 +110,10 @@ void RowDistribution::draw(uint32_t k, Rng& shared, std::vector<uint32_t>& taken
         while (out.size() < k && !rows.empty()) {
             double sum = 0;
             for (uint32_t i : rows) sum += w[i];
-            double u = double(rng.uniform()) * sum;
+            double u1 = double(rng.uniform()) * sum;
             size_t pick = rows.size() - 1;  // rounding past the end
             for (size_t t = 0; t < rows.size(); ++t)
-                if ((u -= w[rows[t]]) < 0) {
+                if ((u1 -= w[rows[t]]) < 0) {
                     pick = t;
                     break;
                 }
@@ -120,10 +128,8 @@ namespace {
 
 // k distinct rows uniformly among those not yet taken (taken is updated), in the order drawn.
 // `used`: how many rows are taken already (so no scan counts them).
-void sampleUniform(uint32_t rows, uint32_t used, uint32_t k, Rng& shared, std::vector<uint32_t>& taken, uint32_t stamp,
+void sampleUniform(uint32_t rows, uint32_t used, uint32_t k, BlockRng& rng, std::vector<uint32_t>& taken, uint32_t stamp,
                    std::vector<uint32_t>& out) {
-    LocalRng local(shared);
-    Rng& rng = local.rng;
     out.clear();
     const uint32_t free = rows - std::min(used, rows);
     if (free <= 2 * k) {  // few free rows left: choose among them explicitly
@@ -136,11 +142,15 @@ void sampleUniform(uint32_t rows, uint32_t used, uint32_t k, Rng& shared, std::v
         for (uint32_t i : out) taken[i] = stamp;
         return;
     }
-    while (out.size() < k) {
-        uint32_t i = rng.below(rows);
-        if (taken[i] == stamp) continue;
-        taken[i] = stamp;
-        out.push_back(i);
+    // At least half the rows free: expected tries under 2k, so no limit is needed.
+    out.resize(k);
+    uint32_t n = 0;
+    size_t tries = 0;
+    alignas(64) uint32_t u[16], cand[16];
+    while (n < k) {
+        rng.block(u);
+        for (int t = 0; t < 16; ++t) cand[t] = BlockRng::below(u[t], rows);
+        takeCandidates(cand, k, ~size_t(0), taken, stamp, out.data(), n, tries);
     }
 }
 
@@ -150,7 +160,7 @@ void completeBamc(uint32_t rows, uint32_t /*cols*/, const std::vector<uint8_t>& 
                   const BamcOptions& o, uint64_t seed, uint64_t stream, const ColumnOracle& oracle, SliceVisibility& v,
                   const std::vector<std::array<float, 3>>& positions) {
     const bool nearest = o.nearestMatch && !positions.empty();
-    Rng rng(seed, stream);
+    BlockRng rng(seed, stream);
     double alpha = o.alpha;
     const bool keepMask = !v.mask.empty();
     const uint32_t W = v.wordsPerColumn();

@@ -42,15 +42,17 @@ inline uint32_t rowsAtRate(double rate, uint32_t rows) {
     return uint32_t(std::min<double>(rows, std::ceil(x - 1e-9 * x)));
 }
 
-class Rng;
+class BlockRng;
 // Algorithm 3's row distribution d, held as the mixture it is: the initial uniform weight 1/rows
 // per row and one component per fully sampled column, each of total weight 1 (each run of equal
-// consecutive values gets 1/runs, spread evenly over its rows; eq. 5-6). Draws rows in proportion
-// to d without replacement (Algorithm 2's "sample Omega from d") in O(1) a draw and with nothing
-// to rebuild when a column is added: a component uniformly, a run of it uniformly, a row of the
-// run uniformly. Rows already taken are rejected, which gives the law of successive draws in
-// proportion to the weight left; when rejections pile up (most of the weight taken), the rest
-// is drawn from the remaining rows' explicit weights.
+// consecutive values gets 1/runs, spread evenly over its rows; eq. 5-6). The uniform part is
+// component 0, a single run of every row. Draws rows in proportion to d without replacement
+// (Algorithm 2's "sample Omega from d") in O(1) a draw and with nothing to rebuild when a column
+// is added: a component uniformly, a run of it uniformly, a row of the run uniformly, 16
+// candidates at a time from three blocks of random numbers (no draw waits on the one before).
+// Rows already taken are rejected, which gives the law of successive draws in proportion to the
+// weight left; when rejections pile up (most of the weight taken), the rest is drawn from the
+// remaining rows' explicit weights.
 class RowDistribution {
 public:
     explicit RowDistribution(uint32_t rows = 0) { reset(rows); }
@@ -62,12 +64,15 @@ public:
     std::vector<double> weights() const;                 // d, explicitly
     // k distinct rows (rows with taken[i] == stamp are never drawn; drawn rows are marked), in
     // the order drawn (not sorted: the order of the rays does not change any result).
-    void draw(uint32_t k, Rng& rng, std::vector<uint32_t>& taken, uint32_t stamp, std::vector<uint32_t>& out) const;
+    void draw(uint32_t k, BlockRng& rng, std::vector<uint32_t>& taken, uint32_t stamp, std::vector<uint32_t>& out) const;
     uint32_t rows() const { return rows_; }
+    struct Span {
+        uint32_t first, count;  // a run: its first row and rows; a component: its first run and runs
+    };
 private:
     uint32_t rows_ = 0;
-    std::vector<uint32_t> runStart_, runEnd_;     // every column's runs, one after the other
-    std::vector<uint32_t> componentRuns_ = {0};   // column c's runs: [componentRuns_[c], componentRuns_[c + 1])
+    std::vector<Span> runs_;        // every component's runs, one after the other
+    std::vector<Span> components_;  // component 0 the uniform part, then one per column
 };
 
 }  // namespace amc

@@ -42,6 +42,33 @@ private:
     uint64_t state_, inc_;
 };
 
+// SplitMix64's stream (Steele, Lea and Flood 2014; passes BigCrush) read as 32-bit numbers,
+// 16 at a time: value n depends on n alone (the finalizer of key + (n + 1) x gamma), so a block
+// is computed lane-parallel where a recurrence such as PCG makes every draw wait on the last.
+// The vector and scalar paths give the same numbers. Keyed by (seed, stream) like Rng.
+class BlockRng {
+public:
+    BlockRng(uint64_t seed, uint64_t stream) : state_(splitmix64(seed) ^ splitmix64(stream ^ 0x5851f42d4c957f2dull)) {}
+    // The next 16 numbers (the low then the high half of 8 of the stream's 64-bit values).
+    void block(uint32_t* out);
+    uint32_t next() {
+        if (used_ == 16) {
+            block(buf_);
+            used_ = 0;
+        }
+        return buf_[used_++];
+    }
+    float uniform() { return float(next() >> 8) * (1.0f / 16777216.0f); }  // [0, 1)
+    uint32_t below(uint32_t n) { return below(next(), n); }
+    // x in [0, 2^32) scaled to [0, n): the high half of x n.
+    static uint32_t below(uint32_t x, uint32_t n) { return uint32_t((uint64_t(x) * n) >> 32); }
+
+private:
+    uint64_t state_;
+    uint32_t buf_[16] = {};
+    uint32_t used_ = 16;
+};
+
 // A discrete distribution over weights, sampled by inversion of the CDF.
 class Distribution1D {
 public:

@@ -168,7 +168,8 @@ TEST(Bamc, DistinctColumnsAndComplementsCompletedExactly) {
 // column in a block of 60 of 1000 rows make verifications fail now and then. --rate static
 // keeps alpha; --rate adaptive raises it by beta per failure up to omega (exactly, in the same
 // float steps); decay also lowers it after matches, never below its start. Uniform sampling and
-// a random match complete copies and complements exactly. Every run's counters add up.
+// a random match complete copies and complements with few full columns and few wrong entries.
+// Every run's counters add up.
 TEST(Bamc, RateSamplingAndMatchAblations) {
     const uint32_t rows = 1000, cols = 300;
     std::mt19937 rng(37);
@@ -208,11 +209,21 @@ TEST(Bamc, RateSamplingAndMatchAblations) {
     uniform.importance = false;
     BamcOptions randomMatch;
     randomMatch.nearestMatch = false;
+    // Uniform rows can miss where two base columns differ (a short run), and a wrong match then
+    // passes verification now and then: over 3000 seeds uniform sampling fully sampled 5.9
+    // columns a run on average (4 to 12) and got 2e-5 of the entries wrong; importance sampling
+    // with a random match 4.1 columns and under 1e-6. Summed over 10 seeds, with margin.
     for (const BamcOptions& o : {uniform, randomMatch}) {
-        Result r = complete(copies, o);
-        EXPECT_EQ(r.mismatches, 0u) << (o.importance ? "random match" : "uniform sampling");
-        EXPECT_LE(r.v.stats.columnsFull, 8u);
-        expectCountersAddUp(r);
+        uint64_t full = 0, wrong = 0;
+        for (uint64_t seed = 1; seed <= 10; ++seed) {
+            Result r = complete(copies, o, seed);
+            expectCountersAddUp(r);
+            full += r.v.stats.columnsFull;
+            wrong += r.mismatches;
+        }
+        const char* what = o.importance ? "random match" : "uniform sampling";
+        EXPECT_LE(full, o.importance ? 50u : 80u) << what;
+        EXPECT_LT(double(wrong), 1e-3 * 10 * rows * cols) << what;
     }
 }
 
@@ -289,6 +300,42 @@ TEST(Bamc, LocalizedFeatureCaughtOrBounded) {
     EXPECT_LE(caught, 30);
 }
 
+// bamc's generator: SplitMix64's stream (value n = splitmix64(key + n gamma)) read as the low
+// then the high half of each value, whichever vector path the CPU takes; blocks and single
+// numbers interleave without a gap or a repeat; keys differ by seed and by stream; below() and
+// uniform() stay in range and spread evenly (chi-square over 16 bins, 99.99 % quantile 44.3).
+TEST(Bamc, BlockRngIsSplitMix64sStream) {
+    const uint64_t seed = 42, stream = 7;
+    const uint64_t key = splitmix64(seed) ^ splitmix64(stream ^ 0x5851f42d4c957f2dull);
+    BlockRng rng(seed, stream);
+    std::vector<uint32_t> got;
+    for (int b = 0; b < 5; ++b) {
+        uint32_t block[16];
+        rng.block(block);
+        got.insert(got.end(), block, block + 16);
+        for (int k = 0; k < 16; ++k) got.push_back(rng.next());  // a buffered block, then on
+    }
+    for (size_t t = 0; t < got.size(); ++t) {
+        const uint64_t z = splitmix64(key + uint64_t(t / 2) * 0x9e3779b97f4a7c15ull);
+        ASSERT_EQ(got[t], t % 2 ? uint32_t(z >> 32) : uint32_t(z)) << "number " << t;
+    }
+    BlockRng a(seed, stream), b(seed + 1, stream), c(seed, stream + 1);
+    EXPECT_NE(a.next(), b.next());
+    EXPECT_NE(BlockRng(seed, stream).next(), c.next());
+    std::vector<int> bins(16, 0);
+    const int N = 160000;
+    for (int t = 0; t < N; ++t) {
+        const uint32_t x = rng.below(16);
+        ASSERT_LT(x, 16u);
+        bins[x]++;
+        const float u = rng.uniform();
+        ASSERT_TRUE(u >= 0.0f && u < 1.0f);
+    }
+    double chi2 = 0;
+    for (int x : bins) chi2 += (x - N / 16.0) * (x - N / 16.0) / (N / 16.0);
+    EXPECT_LT(chi2, 44.3);
+}
+
 TEST(Bamc, RowDistributionFollowsAlgorithm3) {
     std::vector<double> d(6, 0.0);
     updateRowDistribution(d, {0, 0, 0, 1, 1, 0});  // runs of 3, 2, 1: each run weighs 1/3
@@ -316,7 +363,7 @@ TEST(Bamc, RowDistributionFollowsAlgorithm3) {
     }
     EXPECT_NEAR(total, 1.0 + cols.size(), 1e-9) << "each component weighs 1";
     // Its draws follow d.
-    Rng rng(3, 4);
+    BlockRng rng(3, 4);
     std::vector<int> hits(n, 0);
     const int N = 200000;
     std::vector<uint32_t> taken(n, 0);
@@ -398,7 +445,7 @@ TEST(Bamc, RowDrawsWithoutReplacementFollowSuccessiveDraws) {
             for (size_t j = 0; j < w.size(); ++j)
                 if (j != i) incl[i] += p[j] * p[i] / (1 - p[j]);
         }
-        Rng rng(11, 2);
+        BlockRng rng(11, 2);
         std::vector<uint32_t> taken(w.size(), 0), out;
         std::vector<int> hits(w.size(), 0);
         const int N = 100000;
