@@ -123,6 +123,12 @@ struct SliceVisibility {
     std::vector<uint32_t> receivers;  // the receiver index of each row (the slice's order)
     std::vector<uint64_t> bits;  // column-major: column j's rows in words [j*W, (j+1)*W), W = ceil(rows/64)
     std::vector<uint64_t> mask;  // same layout, traced entries; empty when not kept
+    // Columns that are another column of the slice, or its complement (bamc's verified matches):
+    // refs[j] = kColumnStored, or the column j copies (an index of a stored column) with
+    // kColumnComplement set when it is the complement. Empty: every column stored. bits always
+    // holds every column in full; the file stores a referring column as its reference alone.
+    static constexpr uint32_t kColumnStored = 0xffffffffu, kColumnComplement = 0x80000000u;
+    std::vector<uint32_t> refs;
     uint32_t wordsPerColumn() const { return (rows + 63) / 64; }
     bool get(uint32_t row, uint32_t col) const {
         return (bits[size_t(col) * wordsPerColumn() + row / 64] >> (row % 64)) & 1u;

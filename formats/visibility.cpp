@@ -22,11 +22,13 @@ static void accumulate(SliceStats& sum, const SliceStats& s) {
     sum.matches += s.matches;
     sum.verificationFailures += s.verificationFailures;
 }
-constexpr uint32_t kSliceHasMask = 1;
+constexpr uint32_t kSliceHasMask = 1, kSliceHasRefs = 2;
 
 // Per-slice chunk: u32 slice, rows, cols, flags; u64 raysSampled, raysVerification, raysFull;
 // u32 columnsFull, matches, verificationFailures; f32 finalAlpha; u32 receivers[rows] (+ u32 0 when rows is
-// odd, keeping the words 8-byte aligned); u64 bits[cols*W]; u64 mask[cols*W] if flags&1.
+// odd, keeping the words 8-byte aligned); if flags&2, u32 refs[cols] (+ u32 0 when cols is odd);
+// u64 bits[stored*W] (every column, or with refs only the stored ones, in column order);
+// u64 mask[cols*W] if flags&1.
 constexpr size_t kVisHeadBytes = 16 + 24 + 16;
 
 void packBits(const uint8_t* bytes, uint32_t n, uint64_t* words) {
@@ -47,6 +49,7 @@ void SliceVisibility::resize(uint32_t r, uint32_t c, bool withMask) {
     cols = c;
     bits.assign(size_t(c) * wordsPerColumn(), 0);
     mask.assign(withMask ? bits.size() : 0, 0);
+    refs.clear();
 }
 
 static Header visHeader(const VisibilityInfo& v) {
@@ -65,14 +68,32 @@ VisibilityWriter::VisibilityWriter(FILE* stream, const std::string& name, const 
 
 void VisibilityWriter::write(const SliceVisibility& s) {
     if (s.slice != written_) throw std::logic_error("visibility slices must be written in order");
-    size_t words = size_t(s.cols) * s.wordsPerColumn();
-    if (s.bits.size() != words || (!s.mask.empty() && s.mask.size() != words) || s.receivers.size() != s.rows)
+    const uint32_t W = s.wordsPerColumn();
+    size_t words = size_t(s.cols) * W;
+    if (s.bits.size() != words || (!s.mask.empty() && s.mask.size() != words) || s.receivers.size() != s.rows ||
+        (!s.refs.empty() && s.refs.size() != s.cols))
         throw std::logic_error("visibility bit matrix has the wrong size");
+    // A reference must name a stored column and hold its bits (or their complement) exactly.
+    const uint64_t last = s.rows % 64 ? (uint64_t(1) << (s.rows % 64)) - 1 : ~uint64_t(0);
+    for (uint32_t j = 0; j < s.refs.size(); ++j) {
+        const uint32_t ref = s.refs[j];
+        if (ref == SliceVisibility::kColumnStored) continue;
+        const uint32_t src = ref & ~SliceVisibility::kColumnComplement;
+        if (src >= s.cols || s.refs[src] != SliceVisibility::kColumnStored)
+            throw std::logic_error("visibility column reference does not name a stored column");
+        const uint64_t flip = ref & SliceVisibility::kColumnComplement ? ~uint64_t(0) : 0;
+        const uint64_t* a = s.bits.data() + size_t(j) * W;
+        const uint64_t* q = s.bits.data() + size_t(src) * W;
+        uint64_t diff = 0;
+        for (uint32_t w = 0; w + 1 < W; ++w) diff |= a[w] ^ q[w] ^ flip;
+        diff |= (a[W - 1] ^ q[W - 1] ^ flip) & last;
+        if (diff) throw std::logic_error("visibility column differs from the column it refers to");
+    }
     ByteWriter b;
     b.put(s.slice);
     b.put(s.rows);
     b.put(s.cols);
-    b.put(uint32_t(s.mask.empty() ? 0 : kSliceHasMask));
+    b.put(uint32_t((s.mask.empty() ? 0 : kSliceHasMask) | (s.refs.empty() ? 0 : kSliceHasRefs)));
     b.put(s.stats.raysSampled);
     b.put(s.stats.raysVerification);
     b.put(s.stats.raysFull);
@@ -82,7 +103,18 @@ void VisibilityWriter::write(const SliceVisibility& s) {
     b.put(s.stats.finalAlpha);
     b.putBytes(s.receivers.data(), s.receivers.size() * 4);
     if (s.rows % 2) b.put(uint32_t(0));
-    b.putBytes(s.bits.data(), words * 8);
+    if (s.refs.empty()) {
+        b.putBytes(s.bits.data(), words * 8);
+    } else {
+        b.putBytes(s.refs.data(), s.refs.size() * 4);
+        if (s.cols % 2) b.put(uint32_t(0));
+        for (uint32_t j = 0; j < s.cols;) {  // runs of stored columns, one copy each
+            uint32_t e = j;
+            while (e < s.cols && s.refs[e] == SliceVisibility::kColumnStored) ++e;
+            if (e > j) b.putBytes(s.bits.data() + size_t(j) * W, size_t(e - j) * W * 8);
+            j = e + 1;
+        }
+    }
     if (!s.mask.empty()) b.putBytes(s.mask.data(), words * 8);
     w_->writeChunk(kVisChunk, b.bytes);
     accumulate(total_, s.stats);
@@ -143,7 +175,7 @@ bool VisibilityReader::next(SliceVisibility& s) {
     s.rows = b.get<uint32_t>("row count");
     s.cols = b.get<uint32_t>("column count");
     uint32_t flags = b.get<uint32_t>("flags");
-    if (flags & ~kSliceHasMask) r.fail(c.offset + 12, "unknown slice flags");
+    if (flags & ~(kSliceHasMask | kSliceHasRefs)) r.fail(c.offset + 12, "unknown slice flags");
     s.stats.raysSampled = b.get<uint64_t>("statistics");
     s.stats.raysVerification = b.get<uint64_t>("statistics");
     s.stats.raysFull = b.get<uint64_t>("statistics");
@@ -157,10 +189,11 @@ bool VisibilityReader::next(SliceVisibility& s) {
         r.fail(c.offset + 16, "more rays traced than twice the entries");
     if (!std::isfinite(s.stats.finalAlpha) || s.stats.finalAlpha < 0 || s.stats.finalAlpha > 1)
         r.fail(c.offset + 52, "final alpha out of [0, 1]");
-    uint64_t words = uint64_t(s.cols) * ((uint64_t(s.rows) + 63) / 64);
+    const uint64_t W = (uint64_t(s.rows) + 63) / 64;
+    uint64_t words = uint64_t(s.cols) * W;
     uint64_t rowBytes = (uint64_t(s.rows) + (s.rows % 2)) * 4;
-    uint64_t need = rowBytes + words * 8 * ((flags & kSliceHasMask) ? 2 : 1);
-    if (b.remaining() != need)
+    uint64_t refBytes = (flags & kSliceHasRefs) ? (uint64_t(s.cols) + (s.cols % 2)) * 4 : 0;
+    if (b.remaining() < rowBytes + refBytes)
         r.fail(c.offset - 8, "chunk size does not fit a " + std::to_string(s.rows) + " x " + std::to_string(s.cols) + " matrix");
     s.receivers.resize(s.rows);
     uint64_t rowsAt = b.offset();
@@ -169,9 +202,39 @@ bool VisibilityReader::next(SliceVisibility& s) {
     if (info_.receiverCount)
         for (uint32_t k = 0; k < s.rows; ++k)
             if (s.receivers[k] >= info_.receiverCount) r.fail(rowsAt + 4 * k, "receiver index out of range");
+    // Column references: each names a stored column (never one that refers itself).
+    s.refs.clear();
+    uint64_t stored = s.cols;
+    if (flags & kSliceHasRefs) {
+        s.refs.resize(s.cols);
+        const uint64_t refsAt = b.offset();
+        b.getBytes(s.refs.data(), size_t(s.cols) * 4, "column references");
+        if (s.cols % 2 && b.get<uint32_t>("padding") != 0) r.fail(b.offset() - 4, "padding is not zero");
+        stored = 0;
+        for (uint32_t j = 0; j < s.cols; ++j) {
+            const uint32_t ref = s.refs[j];
+            if (ref == SliceVisibility::kColumnStored) {
+                ++stored;
+                continue;
+            }
+            const uint32_t src = ref & ~SliceVisibility::kColumnComplement;
+            if (src >= s.cols) r.fail(refsAt + 4 * j, "column " + std::to_string(j) + " refers to column " + std::to_string(src) + " of " + std::to_string(s.cols));
+            if (s.refs[src] != SliceVisibility::kColumnStored)
+                r.fail(refsAt + 4 * j, "column " + std::to_string(j) + " refers to column " + std::to_string(src) + ", which is not stored");
+        }
+    }
+    uint64_t need = stored * W * 8 + ((flags & kSliceHasMask) ? words * 8 : 0);
+    if (b.remaining() != need)
+        r.fail(c.offset - 8, "chunk size does not fit a " + std::to_string(s.rows) + " x " + std::to_string(s.cols) + " matrix" +
+                                 (s.refs.empty() ? std::string() : " of " + std::to_string(stored) + " stored columns"));
     s.bits.resize(words);
     uint64_t at = b.offset();
-    b.getBytes(s.bits.data(), words * 8, "bits");
+    if (s.refs.empty()) {
+        b.getBytes(s.bits.data(), words * 8, "bits");
+    } else {
+        for (uint32_t j = 0; j < s.cols; ++j)
+            if (s.refs[j] == SliceVisibility::kColumnStored) b.getBytes(s.bits.data() + size_t(j) * W, size_t(W) * 8, "bits");
+    }
     s.mask.clear();
     if (flags & kSliceHasMask) {
         s.mask.resize(words);
@@ -180,12 +243,25 @@ bool VisibilityReader::next(SliceVisibility& s) {
     // Padding bits past the last row of each column must be zero: a reader that counts bits relies on it.
     if (s.rows % 64) {
         uint64_t pad = ~((uint64_t(1) << (s.rows % 64)) - 1);
-        uint32_t W = s.wordsPerColumn();
+        uint64_t pos = 0;  // the column's place among the stored ones
         for (uint32_t j = 0; j < s.cols; ++j) {
             size_t k = size_t(j) * W + W - 1;
-            if ((s.bits[k] & pad) || (!s.mask.empty() && (s.mask[k] & pad)))
-                r.fail(at + 8 * k, "padding bits past the last row are set");
+            const bool isStored = s.refs.empty() || s.refs[j] == SliceVisibility::kColumnStored;
+            if (isStored && (s.bits[k] & pad)) r.fail(at + 8 * (pos * W + W - 1), "padding bits past the last row are set");
+            if (!s.mask.empty() && (s.mask[k] & pad)) r.fail(at + stored * W * 8 + 8 * k, "padding bits past the last row are set");
+            pos += isStored;
         }
+    }
+    // The referring columns, from the stored ones.
+    const uint64_t last = s.rows % 64 ? (uint64_t(1) << (s.rows % 64)) - 1 : ~uint64_t(0);
+    for (uint32_t j = 0; j < s.refs.size(); ++j) {
+        const uint32_t ref = s.refs[j];
+        if (ref == SliceVisibility::kColumnStored) continue;
+        const uint64_t flip = ref & SliceVisibility::kColumnComplement ? ~uint64_t(0) : 0;
+        const uint64_t* q = s.bits.data() + size_t(ref & ~SliceVisibility::kColumnComplement) * W;
+        uint64_t* a = s.bits.data() + size_t(j) * W;
+        for (uint64_t w = 0; w < W; ++w) a[w] = q[w] ^ flip;
+        a[W - 1] &= last;
     }
     accumulate(sum_, s.stats);
     entries_ += uint64_t(s.rows) * s.cols;

@@ -194,6 +194,8 @@ void completeBamc(uint32_t rows, uint32_t /*cols*/, const std::vector<uint8_t>& 
             }
         }
     };
+    // Verified matches are stored as references to their basis column (the file keeps one copy).
+    v.refs.assign(v.cols, SliceVisibility::kColumnStored);
     const uint32_t kv = rowsAtRate(o.beta, rows);  // verification rows
     std::vector<Group> gs(8);
     std::vector<uint8_t> col(rows), buf(rows);
@@ -310,6 +312,7 @@ void completeBamc(uint32_t rows, uint32_t /*cols*/, const std::vector<uint8_t>& 
                     const uint64_t* q = v.bits.data() + size_t(g.basisColumn[b]) * W;
                     for (uint32_t w = 0; w < W; ++w) out[w] = complement ? ~q[w] : q[w];
                     out[W - 1] &= lastMask;
+                    v.refs[j] = g.basisColumn[b] | (complement ? SliceVisibility::kColumnComplement : 0);
                     v.stats.matches++;
                     if (o.adaptive && o.decay) alpha = std::max(o.alpha, alpha - o.beta / 8);
                     continue;

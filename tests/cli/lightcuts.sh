@@ -28,6 +28,15 @@ test_inspect_reports_visibility_totals() {
     [ "$(json_get vis.json counts.rays_traced)" = "$(json_get vis.json counts.entries)" ]
     [ "$(json_get vis.json metadata.sample_fraction)" = 1.0 ]
     [ "$(json_get vis.json metadata.rays_traced)" = "$(json_get vis.json metadata.entries)" ]
+    [ "$(json_get vis.json counts.columns_stored_as_references)" = 0 ]
+    # bamc stores each verified match as a reference to its basis column: the file is smaller,
+    # and reads back to the same entries as the bamc run wrote them.
+    "$BIN/complete-vis" "$SCENE" r.rcv s.slc c.cut -o bamc.vis -q
+    "$BIN/inspect" bamc.vis --json > bamc.json
+    [ "$(json_get bamc.json counts.columns_stored_as_references)" = "$(json_get bamc.json metadata.matches)" ]
+    [ "$(json_get bamc.json metadata.matches)" -gt 0 ]
+    "$BIN/complete-vis" "$SCENE" r.rcv s.slc c.cut -o full.vis --method full -q
+    [ "$(stat -c %s bamc.vis)" -lt "$(( $(stat -c %s full.vis) * 3 / 4 ))" ]
     "$BIN/inspect" s.slc c.cut > both.txt
     grep -q "kind        slices" both.txt
     grep -q "kind        cuts" both.txt

@@ -143,7 +143,45 @@ std::vector<SliceVisibility> sampleVis() {
             }
         v.stats = s == 0 ? SliceStats{10, 3, 70, 1, 2, 0, 0.05f} : SliceStats{3, 1, 5, 1, 0, 1, 0.075f};
     }
+    // Column references: slice 0's column 2 the complement of column 0 (an odd count of refs:
+    // padded), slice 1's column 1 a copy of column 0.
+    const uint32_t W0 = out[0].wordsPerColumn();
+    for (uint32_t w = 0; w < W0; ++w) out[0].bits[2 * W0 + w] = ~out[0].bits[w];
+    out[0].bits[2 * W0 + W0 - 1] &= (uint64_t(1) << (70 % 64)) - 1;
+    out[0].refs = {SliceVisibility::kColumnStored, SliceVisibility::kColumnStored, 0 | SliceVisibility::kColumnComplement};
+    out[1].bits[1] = out[1].bits[0];
+    out[1].refs = {SliceVisibility::kColumnStored, 0};
     return out;
+}
+
+// A visibility file of one slice chunk written byte by byte (so that the reader's own checks,
+// not the writer's, meet a bad chunk): rows x cols, the given refs (none: every column stored)
+// and `stored` columns of words (all bits 0).
+void writeRawVis(const std::string& path, uint32_t rows, uint32_t cols, const std::vector<uint32_t>& refs, uint32_t stored) {
+    VisibilityInfo v = sampleVisInfo();
+    v.sliceCount = 1;
+    Header h = makeHeader(Kind::Visibility, v.info);
+    h.meta["counts"] = {{"slices", 1}, {"receiver_file_count", v.receiverCount}};
+    h.meta["cuts_id"] = idHex(v.cutsId);
+    h.meta["receivers_id"] = idHex(v.receiversId);
+    h.meta["method"] = v.method;
+    ByteWriter b;
+    b.put(uint32_t(0));
+    b.put(rows);
+    b.put(cols);
+    b.put(uint32_t(refs.empty() ? 0 : 2));
+    for (int k = 0; k < 3; ++k) b.put(uint64_t(0));
+    for (int k = 0; k < 3; ++k) b.put(uint32_t(0));
+    b.put(0.0f);
+    for (uint32_t i = 0; i < rows + rows % 2; ++i) b.put(uint32_t(0));
+    for (uint32_t r : refs) b.put(r);
+    if (refs.size() % 2) b.put(uint32_t(0));
+    for (uint32_t k = 0; k < stored * ((rows + 63) / 64); ++k) b.put(uint64_t(0));
+    ContainerWriter w(path, h);
+    w.writeChunk(fourcc("VSLC"), b.bytes.data(), b.bytes.size());
+    const std::string t = visibilityTotals(SliceStats{}, uint64_t(rows) * cols).dump();
+    w.writeChunk(fourcc("VSUM"), t.data(), t.size());
+    w.finish();
 }
 
 RadianceFile sampleRadiance() {
@@ -355,6 +393,7 @@ TEST(Formats, VisibilityRoundTripFileAndPipeSliceBySlice) {
             EXPECT_EQ(e.bits, s.bits);
             EXPECT_EQ(e.receivers, s.receivers);
             EXPECT_EQ(e.mask, s.mask);
+            EXPECT_EQ(e.refs, s.refs);
             EXPECT_EQ(e.stats.raysSampled, s.stats.raysSampled);
             EXPECT_EQ(e.stats.raysVerification, s.stats.raysVerification);
             EXPECT_EQ(e.stats.raysFull, s.stats.raysFull);
@@ -383,6 +422,68 @@ TEST(Formats, VisibilityRoundTripFileAndPipeSliceBySlice) {
             check(pr);
             return 0;
         });
+}
+
+// A column stored as a reference takes 4 bytes instead of its words and reads back in full; the
+// writer refuses references that do not hold (wrong bits, a column that is not stored, a
+// reference out of range) and the reader refuses them too, naming the column.
+TEST(Formats, VisibilityColumnReferences) {
+    TempDir d;
+    auto slices = sampleVis();
+    VisibilityInfo info = sampleVisInfo();
+    auto write = [&](const std::string& name, const std::vector<SliceVisibility>& ss) {
+        VisibilityWriter w(d.path(name), info);
+        for (const auto& s : ss) w.write(s);
+        w.finish();
+    };
+    write("refs.vis", slices);
+    auto dense = slices;
+    for (auto& s : dense) s.refs.clear();
+    write("dense.vis", dense);
+    EXPECT_EQ(readFileBytes(d.path("dense.vis")).size() - readFileBytes(d.path("refs.vis")).size(),
+              (2 * 8 - 3 * 4 - 4) + (1 * 8 - 2 * 4)) << "each reference saves its words, less its 4 bytes (and padding)";
+    VisibilityReader r(d.path("refs.vis"));
+    SliceVisibility s;
+    ASSERT_TRUE(r.next(s));
+    for (uint32_t i = 0; i < s.rows; ++i) ASSERT_NE(s.get(i, 2), s.get(i, 0)) << "row " << i;
+    EXPECT_EQ(s.bits, slices[0].bits);
+
+    auto refused = [&](std::vector<SliceVisibility> ss, const char* what) {
+        VisibilityWriter w(d.path("bad.vis"), info);
+        EXPECT_THROW(w.write(ss[0]), std::logic_error) << what;
+    };
+    auto bad = slices;
+    bad[0].set(5, 2, bad[0].get(5, 0));  // no longer the complement
+    refused(bad, "bits differ");
+    bad = slices;
+    bad[0].refs[1] = 2;  // refers to a column that refers
+    refused(bad, "not stored");
+    bad = slices;
+    bad[0].refs[2] = 3;
+    refused(bad, "out of range");
+    bad = slices;
+    bad[0].refs.pop_back();
+    refused(bad, "wrong size");
+
+    auto readError = [&](uint32_t rows, uint32_t cols, const std::vector<uint32_t>& refs, uint32_t stored) {
+        writeRawVis(d.path("raw.vis"), rows, cols, refs, stored);
+        try {
+            VisibilityReader rr(d.path("raw.vis"));
+            SliceVisibility x;
+            while (rr.next(x)) {
+            }
+        } catch (const FormatError& e) {
+            return std::string(e.what());
+        }
+        return std::string();
+    };
+    const uint32_t S = SliceVisibility::kColumnStored;
+    EXPECT_EQ(readError(10, 3, {S, 0, 0 | SliceVisibility::kColumnComplement}, 1), "") << "a well-formed file";
+    const std::string range = readError(10, 3, {S, 7, S}, 2);
+    EXPECT_NE(range.find("column 1 refers to column 7 of 3"), std::string::npos) << range;
+    EXPECT_NE(range.find("raw.vis"), std::string::npos) << "names the file: " << range;
+    EXPECT_NE(readError(10, 3, {S, 2, 0}, 1).find("column 1 refers to column 2, which is not stored"), std::string::npos);
+    EXPECT_NE(readError(10, 3, {S, 0, S}, 3).find("of 2 stored columns"), std::string::npos) << "words for a referring column";
 }
 
 TEST(Formats, TruncationAtEveryByteIsRejected) {
