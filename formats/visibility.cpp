@@ -81,6 +81,7 @@ void VisibilityWriter::write(const SliceVisibility& s) {
         const uint32_t src = ref & ~SliceVisibility::kColumnComplement;
         if (src >= s.cols || s.refs[src] != SliceVisibility::kColumnStored)
             throw std::logic_error("visibility column reference does not name a stored column");
+        if (W == 0) continue;  // no rows: nothing to compare
         const uint64_t flip = ref & SliceVisibility::kColumnComplement ? ~uint64_t(0) : 0;
         const uint64_t* a = s.bits.data() + size_t(j) * W;
         const uint64_t* q = s.bits.data() + size_t(src) * W;
