@@ -123,11 +123,13 @@ struct SliceVisibility {
     std::vector<uint32_t> receivers;  // the receiver index of each row (the slice's order)
     std::vector<uint64_t> bits;  // column-major: column j's rows in words [j*W, (j+1)*W), W = ceil(rows/64)
     std::vector<uint64_t> mask;  // same layout, traced entries; empty when not kept
-    // Columns that are another column of the slice, or its complement (bamc's verified matches):
-    // refs[j] = kColumnStored, or the column j copies (an index of a stored column) with
+    // Columns that are another column of the slice, or its complement, or constant (bamc's
+    // verified matches): refs[j] = kColumnStored, kColumnZeros (every entry 0), kColumnOnes
+    // (every entry 1), or the column j copies (an index of a stored column) with
     // kColumnComplement set when it is the complement. Empty: every column stored. bits always
     // holds every column in full; the file stores a referring column as its reference alone.
-    static constexpr uint32_t kColumnStored = 0xffffffffu, kColumnComplement = 0x80000000u;
+    static constexpr uint32_t kColumnStored = 0xffffffffu, kColumnComplement = 0x80000000u, kColumnZeros = 0x7ffffffeu,
+                              kColumnOnes = 0x7fffffffu;
     std::vector<uint32_t> refs;
     uint32_t wordsPerColumn() const { return (rows + 63) / 64; }
     bool get(uint32_t row, uint32_t col) const {

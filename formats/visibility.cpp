@@ -73,21 +73,29 @@ void VisibilityWriter::write(const SliceVisibility& s) {
     if (s.bits.size() != words || (!s.mask.empty() && s.mask.size() != words) || s.receivers.size() != s.rows ||
         (!s.refs.empty() && s.refs.size() != s.cols))
         throw std::logic_error("visibility bit matrix has the wrong size");
+    if (!s.refs.empty() && s.cols >= SliceVisibility::kColumnZeros) throw std::logic_error("too many columns for column references");
     // A reference must name a stored column and hold its bits (or their complement) exactly.
     const uint64_t last = s.rows % 64 ? (uint64_t(1) << (s.rows % 64)) - 1 : ~uint64_t(0);
     for (uint32_t j = 0; j < s.refs.size(); ++j) {
         const uint32_t ref = s.refs[j];
         if (ref == SliceVisibility::kColumnStored) continue;
+        const bool constant = ref == SliceVisibility::kColumnZeros || ref == SliceVisibility::kColumnOnes;
         const uint32_t src = ref & ~SliceVisibility::kColumnComplement;
-        if (src >= s.cols || s.refs[src] != SliceVisibility::kColumnStored)
+        if (!constant && (src >= s.cols || s.refs[src] != SliceVisibility::kColumnStored))
             throw std::logic_error("visibility column reference does not name a stored column");
         if (W == 0) continue;  // no rows: nothing to compare
-        const uint64_t flip = ref & SliceVisibility::kColumnComplement ? ~uint64_t(0) : 0;
         const uint64_t* a = s.bits.data() + size_t(j) * W;
-        const uint64_t* q = s.bits.data() + size_t(src) * W;
         uint64_t diff = 0;
-        for (uint32_t w = 0; w + 1 < W; ++w) diff |= a[w] ^ q[w] ^ flip;
-        diff |= (a[W - 1] ^ q[W - 1] ^ flip) & last;
+        if (constant) {
+            const uint64_t c = ref == SliceVisibility::kColumnOnes ? ~uint64_t(0) : 0;
+            for (uint32_t w = 0; w + 1 < W; ++w) diff |= a[w] ^ c;
+            diff |= (a[W - 1] ^ c) & last;
+        } else {
+            const uint64_t flip = ref & SliceVisibility::kColumnComplement ? ~uint64_t(0) : 0;
+            const uint64_t* q = s.bits.data() + size_t(src) * W;
+            for (uint32_t w = 0; w + 1 < W; ++w) diff |= a[w] ^ q[w] ^ flip;
+            diff |= (a[W - 1] ^ q[W - 1] ^ flip) & last;
+        }
         if (diff) throw std::logic_error("visibility column differs from the column it refers to");
     }
     ByteWriter b;
@@ -218,6 +226,7 @@ bool VisibilityReader::next(SliceVisibility& s) {
                 ++stored;
                 continue;
             }
+            if (ref == SliceVisibility::kColumnZeros || ref == SliceVisibility::kColumnOnes) continue;
             const uint32_t src = ref & ~SliceVisibility::kColumnComplement;
             if (src >= s.cols) r.fail(refsAt + 4 * j, "column " + std::to_string(j) + " refers to column " + std::to_string(src) + " of " + std::to_string(s.cols));
             if (s.refs[src] != SliceVisibility::kColumnStored)
@@ -258,10 +267,14 @@ bool VisibilityReader::next(SliceVisibility& s) {
     for (uint32_t j = 0; j < s.refs.size(); ++j) {
         const uint32_t ref = s.refs[j];
         if (ref == SliceVisibility::kColumnStored) continue;
-        const uint64_t flip = ref & SliceVisibility::kColumnComplement ? ~uint64_t(0) : 0;
-        const uint64_t* q = s.bits.data() + size_t(ref & ~SliceVisibility::kColumnComplement) * W;
         uint64_t* a = s.bits.data() + size_t(j) * W;
-        for (uint64_t w = 0; w < W; ++w) a[w] = q[w] ^ flip;
+        if (ref == SliceVisibility::kColumnZeros || ref == SliceVisibility::kColumnOnes) {
+            std::fill(a, a + W, ref == SliceVisibility::kColumnOnes ? ~uint64_t(0) : 0);
+        } else {
+            const uint64_t flip = ref & SliceVisibility::kColumnComplement ? ~uint64_t(0) : 0;
+            const uint64_t* q = s.bits.data() + size_t(ref & ~SliceVisibility::kColumnComplement) * W;
+            for (uint64_t w = 0; w < W; ++w) a[w] = q[w] ^ flip;
+        }
         a[W - 1] &= last;
     }
     accumulate(sum_, s.stats);

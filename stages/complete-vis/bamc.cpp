@@ -231,7 +231,8 @@ void completeBamc(uint32_t rows, uint32_t /*cols*/, const std::vector<uint8_t>& 
         if (g.d.rows() != rows) g.d.reset(rows);
         ++stamp;
         uint64_t* out = v.bits.data() + size_t(j) * W;
-        if (g.size() > 0) {
+        const bool sampleFirst = g.size() > 0 || o.constantColumn;
+        if (sampleFirst) {
             const uint32_t k = rowsAtRate(alpha, rows);
             if (o.importance) g.d.draw(k, rng, traced, stamp, omega);
             else sampleUniform(rows, 0, k, rng, traced, stamp, omega);
@@ -267,7 +268,30 @@ void completeBamc(uint32_t rows, uint32_t /*cols*/, const std::vector<uint8_t>& 
                 several |= (m & (m - 1)) != 0 || (any && m != 0);
                 any |= m != 0;
             }
-            if (!any) {
+            if (!any && o.constantColumn && ns > 0) {
+                // No basis column matches (or there is none yet): the constant column, every
+                // sampled entry the same value, verified like any match.
+                const uint8_t c = sampled[0] & 1u;
+                bool same = true;
+                for (size_t t = 1; t < ns; ++t) same &= (sampled[t] & 1u) == c;
+                if (same) {
+                    v.stats.raysVerification += nv;
+                    bool ok = true;
+                    for (size_t t = ns; t < omega.size(); ++t) ok &= (sampled[t] & 1u) == c;
+                    if (ok) {
+                        for (uint32_t w = 0; w < W; ++w) out[w] = c ? ~uint64_t(0) : 0;
+                        out[W - 1] &= lastMask;
+                        v.refs[j] = c ? SliceVisibility::kColumnOnes : SliceVisibility::kColumnZeros;
+                        v.stats.matches++;
+                        if (o.adaptive && o.decay) alpha = std::max(o.alpha, alpha - o.beta / 8);
+                        continue;
+                    }
+                    v.stats.verificationFailures++;
+                    if (o.adaptive) alpha = std::min(alpha + o.beta, o.omega);
+                } else {
+                    v.stats.raysFull += nv;
+                }
+            } else if (!any) {
                 v.stats.raysFull += nv;  // traced ahead for a verification that does not happen
             } else {
                 // One match: the first in basis order; with nearest, the first of those whose light
@@ -323,9 +347,9 @@ void completeBamc(uint32_t rows, uint32_t /*cols*/, const std::vector<uint8_t>& 
         }
         // No basis yet, no match, or a failed verification: trace the rest of the column
         // (traced entries keep their traced values), add it to the basis and to d.
-        if (g.size() > 0)
+        if (sampleFirst)
             for (size_t q = 0; q < omega.size(); ++q) col[omega[q]] = sampled[q];
-        v.stats.raysFull += fullySample(j, g.size() > 0 ? &omega : nullptr);
+        v.stats.raysFull += fullySample(j, sampleFirst ? &omega : nullptr);
         v.stats.columnsFull++;
         v.setColumn(j, col.data());
         g.add(col, rows, j);

@@ -51,6 +51,7 @@ Json completeVisParameters(const CompleteVisOptions& o) {
         p["sampling"] = o.bamc.importance ? "importance" : "uniform";
         p["rate"] = !o.bamc.adaptive ? "static" : o.bamc.decay ? "decay" : "adaptive";
         p["match"] = o.bamc.nearestMatch ? "nearest" : "random";
+        p["basis"] = o.bamc.constantColumn ? "constant" : "empty";
     }
     return p;
 }

@@ -6,7 +6,7 @@
 int main(int argc, char** argv) {
     amc::StageCli cli("complete-vis", "Compute each slice's boolean visibility matrix (receivers x clusters of its cut).");
     amc::CompleteVisOptions o;
-    std::string scene, rcvPath, slcPath, cutPath, output, method = "bamc", sampling = "importance", rate = "decay", match = "nearest";
+    std::string scene, rcvPath, slcPath, cutPath, output, method = "bamc", sampling = "importance", rate = "decay", match = "nearest", basis = "constant";
     // required
     cli.app.add_option("SCENE", scene, "glTF 2.0 scene")->required();
     cli.app.add_option("RECEIVERS", rcvPath, "Receiver file (receivergen)")->required();
@@ -27,6 +27,8 @@ int main(int argc, char** argv) {
         ->capture_default_str()->check(CLI::IsMember({"adaptive", "decay", "static"}));
     cli.app.add_option("--match", match, "Among several matching basis columns: random (the paper) or nearest (the one whose light is closest)")
         ->capture_default_str()->check(CLI::IsMember({"random", "nearest"}));
+    cli.app.add_option("--basis", basis, "What a column with no matching basis column is matched against: constant (the column of all 1s or all 0s, also for a group's first column) or empty (nothing: traced fully, the paper)")
+        ->capture_default_str()->check(CLI::IsMember({"constant", "empty"}));
     cli.app.add_flag("--keep-mask", o.keepMask, "Also store which entries were traced");
     cli.addSeed();
     cli.addThreads();
@@ -35,6 +37,7 @@ int main(int argc, char** argv) {
         o.seed = cli.seed;
         amc::parseMethod(method, &o.method);
         o.bamc.importance = sampling == "importance";
+        o.bamc.constantColumn = basis == "constant";
         o.bamc.adaptive = rate != "static";
         o.bamc.decay = rate == "decay";
         o.bamc.nearestMatch = match == "nearest";

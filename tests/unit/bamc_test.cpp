@@ -141,14 +141,59 @@ TEST(Bamc, SampleAndVerificationCountsAreCeilOfRateTimesRows) {
         Matrix m(cols, std::vector<uint8_t>(c.rows, 0));
         for (uint32_t j = 0; j < cols; ++j)
             for (uint32_t i = c.rows / 3; i < c.rows; ++i) m[j][i] = 1;  // one column, repeated: every later one matches
-        BamcOptions o;
-        o.alpha = c.alpha, o.beta = c.beta, o.adaptive = false;
-        Result r = complete(m, o);
-        expectCountersAddUp(r);
-        ASSERT_EQ(r.v.stats.matches, cols - 1u) << c.rows << " rows";
-        EXPECT_EQ(r.v.stats.raysSampled, (cols - 1) * c.sampled) << c.rows << " rows, alpha " << c.alpha;
-        EXPECT_EQ(r.v.stats.raysVerification, (cols - 1) * c.verified) << c.rows << " rows, beta " << c.beta;
+        for (bool constant : {false, true}) {
+            BamcOptions o;
+            o.alpha = c.alpha, o.beta = c.beta, o.adaptive = false, o.constantColumn = constant;
+            Result r = complete(m, o);
+            expectCountersAddUp(r);
+            ASSERT_EQ(r.v.stats.matches, cols - 1u) << c.rows << " rows";
+            // With the constant column the first column is sampled too (it is not constant: no
+            // match, so its verification rows count as part of its full column).
+            EXPECT_EQ(r.v.stats.raysSampled, (cols - (constant ? 0 : 1)) * c.sampled) << c.rows << " rows, alpha " << c.alpha;
+            EXPECT_EQ(r.v.stats.raysVerification, (cols - 1) * c.verified) << c.rows << " rows, beta " << c.beta;
+        }
     }
+}
+
+// The constant column (--basis constant): columns of all 1s or all 0s are matched to it and
+// verified, with no column fully traced for them, the group's first column included; columns
+// of 1s but for a block of 200 rows are not taken for it (the samples, or else verification, see
+// the block: missed by both with probability 0.8^50, 1e-5). Stored as constant references.
+TEST(Bamc, ConstantColumnsMatchWithoutFullSampling) {
+    const uint32_t rows = 1000, cols = 200;
+    std::mt19937 rng(41);
+    Matrix base;
+    for (int k = 0; k < 3; ++k) base.push_back(runColumn(rows, rng, 4 + k));
+    Matrix m;
+    for (uint32_t j = 0; j < cols; ++j) {
+        if (j % 2 == 0) {
+            m.push_back(std::vector<uint8_t>(rows, uint8_t((j / 2) % 2)));  // constant: 0s, 1s, ...
+        } else if (j % 10 == 1) {
+            std::vector<uint8_t> c(rows, 1);
+            std::fill(c.begin() + 300, c.begin() + 500, 0);  // nearly constant (the same each time)
+            m.push_back(c);
+        } else {
+            m.push_back(base[rng() % base.size()]);
+        }
+    }
+    // Column 0 is all 0s: the group's first column, matched to the constant column.
+    BamcOptions o;
+    Result r = complete(m, o);
+    EXPECT_EQ(r.mismatches, 0u);
+    expectCountersAddUp(r);
+    EXPECT_LE(r.v.stats.columnsFull, 6u) << "the distinct non-constant columns only";
+    uint32_t zeros = 0, ones = 0;
+    for (uint32_t ref : r.v.refs) zeros += ref == SliceVisibility::kColumnZeros, ones += ref == SliceVisibility::kColumnOnes;
+    EXPECT_EQ(zeros, cols / 4);
+    EXPECT_EQ(ones, cols / 4);
+    // The paper's empty basis: the constant columns need a full column each (one of 0s, one of 1s: complements).
+    BamcOptions paper;
+    paper.constantColumn = false;
+    Result e = complete(m, paper);
+    EXPECT_EQ(e.mismatches, 0u);
+    EXPECT_GT(e.v.stats.columnsFull, 0u);
+    EXPECT_LT(r.v.stats.rays(), e.v.stats.rays()) << "the first column is not traced fully";
+    for (uint32_t ref : e.v.refs) EXPECT_TRUE(ref != SliceVisibility::kColumnZeros && ref != SliceVisibility::kColumnOnes);
 }
 
 TEST(Bamc, DistinctColumnsAndComplementsCompletedExactly) {

@@ -464,6 +464,30 @@ TEST(Formats, VisibilityColumnReferences) {
     bad = slices;
     bad[0].refs.pop_back();
     refused(bad, "wrong size");
+    bad = slices;
+    bad[0].refs[2] = SliceVisibility::kColumnOnes;  // column 2 is not all 1s
+    refused(bad, "not constant");
+
+    // Constant columns: a reference alone, read back as every row 1 (or 0) and nothing past the last row.
+    {
+        SliceVisibility c;
+        c.resize(70, 3, false);
+        for (uint32_t i = 0; i < 70; ++i) c.set(i, 0, i % 3 == 0), c.set(i, 1, true);
+        c.refs = {SliceVisibility::kColumnStored, SliceVisibility::kColumnOnes, SliceVisibility::kColumnZeros};
+        VisibilityInfo one = info;
+        one.sliceCount = 1;
+        {
+            VisibilityWriter w(d.path("const.vis"), one);
+            w.write(c);
+            w.finish();
+        }
+        VisibilityReader cr(d.path("const.vis"));
+        SliceVisibility x;
+        ASSERT_TRUE(cr.next(x));
+        EXPECT_EQ(x.bits, c.bits);
+        EXPECT_EQ(x.bits[3], (uint64_t(1) << 6) - 1) << "column 1's last word: rows 64-69 only";
+        EXPECT_EQ(x.refs, c.refs);
+    }
 
     auto readError = [&](uint32_t rows, uint32_t cols, const std::vector<uint32_t>& refs, uint32_t stored) {
         writeRawVis(d.path("raw.vis"), rows, cols, refs, stored);
@@ -479,6 +503,9 @@ TEST(Formats, VisibilityColumnReferences) {
     };
     const uint32_t S = SliceVisibility::kColumnStored;
     EXPECT_EQ(readError(10, 3, {S, 0, 0 | SliceVisibility::kColumnComplement}, 1), "") << "a well-formed file";
+    EXPECT_EQ(readError(10, 3, {SliceVisibility::kColumnOnes, S, SliceVisibility::kColumnZeros}, 1), "") << "constant columns";
+    EXPECT_NE(readError(10, 3, {SliceVisibility::kColumnZeros | SliceVisibility::kColumnComplement, S, S}, 2).find("refers to column"),
+              std::string::npos) << "no complement of a constant";
     const std::string range = readError(10, 3, {S, 7, S}, 2);
     EXPECT_NE(range.find("column 1 refers to column 7 of 3"), std::string::npos) << range;
     EXPECT_NE(range.find("raw.vis"), std::string::npos) << "names the file: " << range;
