@@ -168,6 +168,24 @@ test_baseline_methods_run_and_count_their_rays() {
     done
 }
 
+# --basis: constant (default) matches columns no basis column matches against the all-1s / all-0s
+# column; empty is the paper's rule. Another parameter, another lineage; a bad value is refused.
+test_basis_option_reaches_the_file() {
+    make_inputs
+    "$BIN/cluster" v.vpl r.rcv s.slc -o c.cut --clusters 200 -q
+    "$BIN/complete-vis" "$SCENE" r.rcv s.slc c.cut -o k.vis -q
+    "$BIN/complete-vis" "$SCENE" r.rcv s.slc c.cut -o e.vis --basis empty -q
+    "$BIN/inspect" k.vis --json > k.json
+    "$BIN/inspect" e.vis --json > e.json
+    [ "$(json_get k.json parameters.basis)" = constant ] && [ "$(json_get e.json parameters.basis)" = empty ]
+    [ "$(json_get k.json id)" != "$(json_get e.json id)" ]
+    # the empty basis fully traces every group's first column: more full-column rays
+    [ "$(json_get e.json metadata.rays_full)" -gt "$(json_get k.json metadata.rays_full)" ]
+    "$BIN/shade" r.rcv v.vpl c.cut --vis e.vis -o e.rad -q
+    expect_error 2 "basis" "$BIN/complete-vis" "$SCENE" r.rcv s.slc c.cut -o x.vis --basis full
+    [ ! -e x.vis ]
+}
+
 test_shade_vsl_on_opencl_and_host() {
     make_inputs
     "$BIN/cluster" v.vpl r.rcv s.slc -o c.cut --clusters 300 -q
