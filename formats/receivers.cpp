@@ -102,7 +102,9 @@ ReceiverPoints readReceiverPoints(ContainerReader& r) {
     p.sceneId = header.sceneId;
     const ReceiverCheck check(r, header);
     p.points.reserve(recordRoom<AmcReceiver>(r, n));
-    visitRecords<AmcReceiver>(r, kReceiverChunk, n, "receivers", check, [&](const AmcReceiver& v, uint64_t) { p.points.push_back(pointOf(v)); });
+    visitRecords<AmcReceiver>(
+        r, kReceiverChunk, n, "receivers", check, [&](uint64_t upTo) { p.points.resize(size_t(upTo)); },
+        [&](const AmcReceiver& v, uint64_t i) { p.points[size_t(i)] = pointOf(v); });
     return p;
 }
 

@@ -3,6 +3,7 @@
 
 #include <cmath>
 #include <cstring>
+#include <future>
 
 #include "files.h"
 
@@ -78,24 +79,44 @@ std::vector<T> readRecords(ContainerReader& r, uint32_t tag, uint64_t count, con
     return v;
 }
 
-// Reads `count` records chunk by chunk through one buffer, checks each (as readRecords) and
-// hands it to visit(record, file offset): for a reader that keeps only part of each record.
-template <class T, class Check, class Visit>
-void visitRecords(ContainerReader& r, uint32_t tag, uint64_t count, const char* what, Check check, Visit visit) {
-    Chunk c;  // its buffer is reused from chunk to chunk
+// Reads `count` records chunk by chunk, checks each (as readRecords) and hands it to
+// visit(record, index): for a reader that keeps only part of each record. Two chunk buffers:
+// while one chunk is checked and visited on a second thread, the next is read and its checksum
+// verified. Errors come in file order, as a reader of one chunk at a time would give them: a
+// chunk's bad record before anything wrong with the chunks after it. visit runs on one thread at
+// a time, for increasing indices; `reserve(n)` is called (on the reading thread, with no visit
+// running) before the records up to index n are visited.
+template <class T, class Check, class Reserve, class Visit>
+void visitRecords(ContainerReader& r, uint32_t tag, uint64_t count, const char* what, Check check, Reserve reserve, Visit visit) {
+    Chunk chunks[2];
+    std::future<void> pending;  // the previous chunk's checks and visits
+    auto settle = [&] {
+        if (pending.valid()) pending.get();  // rethrows its error
+    };
     uint64_t seen = 0;
-    while (seen < count) {
-        const uint64_t at = r.offset();
-        if (!r.next(c))
-            r.fail(at, "file holds " + std::to_string(seen) + " " + what + ", metadata says " + std::to_string(count));
-        const size_t n = recordsIn<T>(r, c, tag, seen, count, what);
-        for (size_t i = 0; i < n; ++i) {
-            T v;
-            memcpy(&v, c.data.data() + i * sizeof(T), sizeof(T));
-            check(v, c.offset + i * sizeof(T));
-            visit(v, c.offset + i * sizeof(T));
+    try {
+        for (int k = 0; seen < count; ++k) {
+            Chunk& c = chunks[k % 2];  // the buffer the chunk before last used: settled
+            const uint64_t at = r.offset();
+            if (!r.next(c))
+                r.fail(at, "file holds " + std::to_string(seen) + " " + what + ", metadata says " + std::to_string(count));
+            const size_t n = recordsIn<T>(r, c, tag, seen, count, what);
+            settle();
+            reserve(seen + n);
+            pending = std::async(std::launch::async, [&check, &visit, &c, n, base = seen] {
+                for (size_t i = 0; i < n; ++i) {
+                    T v;
+                    memcpy(&v, c.data.data() + i * sizeof(T), sizeof(T));
+                    check(v, c.offset + i * sizeof(T));
+                    visit(v, base + i);
+                }
+            });
+            seen += n;
         }
-        seen += n;
+        settle();
+    } catch (...) {
+        settle();  // an earlier chunk's error comes first
+        throw;
     }
     expectEndOfFile(r);
 }

@@ -4,6 +4,7 @@
 #include <fstream>
 #include <functional>
 #include <random>
+#include <regex>
 #include <thread>
 #include <unistd.h>
 
@@ -735,6 +736,56 @@ TEST(Formats, ReceiverNonFiniteWordIsFoundAtItsOffset) {
     edge.receivers[1].pad2[3] = -std::numeric_limits<float>::max();
     writeReceivers(d.path("edge.rcv"), edge);
     compare(edge, readReceivers(d.path("edge.rcv")));
+}
+
+// The points reader checks one chunk while it reads the next: its errors still come in file
+// order. A bad record in the first chunk is reported before one in the second, before a
+// truncation in the third, and before a damaged checksum of the second.
+TEST(Formats, ReceiverPointErrorsComeInFileOrder) {
+    TempDir d;
+    ReceiverFile big = sampleReceivers();
+    big.width = 300;
+    big.height = 300;  // three chunks
+    big.receivers.resize(size_t(big.width) * big.height * big.spp);
+    std::mt19937 rng(6);
+    for (size_t i = 0; i < big.receivers.size(); ++i) {
+        fillRandom(big.receivers[i], rng);
+        big.receivers[i].flags = 0;
+        big.receivers[i].pixel = uint32_t(i / 2);
+        big.receivers[i].sample = uint32_t(i % 2);
+    }
+    auto error = [&](const std::string& path) {
+        try {
+            readReceiverPoints(path);
+        } catch (const FormatError& e) {
+            return std::string(e.what());
+        }
+        return std::string();
+    };
+    ReceiverFile bad = big;
+    bad.receivers[70000].sample = 5;  // second chunk
+    writeReceivers(d.path("second.rcv"), bad);
+    const std::string second = error(d.path("second.rcv"));
+    EXPECT_NE(second.find("sample index out of range"), std::string::npos) << second;
+    bad.receivers[100].pixel = 1u << 30;  // first chunk too
+    writeReceivers(d.path("both.rcv"), bad);
+    const std::string both = error(d.path("both.rcv"));
+    EXPECT_NE(both.find("pixel index out of range"), std::string::npos) << both;
+    // The second chunk's bad record (checked while the third is read), then the file cut inside
+    // the third chunk: the bad record.
+    std::vector<uint8_t> bytes = readFileBytes(d.path("second.rcv"));
+    bytes.resize(bytes.size() - 1000);
+    writeFileBytes(d.path("cut.rcv"), bytes);
+    EXPECT_EQ(error(d.path("cut.rcv")), std::regex_replace(second, std::regex("second\\.rcv"), "cut.rcv"));
+    // A good first chunk, the second's checksum damaged: the checksum error, at the second chunk.
+    writeReceivers(d.path("good.rcv"), big);
+    bytes = readFileBytes(d.path("good.rcv"));
+    const size_t inSecond = bytes.size() / 2;  // well inside the second of three chunks
+    bytes[inSecond] ^= 1;
+    writeFileBytes(d.path("flip.rcv"), bytes);
+    const std::string flip = error(d.path("flip.rcv"));
+    EXPECT_NE(flip.find("checksum"), std::string::npos) << flip;
+    EXPECT_EQ(readReceiverPoints(d.path("good.rcv")).points.size(), big.receivers.size());
 }
 
 TEST(Formats, CountsThatDoNotFitTheSizeAreRefused) {
