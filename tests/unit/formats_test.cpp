@@ -68,6 +68,22 @@ ReceiverFile sampleReceivers() {
     return f;
 }
 
+// 300 x 300 x 2 = 180000 random receivers: three chunks, the last one partial.
+ReceiverFile bigReceivers(uint32_t seed) {
+    ReceiverFile big = sampleReceivers();
+    big.width = 300;
+    big.height = 300;
+    big.receivers.resize(size_t(big.width) * big.height * big.spp);
+    std::mt19937 rng(seed);
+    for (size_t i = 0; i < big.receivers.size(); ++i) {
+        fillRandom(big.receivers[i], rng);
+        big.receivers[i].flags = 0;
+        big.receivers[i].pixel = uint32_t(i / 2);
+        big.receivers[i].sample = uint32_t(i % 2);
+    }
+    return big;
+}
+
 SliceFile sampleSlices() {
     SliceFile f;
     f.info = testInfo("slice");
@@ -660,17 +676,7 @@ TEST(Formats, ReceiverNonFiniteWordIsFoundAtItsOffset) {
         size_t at = msg.find("offset ");
         return at == std::string::npos ? int64_t(-1) : int64_t(std::stoll(msg.substr(at + 7)));
     };
-    ReceiverFile big = sampleReceivers();
-    big.width = 300;
-    big.height = 300;  // 180000 receivers: three chunks, the last one partial
-    big.receivers.resize(size_t(big.width) * big.height * big.spp);
-    std::mt19937 rng(5);
-    for (size_t i = 0; i < big.receivers.size(); ++i) {
-        fillRandom(big.receivers[i], rng);
-        big.receivers[i].flags = 0;
-        big.receivers[i].pixel = uint32_t(i / 2);
-        big.receivers[i].sample = uint32_t(i % 2);
-    }
+    ReceiverFile big = bigReceivers(5);
     writeReceivers(d.path("big.rcv"), big);
     compare(big, readReceivers(d.path("big.rcv")));
     // The points alone (complete-vis's read): each receiver's position and geometric normal.
@@ -743,17 +749,7 @@ TEST(Formats, ReceiverNonFiniteWordIsFoundAtItsOffset) {
 // truncation in the third, and before a damaged checksum of the second.
 TEST(Formats, ReceiverPointErrorsComeInFileOrder) {
     TempDir d;
-    ReceiverFile big = sampleReceivers();
-    big.width = 300;
-    big.height = 300;  // three chunks
-    big.receivers.resize(size_t(big.width) * big.height * big.spp);
-    std::mt19937 rng(6);
-    for (size_t i = 0; i < big.receivers.size(); ++i) {
-        fillRandom(big.receivers[i], rng);
-        big.receivers[i].flags = 0;
-        big.receivers[i].pixel = uint32_t(i / 2);
-        big.receivers[i].sample = uint32_t(i % 2);
-    }
+    ReceiverFile big = bigReceivers(6);
     auto error = [&](const std::string& path) {
         try {
             readReceiverPoints(path);
