@@ -181,6 +181,9 @@ test_basis_option_reaches_the_file() {
     [ "$(json_get k.json id)" != "$(json_get e.json id)" ]
     # the empty basis fully traces every group's first column: more full-column rays
     [ "$(json_get e.json metadata.rays_full)" -gt "$(json_get k.json metadata.rays_full)" ]
+    # inspect tells the constant matches apart: some here, none with the empty basis
+    [ "$(json_get k.json counts.columns_constant)" -gt 0 ] && [ "$(json_get e.json counts.columns_constant)" = 0 ]
+    [ "$(json_get k.json counts.columns_constant)" -le "$(json_get k.json counts.columns_stored_as_references)" ]
     "$BIN/shade" r.rcv v.vpl c.cut --vis e.vis -o e.rad -q
     expect_error 2 "basis" "$BIN/complete-vis" "$SCENE" r.rcv s.slc c.cut -o x.vis --basis full
     [ ! -e x.vis ]
