@@ -56,10 +56,8 @@ namespace {
 
 // 16 candidate rows from three blocks of numbers u (u[k], u[16 + k], u[32 + k] for candidate k):
 // a component, a run of it, a row of the run, each uniformly. The candidates do not depend on
-// one another, so their loads overlap (and the loop vectorizes to gathers where it can).
-#if defined(__GNUC__) && !defined(__clang__) && defined(__x86_64__)
-__attribute__((target_clones("arch=x86-64-v4", "default")))
-#endif
+// one another, so their loads overlap (the compiler keeps the loop scalar: its loads are
+// gathers of pairs).
 void mixtureCandidates(const uint32_t* u, uint32_t components, const RowDistribution::Span* comp, const RowDistribution::Span* runs,
                        uint32_t* cand) {
     for (int k = 0; k < 16; ++k) {
