@@ -63,12 +63,18 @@ int main(int argc, char** argv) {
         amc::detail("scene and inputs read in " + std::to_string(amc::secondsSince(t0)) + " s");
         amc::VisibilityInfo info = amc::visibilityInfo(rcv, cuts, *s, o);
         amc::VisibilityWriter w(output, info);
-        uint64_t rays = 0, entries = 0;
+        uint64_t rays = 0, entries = 0, columns = 0, full = 0, matches = 0, constant = 0, failures = 0;
         amc::VisTiming timing;
         amc::completeVisibility(*s, rcv, slices, cuts, o, [&](const amc::SliceVisibility& v) {
             w.write(v);
             rays += v.stats.rays();
             entries += uint64_t(v.rows) * v.cols;
+            columns += v.cols;
+            full += v.stats.columnsFull;
+            matches += v.stats.matches;
+            failures += v.stats.verificationFailures;
+            for (uint32_t ref : v.refs)
+                constant += ref == amc::SliceVisibility::kColumnZeros || ref == amc::SliceVisibility::kColumnOnes;
         }, &timing);
         const auto t1 = std::chrono::steady_clock::now();
         w.finish();
@@ -76,6 +82,9 @@ int main(int argc, char** argv) {
         amc::note(std::to_string(rays) + " rays for " + std::to_string(entries) + " entries (" +
                   std::to_string(entries ? 100.0 * double(rays) / double(entries) : 0.0) + " %)");
         amc::detail(std::to_string(timing.calls) + " Embree calls (packets of up to 16 rays)");
+        amc::detail(std::to_string(columns) + " columns: " + std::to_string(full) + " traced fully, " + std::to_string(matches) +
+                    " matched (" + std::to_string(constant) + " to the constant column), " + std::to_string(failures) +
+                    " verifications failed");
         amc::detail("time in slices " + std::to_string(timing.sliceSeconds) + " s (thread time), of which ray tracing " +
                     std::to_string(timing.traceSeconds) + " s, outside ray tracing " +
                     std::to_string(timing.sliceSeconds > 0 ? 100.0 * (1.0 - timing.traceSeconds / timing.sliceSeconds) : 0.0) + " %");

@@ -173,7 +173,7 @@ test_baseline_methods_run_and_count_their_rays() {
 test_basis_option_reaches_the_file() {
     make_inputs
     "$BIN/cluster" v.vpl r.rcv s.slc -o c.cut --clusters 200 -q
-    "$BIN/complete-vis" "$SCENE" r.rcv s.slc c.cut -o k.vis -q
+    "$BIN/complete-vis" "$SCENE" r.rcv s.slc c.cut -o k.vis -v 2> k.log
     "$BIN/complete-vis" "$SCENE" r.rcv s.slc c.cut -o e.vis --basis empty -q
     "$BIN/inspect" k.vis --json > k.json
     "$BIN/inspect" e.vis --json > e.json
@@ -184,6 +184,8 @@ test_basis_option_reaches_the_file() {
     # inspect tells the constant matches apart: some here, none with the empty basis
     [ "$(json_get k.json counts.columns_constant)" -gt 0 ] && [ "$(json_get e.json counts.columns_constant)" = 0 ]
     [ "$(json_get k.json counts.columns_constant)" -le "$(json_get k.json counts.columns_stored_as_references)" ]
+    # -v says the same: columns traced fully, matched, of those constant
+    grep -q "$(json_get k.json counts.columns) columns: $(json_get k.json metadata.columns_full) traced fully, $(json_get k.json metadata.matches) matched ($(json_get k.json counts.columns_constant) to the constant column)" k.log
     "$BIN/shade" r.rcv v.vpl c.cut --vis e.vis -o e.rad -q
     expect_error 2 "basis" "$BIN/complete-vis" "$SCENE" r.rcv s.slc c.cut -o x.vis --basis full
     [ ! -e x.vis ]
