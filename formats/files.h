@@ -131,6 +131,12 @@ struct SliceVisibility {
     static constexpr uint32_t kColumnStored = 0xffffffffu, kColumnComplement = 0x80000000u, kColumnZeros = 0x7ffffffeu,
                               kColumnOnes = 0x7fffffffu;
     std::vector<uint32_t> refs;
+    static bool constantRef(uint32_t ref) { return ref == kColumnZeros || ref == kColumnOnes; }
+    // The words of the column `ref` names (a stored column as it is or complemented, or a
+    // constant), nothing set past the last row, into out (wordsPerColumn() words).
+    void referredColumn(uint32_t ref, uint64_t* out) const;
+    // Column j made the column `ref` names, and refs[j] = ref where refs are kept.
+    void setColumnFrom(uint32_t j, uint32_t ref);
     uint32_t wordsPerColumn() const { return (rows + 63) / 64; }
     bool get(uint32_t row, uint32_t col) const {
         return (bits[size_t(col) * wordsPerColumn() + row / 64] >> (row % 64)) & 1u;

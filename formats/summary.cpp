@@ -92,7 +92,7 @@ Json summarize(const std::string& path, Header* header) {
             columns += sv.cols;
             for (uint32_t ref : sv.refs) {
                 referring += ref != SliceVisibility::kColumnStored;
-                constant += ref == SliceVisibility::kColumnZeros || ref == SliceVisibility::kColumnOnes;
+                constant += SliceVisibility::constantRef(ref);
             }
             perSlice.push_back(e ? double(sv.stats.rays()) / double(e) : 0.0);
         }

@@ -52,6 +52,24 @@ void SliceVisibility::resize(uint32_t r, uint32_t c, bool withMask) {
     refs.clear();
 }
 
+void SliceVisibility::referredColumn(uint32_t ref, uint64_t* out) const {
+    const uint32_t W = wordsPerColumn();
+    if (W == 0) return;
+    if (constantRef(ref)) {
+        std::fill(out, out + W, ref == kColumnOnes ? ~uint64_t(0) : 0);
+    } else {
+        const uint64_t flip = ref & kColumnComplement ? ~uint64_t(0) : 0;
+        const uint64_t* q = bits.data() + size_t(ref & ~kColumnComplement) * W;
+        for (uint32_t w = 0; w < W; ++w) out[w] = q[w] ^ flip;
+    }
+    if (rows % 64) out[W - 1] &= (uint64_t(1) << (rows % 64)) - 1;
+}
+
+void SliceVisibility::setColumnFrom(uint32_t j, uint32_t ref) {
+    referredColumn(ref, bits.data() + size_t(j) * wordsPerColumn());
+    if (!refs.empty()) refs[j] = ref;
+}
+
 static Header visHeader(const VisibilityInfo& v) {
     Header h = makeHeader(Kind::Visibility, v.info);
     h.meta["counts"] = {{"slices", v.sliceCount}, {"receiver_file_count", v.receiverCount}};
@@ -74,28 +92,20 @@ void VisibilityWriter::write(const SliceVisibility& s) {
         (!s.refs.empty() && s.refs.size() != s.cols))
         throw std::logic_error("visibility bit matrix has the wrong size");
     if (!s.refs.empty() && s.cols >= SliceVisibility::kColumnZeros) throw std::logic_error("too many columns for column references");
-    // A reference must name a stored column and hold its bits (or their complement) exactly.
+    // A reference must name a stored column (or a constant) and hold its words exactly.
     const uint64_t last = s.rows % 64 ? (uint64_t(1) << (s.rows % 64)) - 1 : ~uint64_t(0);
+    std::vector<uint64_t> want(W);
     for (uint32_t j = 0; j < s.refs.size(); ++j) {
         const uint32_t ref = s.refs[j];
         if (ref == SliceVisibility::kColumnStored) continue;
-        const bool constant = ref == SliceVisibility::kColumnZeros || ref == SliceVisibility::kColumnOnes;
         const uint32_t src = ref & ~SliceVisibility::kColumnComplement;
-        if (!constant && (src >= s.cols || s.refs[src] != SliceVisibility::kColumnStored))
+        if (!SliceVisibility::constantRef(ref) && (src >= s.cols || s.refs[src] != SliceVisibility::kColumnStored))
             throw std::logic_error("visibility column reference does not name a stored column");
         if (W == 0) continue;  // no rows: nothing to compare
+        s.referredColumn(ref, want.data());
         const uint64_t* a = s.bits.data() + size_t(j) * W;
-        uint64_t diff = 0;
-        if (constant) {
-            const uint64_t c = ref == SliceVisibility::kColumnOnes ? ~uint64_t(0) : 0;
-            for (uint32_t w = 0; w + 1 < W; ++w) diff |= a[w] ^ c;
-            diff |= (a[W - 1] ^ c) & last;
-        } else {
-            const uint64_t flip = ref & SliceVisibility::kColumnComplement ? ~uint64_t(0) : 0;
-            const uint64_t* q = s.bits.data() + size_t(src) * W;
-            for (uint32_t w = 0; w + 1 < W; ++w) diff |= a[w] ^ q[w] ^ flip;
-            diff |= (a[W - 1] ^ q[W - 1] ^ flip) & last;
-        }
+        uint64_t diff = (a[W - 1] & last) ^ want[W - 1];
+        for (uint32_t w = 0; w + 1 < W; ++w) diff |= a[w] ^ want[w];
         if (diff) throw std::logic_error("visibility column differs from the column it refers to");
     }
     ByteWriter b;
@@ -226,7 +236,7 @@ bool VisibilityReader::next(SliceVisibility& s) {
                 ++stored;
                 continue;
             }
-            if (ref == SliceVisibility::kColumnZeros || ref == SliceVisibility::kColumnOnes) continue;
+            if (SliceVisibility::constantRef(ref)) continue;
             const uint32_t src = ref & ~SliceVisibility::kColumnComplement;
             if (src >= s.cols) r.fail(refsAt + 4 * j, "column " + std::to_string(j) + " refers to column " + std::to_string(src) + " of " + std::to_string(s.cols));
             if (s.refs[src] != SliceVisibility::kColumnStored)
@@ -263,20 +273,8 @@ bool VisibilityReader::next(SliceVisibility& s) {
         }
     }
     // The referring columns, from the stored ones.
-    const uint64_t last = s.rows % 64 ? (uint64_t(1) << (s.rows % 64)) - 1 : ~uint64_t(0);
-    for (uint32_t j = 0; j < s.refs.size(); ++j) {
-        const uint32_t ref = s.refs[j];
-        if (ref == SliceVisibility::kColumnStored) continue;
-        uint64_t* a = s.bits.data() + size_t(j) * W;
-        if (ref == SliceVisibility::kColumnZeros || ref == SliceVisibility::kColumnOnes) {
-            std::fill(a, a + W, ref == SliceVisibility::kColumnOnes ? ~uint64_t(0) : 0);
-        } else {
-            const uint64_t flip = ref & SliceVisibility::kColumnComplement ? ~uint64_t(0) : 0;
-            const uint64_t* q = s.bits.data() + size_t(ref & ~SliceVisibility::kColumnComplement) * W;
-            for (uint64_t w = 0; w < W; ++w) a[w] = q[w] ^ flip;
-        }
-        a[W - 1] &= last;
-    }
+    for (uint32_t j = 0; j < s.refs.size(); ++j)
+        if (s.refs[j] != SliceVisibility::kColumnStored) s.setColumnFrom(j, s.refs[j]);
     accumulate(sum_, s.stats);
     entries_ += uint64_t(s.rows) * s.cols;
     ++read_;

@@ -228,7 +228,6 @@ void completeBamc(uint32_t rows, uint32_t /*cols*/, const std::vector<uint8_t>& 
         Group& g = gs[groups[j] & 7];
         if (g.d.rows() != rows) g.d.reset(rows);
         ++stamp;
-        uint64_t* out = v.bits.data() + size_t(j) * W;
         const bool sampleFirst = g.size() > 0 || o.constantColumn;
         if (sampleFirst) {
             const uint32_t k = rowsAtRate(alpha, rows);
@@ -266,35 +265,12 @@ void completeBamc(uint32_t rows, uint32_t /*cols*/, const std::vector<uint8_t>& 
                 several |= (m & (m - 1)) != 0 || (any && m != 0);
                 any |= m != 0;
             }
-            if (!any && o.constantColumn && ns > 0) {
-                // No basis column matches (or there is none yet): the constant column, every
-                // sampled entry the same value, verified like any match.
-                const uint8_t c = sampled[0] & 1u;
-                bool same = true;
-                for (size_t t = 1; t < ns; ++t) same &= (sampled[t] & 1u) == c;
-                if (same) {
-                    v.stats.raysVerification += nv;
-                    bool ok = true;
-                    for (size_t t = ns; t < omega.size(); ++t) ok &= (sampled[t] & 1u) == c;
-                    if (ok) {
-                        for (uint32_t w = 0; w < W; ++w) out[w] = c ? ~uint64_t(0) : 0;
-                        out[W - 1] &= lastMask;
-                        v.refs[j] = c ? SliceVisibility::kColumnOnes : SliceVisibility::kColumnZeros;
-                        v.stats.matches++;
-                        if (o.adaptive && o.decay) alpha = std::max(o.alpha, alpha - o.beta / 8);
-                        continue;
-                    }
-                    v.stats.verificationFailures++;
-                    if (o.adaptive) alpha = std::min(alpha + o.beta, o.omega);
-                } else {
-                    v.stats.raysFull += nv;
-                }
-            } else if (!any) {
-                v.stats.raysFull += nv;  // traced ahead for a verification that does not happen
-            } else {
+            // The match to verify: ref names it (kColumnStored: none).
+            uint32_t ref = SliceVisibility::kColumnStored, b = ~0u;
+            bool complement = false;
+            if (any) {
                 // One match: the first in basis order; with nearest, the first of those whose light
                 // is nearest; otherwise the pick-th at random.
-                uint32_t b = ~0u;
                 if (several && nearest) {
                     const auto& q = positions[j];
                     float best = 0;
@@ -324,17 +300,28 @@ void completeBamc(uint32_t rows, uint32_t /*cols*/, const std::vector<uint8_t>& 
                         b = w * 64 + uint32_t(__builtin_ctzll(m));
                     }
                 }
-                const bool complement = !((sameWords[b / 64] >> (b % 64)) & 1u);
+                complement = !((sameWords[b / 64] >> (b % 64)) & 1u);
+                ref = g.basisColumn[b] | (complement ? SliceVisibility::kColumnComplement : 0);
+            } else if (o.constantColumn && ns > 0) {
+                // No basis column matches (or there is none yet): the constant column, when every
+                // sampled entry has the same value.
+                bool same = true;
+                for (size_t t = 1; t < ns; ++t) same &= sampled[t] == sampled[0];
+                if (same) ref = sampled[0] ? SliceVisibility::kColumnOnes : SliceVisibility::kColumnZeros;
+            }
+            if (ref == SliceVisibility::kColumnStored) {
+                v.stats.raysFull += nv;  // traced ahead for a verification that does not happen
+            } else {
                 // Verification (Algorithm 4) on the rows traced after the sampled ones.
                 v.stats.raysVerification += nv;
                 bool ok = true;
-                for (size_t t = ns; t < omega.size(); ++t) ok &= uint8_t(g.bit(b, omega[t]) ^ complement) == sampled[t];
+                if (b == ~0u)
+                    for (size_t t = ns; t < omega.size(); ++t) ok &= sampled[t] == sampled[0];
+                else
+                    for (size_t t = ns; t < omega.size(); ++t) ok &= uint8_t(g.bit(b, omega[t]) ^ complement) == sampled[t];
                 if (ok) {
-                    // The match agrees with every traced entry: the column is the basis column (or its complement).
-                    const uint64_t* q = v.bits.data() + size_t(g.basisColumn[b]) * W;
-                    for (uint32_t w = 0; w < W; ++w) out[w] = complement ? ~q[w] : q[w];
-                    out[W - 1] &= lastMask;
-                    v.refs[j] = g.basisColumn[b] | (complement ? SliceVisibility::kColumnComplement : 0);
+                    // The match agrees with every traced entry: the column is the one ref names.
+                    v.setColumnFrom(j, ref);
                     v.stats.matches++;
                     if (o.adaptive && o.decay) alpha = std::max(o.alpha, alpha - o.beta / 8);
                     continue;
@@ -351,7 +338,7 @@ void completeBamc(uint32_t rows, uint32_t /*cols*/, const std::vector<uint8_t>& 
         v.stats.columnsFull++;
         v.setColumn(j, col.data());
         g.add(col, rows, j);
-        if (o.importance) g.d.addColumnBits(out);
+        if (o.importance) g.d.addColumnBits(v.bits.data() + size_t(j) * W);
     }
     v.stats.finalAlpha = float(alpha);
 }

@@ -73,8 +73,7 @@ int main(int argc, char** argv) {
             full += v.stats.columnsFull;
             matches += v.stats.matches;
             failures += v.stats.verificationFailures;
-            for (uint32_t ref : v.refs)
-                constant += ref == amc::SliceVisibility::kColumnZeros || ref == amc::SliceVisibility::kColumnOnes;
+            for (uint32_t ref : v.refs) constant += amc::SliceVisibility::constantRef(ref);
         }, &timing);
         const auto t1 = std::chrono::steady_clock::now();
         w.finish();

@@ -10,14 +10,8 @@ namespace {
 __attribute__((target_clones("arch=x86-64-v4", "arch=x86-64-v3", "default")))
 #endif
 void splitmixBlock(uint64_t state, uint32_t* out) {
-    const uint64_t gamma = 0x9e3779b97f4a7c15ull;
     uint64_t z[8];
-    for (int k = 0; k < 8; ++k) {
-        uint64_t x = state + uint64_t(k + 1) * gamma;
-        x = (x ^ (x >> 30)) * 0xbf58476d1ce4e5b9ull;
-        x = (x ^ (x >> 27)) * 0x94d049bb133111ebull;
-        z[k] = x ^ (x >> 31);
-    }
+    for (int k = 0; k < 8; ++k) z[k] = splitmix64(state + uint64_t(k) * kSplitMixGamma);
     for (int k = 0; k < 8; ++k) out[2 * k] = uint32_t(z[k]), out[2 * k + 1] = uint32_t(z[k] >> 32);
 }
 
@@ -25,7 +19,7 @@ void splitmixBlock(uint64_t state, uint32_t* out) {
 
 void BlockRng::block(uint32_t* out) {
     splitmixBlock(state_, out);
-    state_ += 8 * 0x9e3779b97f4a7c15ull;
+    state_ += 8 * kSplitMixGamma;
 }
 
 }  // namespace amc

@@ -11,8 +11,9 @@
 
 namespace amc {
 
+constexpr uint64_t kSplitMixGamma = 0x9e3779b97f4a7c15ull;  // SplitMix64's increment
 inline uint64_t splitmix64(uint64_t x) {
-    x += 0x9e3779b97f4a7c15ull;
+    x += kSplitMixGamma;
     x = (x ^ (x >> 30)) * 0xbf58476d1ce4e5b9ull;
     x = (x ^ (x >> 27)) * 0x94d049bb133111ebull;
     return x ^ (x >> 31);

@@ -99,6 +99,13 @@ std::vector<uint8_t> runColumn(uint32_t rows, std::mt19937& rng, int runs) {
     return c;
 }
 
+// count run columns, the first with fewestRuns runs, each next with one more.
+Matrix runColumns(uint32_t rows, std::mt19937& rng, int count, int fewestRuns) {
+    Matrix m;
+    for (int k = 0; k < count; ++k) m.push_back(runColumn(rows, rng, fewestRuns + k));
+    return m;
+}
+
 // cols columns, each one of base's at random, complemented half the time.
 Matrix copiesAndComplements(const Matrix& base, uint32_t cols, std::mt19937& rng) {
     Matrix m;
@@ -162,8 +169,7 @@ TEST(Bamc, SampleAndVerificationCountsAreCeilOfRateTimesRows) {
 TEST(Bamc, ConstantColumnsMatchWithoutFullSampling) {
     const uint32_t rows = 1000, cols = 200;
     std::mt19937 rng(41);
-    Matrix base;
-    for (int k = 0; k < 3; ++k) base.push_back(runColumn(rows, rng, 4 + k));
+    const Matrix base = runColumns(rows, rng, 3, 4);
     Matrix m;
     for (uint32_t j = 0; j < cols; ++j) {
         if (j % 2 == 0) {
@@ -199,8 +205,7 @@ TEST(Bamc, ConstantColumnsMatchWithoutFullSampling) {
 TEST(Bamc, DistinctColumnsAndComplementsCompletedExactly) {
     const uint32_t rows = 1000, cols = 400;
     std::mt19937 rng(5);
-    Matrix base;
-    for (int k = 0; k < 6; ++k) base.push_back(runColumn(rows, rng, 4 + k));
+    const Matrix base = runColumns(rows, rng, 6, 4);
     Matrix m = copiesAndComplements(base, cols, rng);
     Result r = complete(m, BamcOptions{});
     EXPECT_EQ(r.mismatches, 0u);
@@ -218,8 +223,7 @@ TEST(Bamc, DistinctColumnsAndComplementsCompletedExactly) {
 TEST(Bamc, RateSamplingAndMatchAblations) {
     const uint32_t rows = 1000, cols = 300;
     std::mt19937 rng(37);
-    Matrix base;
-    for (int k = 0; k < 4; ++k) base.push_back(runColumn(rows, rng, 3 + k));
+    const Matrix base = runColumns(rows, rng, 4, 3);
     Matrix blocks;
     for (uint32_t j = 0; j < cols; ++j) {
         std::vector<uint8_t> c = base[rng() % base.size()];
@@ -637,8 +641,7 @@ TEST(Baselines, AmcCompletesARankOneBlockMatrix) {
 TEST(Baselines, GaussCompletesXorsOfDistinctColumns) {
     const uint32_t rows = 600, cols = 300;
     std::mt19937 rng(21);
-    Matrix base;
-    for (int k = 0; k < 4; ++k) base.push_back(runColumn(rows, rng, 5 + k));
+    const Matrix base = runColumns(rows, rng, 4, 5);
     Matrix m;
     for (uint32_t j = 0; j < cols; ++j) {
         std::vector<uint8_t> c(rows, 0);
