@@ -83,6 +83,7 @@ $(OBJ)/stages/shade/opencl.o: CXXFLAGS += -I$(BUILD)/gen
 $(OBJ)/stages/complete-vis/complete_vis.o: CXXFLAGS += -O3 -fno-math-errno -ffp-contract=off
 # bamc's full-column bookkeeping (bytes to bits, the basis rows) vectorizes at -O3.
 $(OBJ)/stages/complete-vis/bamc.o: CXXFLAGS += -O3
+$(OBJ)/stages/complete-vis/shaft.o: CXXFLAGS += -O3
 
 $(BUILD)/libamc.a: $(CORE_OBJ) $(STAGE_LIB_OBJ)
 	@mkdir -p $(@D)

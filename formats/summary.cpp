@@ -79,7 +79,7 @@ Json summarize(const std::string& path, Header* header) {
     if (r.header().kind == Kind::Visibility) {
         VisibilityReader v(std::move(opened));
         SliceVisibility sv;
-        uint64_t entries = 0, rays = 0, ones = 0, sampled = 0, verification = 0, full = 0, columns = 0, referring = 0, constant = 0;
+        uint64_t entries = 0, rays = 0, ones = 0, sampled = 0, verification = 0, full = 0, columns = 0, referring = 0, constant = 0, proven = 0;
         Json perSlice = Json::array();
         while (v.next(sv)) {
             uint64_t e = uint64_t(sv.rows) * sv.cols;
@@ -90,6 +90,7 @@ Json summarize(const std::string& path, Header* header) {
             full += sv.stats.raysFull;
             for (uint64_t w : sv.bits) ones += uint64_t(__builtin_popcountll(w));
             columns += sv.cols;
+            proven += sv.stats.columnsProven;
             for (uint32_t ref : sv.refs) {
                 referring += ref != SliceVisibility::kColumnStored;
                 constant += SliceVisibility::constantRef(ref);
@@ -104,8 +105,10 @@ Json summarize(const std::string& path, Header* header) {
         s["rays_full"] = full;
         s["visible_fraction"] = entries ? double(ones) / double(entries) : 0.0;
         s["columns"] = columns;
-        s["columns_stored_as_references"] = referring;  // a copy or complement of a stored column, or constant (bamc's matches)
-        s["columns_constant"] = constant;                // of those, matched to the constant column (all 1s or all 0s)
+        // A copy or complement of a stored column, or constant: bamc's matches and its proven columns.
+        s["columns_stored_as_references"] = referring;
+        s["columns_constant"] = constant - proven;  // matches to the constant column (all 1s or all 0s)
+        s["columns_proven"] = proven;               // proven visible by the shaft test, no ray traced (all 1s)
         s["sample_fraction"] = entries ? double(rays) / double(entries) : 0.0;
         s["slice_sample_fraction"] = perSlice;
         s["totals"] = v.totals();

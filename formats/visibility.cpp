@@ -9,9 +9,11 @@ constexpr uint32_t kVisChunk = fourcc("VSLC");
 constexpr uint32_t kTotalsChunk = fourcc("VSUM");
 
 Json visibilityTotals(const SliceStats& t, uint64_t entries) {
-    return {{"rays_traced", t.rays()}, {"rays_sampled", t.raysSampled}, {"rays_verification", t.raysVerification},
+    Json j = {{"rays_traced", t.rays()}, {"rays_sampled", t.raysSampled}, {"rays_verification", t.raysVerification},
             {"rays_full", t.raysFull}, {"entries", entries}, {"sample_fraction", entries ? double(t.rays()) / double(entries) : 0.0},
             {"columns_full", t.columnsFull}, {"matches", t.matches}, {"verification_failures", t.verificationFailures}};
+    if (t.columnsProven) j["columns_proven"] = t.columnsProven;  // only where a slice has the field
+    return j;
 }
 
 static void accumulate(SliceStats& sum, const SliceStats& s) {
@@ -21,11 +23,13 @@ static void accumulate(SliceStats& sum, const SliceStats& s) {
     sum.columnsFull += s.columnsFull;
     sum.matches += s.matches;
     sum.verificationFailures += s.verificationFailures;
+    sum.columnsProven += s.columnsProven;
 }
-constexpr uint32_t kSliceHasMask = 1, kSliceHasRefs = 2;
+constexpr uint32_t kSliceHasMask = 1, kSliceHasRefs = 2, kSliceHasProven = 4;
 
 // Per-slice chunk: u32 slice, rows, cols, flags; u64 raysSampled, raysVerification, raysFull;
-// u32 columnsFull, matches, verificationFailures; f32 finalAlpha; u32 receivers[rows] (+ u32 0 when rows is
+// u32 columnsFull, matches, verificationFailures; f32 finalAlpha; if flags&4, u32 columnsProven and
+// u32 0; u32 receivers[rows] (+ u32 0 when rows is
 // odd, keeping the words 8-byte aligned); if flags&2, u32 refs[cols] (+ u32 0 when cols is odd);
 // u64 bits[stored*W] (every column, or with refs only the stored ones, in column order);
 // u64 mask[cols*W] if flags&1.
@@ -112,7 +116,8 @@ void VisibilityWriter::write(const SliceVisibility& s) {
     b.put(s.slice);
     b.put(s.rows);
     b.put(s.cols);
-    b.put(uint32_t((s.mask.empty() ? 0 : kSliceHasMask) | (s.refs.empty() ? 0 : kSliceHasRefs)));
+    b.put(uint32_t((s.mask.empty() ? 0 : kSliceHasMask) | (s.refs.empty() ? 0 : kSliceHasRefs) |
+                   (s.stats.columnsProven ? kSliceHasProven : 0)));
     b.put(s.stats.raysSampled);
     b.put(s.stats.raysVerification);
     b.put(s.stats.raysFull);
@@ -120,6 +125,10 @@ void VisibilityWriter::write(const SliceVisibility& s) {
     b.put(s.stats.matches);
     b.put(s.stats.verificationFailures);
     b.put(s.stats.finalAlpha);
+    if (s.stats.columnsProven) {
+        b.put(s.stats.columnsProven);
+        b.put(uint32_t(0));
+    }
     b.putBytes(s.receivers.data(), s.receivers.size() * 4);
     if (s.rows % 2) b.put(uint32_t(0));
     if (s.refs.empty()) {
@@ -194,7 +203,7 @@ bool VisibilityReader::next(SliceVisibility& s) {
     s.rows = b.get<uint32_t>("row count");
     s.cols = b.get<uint32_t>("column count");
     uint32_t flags = b.get<uint32_t>("flags");
-    if (flags & ~(kSliceHasMask | kSliceHasRefs)) r.fail(c.offset + 12, "unknown slice flags");
+    if (flags & ~(kSliceHasMask | kSliceHasRefs | kSliceHasProven)) r.fail(c.offset + 12, "unknown slice flags");
     s.stats.raysSampled = b.get<uint64_t>("statistics");
     s.stats.raysVerification = b.get<uint64_t>("statistics");
     s.stats.raysFull = b.get<uint64_t>("statistics");
@@ -202,6 +211,13 @@ bool VisibilityReader::next(SliceVisibility& s) {
     s.stats.matches = b.get<uint32_t>("statistics");
     s.stats.verificationFailures = b.get<uint32_t>("statistics");
     s.stats.finalAlpha = b.get<float>("statistics");
+    s.stats.columnsProven = 0;
+    if (flags & kSliceHasProven) {
+        s.stats.columnsProven = b.get<uint32_t>("statistics");
+        if (b.get<uint32_t>("statistics") != 0) r.fail(c.offset + 60, "nonzero padding after the proven column count");
+        if (s.stats.columnsProven == 0 || s.stats.columnsProven > s.cols)
+            r.fail(c.offset + 56, "proven column count " + std::to_string(s.stats.columnsProven) + " out of [1, cols]");
+    }
     uint64_t entries = uint64_t(s.rows) * s.cols;
     if (s.rows == 0 || s.cols == 0) r.fail(c.offset + 4, "empty slice matrix");
     if (s.stats.rays() > entries + uint64_t(s.rows) * s.cols)
@@ -230,18 +246,24 @@ bool VisibilityReader::next(SliceVisibility& s) {
         b.getBytes(s.refs.data(), size_t(s.cols) * 4, "column references");
         if (s.cols % 2 && b.get<uint32_t>("padding") != 0) r.fail(b.offset() - 4, "padding is not zero");
         stored = 0;
+        uint32_t ones = 0;
         for (uint32_t j = 0; j < s.cols; ++j) {
             const uint32_t ref = s.refs[j];
             if (ref == SliceVisibility::kColumnStored) {
                 ++stored;
                 continue;
             }
+            ones += ref == SliceVisibility::kColumnOnes;
             if (SliceVisibility::constantRef(ref)) continue;
             const uint32_t src = ref & ~SliceVisibility::kColumnComplement;
             if (src >= s.cols) r.fail(refsAt + 4 * j, "column " + std::to_string(j) + " refers to column " + std::to_string(src) + " of " + std::to_string(s.cols));
             if (s.refs[src] != SliceVisibility::kColumnStored)
                 r.fail(refsAt + 4 * j, "column " + std::to_string(j) + " refers to column " + std::to_string(src) + ", which is not stored");
         }
+        // A proven column is all 1s, which bamc stores as a reference to the constant column.
+        if (s.stats.columnsProven > ones)
+            r.fail(c.offset + 56, std::to_string(s.stats.columnsProven) + " columns proven visible but " + std::to_string(ones) +
+                                      " columns of all 1s");
     }
     uint64_t need = stored * W * 8 + ((flags & kSliceHasMask) ? words * 8 : 0);
     if (b.remaining() != need)

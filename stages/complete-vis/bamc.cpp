@@ -156,7 +156,7 @@ void sampleUniform(uint32_t rows, uint32_t used, uint32_t k, BlockRng& rng, std:
 
 void completeBamc(uint32_t rows, uint32_t /*cols*/, const std::vector<uint8_t>& groups, const std::vector<uint32_t>& order,
                   const BamcOptions& o, uint64_t seed, uint64_t stream, const ColumnOracle& oracle, SliceVisibility& v,
-                  const std::vector<std::array<float, 3>>& positions) {
+                  const std::vector<std::array<float, 3>>& positions, const std::vector<uint8_t>& proven) {
     const bool nearest = o.nearestMatch && !positions.empty();
     BlockRng rng(seed, stream);
     double alpha = o.alpha;
@@ -225,6 +225,11 @@ void completeBamc(uint32_t rows, uint32_t /*cols*/, const std::vector<uint8_t>& 
     };
 
     for (uint32_t j : order) {
+        if (!proven.empty() && proven[j]) {  // no ray can be occluded: the column of 1s
+            v.setColumnFrom(j, SliceVisibility::kColumnOnes);
+            v.stats.columnsProven++;
+            continue;
+        }
         Group& g = gs[groups[j] & 7];
         if (g.d.rows() != rows) g.d.reset(rows);
         ++stamp;

@@ -19,6 +19,7 @@
 #include "../lib/resources.h"
 #include <tbb/task_arena.h>
 #include "baselines.h"
+#include "shaft.h"
 
 namespace amc {
 
@@ -52,6 +53,7 @@ Json completeVisParameters(const CompleteVisOptions& o) {
         p["rate"] = !o.bamc.adaptive ? "static" : o.bamc.decay ? "decay" : "adaptive";
         p["match"] = o.bamc.nearestMatch ? "nearest" : "random";
         p["basis"] = o.bamc.constantColumn ? "constant" : "empty";
+        p["shaft"] = o.bamc.shaft;
     }
     return p;
 }
@@ -330,8 +332,9 @@ ColumnOrder columnOrder(const CutFile& cuts, const Slice& slice, const std::vect
 
 namespace {
 
+// shaft: bamc's shaft test (null: none); shaftTicks: its time (TraceClock ticks) is added there.
 SliceVisibility bamcSlice(const ColumnTracer& tracer, const CutFile& cuts, const Slice& slice, const std::vector<uint32_t>& cut,
-                          uint32_t index, const CompleteVisOptions& o) {
+                          uint32_t index, const CompleteVisOptions& o, const ShaftCuller* shaft, uint64_t& shaftTicks) {
     SliceVisibility v;
     v.slice = index;
     v.resize(uint32_t(slice.receivers.size()), uint32_t(cut.size()), o.keepMask);
@@ -344,7 +347,20 @@ SliceVisibility bamcSlice(const ColumnTracer& tracer, const CutFile& cuts, const
     const std::vector<std::array<float, 3>>& positions = c.positions;
     if (o.method == VisMethod::Amc) completeAmc(v.rows, groups, order, o.bamc.alpha, o.seed, index, oracle, v);
     else if (o.method == VisMethod::Gauss) completeGauss(v.rows, groups, order, o.bamc.alpha, o.seed, index, oracle, v);
-    else completeBamc(v.rows, v.cols, groups, order, o.bamc, o.seed, index, oracle, v, positions);
+    else {
+        std::vector<uint8_t> proven;
+        if (shaft) {
+            const uint64_t t0 = TraceClock::now();
+            const ShaftCuller::Receivers r = shaft->receivers(rays.rows.data(), rays.rows.size());
+            proven.resize(v.cols);
+            for (uint32_t j = 0; j < v.cols; ++j) {
+                const SliceRays::Light& l = rays.lights[j];
+                proven[j] = shaft->clear(r, l.b, l.nb, l.hasNb);
+            }
+            shaftTicks = TraceClock::now() - t0;
+        }
+        completeBamc(v.rows, v.cols, groups, order, o.bamc, o.seed, index, oracle, v, positions, proven);
+    }
     tracer.finish(rays);
     return v;
 }
@@ -380,6 +396,9 @@ void completeVisibility(const Scene& scene, const ReceiverPoints& rcv, const Sli
         requireMemory(perSlice * threads * 4, "the largest slice's visibility matrix (rows x clusters, per thread)");
     }
     ColumnTracer tracer(scene, rcv, cuts);
+    std::unique_ptr<ShaftCuller> shaft;
+    if (o.method == VisMethod::Bamc && o.bamc.shaft) shaft = std::make_unique<ShaftCuller>(scene);
+    std::atomic<uint64_t> shaftTicks{0};
     size_t n = slices.slices.size();
     std::mutex m;
     std::map<size_t, SliceVisibility> ready;  // finished slices waiting for those before them
@@ -387,8 +406,11 @@ void completeVisibility(const Scene& scene, const ReceiverPoints& rcv, const Sli
     Progress progress("slices", n);
     tbb::parallel_for(size_t(0), n, size_t(1), [&](size_t k) {
         auto t0 = std::chrono::steady_clock::now();
-        SliceVisibility v = o.method == VisMethod::Full ? fullSlice(tracer, slices.slices[k], cuts.cuts[k], uint32_t(k), o.keepMask)
-                                                        : bamcSlice(tracer, cuts, slices.slices[k], cuts.cuts[k], uint32_t(k), o);
+        uint64_t ticks = 0;
+        SliceVisibility v = o.method == VisMethod::Full
+                                ? fullSlice(tracer, slices.slices[k], cuts.cuts[k], uint32_t(k), o.keepMask)
+                                : bamcSlice(tracer, cuts, slices.slices[k], cuts.cuts[k], uint32_t(k), o, shaft.get(), ticks);
+        shaftTicks += ticks;
         sliceNs += uint64_t(std::chrono::duration_cast<std::chrono::nanoseconds>(std::chrono::steady_clock::now() - t0).count());
         std::lock_guard<std::mutex> lock(m);
         ready.emplace(k, std::move(v));
@@ -404,6 +426,7 @@ void completeVisibility(const Scene& scene, const ReceiverPoints& rcv, const Sli
         timing->traceSeconds = tracer.traceSeconds();
         timing->sliceSeconds = double(sliceNs.load()) * 1e-9;
         timing->calls = tracer.calls();
+        timing->shaftSeconds = tracer.clockSeconds(shaftTicks.load());
     }
 }
 

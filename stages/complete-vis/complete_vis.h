@@ -76,6 +76,7 @@ public:
         calls_ += slice.calls;
     }
     double traceSeconds() const { return clock_.seconds(ticks_.load()); }  // summed over threads
+    double clockSeconds(uint64_t ticks) const { return clock_.seconds(ticks); }  // other ticks of its clock
     uint64_t calls() const { return calls_.load(); }  // Embree packet calls, all slices
 private:
     mutable std::atomic<uint64_t> ticks_{0}, calls_{0};
@@ -94,6 +95,7 @@ bool gatherRows16(const ReceiverPoint* rows, const uint32_t* idx, float* out, bo
 // Embree) and in all of the slice's work.
 struct VisTiming {
     double traceSeconds = 0, sliceSeconds = 0;
+    double shaftSeconds = 0;  // in bamc's shaft tests (part of the time outside ray tracing)
     uint64_t calls = 0;  // Embree packet calls (up to 16 rays each): what sets the time in Embree here
 };
 

@@ -6,7 +6,7 @@
 int main(int argc, char** argv) {
     amc::StageCli cli("complete-vis", "Compute each slice's boolean visibility matrix (receivers x clusters of its cut).");
     amc::CompleteVisOptions o;
-    std::string scene, rcvPath, slcPath, cutPath, output, method = "bamc", sampling = "importance", rate = "decay", match = "nearest", basis = "constant";
+    std::string scene, rcvPath, slcPath, cutPath, output, method = "bamc", sampling = "importance", rate = "decay", match = "nearest", basis = "constant", shaft = "on";
     // required
     cli.app.add_option("SCENE", scene, "glTF 2.0 scene")->required();
     cli.app.add_option("RECEIVERS", rcvPath, "Receiver file (receivergen)")->required();
@@ -29,6 +29,8 @@ int main(int argc, char** argv) {
         ->capture_default_str()->check(CLI::IsMember({"random", "nearest"}));
     cli.app.add_option("--basis", basis, "What a column with no matching basis column is matched against: constant (the column of all 1s or all 0s, also for a group's first column) or empty (nothing: traced fully, the paper)")
         ->capture_default_str()->check(CLI::IsMember({"constant", "empty"}));
+    cli.app.add_option("--shaft", shaft, "bamc: prove columns visible with no ray traced where no triangle meets the hull of the slice's ray origins and the cluster's representative (on), or trace every column's samples (off: the paper)")
+        ->capture_default_str()->check(CLI::IsMember({"on", "off"}));
     cli.app.add_flag("--keep-mask", o.keepMask, "Also store which entries were traced");
     cli.addSeed();
     cli.addThreads();
@@ -38,6 +40,7 @@ int main(int argc, char** argv) {
         amc::parseMethod(method, &o.method);
         o.bamc.importance = sampling == "importance";
         o.bamc.constantColumn = basis == "constant";
+        o.bamc.shaft = shaft == "on";
         o.bamc.adaptive = rate != "static";
         o.bamc.decay = rate == "decay";
         o.bamc.nearestMatch = match == "nearest";
@@ -63,7 +66,7 @@ int main(int argc, char** argv) {
         amc::detail("scene and inputs read in " + std::to_string(amc::secondsSince(t0)) + " s");
         amc::VisibilityInfo info = amc::visibilityInfo(rcv, cuts, *s, o);
         amc::VisibilityWriter w(output, info);
-        uint64_t rays = 0, entries = 0, columns = 0, full = 0, matches = 0, constant = 0, failures = 0;
+        uint64_t rays = 0, entries = 0, columns = 0, full = 0, matches = 0, constant = 0, failures = 0, proven = 0;
         amc::VisTiming timing;
         amc::completeVisibility(*s, rcv, slices, cuts, o, [&](const amc::SliceVisibility& v) {
             w.write(v);
@@ -73,6 +76,7 @@ int main(int argc, char** argv) {
             full += v.stats.columnsFull;
             matches += v.stats.matches;
             failures += v.stats.verificationFailures;
+            proven += v.stats.columnsProven;
             for (uint32_t ref : v.refs) constant += amc::SliceVisibility::constantRef(ref);
         }, &timing);
         const auto t1 = std::chrono::steady_clock::now();
@@ -82,10 +86,11 @@ int main(int argc, char** argv) {
                   std::to_string(entries ? 100.0 * double(rays) / double(entries) : 0.0) + " %)");
         amc::detail(std::to_string(timing.calls) + " Embree calls (packets of up to 16 rays)");
         amc::detail(std::to_string(columns) + " columns: " + std::to_string(full) + " traced fully, " + std::to_string(matches) +
-                    " matched (" + std::to_string(constant) + " to the constant column), " + std::to_string(failures) +
-                    " verifications failed");
+                    " matched (" + std::to_string(constant - proven) + " to the constant column), " + std::to_string(proven) +
+                    " proven visible by the shaft test, " + std::to_string(failures) + " verifications failed");
         amc::detail("time in slices " + std::to_string(timing.sliceSeconds) + " s (thread time), of which ray tracing " +
                     std::to_string(timing.traceSeconds) + " s, outside ray tracing " +
-                    std::to_string(timing.sliceSeconds > 0 ? 100.0 * (1.0 - timing.traceSeconds / timing.sliceSeconds) : 0.0) + " %");
+                    std::to_string(timing.sliceSeconds > 0 ? 100.0 * (1.0 - timing.traceSeconds / timing.sliceSeconds) : 0.0) + " % (shaft tests " +
+                    std::to_string(timing.shaftSeconds) + " s)");
     });
 }

@@ -33,7 +33,7 @@ test_inspect_reports_visibility_totals() {
     # and reads back to the same entries as the bamc run wrote them.
     "$BIN/complete-vis" "$SCENE" r.rcv s.slc c.cut -o bamc.vis -q
     "$BIN/inspect" bamc.vis --json > bamc.json
-    [ "$(json_get bamc.json counts.columns_stored_as_references)" = "$(json_get bamc.json metadata.matches)" ]
+    [ "$(json_get bamc.json counts.columns_stored_as_references)" = "$(( $(json_get bamc.json metadata.matches) + $(json_get bamc.json counts.columns_proven) ))" ]
     [ "$(json_get bamc.json metadata.matches)" -gt 0 ]
     "$BIN/complete-vis" "$SCENE" r.rcv s.slc c.cut -o full.vis --method full -q
     [ "$(stat -c %s bamc.vis)" -lt "$(( $(stat -c %s full.vis) * 3 / 4 ))" ]
@@ -185,7 +185,7 @@ test_basis_option_reaches_the_file() {
     [ "$(json_get k.json counts.columns_constant)" -gt 0 ] && [ "$(json_get e.json counts.columns_constant)" = 0 ]
     [ "$(json_get k.json counts.columns_constant)" -le "$(json_get k.json counts.columns_stored_as_references)" ]
     # -v says the same: columns traced fully, matched, of those constant
-    grep -q "$(json_get k.json counts.columns) columns: $(json_get k.json metadata.columns_full) traced fully, $(json_get k.json metadata.matches) matched ($(json_get k.json counts.columns_constant) to the constant column)" k.log
+    grep -q "$(json_get k.json counts.columns) columns: $(json_get k.json metadata.columns_full) traced fully, $(json_get k.json metadata.matches) matched ($(json_get k.json counts.columns_constant) to the constant column), $(json_get k.json counts.columns_proven) proven visible by the shaft test" k.log
     "$BIN/shade" r.rcv v.vpl c.cut --vis e.vis -o e.rad -q
     expect_error 2 "basis" "$BIN/complete-vis" "$SCENE" r.rcv s.slc c.cut -o x.vis --basis full
     [ ! -e x.vis ]

@@ -1,0 +1,336 @@
+#include "shaft.h"
+
+#include <algorithm>
+#include <cmath>
+
+namespace amc {
+
+namespace {
+
+inline double dot3(const double* a, const double* b) { return a[0] * b[0] + a[1] * b[1] + a[2] * b[2]; }
+inline void cross3(const double* a, const double* b, double* out) {
+    out[0] = a[1] * b[2] - a[2] * b[1];
+    out[1] = a[2] * b[0] - a[0] * b[2];
+    out[2] = a[0] * b[1] - a[1] * b[0];
+}
+
+// A plane n.x = d; the hull lies where n.x - d <= 0. tol: the tolerance times |n|.
+struct Plane {
+    double n[3], d, tol;
+};
+
+// The box edges a point's silhouette runs along, by the point's region: for each axis q, 0 below
+// the box, 1 within its extent, 2 above (region = r0 + 3 r1 + 9 r2). An edge parallel to axis a3
+// lies where the faces (a1, s1) and (a2, s2) meet (s: 0 the low face, 1 the high one); it is on
+// the silhouette when the point lies outside exactly one of the two faces.
+struct Edge {
+    uint8_t a1, s1, a2, s2, a3;
+};
+struct EdgeList {
+    Edge edge[12];
+    int count = 0;
+};
+struct SilhouetteEdges {
+    EdgeList byRegion[27];
+    SilhouetteEdges() {
+        for (int region = 0; region < 27; ++region) {
+            const int r[3] = {region % 3, region / 3 % 3, region / 9};
+            auto outside = [&](int axis, int side) { return side ? r[axis] == 2 : r[axis] == 0; };
+            EdgeList& l = byRegion[region];
+            for (int a1 = 0; a1 < 3; ++a1)
+                for (int a2 = a1 + 1; a2 < 3; ++a2)
+                    for (int s1 = 0; s1 < 2; ++s1)
+                        for (int s2 = 0; s2 < 2; ++s2)
+                            if (outside(a1, s1) != outside(a2, s2))
+                                l.edge[l.count++] = Edge{uint8_t(a1), uint8_t(s1), uint8_t(a2), uint8_t(s2), uint8_t(3 - a1 - a2)};
+        }
+    }
+};
+const SilhouetteEdges& silhouetteEdges() {
+    static const SilhouetteEdges e;
+    return e;
+}
+
+// A triangle's corners in double (exact copies of the scene's floats).
+void corners(const Scene& s, uint32_t t, double v[3][3]) {
+    for (int k = 0; k < 3; ++k)
+        for (int c = 0; c < 3; ++c) v[k][c] = double(s.positions[3 * size_t(t) + size_t(k)][c]);
+}
+
+}  // namespace
+
+ShaftCuller::ShaftCuller(const Scene& s) {
+    eps_ = s.rayEpsilon;
+    // Coordinates reach about |center| + radius: the ray set-up's and Embree's float rounding
+    // stays near 1e-6 of that (a few ulps of each operand). The tolerance is ten times more, and
+    // at most a tenth of the ray offset, so that the surfaces rays leave and reach stay apart.
+    const double scale = std::max<double>(1e-30, double(glm::length(s.sphereCenter)) + double(s.sphereRadius));
+    tol_ = std::min(1e-5 * scale, 0.1 * double(s.rayEpsilon));
+    const size_t n = s.triangleCount();
+    std::vector<uint32_t> idx(n);
+    for (size_t t = 0; t < n; ++t) idx[t] = uint32_t(t);
+    if (n) build(idx, 0, uint32_t(n), s);
+    else nodes_.push_back(Node{{0, 0, 0}, {-1, -1, -1}, 0, false});  // an empty box: nothing to meet
+}
+
+// Appends the node of triangles idx[first, first + count) and its subtree (the left child right
+// after it): a split of the centroids along their longest axis near the median, into whole
+// leaves of kLeaf triangles on the left.
+uint32_t ShaftCuller::build(std::vector<uint32_t>& idx, uint32_t first, uint32_t count, const Scene& s) {
+    const uint32_t at = uint32_t(nodes_.size());
+    nodes_.push_back(Node{});
+    Node node{};
+    double clo[3], chi[3];
+    for (int c = 0; c < 3; ++c) node.lo[c] = clo[c] = HUGE_VAL, node.hi[c] = chi[c] = -HUGE_VAL;
+    for (uint32_t k = first; k < first + count; ++k) {
+        double v[3][3];
+        corners(s, idx[k], v);
+        for (int c = 0; c < 3; ++c) {
+            const double lo = std::min({v[0][c], v[1][c], v[2][c]}), hi = std::max({v[0][c], v[1][c], v[2][c]});
+            node.lo[c] = std::min(node.lo[c], lo), node.hi[c] = std::max(node.hi[c], hi);
+            clo[c] = std::min(clo[c], lo + hi), chi[c] = std::max(chi[c], lo + hi);
+        }
+    }
+    if (count <= uint32_t(kLeaf)) {
+        Leaf leaf{};
+        leaf.count = count;
+        for (int k = 0; k < kLeaf; ++k) {
+            if (k >= int(count)) {
+                for (int c = 0; c < 3; ++c) leaf.lo[c][k] = HUGE_VAL, leaf.hi[c][k] = -HUGE_VAL;
+                continue;
+            }
+            double v[3][3];
+            corners(s, idx[first + uint32_t(k)], v);
+            double e1[3], e2[3], nrm[3];
+            for (int c = 0; c < 3; ++c) {
+                leaf.lo[c][k] = std::min({v[0][c], v[1][c], v[2][c]});
+                leaf.hi[c][k] = std::max({v[0][c], v[1][c], v[2][c]});
+                e1[c] = v[1][c] - v[0][c], e2[c] = v[2][c] - v[0][c];
+                for (int q = 0; q < 3; ++q) leaf.v[q][c][k] = v[q][c];
+            }
+            cross3(e1, e2, nrm);
+            const double len = std::sqrt(dot3(nrm, nrm));
+            for (int c = 0; c < 3; ++c) leaf.n[c][k] = len > 0 ? nrm[c] / len : 0.0;
+            double nk[3] = {leaf.n[0][k], leaf.n[1][k], leaf.n[2][k]};
+            leaf.d[k] = dot3(nk, v[0]);
+        }
+        node.leaf = true;
+        node.index = uint32_t(leaves_.size());
+        leaves_.push_back(leaf);
+        nodes_[at] = node;
+        return at;
+    }
+    int axis = 0;
+    for (int c = 1; c < 3; ++c)
+        if (chi[c] - clo[c] > chi[axis] - clo[axis]) axis = c;
+    auto key = [&](uint32_t t) {
+        double v[3][3];
+        corners(s, t, v);
+        return std::min({v[0][axis], v[1][axis], v[2][axis]}) + std::max({v[0][axis], v[1][axis], v[2][axis]});
+    };
+    // The left part a whole number of leaves: leaves come out full.
+    const uint32_t half = (count / 2 + kLeaf - 1) / kLeaf * kLeaf;
+    std::nth_element(idx.begin() + first, idx.begin() + first + half, idx.begin() + first + count, [&](uint32_t a, uint32_t b) {
+        const double ka = key(a), kb = key(b);
+        return ka < kb || (ka == kb && a < b);
+    });
+    build(idx, first, half, s);
+    node.index = build(idx, first + half, count - half, s);
+    node.leaf = false;
+    nodes_[at] = node;
+    return at;
+}
+
+ShaftCuller::Receivers ShaftCuller::receivers(const ReceiverPoint* rows, size_t n) const {
+    Receivers r;
+    for (int c = 0; c < 3; ++c) {
+        r.posMin[c] = r.frontMin[c] = r.backMin[c] = r.nMin[c] = HUGE_VAL;
+        r.posMax[c] = r.frontMax[c] = r.backMax[c] = r.nMax[c] = -HUGE_VAL;
+        for (int k = 0; k < 3; ++k) r.axis[k][c] = k == c;
+    }
+    r.cMin = HUGE_VAL, r.cMax = -HUGE_VAL;
+    r.empty = n == 0;
+    // The frame: the mean normal, and two axes across it (the world's axes when the normals cancel).
+    double mean[3] = {0, 0, 0};
+    for (size_t i = 0; i < n; ++i)
+        for (int c = 0; c < 3; ++c) mean[c] += rows[i].geomNormal[c];
+    const double ml = std::sqrt(dot3(mean, mean));
+    if (ml > 1e-3 * double(n)) {
+        double* u0 = r.axis[0];
+        double* u1 = r.axis[1];
+        for (int c = 0; c < 3; ++c) u0[c] = mean[c] / ml;
+        int e = 0;  // the world axis most across u0
+        for (int c = 1; c < 3; ++c)
+            if (std::fabs(u0[c]) < std::fabs(u0[e])) e = c;
+        for (int c = 0; c < 3; ++c) u1[c] = (c == e) - u0[e] * u0[c];
+        const double l1 = std::sqrt(dot3(u1, u1));
+        for (int c = 0; c < 3; ++c) u1[c] /= l1;
+        cross3(u0, u1, r.axis[2]);
+    }
+    const float eps = float(eps_);
+    for (size_t i = 0; i < n; ++i) {
+        const float* a = rows[i].pos;
+        const float* na = rows[i].geomNormal;
+        // The origins as the ray set-up computes them (setupPacket, Scene::offset), then in the frame.
+        const bool hasNa = (na[0] * na[0] + na[1] * na[1]) + na[2] * na[2] > 0;
+        double front[3], back[3];
+        for (int c = 0; c < 3; ++c) {
+            front[c] = hasNa ? double(a[c] + eps * na[c]) : double(a[c]);
+            back[c] = hasNa ? double(a[c] + -eps * na[c]) : double(a[c]);
+            r.posMin[c] = std::min(r.posMin[c], double(a[c])), r.posMax[c] = std::max(r.posMax[c], double(a[c]));
+            r.nMin[c] = std::min(r.nMin[c], double(na[c])), r.nMax[c] = std::max(r.nMax[c], double(na[c]));
+        }
+        for (int k = 0; k < 3; ++k) {
+            const double f = dot3(r.axis[k], front), b = dot3(r.axis[k], back);
+            r.frontMin[k] = std::min(r.frontMin[k], f), r.frontMax[k] = std::max(r.frontMax[k], f);
+            r.backMin[k] = std::min(r.backMin[k], b), r.backMax[k] = std::max(r.backMax[k], b);
+        }
+        const double cdot = double(na[0]) * a[0] + double(na[1]) * a[1] + double(na[2]) * a[2];
+        r.cMin = std::min(r.cMin, cdot), r.cMax = std::max(r.cMax, cdot);
+    }
+    return r;
+}
+
+bool ShaftCuller::clear(const Receivers& r, const float b[3], const float nb[3], bool hasNb) const {
+    if (r.empty) return false;
+    // Which side every ray leaves its receiver from: the sign of dot(n_i, b - a_i), bounded over
+    // the slice by the normals' and dot(n_i, a_i)'s ranges. Unproven when it may differ between
+    // rows, or lies within the tolerance of 0 (where rounding picks the side).
+    double lo = -r.cMax, hi = -r.cMin;
+    for (int c = 0; c < 3; ++c) {
+        const double p = r.nMin[c] * b[c], q = r.nMax[c] * b[c];
+        lo += std::min(p, q), hi += std::max(p, q);
+    }
+    const double* boxMin;
+    const double* boxMax;
+    if (lo > tol_) boxMin = r.frontMin, boxMax = r.frontMax;
+    else if (hi < -tol_) boxMin = r.backMin, boxMax = r.backMax;
+    else return false;
+    // The far end: the representative offset to the side of the receivers, the same for all of them.
+    double apex[3];
+    if (hasNb) {
+        double nbb = 0, alo = 0, ahi = 0;
+        for (int c = 0; c < 3; ++c) {
+            nbb += double(nb[c]) * b[c];
+            const double p = double(nb[c]) * r.posMin[c], q = double(nb[c]) * r.posMax[c];
+            alo += std::min(p, q), ahi += std::max(p, q);
+        }
+        float eb;
+        if (alo - nbb > tol_) eb = float(eps_);
+        else if (ahi - nbb < -tol_) eb = -float(eps_);
+        else return false;
+        for (int c = 0; c < 3; ++c) apex[c] = double(b[c] + eb * nb[c]);
+    } else {
+        for (int c = 0; c < 3; ++c) apex[c] = b[c];
+    }
+    return hullClear(r.axis, boxMin, boxMax, apex);
+}
+
+namespace {
+
+// Which of a leaf's triangles no simple plane separates from the hull: bit k set for lane k.
+// Tested: the hull's bounding box (lo, hi, widened by the tolerance), and the triangle's own
+// plane, with the box (world center c, axes u, half widths h) and the apex on one side of it.
+#if defined(__GNUC__) && !defined(__clang__) && defined(__x86_64__)
+__attribute__((target_clones("arch=x86-64-v4", "arch=x86-64-v3", "default")))
+#endif
+unsigned unseparated(const double (*tlo)[8], const double (*thi)[8], const double (*tn)[8], const double* td, const double* lo,
+                     const double* hi, const double* c, const double (*u)[3], const double* h, const double* apex, double tol) {
+    int keep[8];  // a lane at a time, with no branch: a loop the compiler vectorizes
+    for (int k = 0; k < 8; ++k) {
+        const double sc = tn[0][k] * c[0] + tn[1][k] * c[1] + tn[2][k] * c[2] - td[k];
+        const double r = h[0] * std::fabs(tn[0][k] * u[0][0] + tn[1][k] * u[0][1] + tn[2][k] * u[0][2]) +
+                         h[1] * std::fabs(tn[0][k] * u[1][0] + tn[1][k] * u[1][1] + tn[2][k] * u[1][2]) +
+                         h[2] * std::fabs(tn[0][k] * u[2][0] + tn[1][k] * u[2][1] + tn[2][k] * u[2][2]);
+        const double sa = tn[0][k] * apex[0] + tn[1][k] * apex[1] + tn[2][k] * apex[2] - td[k];
+        const bool out = (thi[0][k] < lo[0]) | (tlo[0][k] > hi[0]) | (thi[1][k] < lo[1]) | (tlo[1][k] > hi[1]) | (thi[2][k] < lo[2]) |
+                         (tlo[2][k] > hi[2]) | (std::min(sc - r, sa) > tol) | (std::max(sc + r, sa) < -tol);
+        keep[k] = out ? 0 : 1;
+    }
+    unsigned mask = 0;
+    for (int k = 0; k < 8; ++k) mask |= unsigned(keep[k]) << k;
+    return mask;
+}
+
+}  // namespace
+
+bool ShaftCuller::hullClear(const double axis[3][3], const double boxMin[3], const double boxMax[3], const double apex[3]) const {
+    const double tol = tol_;
+    // The box: center and half widths in the frame, the center and extent in the world, and the
+    // apex in the frame.
+    double cl[3], h[3], al[3], c[3] = {0, 0, 0}, ext[3] = {0, 0, 0};
+    for (int k = 0; k < 3; ++k) {
+        cl[k] = 0.5 * (boxMin[k] + boxMax[k]), h[k] = 0.5 * (boxMax[k] - boxMin[k]);
+        al[k] = dot3(axis[k], apex);
+        for (int q = 0; q < 3; ++q) c[q] += cl[k] * axis[k][q], ext[q] += h[k] * std::fabs(axis[k][q]);
+    }
+    double lo[3], hi[3];
+    for (int q = 0; q < 3; ++q) lo[q] = std::min(c[q] - ext[q], apex[q]) - tol, hi[q] = std::max(c[q] + ext[q], apex[q]) + tol;
+    // The planes through the box's silhouette edges and the apex, found when a triangle first
+    // needs them (silhouetteEdges, in the frame). Not normalized: a plane's tolerance is scaled
+    // to its normal. Planes that come out degenerate are left out (a looser hull, never a wrong one).
+    Plane planes[6];
+    int np = -1;
+    auto silhouette = [&] {
+        np = 0;
+        int region = 0;
+        for (int q = 2; q >= 0; --q) region = 3 * region + (al[q] < boxMin[q] ? 0 : al[q] > boxMax[q] ? 2 : 1);
+        const EdgeList& edges = silhouetteEdges().byRegion[region];
+        for (int k = 0; k < edges.count; ++k) {
+            // The edge runs along axis a3 through the corner q of the faces (a1, s1), (a2, s2):
+            // the plane through it and the apex holds the a3 axis, so that its normal is the
+            // perpendicular, in the (a1, a2) plane, of the apex's offset f from q.
+            const Edge& ed = edges.edge[k];
+            const double q1 = ed.s1 ? boxMax[ed.a1] : boxMin[ed.a1], q2 = ed.s2 ? boxMax[ed.a2] : boxMin[ed.a2];
+            const double f1 = al[ed.a1] - q1, f2 = al[ed.a2] - q2;
+            double n1 = f2, n2 = -f1;
+            const double n2sum = n1 * n1 + n2 * n2;
+            if (!(n2sum > 0)) continue;  // the apex on the edge's line
+            // Oriented so that the box lies on the side n.x <= d; a plane the box straddles
+            // (rounding in a near-degenerate case) bounds nothing: left out.
+            const double sc = n1 * (cl[ed.a1] - q1) + n2 * (cl[ed.a2] - q2), r = std::fabs(n1) * h[ed.a1] + std::fabs(n2) * h[ed.a2];
+            const double len = std::sqrt(n2sum);
+            if (std::fabs(sc) + 1e-9 * len * (std::fabs(q1) + std::fabs(q2) + h[ed.a1] + h[ed.a2]) < r) continue;
+            if (sc > 0) n1 = -n1, n2 = -n2;
+            Plane& pl = planes[np++];
+            for (int q = 0; q < 3; ++q) pl.n[q] = n1 * axis[ed.a1][q] + n2 * axis[ed.a2][q];
+            pl.d = n1 * q1 + n2 * q2;
+            pl.tol = tol * len;
+        }
+    };
+    // Depth first over the tree: a node outside the hull's bounding box is skipped; a leaf's
+    // triangles are tested side by side, and those left against the silhouette planes.
+    uint32_t stack[64];
+    int sp = 0;
+    stack[sp++] = 0;
+    while (sp) {
+        const uint32_t at = stack[--sp];
+        const Node& nd = nodes_[at];
+        bool out = false;
+        for (int q = 0; q < 3; ++q) out |= nd.hi[q] < lo[q] || nd.lo[q] > hi[q];
+        if (out) continue;
+        if (!nd.leaf) {
+            if (sp + 2 > 64) return false;  // deeper than a median split of 2^31 triangles
+            stack[sp++] = nd.index;  // right
+            stack[sp++] = at + 1;    // left
+            continue;
+        }
+        const Leaf& lf = leaves_[nd.index];
+        for (unsigned m = unseparated(lf.lo, lf.hi, lf.n, lf.d, lo, hi, c, axis, h, apex, tol); m; m &= m - 1) {
+            const int k = __builtin_ctz(m);
+            if (np < 0) silhouette();
+            bool sep = false;
+            for (int p = 0; p < np && !sep; ++p) {
+                const Plane& pl = planes[p];
+                double s = HUGE_VAL;
+                for (int q = 0; q < 3; ++q)
+                    s = std::min(s, pl.n[0] * lf.v[q][0][k] + pl.n[1] * lf.v[q][1][k] + pl.n[2] * lf.v[q][2][k]);
+                sep = s - pl.d > pl.tol;
+            }
+            if (!sep) return false;
+        }
+    }
+    return true;
+}
+
+}  // namespace amc
