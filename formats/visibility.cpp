@@ -96,6 +96,10 @@ void VisibilityWriter::write(const SliceVisibility& s) {
         (!s.refs.empty() && s.refs.size() != s.cols))
         throw std::logic_error("visibility bit matrix has the wrong size");
     if (!s.refs.empty() && s.cols >= SliceVisibility::kColumnZeros) throw std::logic_error("too many columns for column references");
+    // Proven columns are all 1s, held as references to the constant column (what the reader checks).
+    if (s.stats.columnsProven &&
+        (s.refs.empty() || uint64_t(std::count(s.refs.begin(), s.refs.end(), SliceVisibility::kColumnOnes)) < s.stats.columnsProven))
+        throw std::logic_error("more columns proven visible than columns referring to the constant column of 1s");
     // A reference must name a stored column (or a constant) and hold its words exactly.
     const uint64_t last = s.rows % 64 ? (uint64_t(1) << (s.rows % 64)) - 1 : ~uint64_t(0);
     std::vector<uint64_t> want(W);
@@ -240,13 +244,13 @@ bool VisibilityReader::next(SliceVisibility& s) {
     // Column references: each names a stored column (never one that refers itself).
     s.refs.clear();
     uint64_t stored = s.cols;
+    uint32_t ones = 0;  // columns referring to the constant column of 1s
     if (flags & kSliceHasRefs) {
         s.refs.resize(s.cols);
         const uint64_t refsAt = b.offset();
         b.getBytes(s.refs.data(), size_t(s.cols) * 4, "column references");
         if (s.cols % 2 && b.get<uint32_t>("padding") != 0) r.fail(b.offset() - 4, "padding is not zero");
         stored = 0;
-        uint32_t ones = 0;
         for (uint32_t j = 0; j < s.cols; ++j) {
             const uint32_t ref = s.refs[j];
             if (ref == SliceVisibility::kColumnStored) {
@@ -260,11 +264,11 @@ bool VisibilityReader::next(SliceVisibility& s) {
             if (s.refs[src] != SliceVisibility::kColumnStored)
                 r.fail(refsAt + 4 * j, "column " + std::to_string(j) + " refers to column " + std::to_string(src) + ", which is not stored");
         }
-        // A proven column is all 1s, which bamc stores as a reference to the constant column.
-        if (s.stats.columnsProven > ones)
-            r.fail(c.offset + 56, std::to_string(s.stats.columnsProven) + " columns proven visible but " + std::to_string(ones) +
-                                      " columns of all 1s");
     }
+    // A proven column is all 1s, which bamc stores as a reference to the constant column.
+    if (s.stats.columnsProven > ones)
+        r.fail(c.offset + 56, std::to_string(s.stats.columnsProven) + " columns proven visible but " + std::to_string(ones) +
+                                  " columns of all 1s");
     uint64_t need = stored * W * 8 + ((flags & kSliceHasMask) ? words * 8 : 0);
     if (b.remaining() != need)
         r.fail(c.offset - 8, "chunk size does not fit a " + std::to_string(s.rows) + " x " + std::to_string(s.cols) + " matrix" +

@@ -12,6 +12,7 @@
 #include "stages/complete-vis/bamc.h"
 #include "stages/complete-vis/baselines.h"
 #include "stages/complete-vis/complete_vis.h"
+#include "stages/complete-vis/shaft.h"
 #include "stages/lib/cli.h"
 #include "stages/lib/sampling.h"
 #include "stages/receivergen/receivergen.h"
@@ -166,6 +167,41 @@ TEST(Bamc, SampleAndVerificationCountsAreCeilOfRateTimesRows) {
 // verified, with no column fully traced for them, the group's first column included; columns
 // of 1s but for a block of 200 rows are not taken for it (the samples, or else verification, see
 // the block: missed by both with probability 0.8^50, 1e-5). Stored as constant references.
+// Columns given as proven visible are all 1s with no ray traced and are counted; the rest are
+// completed as before (exactly, here), and no proven column joins a basis.
+TEST(Bamc, ProvenColumnsTakeNoRays) {
+    const uint32_t rows = 500, cols = 120;
+    std::mt19937 rng(17);
+    const Matrix base = runColumns(rows, rng, 4, 3);
+    Matrix m = copiesAndComplements(base, cols, rng);
+    std::vector<uint8_t> proven(cols, 0);
+    for (uint32_t j = 0; j < cols; j += 3) {
+        m[j].assign(rows, 1);
+        proven[j] = 1;
+    }
+    std::set<uint32_t> traced;
+    Result r = run(m, [&](uint32_t n, const std::vector<uint8_t>& g, const std::vector<uint32_t>& order, const ColumnOracle& oracle,
+                          SliceVisibility& v) {
+        ColumnOracle logged = [&](uint32_t j, const uint32_t* rs, size_t k, uint8_t* out) {
+            traced.insert(j);
+            oracle(j, rs, k, out);
+        };
+        completeBamc(n, cols, g, order, BamcOptions{}, 1, 0, logged, v, {}, proven);
+    });
+    EXPECT_EQ(r.mismatches, 0u);
+    expectCountersAddUp(r);
+    EXPECT_EQ(r.v.stats.columnsProven, cols / 3);
+    EXPECT_EQ(r.v.stats.columnsProven + r.v.stats.matches + r.v.stats.columnsFull, cols) << "every column accounted for once";
+    for (uint32_t j = 0; j < cols; ++j) {
+        EXPECT_EQ(traced.count(j), proven[j] ? 0u : 1u) << "column " << j;
+        if (proven[j]) {
+            EXPECT_EQ(r.v.refs[j], SliceVisibility::kColumnOnes);
+        } else if (r.v.refs[j] != SliceVisibility::kColumnStored && !SliceVisibility::constantRef(r.v.refs[j])) {
+            EXPECT_FALSE(proven[r.v.refs[j] & ~SliceVisibility::kColumnComplement]) << "a proven column is in no basis";
+        }
+    }
+}
+
 TEST(Bamc, ConstantColumnsMatchWithoutFullSampling) {
     const uint32_t rows = 1000, cols = 200;
     std::mt19937 rng(41);
@@ -594,9 +630,31 @@ TEST(Bamc, CornellBoxAgainstFullVisibility) {
         rays += bamc[s].stats.rays();
         EXPECT_EQ(bamc[s].stats.rays(), bamc[s].stats.raysSampled + bamc[s].stats.raysVerification + bamc[s].stats.raysFull);
     }
+    // Every column the shaft test proves visible is all 1s in the traced matrix, and those are
+    // the columns bamc counts as proven.
+    ShaftCuller shaft(*scene);
+    const ReceiverPoints points = receiverPoints(rcv);
+    ColumnTracer tracer(*scene, points, cuts);
+    uint64_t proven = 0, counted = 0, columns = 0;
+    for (size_t s = 0; s < full.size(); ++s) {
+        const SliceRays sr = tracer.prepare(slices.slices[s], cuts.cuts[s]);
+        const ShaftCuller::Receivers r = shaft.receivers(sr.rows.data(), sr.rows.size());
+        for (uint32_t j = 0; j < full[s].cols; ++j) {
+            const SliceRays::Light& l = sr.lights[j];
+            if (!shaft.clear(r, l.b, l.nb, l.hasNb)) continue;
+            ++proven;
+            for (uint32_t i = 0; i < full[s].rows; ++i) ASSERT_TRUE(full[s].get(i, j)) << "slice " << s << " column " << j << " row " << i;
+            EXPECT_EQ(bamc[s].refs[j], SliceVisibility::kColumnOnes);
+        }
+        counted += bamc[s].stats.columnsProven;
+        columns += full[s].cols;
+    }
+    EXPECT_EQ(counted, proven);
+    EXPECT_GT(proven, columns / 5);
     double mismatch = double(diff) / entries, fraction = double(rays) / entries;
     double rmse = compareImages(fi, bi).rmse;
-    std::printf("Cornell 200x150x4, 100k VPLs, 1000 clusters: sample fraction %.4f, mismatch %.6f, RMSE %.6f\n", fraction, mismatch, rmse);
+    std::printf("Cornell 200x150x4, 100k VPLs, 1000 clusters: sample fraction %.4f, mismatch %.6f, RMSE %.6f, columns proven visible %.4f\n",
+                fraction, mismatch, rmse, double(proven) / double(columns));
     EXPECT_LT(mismatch, 0.01);
     EXPECT_LT(fraction, 0.15);
     EXPECT_LT(rmse, 0.005);

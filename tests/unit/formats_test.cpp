@@ -173,8 +173,10 @@ std::vector<SliceVisibility> sampleVis() {
 
 // A visibility file of one slice chunk written byte by byte (so that the reader's own checks,
 // not the writer's, meet a bad chunk): rows x cols, the given refs (none: every column stored)
-// and `stored` columns of words (all bits 0).
-void writeRawVis(const std::string& path, uint32_t rows, uint32_t cols, const std::vector<uint32_t>& refs, uint32_t stored) {
+// and `stored` columns of words (all bits 0). proven >= 0: the proven column count follows
+// (flag bit 2), then provenPad.
+void writeRawVis(const std::string& path, uint32_t rows, uint32_t cols, const std::vector<uint32_t>& refs, uint32_t stored,
+                 int proven = -1, uint32_t provenPad = 0) {
     VisibilityInfo v = sampleVisInfo();
     v.sliceCount = 1;
     Header h = makeHeader(Kind::Visibility, v.info);
@@ -186,17 +188,23 @@ void writeRawVis(const std::string& path, uint32_t rows, uint32_t cols, const st
     b.put(uint32_t(0));
     b.put(rows);
     b.put(cols);
-    b.put(uint32_t(refs.empty() ? 0 : 2));
+    b.put(uint32_t((refs.empty() ? 0 : 2) | (proven >= 0 ? 4 : 0)));
     for (int k = 0; k < 3; ++k) b.put(uint64_t(0));
     for (int k = 0; k < 3; ++k) b.put(uint32_t(0));
     b.put(0.0f);
+    if (proven >= 0) {
+        b.put(uint32_t(proven));
+        b.put(provenPad);
+    }
     for (uint32_t i = 0; i < rows + rows % 2; ++i) b.put(uint32_t(0));
     for (uint32_t r : refs) b.put(r);
     if (refs.size() % 2) b.put(uint32_t(0));
     for (uint32_t k = 0; k < stored * ((rows + 63) / 64); ++k) b.put(uint64_t(0));
     ContainerWriter w(path, h);
     w.writeChunk(fourcc("VSLC"), b.bytes.data(), b.bytes.size());
-    const std::string t = visibilityTotals(SliceStats{}, uint64_t(rows) * cols).dump();
+    SliceStats st;
+    st.columnsProven = proven > 0 ? uint32_t(proven) : 0;
+    const std::string t = visibilityTotals(st, uint64_t(rows) * cols).dump();
     w.writeChunk(fourcc("VSUM"), t.data(), t.size());
     w.finish();
 }
@@ -528,6 +536,80 @@ TEST(Formats, VisibilityColumnReferences) {
     EXPECT_NE(range.find("raw.vis"), std::string::npos) << "names the file: " << range;
     EXPECT_NE(readError(10, 3, {S, 2, 0}, 1).find("column 1 refers to column 2, which is not stored"), std::string::npos);
     EXPECT_NE(readError(10, 3, {S, 0, S}, 3).find("of 2 stored columns"), std::string::npos) << "words for a referring column";
+}
+
+// bamc's proven columns (flag bit 2): the count round-trips and reaches the totals; the writer and
+// the reader refuse more proven columns than columns of 1s, a zero count, and nonzero padding.
+TEST(Formats, VisibilityProvenColumns) {
+    TempDir d;
+    VisibilityInfo info = sampleVisInfo();
+    info.sliceCount = 2;
+    std::vector<SliceVisibility> in(2);
+    for (uint32_t s = 0; s < 2; ++s) {
+        SliceVisibility& v = in[s];
+        v.slice = s;
+        v.resize(70, 4, false);
+        v.receivers.assign(70, s);
+        v.refs.assign(4, SliceVisibility::kColumnStored);
+        v.set(3, 0, true);
+        v.setColumnFrom(1, SliceVisibility::kColumnOnes);
+        v.setColumnFrom(2, SliceVisibility::kColumnOnes);
+        v.stats.columnsProven = s == 0 ? 2 : 0;  // slice 1: a constant match, nothing proven
+        v.stats.matches = s == 0 ? 0 : 2;
+    }
+    {
+        VisibilityWriter w(d.path("p.vis"), info);
+        for (const auto& v : in) w.write(v);
+        w.finish();
+    }
+    VisibilityReader r(d.path("p.vis"));
+    SliceVisibility x;
+    for (uint32_t s = 0; s < 2; ++s) {
+        ASSERT_TRUE(r.next(x));
+        EXPECT_EQ(x.stats.columnsProven, in[s].stats.columnsProven);
+        EXPECT_EQ(x.bits, in[s].bits);
+    }
+    EXPECT_FALSE(r.next(x));
+    EXPECT_EQ(r.totals().at("columns_proven"), 2);
+    {
+        // A slice without the field reads as none proven, and its totals hold no key.
+        VisibilityWriter w(d.path("n.vis"), info);
+        for (auto v : in) {
+            v.stats.columnsProven = 0;
+            w.write(v);
+        }
+        w.finish();
+        VisibilityReader rn(d.path("n.vis"));
+        while (rn.next(x)) EXPECT_EQ(x.stats.columnsProven, 0u);
+        EXPECT_FALSE(rn.totals().contains("columns_proven"));
+    }
+    SliceVisibility bad = in[0];
+    bad.stats.columnsProven = 3;
+    VisibilityWriter w(d.path("bad.vis"), info);
+    EXPECT_THROW(w.write(bad), std::logic_error) << "3 proven, 2 columns of 1s";
+    bad.refs.clear();
+    bad.stats.columnsProven = 1;
+    EXPECT_THROW(w.write(bad), std::logic_error) << "proven without references";
+
+    auto readError = [&](const std::vector<uint32_t>& refs, uint32_t stored, int proven, uint32_t pad) {
+        writeRawVis(d.path("raw.vis"), 10, 3, refs, stored, proven, pad);
+        try {
+            VisibilityReader rr(d.path("raw.vis"));
+            while (rr.next(x)) {
+            }
+        } catch (const FormatError& e) {
+            return std::string(e.what());
+        }
+        return std::string();
+    };
+    const uint32_t S = SliceVisibility::kColumnStored, O = SliceVisibility::kColumnOnes;
+    EXPECT_EQ(readError({O, S, O}, 1, 2, 0), "") << "a well-formed file";
+    const std::string more = readError({O, S, S}, 2, 2, 0);
+    EXPECT_NE(more.find("2 columns proven visible but 1 columns of all 1s"), std::string::npos) << more;
+    EXPECT_NE(more.find("raw.vis"), std::string::npos) << more;
+    EXPECT_NE(readError({O, S, S}, 2, 0, 0).find("proven column count 0"), std::string::npos);
+    EXPECT_NE(readError({O, S, S}, 2, 1, 7).find("nonzero padding"), std::string::npos);
+    EXPECT_NE(readError({}, 3, 1, 0).find("columns proven visible but 0"), std::string::npos) << "proven without references";
 }
 
 TEST(Formats, TruncationAtEveryByteIsRejected) {

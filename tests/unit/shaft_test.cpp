@@ -1,0 +1,163 @@
+// Shaft culling: the hull test against brute-force segments, and proofs against traced rays.
+#include <random>
+
+#include <gtest/gtest.h>
+
+#include "gltf_builder.h"
+#include "stages/complete-vis/shaft.h"
+#include "stages/lib/pair_rays.h"
+#include "test_util.h"
+
+using namespace amc;
+
+namespace {
+
+std::unique_ptr<Scene> sceneFrom(const TempDir& d, const GltfBuilder& b) {
+    writeFileText(d.path("scene.gltf"), b.json());
+    SceneOptions so;
+    so.requireCamera = false;
+    so.requireLight = false;
+    return loadScene(d.path("scene.gltf"), so);
+}
+
+// Segment pq against triangle abc, in doubles: true when they meet (Moller-Trumbore, edges included).
+bool segmentMeets(const double* p, const double* q, const glm::vec3& a, const glm::vec3& b, const glm::vec3& c) {
+    double d[3], e1[3], e2[3], s[3];
+    for (int k = 0; k < 3; ++k) d[k] = q[k] - p[k], e1[k] = double(b[k]) - a[k], e2[k] = double(c[k]) - a[k], s[k] = p[k] - a[k];
+    auto cross = [](const double* x, const double* y, double* o) {
+        o[0] = x[1] * y[2] - x[2] * y[1], o[1] = x[2] * y[0] - x[0] * y[2], o[2] = x[0] * y[1] - x[1] * y[0];
+    };
+    auto dot = [](const double* x, const double* y) { return x[0] * y[0] + x[1] * y[1] + x[2] * y[2]; };
+    double h[3], qv[3];
+    cross(d, e2, h);
+    const double det = dot(e1, h);
+    if (std::fabs(det) < 1e-14) return false;  // parallel (the random scenes have no coplanar cases)
+    const double u = dot(s, h) / det;
+    cross(s, e1, qv);
+    const double v = dot(d, qv) / det, t = dot(e2, qv) / det;
+    return u >= 0 && v >= 0 && u + v <= 1 && t >= 0 && t <= 1;
+}
+
+// A random orthonormal frame (rows).
+void randomFrame(std::mt19937& rng, double axis[3][3]) {
+    std::normal_distribution<double> g;
+    double a[3] = {g(rng), g(rng), g(rng)}, b[3] = {g(rng), g(rng), g(rng)};
+    double la = std::sqrt(a[0] * a[0] + a[1] * a[1] + a[2] * a[2]);
+    for (double& x : a) x /= la;
+    const double ab = a[0] * b[0] + a[1] * b[1] + a[2] * b[2];
+    for (int k = 0; k < 3; ++k) b[k] -= ab * a[k];
+    double lb = std::sqrt(b[0] * b[0] + b[1] * b[1] + b[2] * b[2]);
+    for (double& x : b) x /= lb;
+    for (int k = 0; k < 3; ++k) axis[0][k] = a[k], axis[1][k] = b[k];
+    axis[2][0] = a[1] * b[2] - a[2] * b[1], axis[2][1] = a[2] * b[0] - a[0] * b[2], axis[2][2] = a[0] * b[1] - a[1] * b[0];
+}
+
+}  // namespace
+
+// Random triangles, random boxes in random frames (some flat), random apexes: whenever the test
+// says the hull is clear, none of 300 segments from the box (its corners, center and random
+// points) to the apex meets a triangle. And it is not vacuous: it proves a good share of the
+// clear hulls, and refuses every hull a sampled segment shows blocked.
+TEST(Shaft, HullClearAgreesWithBruteForceSegments) {
+    std::mt19937 rng(5);
+    std::uniform_real_distribution<double> u01(0, 1);
+    uint64_t clear = 0, blocked = 0, refusedFree = 0;
+    for (int sceneNo = 0; sceneNo < 3; ++sceneNo) {
+        TempDir d;
+        GltfBuilder b;
+        int m = b.addMaterial(GltfBuilder::Mat{});
+        std::vector<glm::vec3> tris;
+        for (int t = 0; t < 12 + 20 * sceneNo; ++t) {  // 12, 32 and 52 triangles: one, and several, tree levels
+            glm::vec3 c(float(10 * u01(rng)), float(10 * u01(rng)), float(10 * u01(rng)));
+            const float size = float(0.5 + 3 * u01(rng));
+            glm::vec3 v[3];
+            for (auto& x : v) x = c + size * glm::vec3(float(u01(rng) - 0.5), float(u01(rng) - 0.5), float(u01(rng) - 0.5));
+            b.tri(m, v[0], v[1], v[2]);
+            tris.insert(tris.end(), {v[0], v[1], v[2]});
+        }
+        auto scene = sceneFrom(d, b);
+        ShaftCuller sc(*scene);
+        for (int trial = 0; trial < 1500; ++trial) {
+            double axis[3][3], lo[3], hi[3], apex[3], center[3];
+            randomFrame(rng, axis);
+            for (int k = 0; k < 3; ++k) center[k] = 10 * u01(rng), apex[k] = -2 + 14 * u01(rng);
+            for (int k = 0; k < 3; ++k) {
+                const double c = axis[k][0] * center[0] + axis[k][1] * center[1] + axis[k][2] * center[2];
+                const double h = u01(rng) < 0.2 ? 0.0 : 1.5 * u01(rng);  // flat along some axes
+                lo[k] = c - h, hi[k] = c + h;
+            }
+            const bool proven = sc.hullClear(axis, lo, hi, apex);
+            bool meets = false;
+            for (int s = 0; s < 300 && !meets; ++s) {
+                double l[3], p[3] = {0, 0, 0};
+                for (int k = 0; k < 3; ++k) {
+                    const double f = s < 8 ? double((s >> k) & 1) : s == 8 ? 0.5 : u01(rng);
+                    l[k] = lo[k] + f * (hi[k] - lo[k]);
+                }
+                for (int k = 0; k < 3; ++k)
+                    for (int c = 0; c < 3; ++c) p[c] += l[k] * axis[k][c];
+                for (size_t t = 0; t < tris.size() && !meets; t += 3) meets = segmentMeets(p, apex, tris[t], tris[t + 1], tris[t + 2]);
+            }
+            ASSERT_FALSE(proven && meets) << "scene " << sceneNo << " trial " << trial << ": proven clear, but a segment meets a triangle";
+            clear += proven, blocked += meets, refusedFree += !proven && !meets;
+        }
+    }
+    std::printf("hulls proven clear %lu, shown blocked %lu, refused with no blocked segment found %lu\n", (unsigned long)clear,
+                (unsigned long)blocked, (unsigned long)refusedFree);
+    EXPECT_GT(clear, 1000u);
+    EXPECT_GT(blocked, 1000u);
+    EXPECT_LT(refusedFree, clear / 2) << "the test proves most of the hulls no sampled segment shows blocked";
+}
+
+// A floor with a wall standing on it, receivers on the floor: a light above the far side of the
+// wall is hidden from some of them (unproven), one on the near side is proven, one in the
+// floor's plane is unproven (the side its rays leave from is rounding's choice), and every
+// proven light is seen by every receiver's own shadow ray.
+TEST(Shaft, ProofsAgreeWithShadowRays) {
+    TempDir d;
+    GltfBuilder b;
+    int m = b.addMaterial(GltfBuilder::Mat{});
+    b.quad(m, {-10, 0, -10}, {10, 0, -10}, {10, 0, 10}, {-10, 0, 10});  // the floor, y = 0
+    b.quad(m, {2, 0, -3}, {2, 4, -3}, {2, 4, 3}, {2, 0, 3});            // a wall at x = 2
+    auto scene = sceneFrom(d, b);
+    ShaftCuller sc(*scene);
+    std::vector<ReceiverPoint> rows;
+    for (int i = 0; i < 10; ++i)
+        for (int k = 0; k < 10; ++k) rows.push_back(ReceiverPoint{{-3.0f + 0.2f * float(i), 0.0f, -1.0f + 0.2f * float(k)}, {0, 1, 0}});
+    const ShaftCuller::Receivers r = sc.receivers(rows.data(), rows.size());
+    auto seenByAll = [&](const float* lp, const float* ln) {
+        AmcVpl v{};
+        for (int c = 0; c < 3; ++c) v.pos[c] = lp[c], v.normal[c] = ln[c];
+        v.kind = AMC_VPL_SURFACE;
+        for (const ReceiverPoint& p : rows) {
+            AmcReceiver a{};
+            for (int c = 0; c < 3; ++c) a.pos[c] = p.pos[c], a.geomNormal[c] = p.geomNormal[c];
+            if (!pairVisible(*scene, a, v)) return false;
+        }
+        return true;
+    };
+    const float down[3] = {0, -1, 0}, up[3] = {0, 1, 0}, none[3] = {0, 0, 0};
+    const float near[3] = {-2, 5, 0}, far[3] = {6, 1, 0}, onFloor[3] = {-8, 0, 0}, ceiling[3] = {0, 9.9f, 0};
+    EXPECT_TRUE(sc.clear(r, near, down, true));
+    EXPECT_TRUE(sc.clear(r, ceiling, down, true));
+    EXPECT_TRUE(sc.clear(r, near, none, false)) << "a point light";
+    EXPECT_FALSE(sc.clear(r, far, down, true)) << "behind the wall";
+    EXPECT_FALSE(seenByAll(far, down));
+    EXPECT_FALSE(sc.clear(r, onFloor, up, true)) << "in the receivers' plane";
+    EXPECT_FALSE(sc.clear(r, onFloor, none, false)) << "a point light in the receivers' plane";
+    // Below the floor: the rays leave from its back side, into empty space.
+    const float below[3] = {-2, -5, 0};
+    EXPECT_TRUE(sc.clear(r, below, up, true));
+    for (const float* l : {near, ceiling, below}) EXPECT_TRUE(seenByAll(l, l == below ? up : down));
+    // Random lights in the room: every proof is confirmed by the rays.
+    std::mt19937 rng(3);
+    std::uniform_real_distribution<float> u(-9.5f, 9.5f);
+    int proven = 0;
+    for (int t = 0; t < 400; ++t) {
+        const float l[3] = {u(rng), 0.05f + std::fabs(u(rng)) / 2, u(rng)};
+        if (!sc.clear(r, l, down, true)) continue;
+        ++proven;
+        ASSERT_TRUE(seenByAll(l, down)) << "light at " << l[0] << " " << l[1] << " " << l[2];
+    }
+    EXPECT_GT(proven, 100);
+}
