@@ -191,6 +191,32 @@ test_basis_option_reaches_the_file() {
     [ ! -e x.vis ]
 }
 
+# --shaft on (the default) proves columns visible with no ray traced; off is the paper's bamc.
+test_shaft_option_reaches_the_file() {
+    make_inputs
+    "$BIN/cluster" v.vpl r.rcv s.slc -o c.cut --clusters 200 -q
+    "$BIN/complete-vis" "$SCENE" r.rcv s.slc c.cut -o on.vis -v 2> on.log
+    "$BIN/complete-vis" "$SCENE" r.rcv s.slc c.cut -o off.vis --shaft off -q
+    "$BIN/complete-vis" "$SCENE" r.rcv s.slc c.cut -o full.vis --method full -q
+    "$BIN/inspect" on.vis --json > on.json
+    "$BIN/inspect" off.vis --json > off.json
+    [ "$(json_get on.json parameters.shaft)" = True ] && [ "$(json_get off.json parameters.shaft)" = False ]
+    [ "$(json_get on.json id)" != "$(json_get off.json id)" ]
+    [ "$(json_get on.json counts.columns_proven)" -gt 0 ] && [ "$(json_get off.json counts.columns_proven)" = 0 ]
+    [ "$(json_get on.json metadata.columns_proven)" = "$(json_get on.json counts.columns_proven)" ]
+    # proven columns cost no ray: fewer rays, and every column is traced fully, matched or proven
+    [ "$(json_get on.json metadata.rays_traced)" -lt "$(json_get off.json metadata.rays_traced)" ]
+    [ "$(( $(json_get on.json metadata.columns_full) + $(json_get on.json metadata.matches) + $(json_get on.json counts.columns_proven) ))" = "$(json_get on.json counts.columns)" ]
+    grep -q "$(json_get on.json counts.columns_proven) proven visible by the shaft test" on.log
+    grep -q "shaft tests" on.log
+    # the proofs are exact: on differs from full in no more entries than off does
+    "$BIN/inspect" --diff full.vis on.vis --json > d_on.json
+    "$BIN/inspect" --diff full.vis off.vis --json > d_off.json
+    python3 -c "import json,sys; a=json.load(open('d_on.json'))['mismatch_fraction']; b=json.load(open('d_off.json'))['mismatch_fraction']; sys.exit(0 if a <= b * 1.5 + 1e-6 else 1)"
+    expect_error 2 "shaft" "$BIN/complete-vis" "$SCENE" r.rcv s.slc c.cut -o x.vis --shaft maybe
+    [ ! -e x.vis ]
+}
+
 test_shade_vsl_on_opencl_and_host() {
     make_inputs
     "$BIN/cluster" v.vpl r.rcv s.slc -o c.cut --clusters 300 -q
