@@ -143,32 +143,65 @@ uint32_t ShaftCuller::build(std::vector<uint32_t>& idx, uint32_t first, uint32_t
 
 ShaftCuller::Receivers ShaftCuller::receivers(const ReceiverPoint* rows, size_t n) const {
     Receivers r;
-    for (int c = 0; c < 3; ++c) {
-        r.posMin[c] = r.frontMin[c] = r.backMin[c] = r.nMin[c] = HUGE_VAL;
-        r.posMax[c] = r.frontMax[c] = r.backMax[c] = r.nMax[c] = -HUGE_VAL;
-        for (int k = 0; k < 3; ++k) r.axis[k][c] = k == c;
+    if (n == 0) return r;
+    // Groups of nearly the same normal (within about 2.5 degrees of the group's first), up to
+    // kGroups; more, and every row is in one group.
+    std::vector<uint8_t> of(n, 0);
+    float rep[kGroups][3];
+    int groups = 0;
+    for (size_t i = 0; i < n && groups <= kGroups; ++i) {
+        const float* na = rows[i].geomNormal;
+        int g = 0;
+        while (g < groups && !(rep[g][0] * na[0] + rep[g][1] * na[1] + rep[g][2] * na[2] > 0.999f)) ++g;
+        if (g == groups) {
+            if (groups == kGroups) {
+                groups = kGroups + 1;
+                break;
+            }
+            for (int c = 0; c < 3; ++c) rep[g][c] = na[c];
+            ++groups;
+        }
+        of[i] = uint8_t(g);
     }
-    r.cMin = HUGE_VAL, r.cMax = -HUGE_VAL;
-    r.empty = n == 0;
-    // The frame: the mean normal, and two axes across it (the world's axes when the normals cancel).
-    double mean[3] = {0, 0, 0};
-    for (size_t i = 0; i < n; ++i)
-        for (int c = 0; c < 3; ++c) mean[c] += rows[i].geomNormal[c];
-    const double ml = std::sqrt(dot3(mean, mean));
-    if (ml > 1e-3 * double(n)) {
-        double* u0 = r.axis[0];
-        double* u1 = r.axis[1];
-        for (int c = 0; c < 3; ++c) u0[c] = mean[c] / ml;
+    if (groups > kGroups) {
+        groups = 1;
+        std::fill(of.begin(), of.end(), 0);
+    }
+    r.groups = groups;
+    for (int g = 0; g < groups; ++g) {
+        Group& gr = r.group[g];
+        for (int c = 0; c < 3; ++c) {
+            gr.frontMin[c] = gr.backMin[c] = gr.posMin[c] = gr.nMin[c] = HUGE_VAL;
+            gr.frontMax[c] = gr.backMax[c] = gr.posMax[c] = gr.nMax[c] = -HUGE_VAL;
+            for (int k = 0; k < 3; ++k) gr.axis[k][c] = k == c;
+        }
+        gr.cMin = HUGE_VAL, gr.cMax = -HUGE_VAL;
+    }
+    // Each group's frame: its mean normal, and two axes across it (the world's axes when the
+    // normals cancel).
+    double mean[kGroups][3] = {};
+    size_t count[kGroups] = {};
+    for (size_t i = 0; i < n; ++i) {
+        ++count[of[i]];
+        for (int c = 0; c < 3; ++c) mean[of[i]][c] += rows[i].geomNormal[c];
+    }
+    for (int g = 0; g < groups; ++g) {
+        const double ml = std::sqrt(dot3(mean[g], mean[g]));
+        if (!(ml > 1e-3 * double(count[g]))) continue;
+        double* u0 = r.group[g].axis[0];
+        double* u1 = r.group[g].axis[1];
+        for (int c = 0; c < 3; ++c) u0[c] = mean[g][c] / ml;
         int e = 0;  // the world axis most across u0
         for (int c = 1; c < 3; ++c)
             if (std::fabs(u0[c]) < std::fabs(u0[e])) e = c;
         for (int c = 0; c < 3; ++c) u1[c] = (c == e) - u0[e] * u0[c];
         const double l1 = std::sqrt(dot3(u1, u1));
         for (int c = 0; c < 3; ++c) u1[c] /= l1;
-        cross3(u0, u1, r.axis[2]);
+        cross3(u0, u1, r.group[g].axis[2]);
     }
     const float eps = float(eps_);
     for (size_t i = 0; i < n; ++i) {
+        Group& gr = r.group[of[i]];
         const float* a = rows[i].pos;
         const float* na = rows[i].geomNormal;
         // The origins as the ray set-up computes them (setupPacket, Scene::offset), then in the frame.
@@ -177,53 +210,60 @@ ShaftCuller::Receivers ShaftCuller::receivers(const ReceiverPoint* rows, size_t 
         for (int c = 0; c < 3; ++c) {
             front[c] = hasNa ? double(a[c] + eps * na[c]) : double(a[c]);
             back[c] = hasNa ? double(a[c] + -eps * na[c]) : double(a[c]);
-            r.posMin[c] = std::min(r.posMin[c], double(a[c])), r.posMax[c] = std::max(r.posMax[c], double(a[c]));
-            r.nMin[c] = std::min(r.nMin[c], double(na[c])), r.nMax[c] = std::max(r.nMax[c], double(na[c]));
+            gr.posMin[c] = std::min(gr.posMin[c], double(a[c])), gr.posMax[c] = std::max(gr.posMax[c], double(a[c]));
+            gr.nMin[c] = std::min(gr.nMin[c], double(na[c])), gr.nMax[c] = std::max(gr.nMax[c], double(na[c]));
         }
         for (int k = 0; k < 3; ++k) {
-            const double f = dot3(r.axis[k], front), b = dot3(r.axis[k], back);
-            r.frontMin[k] = std::min(r.frontMin[k], f), r.frontMax[k] = std::max(r.frontMax[k], f);
-            r.backMin[k] = std::min(r.backMin[k], b), r.backMax[k] = std::max(r.backMax[k], b);
+            const double f = dot3(gr.axis[k], front), b = dot3(gr.axis[k], back);
+            gr.frontMin[k] = std::min(gr.frontMin[k], f), gr.frontMax[k] = std::max(gr.frontMax[k], f);
+            gr.backMin[k] = std::min(gr.backMin[k], b), gr.backMax[k] = std::max(gr.backMax[k], b);
         }
         const double cdot = double(na[0]) * a[0] + double(na[1]) * a[1] + double(na[2]) * a[2];
-        r.cMin = std::min(r.cMin, cdot), r.cMax = std::max(r.cMax, cdot);
+        gr.cMin = std::min(gr.cMin, cdot), gr.cMax = std::max(gr.cMax, cdot);
     }
     return r;
 }
 
 bool ShaftCuller::clear(const Receivers& r, const float b[3], const float nb[3], bool hasNb) const {
-    if (r.empty) return false;
-    // Which side every ray leaves its receiver from: the sign of dot(n_i, b - a_i), bounded over
-    // the slice by the normals' and dot(n_i, a_i)'s ranges. Unproven when it may differ between
-    // rows, or lies within the tolerance of 0 (where rounding picks the side).
-    double lo = -r.cMax, hi = -r.cMin;
-    for (int c = 0; c < 3; ++c) {
-        const double p = r.nMin[c] * b[c], q = r.nMax[c] * b[c];
-        lo += std::min(p, q), hi += std::max(p, q);
-    }
-    const double* boxMin;
-    const double* boxMax;
-    if (lo > tol_) boxMin = r.frontMin, boxMax = r.frontMax;
-    else if (hi < -tol_) boxMin = r.backMin, boxMax = r.backMax;
-    else return false;
-    // The far end: the representative offset to the side of the receivers, the same for all of them.
-    double apex[3];
-    if (hasNb) {
-        double nbb = 0, alo = 0, ahi = 0;
+    if (r.groups == 0) return false;
+    const double* boxMin[kGroups];
+    const double* boxMax[kGroups];
+    double apex[kGroups][3];
+    for (int g = 0; g < r.groups; ++g) {
+        // Which side every ray of the group leaves its receiver from: the sign of
+        // dot(n_i, b - a_i), bounded over the group by its normals' and dot(n_i, a_i)'s ranges.
+        // Unproven when it may differ between rows, or lies within the tolerance of 0 (where
+        // rounding picks the side).
+        const Group& gr = r.group[g];
+        double lo = -gr.cMax, hi = -gr.cMin;
         for (int c = 0; c < 3; ++c) {
-            nbb += double(nb[c]) * b[c];
-            const double p = double(nb[c]) * r.posMin[c], q = double(nb[c]) * r.posMax[c];
-            alo += std::min(p, q), ahi += std::max(p, q);
+            const double p = gr.nMin[c] * b[c], q = gr.nMax[c] * b[c];
+            lo += std::min(p, q), hi += std::max(p, q);
         }
-        float eb;
-        if (alo - nbb > tol_) eb = float(eps_);
-        else if (ahi - nbb < -tol_) eb = -float(eps_);
+        if (lo > tol_) boxMin[g] = gr.frontMin, boxMax[g] = gr.frontMax;
+        else if (hi < -tol_) boxMin[g] = gr.backMin, boxMax[g] = gr.backMax;
         else return false;
-        for (int c = 0; c < 3; ++c) apex[c] = double(b[c] + eb * nb[c]);
-    } else {
-        for (int c = 0; c < 3; ++c) apex[c] = b[c];
+        // The far end: the representative offset to the side of the group's receivers, the
+        // same for all of them.
+        if (hasNb) {
+            double nbb = 0, alo = 0, ahi = 0;
+            for (int c = 0; c < 3; ++c) {
+                nbb += double(nb[c]) * b[c];
+                const double p = double(nb[c]) * gr.posMin[c], q = double(nb[c]) * gr.posMax[c];
+                alo += std::min(p, q), ahi += std::max(p, q);
+            }
+            float eb;
+            if (alo - nbb > tol_) eb = float(eps_);
+            else if (ahi - nbb < -tol_) eb = -float(eps_);
+            else return false;
+            for (int c = 0; c < 3; ++c) apex[g][c] = double(b[c] + eb * nb[c]);
+        } else {
+            for (int c = 0; c < 3; ++c) apex[g][c] = b[c];
+        }
     }
-    return hullClear(r.axis, boxMin, boxMax, apex);
+    for (int g = 0; g < r.groups; ++g)
+        if (!hullClear(r.group[g].axis, boxMin[g], boxMax[g], apex[g])) return false;
+    return true;
 }
 
 namespace {

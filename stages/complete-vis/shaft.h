@@ -25,17 +25,23 @@ class ShaftCuller {
 public:
     explicit ShaftCuller(const Scene& s);
 
-    // What a slice's receivers give every column's test, computed once per slice. The ray
-    // origins are bounded by a box in a frame whose first axis is the receivers' mean normal, so
-    // that a slice on a surface at a slant to the world's axes is bounded by a thin box still.
-    struct Receivers {
+    // What a slice's receivers give every column's test, computed once per slice. The receivers
+    // fall in up to kGroups groups of nearly the same normal (a slice across a corner: two), or
+    // else one group. Each group's ray origins are bounded by a box in a frame whose first axis
+    // is the group's mean normal, so that receivers on a surface at a slant to the world's axes
+    // are bounded by a thin box still; a column is proven when every group's hull is clear.
+    static constexpr int kGroups = 4;
+    struct Group {
         double axis[3][3];                // the frame: orthonormal axes, axis[k] the k-th
         double frontMin[3], frontMax[3];  // the ray origins when every ray leaves the front side (frame coordinates)
         double backMin[3], backMax[3];    // ... the back side
         double posMin[3], posMax[3];      // the receiver points (world)
         double nMin[3], nMax[3];          // the geometric normals' components (world)
         double cMin, cMax;                // dot(normal, point)
-        bool empty = true;
+    };
+    struct Receivers {
+        Group group[kGroups];
+        int groups = 0;  // 0: no receivers
     };
     Receivers receivers(const ReceiverPoint* rows, size_t n) const;
 
