@@ -352,11 +352,7 @@ SliceVisibility bamcSlice(const ColumnTracer& tracer, const CutFile& cuts, const
         if (shaft) {
             const uint64_t t0 = TraceClock::now();
             const ShaftCuller::Receivers r = shaft->receivers(rays.rows.data(), rays.rows.size());
-            proven.resize(v.cols);
-            for (uint32_t j = 0; j < v.cols; ++j) {
-                const SliceRays::Light& l = rays.lights[j];
-                proven[j] = shaft->clear(r, l.b, l.nb, l.hasNb);
-            }
+            shaft->prove(r, rays.lights.data(), v.cols, proven);
             shaftTicks = TraceClock::now() - t0;
         }
         completeBamc(v.rows, v.cols, groups, order, o.bamc, o.seed, index, oracle, v, positions, proven);

@@ -3,6 +3,14 @@
 #include <algorithm>
 #include <cmath>
 
+// The traversal's helpers are inlined into each of its clones (else they would run the default
+// target's code).
+#if defined(__GNUC__)
+#define AMC_INLINE inline __attribute__((always_inline))
+#else
+#define AMC_INLINE inline
+#endif
+
 namespace amc {
 
 namespace {
@@ -14,9 +22,20 @@ inline void cross3(const double* a, const double* b, double* out) {
     out[2] = a[0] * b[1] - a[1] * b[0];
 }
 
-// A plane n.x = d; the hull lies where n.x - d <= 0. tol: the tolerance times |n|.
-struct Plane {
-    double n[3], d, tol;
+// The hull's silhouette planes n.x = d, as arrays of 8 (the most a box has is 6; the rest never
+// separate anything: n = 0, tol infinite). The hull lies where n.x - d <= 0; tol: the tolerance
+// times |n|.
+struct HullPlanes {
+    double n[3][8], d[8], tol[8];
+};
+
+// What the traversal tests against: the hull's bounding box widened by the tolerance, the box
+// (world center c, frame axes, half widths h), the apex, the tolerance, and the planes.
+struct Hull {
+    double lo[3], hi[3], c[3], axis[3][3], h[3], apex[3], tol;
+    double boxMin[3], boxMax[3], al[3], cl[3];  // the box's corners, the apex and the center in the frame
+    bool planesReady;  // the planes are found when first needed (silhouettePlanes)
+    HullPlanes planes;
 };
 
 // The box edges a point's silhouette runs along, by the point's region: for each axis q, 0 below
@@ -70,7 +89,7 @@ ShaftCuller::ShaftCuller(const Scene& s) {
     std::vector<uint32_t> idx(n);
     for (size_t t = 0; t < n; ++t) idx[t] = uint32_t(t);
     if (n) build(idx, 0, uint32_t(n), s);
-    else nodes_.push_back(Node{{0, 0, 0}, {-1, -1, -1}, 0, false});  // an empty box: nothing to meet
+    else nodes_.push_back(Node{{0, 0, 0}, {-1, -1, -1}, 0, true});  // a box of negative size: nothing to meet
 }
 
 // Appends the node of triangles idx[first, first + count) and its subtree (the left child right
@@ -80,16 +99,21 @@ uint32_t ShaftCuller::build(std::vector<uint32_t>& idx, uint32_t first, uint32_t
     const uint32_t at = uint32_t(nodes_.size());
     nodes_.push_back(Node{});
     Node node{};
-    double clo[3], chi[3];
-    for (int c = 0; c < 3; ++c) node.lo[c] = clo[c] = HUGE_VAL, node.hi[c] = chi[c] = -HUGE_VAL;
+    double blo[3], bhi[3], clo[3], chi[3];
+    for (int c = 0; c < 3; ++c) blo[c] = clo[c] = HUGE_VAL, bhi[c] = chi[c] = -HUGE_VAL;
     for (uint32_t k = first; k < first + count; ++k) {
         double v[3][3];
         corners(s, idx[k], v);
         for (int c = 0; c < 3; ++c) {
             const double lo = std::min({v[0][c], v[1][c], v[2][c]}), hi = std::max({v[0][c], v[1][c], v[2][c]});
-            node.lo[c] = std::min(node.lo[c], lo), node.hi[c] = std::max(node.hi[c], hi);
+            blo[c] = std::min(blo[c], lo), bhi[c] = std::max(bhi[c], hi);
             clo[c] = std::min(clo[c], lo + hi), chi[c] = std::max(chi[c], lo + hi);
         }
+    }
+    // Center and half widths, rounded outward: the box in doubles holds the triangles' corners.
+    for (int c = 0; c < 3; ++c) {
+        node.c[c] = 0.5 * (blo[c] + bhi[c]);
+        node.h[c] = std::nextafter(std::max(node.c[c] - blo[c], bhi[c] - node.c[c]), HUGE_VAL);
     }
     if (count <= uint32_t(kLeaf)) {
         Leaf leaf{};
@@ -262,29 +286,60 @@ bool ShaftCuller::clear(const Receivers& r, const float b[3], const float nb[3],
         }
     }
     for (int g = 0; g < r.groups; ++g)
-        if (!hullClear(r.group[g].axis, boxMin[g], boxMax[g], apex[g])) return false;
+        if (!hullClear(r.group[g].axis, boxMin[g], boxMax[g], apex[g], &r.lastBlocker[g], &r.leavesTested)) return false;
     return true;
 }
 
 namespace {
 
+// The planes through the box's silhouette edges and the apex (silhouetteEdges, in the frame).
+// Planes that come out degenerate are left out (a looser hull, never a wrong one).
+void silhouettePlanes(Hull& hu) {
+    const double *boxMin = hu.boxMin, *boxMax = hu.boxMax, *al = hu.al, *cl = hu.cl, *h = hu.h;
+    const double(*axis)[3] = hu.axis;
+    HullPlanes& pl = hu.planes;
+    for (int p = 0; p < 8; ++p) pl.n[0][p] = pl.n[1][p] = pl.n[2][p] = pl.d[p] = 0, pl.tol[p] = HUGE_VAL;
+    int np = 0;
+    int region = 0;
+    for (int q = 2; q >= 0; --q) region = 3 * region + (al[q] < boxMin[q] ? 0 : al[q] > boxMax[q] ? 2 : 1);
+    const EdgeList& edges = silhouetteEdges().byRegion[region];
+    for (int k = 0; k < edges.count; ++k) {
+        // The edge runs along axis a3 through the corner q of the faces (a1, s1), (a2, s2): the
+        // plane through it and the apex holds the a3 axis, so that its normal is the
+        // perpendicular, in the (a1, a2) plane, of the apex's offset f from q.
+        const Edge& ed = edges.edge[k];
+        const double q1 = ed.s1 ? boxMax[ed.a1] : boxMin[ed.a1], q2 = ed.s2 ? boxMax[ed.a2] : boxMin[ed.a2];
+        const double f1 = al[ed.a1] - q1, f2 = al[ed.a2] - q2;
+        double n1 = f2, n2 = -f1;
+        const double n2sum = n1 * n1 + n2 * n2;
+        if (!(n2sum > 0)) continue;  // the apex on the edge's line
+        // Oriented so that the box lies on the side n.x <= d; a plane the box straddles
+        // (rounding in a near-degenerate case) bounds nothing: left out.
+        const double sc = n1 * (cl[ed.a1] - q1) + n2 * (cl[ed.a2] - q2), r = std::fabs(n1) * h[ed.a1] + std::fabs(n2) * h[ed.a2];
+        const double len = std::sqrt(n2sum);
+        if (std::fabs(sc) + 1e-9 * len * (std::fabs(q1) + std::fabs(q2) + h[ed.a1] + h[ed.a2]) < r) continue;
+        if (sc > 0) n1 = -n1, n2 = -n2;
+        for (int q = 0; q < 3; ++q) pl.n[q][np] = n1 * axis[ed.a1][q] + n2 * axis[ed.a2][q];
+        pl.d[np] = n1 * q1 + n2 * q2;
+        pl.tol[np] = hu.tol * len;
+        ++np;
+    }
+    hu.planesReady = true;
+}
+
 // Which of a leaf's triangles no simple plane separates from the hull: bit k set for lane k.
-// Tested: the hull's bounding box (lo, hi, widened by the tolerance), and the triangle's own
-// plane, with the box (world center c, axes u, half widths h) and the apex on one side of it.
-#if defined(__GNUC__) && !defined(__clang__) && defined(__x86_64__)
-__attribute__((target_clones("arch=x86-64-v4", "arch=x86-64-v3", "default")))
-#endif
-unsigned unseparated(const double (*tlo)[8], const double (*thi)[8], const double (*tn)[8], const double* td, const double* lo,
-                     const double* hi, const double* c, const double (*u)[3], const double* h, const double* apex, double tol) {
+// Tested: the hull's bounding box, and the triangle's own plane, with the box and the apex on
+// one side of it.
+AMC_INLINE unsigned unseparated(const ShaftCuller::Leaf& lf, const Hull& hu) {
     int keep[8];  // a lane at a time, with no branch: a loop the compiler vectorizes
+    const double(*tn)[8] = lf.n;
     for (int k = 0; k < 8; ++k) {
-        const double sc = tn[0][k] * c[0] + tn[1][k] * c[1] + tn[2][k] * c[2] - td[k];
-        const double r = h[0] * std::fabs(tn[0][k] * u[0][0] + tn[1][k] * u[0][1] + tn[2][k] * u[0][2]) +
-                         h[1] * std::fabs(tn[0][k] * u[1][0] + tn[1][k] * u[1][1] + tn[2][k] * u[1][2]) +
-                         h[2] * std::fabs(tn[0][k] * u[2][0] + tn[1][k] * u[2][1] + tn[2][k] * u[2][2]);
-        const double sa = tn[0][k] * apex[0] + tn[1][k] * apex[1] + tn[2][k] * apex[2] - td[k];
-        const bool out = (thi[0][k] < lo[0]) | (tlo[0][k] > hi[0]) | (thi[1][k] < lo[1]) | (tlo[1][k] > hi[1]) | (thi[2][k] < lo[2]) |
-                         (tlo[2][k] > hi[2]) | (std::min(sc - r, sa) > tol) | (std::max(sc + r, sa) < -tol);
+        const double sc = tn[0][k] * hu.c[0] + tn[1][k] * hu.c[1] + tn[2][k] * hu.c[2] - lf.d[k];
+        double r = 0;
+        for (int a = 0; a < 3; ++a) r += hu.h[a] * std::fabs(tn[0][k] * hu.axis[a][0] + tn[1][k] * hu.axis[a][1] + tn[2][k] * hu.axis[a][2]);
+        const double sa = tn[0][k] * hu.apex[0] + tn[1][k] * hu.apex[1] + tn[2][k] * hu.apex[2] - lf.d[k];
+        const bool out = (lf.hi[0][k] < hu.lo[0]) | (lf.lo[0][k] > hu.hi[0]) | (lf.hi[1][k] < hu.lo[1]) | (lf.lo[1][k] > hu.hi[1]) |
+                         (lf.hi[2][k] < hu.lo[2]) | (lf.lo[2][k] > hu.hi[2]) | (std::min(sc - r, sa) > hu.tol) | (std::max(sc + r, sa) < -hu.tol);
         keep[k] = out ? 0 : 1;
     }
     unsigned mask = 0;
@@ -292,85 +347,102 @@ unsigned unseparated(const double (*tlo)[8], const double (*thi)[8], const doubl
     return mask;
 }
 
-}  // namespace
-
-bool ShaftCuller::hullClear(const double axis[3][3], const double boxMin[3], const double boxMax[3], const double apex[3]) const {
-    const double tol = tol_;
-    // The box: center and half widths in the frame, the center and extent in the world, and the
-    // apex in the frame.
-    double cl[3], h[3], al[3], c[3] = {0, 0, 0}, ext[3] = {0, 0, 0};
-    for (int k = 0; k < 3; ++k) {
-        cl[k] = 0.5 * (boxMin[k] + boxMax[k]), h[k] = 0.5 * (boxMax[k] - boxMin[k]);
-        al[k] = dot3(axis[k], apex);
-        for (int q = 0; q < 3; ++q) c[q] += cl[k] * axis[k][q], ext[q] += h[k] * std::fabs(axis[k][q]);
+// True when a plane separates triangle lane k of the leaf: its three corners beyond it.
+AMC_INLINE bool planesSeparate(const ShaftCuller::Leaf& lf, int k, const HullPlanes& pl) {
+    int sep = 0;
+    for (int p = 0; p < 8; ++p) {
+        double s = HUGE_VAL;
+        for (int q = 0; q < 3; ++q) s = std::min(s, pl.n[0][p] * lf.v[q][0][k] + pl.n[1][p] * lf.v[q][1][k] + pl.n[2][p] * lf.v[q][2][k]);
+        sep |= s - pl.d[p] > pl.tol[p];
     }
-    double lo[3], hi[3];
-    for (int q = 0; q < 3; ++q) lo[q] = std::min(c[q] - ext[q], apex[q]) - tol, hi[q] = std::max(c[q] + ext[q], apex[q]) + tol;
-    // The planes through the box's silhouette edges and the apex, found when a triangle first
-    // needs them (silhouetteEdges, in the frame). Not normalized: a plane's tolerance is scaled
-    // to its normal. Planes that come out degenerate are left out (a looser hull, never a wrong one).
-    Plane planes[6];
-    int np = -1;
-    auto silhouette = [&] {
-        np = 0;
-        int region = 0;
-        for (int q = 2; q >= 0; --q) region = 3 * region + (al[q] < boxMin[q] ? 0 : al[q] > boxMax[q] ? 2 : 1);
-        const EdgeList& edges = silhouetteEdges().byRegion[region];
-        for (int k = 0; k < edges.count; ++k) {
-            // The edge runs along axis a3 through the corner q of the faces (a1, s1), (a2, s2):
-            // the plane through it and the apex holds the a3 axis, so that its normal is the
-            // perpendicular, in the (a1, a2) plane, of the apex's offset f from q.
-            const Edge& ed = edges.edge[k];
-            const double q1 = ed.s1 ? boxMax[ed.a1] : boxMin[ed.a1], q2 = ed.s2 ? boxMax[ed.a2] : boxMin[ed.a2];
-            const double f1 = al[ed.a1] - q1, f2 = al[ed.a2] - q2;
-            double n1 = f2, n2 = -f1;
-            const double n2sum = n1 * n1 + n2 * n2;
-            if (!(n2sum > 0)) continue;  // the apex on the edge's line
-            // Oriented so that the box lies on the side n.x <= d; a plane the box straddles
-            // (rounding in a near-degenerate case) bounds nothing: left out.
-            const double sc = n1 * (cl[ed.a1] - q1) + n2 * (cl[ed.a2] - q2), r = std::fabs(n1) * h[ed.a1] + std::fabs(n2) * h[ed.a2];
-            const double len = std::sqrt(n2sum);
-            if (std::fabs(sc) + 1e-9 * len * (std::fabs(q1) + std::fabs(q2) + h[ed.a1] + h[ed.a2]) < r) continue;
-            if (sc > 0) n1 = -n1, n2 = -n2;
-            Plane& pl = planes[np++];
-            for (int q = 0; q < 3; ++q) pl.n[q] = n1 * axis[ed.a1][q] + n2 * axis[ed.a2][q];
-            pl.d = n1 * q1 + n2 * q2;
-            pl.tol = tol * len;
-        }
-    };
-    // Depth first over the tree: a node outside the hull's bounding box is skipped; a leaf's
-    // triangles are tested side by side, and those left against the silhouette planes.
+    return sep != 0;
+}
+
+// True when a plane leaves the node's box beyond it.
+AMC_INLINE bool planesCull(const ShaftCuller::Node& nd, const HullPlanes& pl) {
+    int out = 0;
+    for (int p = 0; p < 8; ++p) {
+        const double near = pl.n[0][p] * nd.c[0] + pl.n[1][p] * nd.c[1] + pl.n[2][p] * nd.c[2] - pl.d[p] -
+                            (std::fabs(pl.n[0][p]) * nd.h[0] + std::fabs(pl.n[1][p]) * nd.h[1] + std::fabs(pl.n[2][p]) * nd.h[2]);
+        out |= near > pl.tol[p];
+    }
+    return out != 0;
+}
+
+AMC_INLINE bool leafBlocks(const ShaftCuller::Leaf& lf, Hull& hu) {
+    for (unsigned m = unseparated(lf, hu); m; m &= m - 1) {
+        if (!hu.planesReady) silhouettePlanes(hu);
+        if (!planesSeparate(lf, __builtin_ctz(m), hu.planes)) return true;
+    }
+    return false;
+}
+
+// The hull against the tree, depth first: a node outside the hull's bounding box, or an inner
+// node beyond one of its planes (once a triangle has needed them), is skipped; a leaf's triangles are tested side by side, and those left against
+// the planes. Returns 1 when the hull is clear, 0 when a triangle may meet it (*blocker set to
+// its leaf), or when more than maxLeaves leaves would be tested; *visited: the leaves tested.
+// Cloned for AVX-512 and AVX2.
+#if defined(__GNUC__) && !defined(__clang__) && defined(__x86_64__)
+__attribute__((target_clones("arch=x86-64-v4", "arch=x86-64-v3", "default")))
+#endif
+int traverse(const ShaftCuller::Node* nodes, const ShaftCuller::Leaf* leaves, size_t leafCount, Hull& hu, uint32_t* blocker,
+             int maxLeaves, int* visitedOut) {
+    int& visited = *visitedOut;
+    if (blocker && *blocker < leafCount) {
+        ++visited;
+        if (leafBlocks(leaves[*blocker], hu)) return 0;
+    }
     uint32_t stack[64];
-    int sp = 0;
+    int sp = 0, tree = 0;  // tree: the leaves of the tree tested
     stack[sp++] = 0;
     while (sp) {
         const uint32_t at = stack[--sp];
-        const Node& nd = nodes_[at];
+        const ShaftCuller::Node& nd = nodes[at];
         bool out = false;
-        for (int q = 0; q < 3; ++q) out |= nd.hi[q] < lo[q] || nd.lo[q] > hi[q];
+        for (int q = 0; q < 3; ++q) out |= (nd.c[q] + nd.h[q] < hu.lo[q]) | (nd.c[q] - nd.h[q] > hu.hi[q]);
         if (out) continue;
         if (!nd.leaf) {
-            if (sp + 2 > 64) return false;  // deeper than a median split of 2^31 triangles
+            if (hu.planesReady && planesCull(nd, hu.planes)) continue;
+            if (sp + 2 > 64) return 0;  // deeper than a median split of 2^31 triangles
             stack[sp++] = nd.index;  // right
             stack[sp++] = at + 1;    // left
             continue;
         }
-        const Leaf& lf = leaves_[nd.index];
-        for (unsigned m = unseparated(lf.lo, lf.hi, lf.n, lf.d, lo, hi, c, axis, h, apex, tol); m; m &= m - 1) {
-            const int k = __builtin_ctz(m);
-            if (np < 0) silhouette();
-            bool sep = false;
-            for (int p = 0; p < np && !sep; ++p) {
-                const Plane& pl = planes[p];
-                double s = HUGE_VAL;
-                for (int q = 0; q < 3; ++q)
-                    s = std::min(s, pl.n[0] * lf.v[q][0][k] + pl.n[1] * lf.v[q][1][k] + pl.n[2] * lf.v[q][2][k]);
-                sep = s - pl.d > pl.tol;
-            }
-            if (!sep) return false;
+        if (++tree > maxLeaves) return 0;
+        ++visited;
+        if (leafBlocks(leaves[nd.index], hu)) {
+            if (blocker) *blocker = nd.index;
+            return 0;
         }
     }
-    return true;
+    return 1;
+}
+
+}  // namespace
+
+bool ShaftCuller::hullClear(const double axis[3][3], const double boxMin[3], const double boxMax[3], const double apex[3],
+                            uint32_t* blocker, uint64_t* leaves) const {
+    Hull hu;
+    const double tol = hu.tol = tol_;
+    // The box: center and half widths in the frame, the center and extent in the world, and the
+    // apex in the frame.
+    double cl[3], al[3], ext[3] = {0, 0, 0};
+    double* h = hu.h;
+    for (int k = 0; k < 3; ++k) hu.c[k] = 0;
+    for (int k = 0; k < 3; ++k) {
+        cl[k] = 0.5 * (boxMin[k] + boxMax[k]), h[k] = 0.5 * (boxMax[k] - boxMin[k]);
+        al[k] = dot3(axis[k], apex);
+        for (int q = 0; q < 3; ++q) hu.c[q] += cl[k] * axis[k][q], ext[q] += h[k] * std::fabs(axis[k][q]), hu.axis[k][q] = axis[k][q];
+        hu.apex[k] = apex[k];
+    }
+    for (int q = 0; q < 3; ++q)
+        hu.lo[q] = std::min(hu.c[q] - ext[q], apex[q]) - tol, hu.hi[q] = std::max(hu.c[q] + ext[q], apex[q]) + tol;
+    hu.planesReady = false;
+    for (int k = 0; k < 3; ++k) hu.boxMin[k] = boxMin[k], hu.boxMax[k] = boxMax[k], hu.al[k] = al[k], hu.cl[k] = cl[k];
+    int visited = 0;
+    const bool clear = traverse(nodes_.data(), leaves_.data(), leaves_.size(), hu, blocker, kMaxLeaves, &visited) != 0;
+    if (leaves) *leaves += uint64_t(visited);
+    return clear;
 }
 
 }  // namespace amc

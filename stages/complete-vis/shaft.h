@@ -42,6 +42,12 @@ public:
     struct Receivers {
         Group group[kGroups];
         int groups = 0;  // 0: no receivers
+        // The leaf that last blocked each group's hull, tested first: the next column's hull is
+        // most often blocked by the same triangles. Only the order of the tests, and so the time
+        // a hull that is not clear takes, depends on it (and on the columns tested before, in
+        // their order: the same on any thread count).
+        mutable uint32_t lastBlocker[kGroups] = {~0u, ~0u, ~0u, ~0u};
+        mutable uint64_t leavesTested = 0;  // the work so far: leaves tested, over every column and group
     };
     Receivers receivers(const ReceiverPoint* rows, size_t n) const;
 
@@ -51,15 +57,39 @@ public:
 
     // The test itself, for the hull of a box (given in the frame `axis`, as in Receivers) and a
     // point (world), no offsets applied: what the tests check against brute-force segments.
-    bool hullClear(const double axis[3][3], const double boxMin[3], const double boxMax[3], const double apex[3]) const;
+    // blocker: the leaf to test first (~0u: none), set to the leaf that blocks the hull.
+    // A hull that needs more than kMaxLeaves leaves tested stays unproven (bounded work per
+    // column in large scenes).
+    // leaves: adds the leaves tested.
+    bool hullClear(const double axis[3][3], const double boxMin[3], const double boxMax[3], const double apex[3],
+                   uint32_t* blocker = nullptr, uint64_t* leaves = nullptr) const;
+    static constexpr int kMaxLeaves = 64;
+
+    // Proves a slice's columns (proven[j] = 1 for those proven), in column order, while it pays:
+    // once kTrial columns are tested, testing stops for the rest of the slice when more than
+    // kLeavesPerProof leaves have been tested for each column proven (a proof saves bamc about
+    // three Embree calls, which cost about as much as that many leaves). The work is counted in
+    // leaves, not time, so the proofs are the same on every run. lights[j]: column j's light
+    // (its b, nb and hasNb, as SliceRays::Light).
+    static constexpr int kTrial = 64, kLeavesPerProof = 24;
+    template <typename Light>
+    void prove(const Receivers& r, const Light* lights, uint32_t cols, std::vector<uint8_t>& proven) const {
+        proven.assign(cols, 0);
+        uint64_t tested = 0, count = 0;
+        for (uint32_t j = 0; j < cols; ++j) {
+            if (tested >= uint64_t(kTrial) && r.leavesTested > uint64_t(kLeavesPerProof) * count) break;
+            proven[j] = clear(r, lights[j].b, lights[j].nb, lights[j].hasNb);
+            ++tested, count += proven[j];
+        }
+    }
 
     double tolerance() const { return tol_; }
 
-private:
+    // The tree, public for the traversal's vectorized clones (shaft.cpp): nodes depth first.
     static constexpr int kLeaf = 8;  // triangles per leaf, tested side by side
     struct Node {
-        double lo[3], hi[3];
-        uint32_t index;  // inner: the right child (the left one is the next node); leaf: its Leaf
+        double c[3], h[3];  // the box: center, half widths
+        uint32_t index;     // inner: the right child (the left one is the next node); leaf: its Leaf
         bool leaf;
     };
     // A leaf's triangles as arrays, for a test the compiler vectorizes; lanes past `count` are
@@ -70,6 +100,8 @@ private:
         double v[3][3][kLeaf];         // vertex, coordinate, lane
         uint32_t count;
     };
+
+private:
     uint32_t build(std::vector<uint32_t>& idx, uint32_t first, uint32_t count, const Scene& s);
     std::vector<Node> nodes_;
     std::vector<Leaf> leaves_;

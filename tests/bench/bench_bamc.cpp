@@ -67,8 +67,7 @@ int main(int argc, char** argv) {
                 const SliceRays rays = tracer.prepare(slice, cut);
                 const auto s0 = Clock::now();
                 const ShaftCuller::Receivers rs = shaft->receivers(rays.rows.data(), rays.rows.size());
-                proven.resize(truth.cols);
-                for (uint32_t j = 0; j < truth.cols; ++j) proven[j] = shaft->clear(rs, rays.lights[j].b, rays.lights[j].nb, rays.lights[j].hasNb);
+                shaft->prove(rs, rays.lights.data(), truth.cols, proven);
                 shaftSeconds = std::chrono::duration<double>(Clock::now() - s0).count();
             }
             const auto t1 = Clock::now();

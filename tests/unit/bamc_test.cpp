@@ -631,7 +631,7 @@ TEST(Bamc, CornellBoxAgainstFullVisibility) {
         EXPECT_EQ(bamc[s].stats.rays(), bamc[s].stats.raysSampled + bamc[s].stats.raysVerification + bamc[s].stats.raysFull);
     }
     // Every column the shaft test proves visible is all 1s in the traced matrix, and those are
-    // the columns bamc counts as proven.
+    // the columns bamc counts as proven (the same proofs, as complete-vis makes them).
     ShaftCuller shaft(*scene);
     const ReceiverPoints points = receiverPoints(rcv);
     ColumnTracer tracer(*scene, points, cuts);
@@ -639,9 +639,10 @@ TEST(Bamc, CornellBoxAgainstFullVisibility) {
     for (size_t s = 0; s < full.size(); ++s) {
         const SliceRays sr = tracer.prepare(slices.slices[s], cuts.cuts[s]);
         const ShaftCuller::Receivers r = shaft.receivers(sr.rows.data(), sr.rows.size());
+        std::vector<uint8_t> pr;
+        shaft.prove(r, sr.lights.data(), full[s].cols, pr);
         for (uint32_t j = 0; j < full[s].cols; ++j) {
-            const SliceRays::Light& l = sr.lights[j];
-            if (!shaft.clear(r, l.b, l.nb, l.hasNb)) continue;
+            if (!pr[j]) continue;
             ++proven;
             for (uint32_t i = 0; i < full[s].rows; ++i) ASSERT_TRUE(full[s].get(i, j)) << "slice " << s << " column " << j << " row " << i;
             EXPECT_EQ(bamc[s].refs[j], SliceVisibility::kColumnOnes);
