@@ -379,7 +379,7 @@ VisibilityInfo visibilityInfo(const ReceiverPoints& rcv, const CutFile& cuts, co
 
 void completeVisibility(const Scene& scene, const ReceiverPoints& rcv, const SliceFile& slices,
                         const CutFile& cuts, const CompleteVisOptions& o, const std::function<void(const SliceVisibility&)>& sink,
-                        VisTiming* timing) {
+                        VisTiming* timing, const ShaftCuller* shaftIn) {
     std::atomic<uint64_t> sliceNs{0};
     // Memory: each slice in flight holds its matrix (and mask), and bamc its basis; finished slices
     // wait in order for the writer. Refused up front when the largest slices cannot fit.
@@ -392,8 +392,12 @@ void completeVisibility(const Scene& scene, const ReceiverPoints& rcv, const Sli
         requireMemory(perSlice * threads * 4, "the largest slice's visibility matrix (rows x clusters, per thread)");
     }
     ColumnTracer tracer(scene, rcv, cuts);
-    std::unique_ptr<ShaftCuller> shaft;
-    if (o.method == VisMethod::Bamc && o.bamc.shaft) shaft = std::make_unique<ShaftCuller>(scene);
+    std::unique_ptr<ShaftCuller> built;
+    const ShaftCuller* shaft = nullptr;
+    if (o.method == VisMethod::Bamc && o.bamc.shaft) {
+        if (!shaftIn) built = std::make_unique<ShaftCuller>(scene);
+        shaft = shaftIn ? shaftIn : built.get();
+    }
     std::atomic<uint64_t> shaftTicks{0};
     size_t n = slices.slices.size();
     std::mutex m;
@@ -405,7 +409,7 @@ void completeVisibility(const Scene& scene, const ReceiverPoints& rcv, const Sli
         uint64_t ticks = 0;
         SliceVisibility v = o.method == VisMethod::Full
                                 ? fullSlice(tracer, slices.slices[k], cuts.cuts[k], uint32_t(k), o.keepMask)
-                                : bamcSlice(tracer, cuts, slices.slices[k], cuts.cuts[k], uint32_t(k), o, shaft.get(), ticks);
+                                : bamcSlice(tracer, cuts, slices.slices[k], cuts.cuts[k], uint32_t(k), o, shaft, ticks);
         shaftTicks += ticks;
         sliceNs += uint64_t(std::chrono::duration_cast<std::chrono::nanoseconds>(std::chrono::steady_clock::now() - t0).count());
         std::lock_guard<std::mutex> lock(m);

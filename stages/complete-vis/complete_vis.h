@@ -109,11 +109,13 @@ struct ColumnOrder {
 };
 ColumnOrder columnOrder(const CutFile& cuts, const Slice& slice, const std::vector<uint32_t>& cut);
 
+class ShaftCuller;
 // Computes every slice (in parallel) and hands each to sink in slice order as soon as it and
-// all before it are done, so a writer can stream them.
+// all before it are done, so a writer can stream them. shaft: the scene's shaft culler, built
+// ahead by the caller (null: built here when bamc's shaft test is on).
 void completeVisibility(const Scene& scene, const ReceiverPoints& rcv, const SliceFile& slices,
                         const CutFile& cuts, const CompleteVisOptions& o, const std::function<void(const SliceVisibility&)>& sink,
-                        VisTiming* timing = nullptr);
+                        VisTiming* timing = nullptr, const ShaftCuller* shaft = nullptr);
 inline void completeVisibility(const Scene& scene, const ReceiverFile& rcv, const SliceFile& slices, const CutFile& cuts,
                                const CompleteVisOptions& o, const std::function<void(const SliceVisibility&)>& sink,
                                VisTiming* timing = nullptr) {

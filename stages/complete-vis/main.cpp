@@ -2,6 +2,7 @@
 #include "../lib/cli.h"
 #include "../lib/lineage.h"
 #include "complete_vis.h"
+#include "shaft.h"
 
 int main(int argc, char** argv) {
     amc::StageCli cli("complete-vis", "Compute each slice's boolean visibility matrix (receivers x clusters of its cut).");
@@ -55,6 +56,9 @@ int main(int argc, char** argv) {
         auto slcF = amc::inBackground([&] { return amc::readSlices(slcPath); });
         auto cutF = amc::inBackground([&] { return amc::readCuts(cutPath); });
         auto s = amc::loadScene(scene, so);
+        // bamc's shaft culler, built while the inputs are still being read.
+        std::unique_ptr<amc::ShaftCuller> shaftCuller;
+        if (o.method == amc::VisMethod::Bamc && o.bamc.shaft) shaftCuller = std::make_unique<amc::ShaftCuller>(*s);
         amc::ReceiverPoints rcv = rcvF.get();
         amc::SliceFile slices = slcF.get();
         amc::CutFile cuts = cutF.get();
@@ -78,7 +82,7 @@ int main(int argc, char** argv) {
             failures += v.stats.verificationFailures;
             proven += v.stats.columnsProven;
             for (uint32_t ref : v.refs) constant += amc::SliceVisibility::constantRef(ref);
-        }, &timing);
+        }, &timing, shaftCuller.get());
         const auto t1 = std::chrono::steady_clock::now();
         w.finish();
         amc::detail("output finished in " + std::to_string(amc::secondsSince(t1)) + " s");

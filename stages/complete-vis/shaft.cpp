@@ -88,24 +88,29 @@ ShaftCuller::ShaftCuller(const Scene& s) {
     const size_t n = s.triangleCount();
     std::vector<uint32_t> idx(n);
     for (size_t t = 0; t < n; ++t) idx[t] = uint32_t(t);
-    if (n) build(idx, 0, uint32_t(n), s);
+    std::vector<std::array<double, 6>> box(n);
+    for (size_t t = 0; t < n; ++t) {
+        double v[3][3];
+        corners(s, uint32_t(t), v);
+        for (int c = 0; c < 3; ++c) box[t][c] = std::min({v[0][c], v[1][c], v[2][c]}), box[t][3 + c] = std::max({v[0][c], v[1][c], v[2][c]});
+    }
+    if (n) build(idx, 0, uint32_t(n), s, box);
     else nodes_.push_back(Node{{0, 0, 0}, {-1, -1, -1}, 0, true});  // a box of negative size: nothing to meet
 }
 
 // Appends the node of triangles idx[first, first + count) and its subtree (the left child right
 // after it): a split of the centroids along their longest axis near the median, into whole
 // leaves of kLeaf triangles on the left.
-uint32_t ShaftCuller::build(std::vector<uint32_t>& idx, uint32_t first, uint32_t count, const Scene& s) {
+uint32_t ShaftCuller::build(std::vector<uint32_t>& idx, uint32_t first, uint32_t count, const Scene& s,
+                            const std::vector<std::array<double, 6>>& box) {
     const uint32_t at = uint32_t(nodes_.size());
     nodes_.push_back(Node{});
     Node node{};
     double blo[3], bhi[3], clo[3], chi[3];
     for (int c = 0; c < 3; ++c) blo[c] = clo[c] = HUGE_VAL, bhi[c] = chi[c] = -HUGE_VAL;
     for (uint32_t k = first; k < first + count; ++k) {
-        double v[3][3];
-        corners(s, idx[k], v);
         for (int c = 0; c < 3; ++c) {
-            const double lo = std::min({v[0][c], v[1][c], v[2][c]}), hi = std::max({v[0][c], v[1][c], v[2][c]});
+            const double lo = box[idx[k]][c], hi = box[idx[k]][3 + c];
             blo[c] = std::min(blo[c], lo), bhi[c] = std::max(bhi[c], hi);
             clo[c] = std::min(clo[c], lo + hi), chi[c] = std::max(chi[c], lo + hi);
         }
@@ -147,19 +152,15 @@ uint32_t ShaftCuller::build(std::vector<uint32_t>& idx, uint32_t first, uint32_t
     int axis = 0;
     for (int c = 1; c < 3; ++c)
         if (chi[c] - clo[c] > chi[axis] - clo[axis]) axis = c;
-    auto key = [&](uint32_t t) {
-        double v[3][3];
-        corners(s, t, v);
-        return std::min({v[0][axis], v[1][axis], v[2][axis]}) + std::max({v[0][axis], v[1][axis], v[2][axis]});
-    };
+    auto key = [&](uint32_t t) { return box[t][axis] + box[t][3 + axis]; };
     // The left part a whole number of leaves: leaves come out full.
     const uint32_t half = (count / 2 + kLeaf - 1) / kLeaf * kLeaf;
     std::nth_element(idx.begin() + first, idx.begin() + first + half, idx.begin() + first + count, [&](uint32_t a, uint32_t b) {
         const double ka = key(a), kb = key(b);
         return ka < kb || (ka == kb && a < b);
     });
-    build(idx, first, half, s);
-    node.index = build(idx, first + half, count - half, s);
+    build(idx, first, half, s, box);
+    node.index = build(idx, first + half, count - half, s, box);
     node.leaf = false;
     nodes_[at] = node;
     return at;

@@ -13,6 +13,7 @@
 #pragma once
 
 #include <cstddef>
+#include <array>
 #include <cstdint>
 #include <vector>
 
@@ -102,7 +103,8 @@ public:
     };
 
 private:
-    uint32_t build(std::vector<uint32_t>& idx, uint32_t first, uint32_t count, const Scene& s);
+    // box[t]: triangle t's bounds, lo then hi
+    uint32_t build(std::vector<uint32_t>& idx, uint32_t first, uint32_t count, const Scene& s, const std::vector<std::array<double, 6>>& box);
     std::vector<Node> nodes_;
     std::vector<Leaf> leaves_;
     double tol_ = 0, eps_ = 0;
