@@ -111,7 +111,7 @@ struct SliceStats {
     uint64_t raysSampled = 0, raysVerification = 0, raysFull = 0;
     uint32_t columnsFull = 0, matches = 0, verificationFailures = 0;
     float finalAlpha = 0;
-    uint32_t columnsProven = 0;  // proven visible with no ray traced (bamc's shaft test): every entry 1
+    uint32_t columnsProven = 0;  // proven constant with no ray traced (bamc's shaft test): all 1s or all 0s
     uint64_t rays() const { return raysSampled + raysVerification + raysFull; }
 };
 // n entries of 0 or 1 (each byte's low bit) into bits, entry i at bit i % 64 of words[i / 64]

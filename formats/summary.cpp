@@ -108,7 +108,7 @@ Json summarize(const std::string& path, Header* header) {
         // A copy or complement of a stored column, or constant: bamc's matches and its proven columns.
         s["columns_stored_as_references"] = referring;
         s["columns_constant"] = constant - proven;  // matches to the constant column (all 1s or all 0s)
-        s["columns_proven"] = proven;               // proven visible by the shaft test, no ray traced (all 1s)
+        s["columns_proven"] = proven;               // proven visible or hidden by the shaft test, no ray traced
         s["sample_fraction"] = entries ? double(rays) / double(entries) : 0.0;
         s["slice_sample_fraction"] = perSlice;
         s["totals"] = v.totals();

@@ -96,10 +96,10 @@ void VisibilityWriter::write(const SliceVisibility& s) {
         (!s.refs.empty() && s.refs.size() != s.cols))
         throw std::logic_error("visibility bit matrix has the wrong size");
     if (!s.refs.empty() && s.cols >= SliceVisibility::kColumnZeros) throw std::logic_error("too many columns for column references");
-    // Proven columns are all 1s, held as references to the constant column (what the reader checks).
+    // Proven columns are constant, held as references to a constant column (what the reader checks).
     if (s.stats.columnsProven &&
-        (s.refs.empty() || uint64_t(std::count(s.refs.begin(), s.refs.end(), SliceVisibility::kColumnOnes)) < s.stats.columnsProven))
-        throw std::logic_error("more columns proven visible than columns referring to the constant column of 1s");
+        (s.refs.empty() || uint64_t(std::count_if(s.refs.begin(), s.refs.end(), SliceVisibility::constantRef)) < s.stats.columnsProven))
+        throw std::logic_error("more columns proven constant than columns referring to a constant column");
     // A reference must name a stored column (or a constant) and hold its words exactly.
     const uint64_t last = s.rows % 64 ? (uint64_t(1) << (s.rows % 64)) - 1 : ~uint64_t(0);
     std::vector<uint64_t> want(W);
@@ -244,7 +244,7 @@ bool VisibilityReader::next(SliceVisibility& s) {
     // Column references: each names a stored column (never one that refers itself).
     s.refs.clear();
     uint64_t stored = s.cols;
-    uint32_t ones = 0;  // columns referring to the constant column of 1s
+    uint32_t constant = 0;  // columns referring to a constant column
     if (flags & kSliceHasRefs) {
         s.refs.resize(s.cols);
         const uint64_t refsAt = b.offset();
@@ -257,7 +257,7 @@ bool VisibilityReader::next(SliceVisibility& s) {
                 ++stored;
                 continue;
             }
-            ones += ref == SliceVisibility::kColumnOnes;
+            constant += SliceVisibility::constantRef(ref);
             if (SliceVisibility::constantRef(ref)) continue;
             const uint32_t src = ref & ~SliceVisibility::kColumnComplement;
             if (src >= s.cols) r.fail(refsAt + 4 * j, "column " + std::to_string(j) + " refers to column " + std::to_string(src) + " of " + std::to_string(s.cols));
@@ -265,10 +265,10 @@ bool VisibilityReader::next(SliceVisibility& s) {
                 r.fail(refsAt + 4 * j, "column " + std::to_string(j) + " refers to column " + std::to_string(src) + ", which is not stored");
         }
     }
-    // A proven column is all 1s, which bamc stores as a reference to the constant column.
-    if (s.stats.columnsProven > ones)
-        r.fail(c.offset + 56, std::to_string(s.stats.columnsProven) + " columns proven visible but " + std::to_string(ones) +
-                                  " columns of all 1s");
+    // A proven column is constant, which bamc stores as a reference to a constant column.
+    if (s.stats.columnsProven > constant)
+        r.fail(c.offset + 56, std::to_string(s.stats.columnsProven) + " columns proven constant but " + std::to_string(constant) +
+                                  " constant columns");
     uint64_t need = stored * W * 8 + ((flags & kSliceHasMask) ? words * 8 : 0);
     if (b.remaining() != need)
         r.fail(c.offset - 8, "chunk size does not fit a " + std::to_string(s.rows) + " x " + std::to_string(s.cols) + " matrix" +

@@ -24,7 +24,7 @@ struct BamcOptions {
                                 // (positions given); false: one at random, as the paper does
     bool constantColumn = true;  // when no basis column matches (the group's first column included),
                                  // match the constant column (every entry 1, or every 0); false: the paper
-    bool shaft = true;  // columns the shaft test proves visible (shaft.h) are all 1s, with no ray traced;
+    bool shaft = true;  // columns the shaft test proves visible or hidden (shaft.h) are all 1s or all 0s, with no ray traced;
                         // false: the paper (complete-vis applies it; completeBamc takes the proofs)
 };
 
@@ -35,8 +35,8 @@ using ColumnOracle = std::function<void(uint32_t col, const uint32_t* rows, size
 // columns brightest first (each group is processed in this order). Fills v.bits, v.stats and,
 // when v.mask is sized, the traced entries. rng draws from (seed, slice).
 // positions: each column's light position (used by nearestMatch; may be empty otherwise).
-// proven: columns known visible (proven[j] != 0: every entry 1), set with no ray traced and
-// counted in stats.columnsProven; empty: none.
+// proven: columns known constant (proven[j] 1: every entry 1, 2: every entry 0; 0: not known),
+// set with no ray traced and counted in stats.columnsProven; empty: none.
 void completeBamc(uint32_t rows, uint32_t cols, const std::vector<uint8_t>& groups, const std::vector<uint32_t>& order,
                   const BamcOptions& o, uint64_t seed, uint64_t stream, const ColumnOracle& oracle, SliceVisibility& v,
                   const std::vector<std::array<float, 3>>& positions = {}, const std::vector<uint8_t>& proven = {});

@@ -30,7 +30,7 @@ int main(int argc, char** argv) {
         ->capture_default_str()->check(CLI::IsMember({"random", "nearest"}));
     cli.app.add_option("--basis", basis, "What a column with no matching basis column is matched against: constant (the column of all 1s or all 0s, also for a group's first column) or empty (nothing: traced fully, the paper)")
         ->capture_default_str()->check(CLI::IsMember({"constant", "empty"}));
-    cli.app.add_option("--shaft", shaft, "bamc: prove columns visible with no ray traced where no triangle meets the hull of the slice's ray origins and the cluster's representative (on), or trace every column's samples (off: the paper)")
+    cli.app.add_option("--shaft", shaft, "bamc: prove columns visible (no triangle meets the hull of the slice's ray origins and the cluster's representative) or hidden (one triangle crosses every ray) with no ray traced (on), or trace every column's samples (off: the paper)")
         ->capture_default_str()->check(CLI::IsMember({"on", "off"}));
     cli.app.add_flag("--keep-mask", o.keepMask, "Also store which entries were traced");
     cli.addSeed();
@@ -91,7 +91,7 @@ int main(int argc, char** argv) {
         amc::detail(std::to_string(timing.calls) + " Embree calls (packets of up to 16 rays)");
         amc::detail(std::to_string(columns) + " columns: " + std::to_string(full) + " traced fully, " + std::to_string(matches) +
                     " matched (" + std::to_string(constant - proven) + " to the constant column), " + std::to_string(proven) +
-                    " proven visible by the shaft test, " + std::to_string(failures) + " verifications failed");
+                    " proven by the shaft test, " + std::to_string(failures) + " verifications failed");
         amc::detail("time in slices " + std::to_string(timing.sliceSeconds) + " s (thread time), of which ray tracing " +
                     std::to_string(timing.traceSeconds) + " s, outside ray tracing " +
                     std::to_string(timing.sliceSeconds > 0 ? 100.0 * (1.0 - timing.traceSeconds / timing.sliceSeconds) : 0.0) + " % (shaft tests " +

@@ -249,8 +249,8 @@ ShaftCuller::Receivers ShaftCuller::receivers(const ReceiverPoint* rows, size_t 
     return r;
 }
 
-bool ShaftCuller::clear(const Receivers& r, const float b[3], const float nb[3], bool hasNb) const {
-    if (r.groups == 0) return false;
+ShaftCuller::Proof ShaftCuller::classify(const Receivers& r, const float b[3], const float nb[3], bool hasNb) const {
+    if (r.groups == 0) return kUnknown;
     const double* boxMin[kGroups];
     const double* boxMax[kGroups];
     double apex[kGroups][3];
@@ -267,7 +267,7 @@ bool ShaftCuller::clear(const Receivers& r, const float b[3], const float nb[3],
         }
         if (lo > tol_) boxMin[g] = gr.frontMin, boxMax[g] = gr.frontMax;
         else if (hi < -tol_) boxMin[g] = gr.backMin, boxMax[g] = gr.backMax;
-        else return false;
+        else return kUnknown;
         // The far end: the representative offset to the side of the group's receivers, the
         // same for all of them.
         if (hasNb) {
@@ -280,14 +280,72 @@ bool ShaftCuller::clear(const Receivers& r, const float b[3], const float nb[3],
             float eb;
             if (alo - nbb > tol_) eb = float(eps_);
             else if (ahi - nbb < -tol_) eb = -float(eps_);
-            else return false;
+            else return kUnknown;
             for (int c = 0; c < 3; ++c) apex[g][c] = double(b[c] + eb * nb[c]);
         } else {
             for (int c = 0; c < 3; ++c) apex[g][c] = b[c];
         }
     }
-    for (int g = 0; g < r.groups; ++g)
-        if (!hullClear(r.group[g].axis, boxMin[g], boxMax[g], apex[g], &r.lastBlocker[g], &r.leavesTested)) return false;
+    int blocked = 0;
+    for (; blocked < r.groups; ++blocked)
+        if (!hullClear(r.group[blocked].axis, boxMin[blocked], boxMax[blocked], apex[blocked], &r.lastBlocker[blocked], &r.leavesTested)) break;
+    if (blocked == r.groups) return kVisible;
+    // Hidden: each group by one triangle, tried among the one that hid it last and those of the
+    // leaf that blocked its hull (the blocked group's from the test above; the others' from
+    // earlier columns, as their tests stopped at the first blocked group).
+    for (int g = 0; g < r.groups; ++g) {
+        const Group& gr = r.group[g];
+        bool hidden = r.lastOccluder[g] < leaves_.size() * kLeaf && hides(r.lastOccluder[g], gr.axis, boxMin[g], boxMax[g], apex[g]);
+        const uint32_t leaf = r.lastBlocker[g];
+        for (int k = 0; !hidden && leaf < leaves_.size() && k < int(leaves_[leaf].count); ++k)
+            if (hides(leaf * kLeaf + uint32_t(k), gr.axis, boxMin[g], boxMax[g], apex[g])) {
+                hidden = true;
+                r.lastOccluder[g] = leaf * kLeaf + uint32_t(k);
+            }
+        if (!hidden) return kUnknown;
+    }
+    return kHidden;
+}
+
+// True when every segment from the box (frame coordinates) to the apex crosses triangle tri
+// (leaf * kLeaf + lane) inside it, by more than the tolerance, and farther than the ray offset
+// plus the tolerance from the apex (a shadow ray stops the offset short of its end): the box and
+// the apex on opposite sides of the triangle's plane, and the hull's cross-section there, the
+// convex hull of the box corners' central projections from the apex, inside the triangle.
+bool ShaftCuller::hides(uint32_t tri, const double axis[3][3], const double boxMin[3], const double boxMax[3], const double apex[3]) const {
+    const Leaf& lf = leaves_[tri / kLeaf];
+    const int k = int(tri % kLeaf);
+    const double n[3] = {lf.n[0][k], lf.n[1][k], lf.n[2][k]};
+    if (n[0] == 0 && n[1] == 0 && n[2] == 0) return false;  // degenerate
+    const double sa = dot3(n, apex) - lf.d[k];
+    if (!(std::fabs(sa) > eps_ + tol_)) return false;
+    double v[3][3];
+    for (int q = 0; q < 3; ++q)
+        for (int c = 0; c < 3; ++c) v[q][c] = lf.v[q][c][k];
+    double inward[3][3], off[3];  // the edges' inward normals (unit) and offsets
+    for (int e = 0; e < 3; ++e) {
+        double ed[3];
+        for (int c = 0; c < 3; ++c) ed[c] = v[(e + 1) % 3][c] - v[e][c];
+        cross3(n, ed, inward[e]);
+        const double l = std::sqrt(dot3(inward[e], inward[e]));
+        if (!(l > 0)) return false;
+        for (int c = 0; c < 3; ++c) inward[e][c] /= l;
+        off[e] = dot3(inward[e], v[e]);
+    }
+    for (int corner = 0; corner < 8; ++corner) {
+        double p[3] = {0, 0, 0};
+        for (int a = 0; a < 3; ++a) {
+            const double t = (corner >> a) & 1 ? boxMax[a] : boxMin[a];
+            for (int c = 0; c < 3; ++c) p[c] += t * axis[a][c];
+        }
+        const double sp = dot3(n, p) - lf.d[k];
+        if (!(sp * sa < 0 && std::fabs(sp) > tol_)) return false;  // on the apex's side, or too near the plane
+        const double t = sa / (sa - sp);  // from the apex toward the corner, to the plane
+        double x[3];
+        for (int c = 0; c < 3; ++c) x[c] = apex[c] + t * (p[c] - apex[c]);
+        for (int e = 0; e < 3; ++e)
+            if (!(dot3(inward[e], x) - off[e] > tol_)) return false;
+    }
     return true;
 }
 

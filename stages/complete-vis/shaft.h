@@ -48,13 +48,19 @@ public:
         // a hull that is not clear takes, depends on it (and on the columns tested before, in
         // their order: the same on any thread count).
         mutable uint32_t lastBlocker[kGroups] = {~0u, ~0u, ~0u, ~0u};
+        mutable uint32_t lastOccluder[kGroups] = {~0u, ~0u, ~0u, ~0u};  // the triangle (leaf * kLeaf + lane) that last hid the group
         mutable uint64_t leavesTested = 0;  // the work so far: leaves tested, over every column and group
     };
     Receivers receivers(const ReceiverPoint* rows, size_t n) const;
 
-    // True when every shadow ray from the receivers to the light at b (offset along nb when
-    // hasNb; the offset eps, Scene::rayEpsilon) is proven unoccluded.
-    bool clear(const Receivers& r, const float b[3], const float nb[3], bool hasNb) const;
+    // What the shadow rays from the receivers to the light at b (offset along nb when hasNb; the
+    // offset eps, Scene::rayEpsilon) are proven to be: kVisible, every one unoccluded; kHidden,
+    // every one occluded (for each group, one triangle that every segment from the group's box
+    // to the far end crosses inside, by more than the tolerance and before the ray's end: tried
+    // on the triangles that blocked the hull, and the one that hid the group last); kUnknown.
+    enum Proof : uint8_t { kUnknown = 0, kVisible = 1, kHidden = 2 };
+    Proof classify(const Receivers& r, const float b[3], const float nb[3], bool hasNb) const;
+    bool clear(const Receivers& r, const float b[3], const float nb[3], bool hasNb) const { return classify(r, b, nb, hasNb) == kVisible; }
 
     // The test itself, for the hull of a box (given in the frame `axis`, as in Receivers) and a
     // point (world), no offsets applied: what the tests check against brute-force segments.
@@ -66,7 +72,7 @@ public:
                    uint32_t* blocker = nullptr, uint64_t* leaves = nullptr) const;
     static constexpr int kMaxLeaves = 64;
 
-    // Proves a slice's columns (proven[j] = 1 for those proven), in column order, while it pays:
+    // Proves a slice's columns (proven[j] = kVisible or kHidden for those proven), in column order, while it pays:
     // once kTrial columns are tested, testing stops for the rest of the slice when more than
     // kLeavesPerProof leaves have been tested for each column proven (a proof saves bamc about
     // three Embree calls, which cost about as much as that many leaves). The work is counted in
@@ -79,8 +85,8 @@ public:
         uint64_t tested = 0, count = 0;
         for (uint32_t j = 0; j < cols; ++j) {
             if (tested >= uint64_t(kTrial) && r.leavesTested > uint64_t(kLeavesPerProof) * count) break;
-            proven[j] = clear(r, lights[j].b, lights[j].nb, lights[j].hasNb);
-            ++tested, count += proven[j];
+            proven[j] = classify(r, lights[j].b, lights[j].nb, lights[j].hasNb);
+            ++tested, count += proven[j] != kUnknown;
         }
     }
 
@@ -104,6 +110,7 @@ public:
 
 private:
     // box[t]: triangle t's bounds, lo then hi
+    bool hides(uint32_t tri, const double axis[3][3], const double boxMin[3], const double boxMax[3], const double apex[3]) const;
     uint32_t build(std::vector<uint32_t>& idx, uint32_t first, uint32_t count, const Scene& s, const std::vector<std::array<double, 6>>& box);
     std::vector<Node> nodes_;
     std::vector<Leaf> leaves_;

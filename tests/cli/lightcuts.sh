@@ -185,7 +185,7 @@ test_basis_option_reaches_the_file() {
     [ "$(json_get k.json counts.columns_constant)" -gt 0 ] && [ "$(json_get e.json counts.columns_constant)" = 0 ]
     [ "$(json_get k.json counts.columns_constant)" -le "$(json_get k.json counts.columns_stored_as_references)" ]
     # -v says the same: columns traced fully, matched, of those constant
-    grep -q "$(json_get k.json counts.columns) columns: $(json_get k.json metadata.columns_full) traced fully, $(json_get k.json metadata.matches) matched ($(json_get k.json counts.columns_constant) to the constant column), $(json_get k.json counts.columns_proven) proven visible by the shaft test" k.log
+    grep -q "$(json_get k.json counts.columns) columns: $(json_get k.json metadata.columns_full) traced fully, $(json_get k.json metadata.matches) matched ($(json_get k.json counts.columns_constant) to the constant column), $(json_get k.json counts.columns_proven) proven by the shaft test" k.log
     "$BIN/shade" r.rcv v.vpl c.cut --vis e.vis -o e.rad -q
     expect_error 2 "basis" "$BIN/complete-vis" "$SCENE" r.rcv s.slc c.cut -o x.vis --basis full
     [ ! -e x.vis ]
@@ -207,7 +207,7 @@ test_shaft_option_reaches_the_file() {
     # proven columns cost no ray: fewer rays, and every column is traced fully, matched or proven
     [ "$(json_get on.json metadata.rays_traced)" -lt "$(json_get off.json metadata.rays_traced)" ]
     [ "$(( $(json_get on.json metadata.columns_full) + $(json_get on.json metadata.matches) + $(json_get on.json counts.columns_proven) ))" = "$(json_get on.json counts.columns)" ]
-    grep -q "$(json_get on.json counts.columns_proven) proven visible by the shaft test" on.log
+    grep -q "$(json_get on.json counts.columns_proven) proven by the shaft test" on.log
     grep -q "shaft tests" on.log
     # the proofs are exact: on differs from full in no more entries than off does
     "$BIN/inspect" --diff full.vis on.vis --json > d_on.json

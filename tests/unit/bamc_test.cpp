@@ -630,12 +630,13 @@ TEST(Bamc, CornellBoxAgainstFullVisibility) {
         rays += bamc[s].stats.rays();
         EXPECT_EQ(bamc[s].stats.rays(), bamc[s].stats.raysSampled + bamc[s].stats.raysVerification + bamc[s].stats.raysFull);
     }
-    // Every column the shaft test proves visible is all 1s in the traced matrix, and those are
-    // the columns bamc counts as proven (the same proofs, as complete-vis makes them).
+    // Every column the shaft test proves visible is all 1s in the traced matrix, every one it
+    // proves hidden all 0s, and those are the columns bamc counts as proven (the same proofs, as
+    // complete-vis makes them).
     ShaftCuller shaft(*scene);
     const ReceiverPoints points = receiverPoints(rcv);
     ColumnTracer tracer(*scene, points, cuts);
-    uint64_t proven = 0, counted = 0, columns = 0;
+    uint64_t proven = 0, hidden = 0, counted = 0, columns = 0;
     for (size_t s = 0; s < full.size(); ++s) {
         const SliceRays sr = tracer.prepare(slices.slices[s], cuts.cuts[s]);
         const ShaftCuller::Receivers r = shaft.receivers(sr.rows.data(), sr.rows.size());
@@ -644,18 +645,22 @@ TEST(Bamc, CornellBoxAgainstFullVisibility) {
         for (uint32_t j = 0; j < full[s].cols; ++j) {
             if (!pr[j]) continue;
             ++proven;
-            for (uint32_t i = 0; i < full[s].rows; ++i) ASSERT_TRUE(full[s].get(i, j)) << "slice " << s << " column " << j << " row " << i;
-            EXPECT_EQ(bamc[s].refs[j], SliceVisibility::kColumnOnes);
+            hidden += pr[j] == ShaftCuller::kHidden;
+            const bool visible = pr[j] == ShaftCuller::kVisible;
+            for (uint32_t i = 0; i < full[s].rows; ++i)
+                ASSERT_EQ(full[s].get(i, j), visible) << "slice " << s << " column " << j << " row " << i;
+            EXPECT_EQ(bamc[s].refs[j], visible ? SliceVisibility::kColumnOnes : SliceVisibility::kColumnZeros);
         }
         counted += bamc[s].stats.columnsProven;
         columns += full[s].cols;
     }
     EXPECT_EQ(counted, proven);
     EXPECT_GT(proven, columns / 5);
+    EXPECT_GT(hidden, columns / 50);
     double mismatch = double(diff) / entries, fraction = double(rays) / entries;
     double rmse = compareImages(fi, bi).rmse;
-    std::printf("Cornell 200x150x4, 100k VPLs, 1000 clusters: sample fraction %.4f, mismatch %.6f, RMSE %.6f, columns proven visible %.4f\n",
-                fraction, mismatch, rmse, double(proven) / double(columns));
+    std::printf("Cornell 200x150x4, 100k VPLs, 1000 clusters: sample fraction %.4f, mismatch %.6f, RMSE %.6f, columns proven %.4f (hidden %.4f)\n",
+                fraction, mismatch, rmse, double(proven) / double(columns), double(hidden) / double(columns));
     EXPECT_LT(mismatch, 0.01);
     EXPECT_LT(fraction, 0.15);
     EXPECT_LT(rmse, 0.005);

@@ -586,7 +586,7 @@ TEST(Formats, VisibilityProvenColumns) {
     SliceVisibility bad = in[0];
     bad.stats.columnsProven = 3;
     VisibilityWriter w(d.path("bad.vis"), info);
-    EXPECT_THROW(w.write(bad), std::logic_error) << "3 proven, 2 columns of 1s";
+    EXPECT_THROW(w.write(bad), std::logic_error) << "3 proven, 2 constant columns";
     bad.refs.clear();
     bad.stats.columnsProven = 1;
     EXPECT_THROW(w.write(bad), std::logic_error) << "proven without references";
@@ -605,11 +605,12 @@ TEST(Formats, VisibilityProvenColumns) {
     const uint32_t S = SliceVisibility::kColumnStored, O = SliceVisibility::kColumnOnes;
     EXPECT_EQ(readError({O, S, O}, 1, 2, 0), "") << "a well-formed file";
     const std::string more = readError({O, S, S}, 2, 2, 0);
-    EXPECT_NE(more.find("2 columns proven visible but 1 columns of all 1s"), std::string::npos) << more;
+    EXPECT_NE(more.find("2 columns proven constant but 1 constant columns"), std::string::npos) << more;
     EXPECT_NE(more.find("raw.vis"), std::string::npos) << more;
     EXPECT_NE(readError({O, S, S}, 2, 0, 0).find("proven column count 0"), std::string::npos);
     EXPECT_NE(readError({O, S, S}, 2, 1, 7).find("nonzero padding"), std::string::npos);
-    EXPECT_NE(readError({}, 3, 1, 0).find("columns proven visible but 0"), std::string::npos) << "proven without references";
+    EXPECT_NE(readError({}, 3, 1, 0).find("columns proven constant but 0"), std::string::npos) << "proven without references";
+    EXPECT_EQ(readError({SliceVisibility::kColumnZeros, S, O}, 1, 2, 0), "") << "proven hidden and visible";
 }
 
 TEST(Formats, TruncationAtEveryByteIsRejected) {

@@ -110,9 +110,9 @@ TEST(Shaft, HullClearAgreesWithBruteForceSegments) {
 }
 
 // A floor with a wall standing on it, receivers on the floor: a light above the far side of the
-// wall is hidden from some of them (unproven), one on the near side is proven, one in the
-// floor's plane is unproven (the side its rays leave from is rounding's choice), and every
-// proven light is seen by every receiver's own shadow ray.
+// wall is hidden from some of them (unproven), one low behind the wall from all of them (proven
+// hidden), one on the near side is proven visible, one in the floor's plane is unproven (the side
+// its rays leave from is rounding's choice); every proof agrees with every receiver's own shadow ray.
 TEST(Shaft, ProofsAgreeWithShadowRays) {
     TempDir d;
     GltfBuilder b;
@@ -125,24 +125,34 @@ TEST(Shaft, ProofsAgreeWithShadowRays) {
     for (int i = 0; i < 10; ++i)
         for (int k = 0; k < 10; ++k) rows.push_back(ReceiverPoint{{-3.0f + 0.2f * float(i), 0.0f, -1.0f + 0.2f * float(k)}, {0, 1, 0}});
     const ShaftCuller::Receivers r = sc.receivers(rows.data(), rows.size());
-    auto seenByAll = [&](const float* lp, const float* ln) {
+    // How many receivers see the light (a surface VPL at lp, normal ln) through their own shadow rays.
+    auto seenBy = [&](const float* lp, const float* ln) {
         AmcVpl v{};
         for (int c = 0; c < 3; ++c) v.pos[c] = lp[c], v.normal[c] = ln[c];
         v.kind = AMC_VPL_SURFACE;
+        size_t seen = 0;
         for (const ReceiverPoint& p : rows) {
             AmcReceiver a{};
             for (int c = 0; c < 3; ++c) a.pos[c] = p.pos[c], a.geomNormal[c] = p.geomNormal[c];
-            if (!pairVisible(*scene, a, v)) return false;
+            seen += pairVisible(*scene, a, v);
         }
-        return true;
+        return seen;
     };
+    auto seenByAll = [&](const float* lp, const float* ln) { return seenBy(lp, ln) == rows.size(); };
     const float down[3] = {0, -1, 0}, up[3] = {0, 1, 0}, none[3] = {0, 0, 0};
-    const float near[3] = {-2, 5, 0}, far[3] = {6, 1, 0}, onFloor[3] = {-8, 0, 0}, ceiling[3] = {0, 9.9f, 0};
+    const float near[3] = {-2, 5, 0}, far[3] = {6, 1, 5}, onFloor[3] = {-8, 0, 0}, ceiling[3] = {0, 9.9f, 0};
     EXPECT_TRUE(sc.clear(r, near, down, true));
     EXPECT_TRUE(sc.clear(r, ceiling, down, true));
     EXPECT_TRUE(sc.clear(r, near, none, false)) << "a point light";
-    EXPECT_FALSE(sc.clear(r, far, down, true)) << "behind the wall";
+    EXPECT_EQ(sc.classify(r, far, down, true), ShaftCuller::kUnknown) << "behind the wall, seen by some";
     EXPECT_FALSE(seenByAll(far, down));
+    EXPECT_GT(seenBy(far, down), 0u);
+    const float low[3] = {6, 1, 0};
+    EXPECT_EQ(sc.classify(r, low, down, true), ShaftCuller::kHidden) << "low behind the wall";
+    EXPECT_EQ(seenBy(low, down), 0u);
+    const float lowWide[3] = {6, 1, 9};  // past the wall's end as seen from some receivers
+    EXPECT_NE(sc.classify(r, lowWide, down, true), ShaftCuller::kHidden);
+    EXPECT_GT(seenBy(lowWide, down), 0u);
     EXPECT_FALSE(sc.clear(r, onFloor, up, true)) << "in the receivers' plane";
     EXPECT_FALSE(sc.clear(r, onFloor, none, false)) << "a point light in the receivers' plane";
     // Below the floor: the rays leave from its back side, into empty space.
@@ -152,12 +162,18 @@ TEST(Shaft, ProofsAgreeWithShadowRays) {
     // Random lights in the room: every proof is confirmed by the rays.
     std::mt19937 rng(3);
     std::uniform_real_distribution<float> u(-9.5f, 9.5f);
-    int proven = 0;
-    for (int t = 0; t < 400; ++t) {
+    int visible = 0, hidden = 0;
+    for (int t = 0; t < 600; ++t) {
         const float l[3] = {u(rng), 0.05f + std::fabs(u(rng)) / 2, u(rng)};
-        if (!sc.clear(r, l, down, true)) continue;
-        ++proven;
-        ASSERT_TRUE(seenByAll(l, down)) << "light at " << l[0] << " " << l[1] << " " << l[2];
+        const ShaftCuller::Proof p = sc.classify(r, l, down, true);
+        if (p == ShaftCuller::kVisible) {
+            ++visible;
+            ASSERT_TRUE(seenByAll(l, down)) << "light at " << l[0] << " " << l[1] << " " << l[2];
+        } else if (p == ShaftCuller::kHidden) {
+            ++hidden;
+            ASSERT_EQ(seenBy(l, down), 0u) << "light at " << l[0] << " " << l[1] << " " << l[2];
+        }
     }
-    EXPECT_GT(proven, 100);
+    EXPECT_GT(visible, 100);
+    EXPECT_GT(hidden, 10);
 }
