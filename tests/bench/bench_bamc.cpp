@@ -98,7 +98,7 @@ int main(int argc, char** argv) {
            (unsigned long long)columns, count, perColumn, columns ? 1e9 * bestOracle / double(columns) : 0.0,
            entries ? 100.0 * double(rays) / double(entries) : 0.0);
     if (shaft)
-        printf("; of those ns per column, the shaft test %.0f (%llu columns proven visible)\n", columns ? 1e9 * shaftBest / double(columns) : 0.0,
+        printf("; of those ns per column, the shaft test %.0f (%llu columns proven)\n", columns ? 1e9 * shaftBest / double(columns) : 0.0,
                (unsigned long long)provenColumns);
     return 0;
 }
