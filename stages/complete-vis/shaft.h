@@ -1,9 +1,10 @@
-// Shaft culling (past the paper): proves a whole column of a slice's visibility matrix visible
-// with no ray traced. A column's shadow segments run from the slice's receivers (offset off their
-// surfaces) to one representative (offset off its own): they all lie in the convex hull of the
-// box around the ray origins and the segments' common far end. When no triangle of the scene
-// meets that hull, widened by a tolerance far above the rounding of Embree's ray tests, no ray of
-// the column can be occluded, and every entry is 1, as tracing would have found.
+// Shaft culling (past the paper): proves a whole column of a slice's visibility matrix visible,
+// or hidden, with no ray traced. A column's shadow segments run from the slice's receivers
+// (offset off their surfaces) to one representative (offset off its own): they all lie in the
+// convex hull of the box around the ray origins and the segments' common far end. When no
+// triangle of the scene meets that hull, widened by a tolerance far above the rounding of
+// Embree's ray tests, no ray of the column can be occluded, and every entry is 1, as tracing
+// would have found; when every segment crosses one triangle inside it, every entry is 0.
 //
 // The test is conservative: a triangle counts as meeting the hull unless a plane separates
 // them, found among the hull's bounding box, the planes through the box's silhouette edges and
@@ -12,8 +13,8 @@
 // separated; one the hull passes near may stay unproven, which costs rays, never accuracy.
 #pragma once
 
-#include <cstddef>
 #include <array>
+#include <cstddef>
 #include <cstdint>
 #include <vector>
 
@@ -30,7 +31,7 @@ public:
     // fall in up to kGroups groups of nearly the same normal (a slice across a corner: two), or
     // else one group. Each group's ray origins are bounded by a box in a frame whose first axis
     // is the group's mean normal, so that receivers on a surface at a slant to the world's axes
-    // are bounded by a thin box still; a column is proven when every group's hull is clear.
+    // are bounded by a thin box still; a column is proven when every group's is proven the same way.
     static constexpr int kGroups = 4;
     struct Group {
         double axis[3][3];                // the frame: orthonormal axes, axis[k] the k-th
