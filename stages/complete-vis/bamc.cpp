@@ -225,8 +225,8 @@ void completeBamc(uint32_t rows, uint32_t /*cols*/, const std::vector<uint8_t>& 
     };
 
     for (uint32_t j : order) {
-        if (!proven.empty() && proven[j]) {  // every ray unoccluded (1: the column of 1s) or occluded (2: 0s)
-            v.setColumnFrom(j, proven[j] == 2 ? SliceVisibility::kColumnZeros : SliceVisibility::kColumnOnes);
+        if (!proven.empty() && proven[j] != kNotProven) {  // every ray unoccluded (the column of 1s) or occluded (0s)
+            v.setColumnFrom(j, proven[j] == kProvenHidden ? SliceVisibility::kColumnZeros : SliceVisibility::kColumnOnes);
             v.stats.columnsProven++;
             continue;
         }

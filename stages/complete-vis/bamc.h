@@ -28,6 +28,10 @@ struct BamcOptions {
                         // false: the paper (complete-vis applies it; completeBamc takes the proofs)
 };
 
+// What is known of a column before any ray (complete-vis's shaft test, shaft.h): nothing, every
+// entry 1, or every entry 0.
+enum ColumnProof : uint8_t { kNotProven = 0, kProvenVisible = 1, kProvenHidden = 2 };
+
 // Traces entries of one column: out[k] = V(rows[k], col), 1 when visible.
 using ColumnOracle = std::function<void(uint32_t col, const uint32_t* rows, size_t n, uint8_t* out)>;
 
@@ -35,8 +39,8 @@ using ColumnOracle = std::function<void(uint32_t col, const uint32_t* rows, size
 // columns brightest first (each group is processed in this order). Fills v.bits, v.stats and,
 // when v.mask is sized, the traced entries. rng draws from (seed, slice).
 // positions: each column's light position (used by nearestMatch; may be empty otherwise).
-// proven: columns known constant (proven[j] 1: every entry 1, 2: every entry 0; 0: not known),
-// set with no ray traced and counted in stats.columnsProven; empty: none.
+// proven: each column's ColumnProof; a proven column is set with no ray traced and counted in
+// stats.columnsProven. Empty: none proven.
 void completeBamc(uint32_t rows, uint32_t cols, const std::vector<uint8_t>& groups, const std::vector<uint32_t>& order,
                   const BamcOptions& o, uint64_t seed, uint64_t stream, const ColumnOracle& oracle, SliceVisibility& v,
                   const std::vector<std::array<float, 3>>& positions = {}, const std::vector<uint8_t>& proven = {});

@@ -351,8 +351,7 @@ SliceVisibility bamcSlice(const ColumnTracer& tracer, const CutFile& cuts, const
         std::vector<uint8_t> proven;
         if (shaft) {
             const uint64_t t0 = TraceClock::now();
-            const ShaftCuller::Receivers r = shaft->receivers(rays.rows.data(), rays.rows.size());
-            shaft->prove(r, rays.lights.data(), v.cols, proven);
+            shaft->prove(rays.rows.data(), rays.rows.size(), rays.lights.data(), v.cols, proven);
             shaftTicks = TraceClock::now() - t0;
         }
         completeBamc(v.rows, v.cols, groups, order, o.bamc, o.seed, index, oracle, v, positions, proven);

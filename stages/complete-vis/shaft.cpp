@@ -70,6 +70,15 @@ const SilhouetteEdges& silhouetteEdges() {
     return e;
 }
 
+// The range of dot(v, x) over the box lo <= v <= hi, added to [*min, *max]: its least and greatest
+// value are at corners, one coordinate at a time.
+inline void addDotRange(const double* lo, const double* hi, const float* x, double* min, double* max) {
+    for (int c = 0; c < 3; ++c) {
+        const double p = lo[c] * x[c], q = hi[c] * x[c];
+        *min += std::min(p, q), *max += std::max(p, q);
+    }
+}
+
 // A triangle's corners in double (exact copies of the scene's floats).
 void corners(const Scene& s, uint32_t t, double v[3][3]) {
     for (int k = 0; k < 3; ++k)
@@ -261,22 +270,16 @@ ShaftCuller::Proof ShaftCuller::classify(const Receivers& r, const float b[3], c
         // rounding picks the side).
         const Group& gr = r.group[g];
         double lo = -gr.cMax, hi = -gr.cMin;
-        for (int c = 0; c < 3; ++c) {
-            const double p = gr.nMin[c] * b[c], q = gr.nMax[c] * b[c];
-            lo += std::min(p, q), hi += std::max(p, q);
-        }
+        addDotRange(gr.nMin, gr.nMax, b, &lo, &hi);
         if (lo > tol_) boxMin[g] = gr.frontMin, boxMax[g] = gr.frontMax;
         else if (hi < -tol_) boxMin[g] = gr.backMin, boxMax[g] = gr.backMax;
         else return kUnknown;
         // The far end: the representative offset to the side of the group's receivers, the
         // same for all of them.
         if (hasNb) {
-            double nbb = 0, alo = 0, ahi = 0;
-            for (int c = 0; c < 3; ++c) {
-                nbb += double(nb[c]) * b[c];
-                const double p = double(nb[c]) * gr.posMin[c], q = double(nb[c]) * gr.posMax[c];
-                alo += std::min(p, q), ahi += std::max(p, q);
-            }
+            double nbb = 0, alo = 0, ahi = 0;  // dot(nb, b), and dot(nb, a) over the receiver points
+            for (int c = 0; c < 3; ++c) nbb += double(nb[c]) * b[c];
+            addDotRange(gr.posMin, gr.posMax, nb, &alo, &ahi);
             float eb;
             if (alo - nbb > tol_) eb = float(eps_);
             else if (ahi - nbb < -tol_) eb = -float(eps_);

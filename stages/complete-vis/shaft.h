@@ -20,6 +20,7 @@
 
 #include "../../formats/files.h"
 #include "../lib/scene.h"
+#include "bamc.h"
 
 namespace amc {
 
@@ -48,6 +49,7 @@ public:
         // most often blocked by the same triangles. Only the order of the tests, and so the time
         // a hull that is not clear takes, depends on it (and on the columns tested before, in
         // their order: the same on any thread count).
+        static_assert(kGroups == 4, "the initializers below hold one entry per group");
         mutable uint32_t lastBlocker[kGroups] = {~0u, ~0u, ~0u, ~0u};
         mutable uint32_t lastOccluder[kGroups] = {~0u, ~0u, ~0u, ~0u};  // the triangle (leaf * kLeaf + lane) that last hid the group
         mutable uint64_t leavesTested = 0;  // the work so far: leaves tested, over every column and group
@@ -59,7 +61,8 @@ public:
     // every one occluded (for each group, one triangle that every segment from the group's box
     // to the far end crosses inside, by more than the tolerance and before the ray's end: tried
     // on the triangles that blocked the hull, and the one that hid the group last); kUnknown.
-    enum Proof : uint8_t { kUnknown = 0, kVisible = 1, kHidden = 2 };
+    using Proof = ColumnProof;  // what completeBamc takes
+    static constexpr Proof kUnknown = kNotProven, kVisible = kProvenVisible, kHidden = kProvenHidden;
     Proof classify(const Receivers& r, const float b[3], const float nb[3], bool hasNb) const;
     bool clear(const Receivers& r, const float b[3], const float nb[3], bool hasNb) const { return classify(r, b, nb, hasNb) == kVisible; }
 
@@ -80,6 +83,10 @@ public:
     // leaves, not time, so the proofs are the same on every run. lights[j]: column j's light
     // (its b, nb and hasNb, as SliceRays::Light).
     static constexpr int kTrial = 64, kLeavesPerProof = 24;
+    template <typename Light>
+    void prove(const ReceiverPoint* rows, size_t n, const Light* lights, uint32_t cols, std::vector<uint8_t>& proven) const {
+        prove(receivers(rows, n), lights, cols, proven);
+    }
     template <typename Light>
     void prove(const Receivers& r, const Light* lights, uint32_t cols, std::vector<uint8_t>& proven) const {
         proven.assign(cols, 0);

@@ -66,8 +66,7 @@ int main(int argc, char** argv) {
                 ColumnTracer tracer(*scene, points, cuts);
                 const SliceRays rays = tracer.prepare(slice, cut);
                 const auto s0 = Clock::now();
-                const ShaftCuller::Receivers rs = shaft->receivers(rays.rows.data(), rays.rows.size());
-                shaft->prove(rs, rays.lights.data(), truth.cols, proven);
+                shaft->prove(rays.rows.data(), rays.rows.size(), rays.lights.data(), truth.cols, proven);
                 shaftSeconds = std::chrono::duration<double>(Clock::now() - s0).count();
             }
             const auto t1 = Clock::now();

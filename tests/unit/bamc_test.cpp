@@ -639,9 +639,8 @@ TEST(Bamc, CornellBoxAgainstFullVisibility) {
     uint64_t proven = 0, hidden = 0, counted = 0, columns = 0;
     for (size_t s = 0; s < full.size(); ++s) {
         const SliceRays sr = tracer.prepare(slices.slices[s], cuts.cuts[s]);
-        const ShaftCuller::Receivers r = shaft.receivers(sr.rows.data(), sr.rows.size());
         std::vector<uint8_t> pr;
-        shaft.prove(r, sr.lights.data(), full[s].cols, pr);
+        shaft.prove(sr.rows.data(), sr.rows.size(), sr.lights.data(), full[s].cols, pr);
         for (uint32_t j = 0; j < full[s].cols; ++j) {
             if (!pr[j]) continue;
             ++proven;
