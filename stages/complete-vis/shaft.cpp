@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstring>
 
 // The traversal's helpers are inlined into each of its clones (else they would run the default
 // target's code).
@@ -105,6 +106,55 @@ ShaftCuller::ShaftCuller(const Scene& s) {
     }
     if (n) build(idx, 0, uint32_t(n), s, box);
     else nodes_.push_back(Node{{0, 0, 0}, {-1, -1, -1}, 0, true});  // a box of negative size: nothing to meet
+    findPartners(s);
+}
+
+// Each triangle's partner for the hidden test: the first triangle, in tree order, that shares one
+// of its edges exactly (the same two corners, as floats) and lies in nearly its plane (normals
+// within about 0.1 degree, either winding). Edges are matched by sorting them.
+void ShaftCuller::findPartners(const Scene& s) {
+    const size_t T = sceneTriangle_.size();
+    partners_.assign(T, Partner{});
+    struct EdgeKey {
+        uint32_t bits[6];  // the two corners' coordinates as float bits, the lesser corner first
+        uint32_t tri;
+        uint8_t edge;
+        bool operator<(const EdgeKey& o) const {
+            for (int k = 0; k < 6; ++k)
+                if (bits[k] != o.bits[k]) return bits[k] < o.bits[k];
+            return tri < o.tri;
+        }
+        bool sameEdge(const EdgeKey& o) const { return std::equal(bits, bits + 6, o.bits); }
+    };
+    std::vector<EdgeKey> edges;
+    edges.reserve(3 * T);
+    for (size_t t = 0; t < T; ++t) {
+        if (sceneTriangle_[t] == ~0u) continue;
+        for (int e = 0; e < 3; ++e) {
+            uint32_t a[3], b[3];
+            memcpy(a, &s.positions[3 * size_t(sceneTriangle_[t]) + size_t(e)], sizeof a);
+            memcpy(b, &s.positions[3 * size_t(sceneTriangle_[t]) + size_t((e + 1) % 3)], sizeof b);
+            EdgeKey k{};
+            const bool swap = std::lexicographical_compare(b, b + 3, a, a + 3);
+            memcpy(k.bits, swap ? b : a, sizeof a);
+            memcpy(k.bits + 3, swap ? a : b, sizeof b);
+            k.tri = uint32_t(t), k.edge = uint8_t(e);
+            edges.push_back(k);
+        }
+    }
+    std::sort(edges.begin(), edges.end());
+    auto normal = [&](uint32_t t, int c) { return leaves_[t / kLeaf].n[c][t % kLeaf]; };
+    for (size_t first = 0, last; first < edges.size(); first = last) {
+        for (last = first + 1; last < edges.size() && edges[last].sameEdge(edges[first]); ++last) {}
+        for (size_t x = first; x < last; ++x)
+            for (size_t y = first; y < last && partners_[edges[x].tri].tri == ~0u; ++y) {
+                const uint32_t tx = edges[x].tri, ty = edges[y].tri;
+                if (tx == ty) continue;
+                const double c = normal(tx, 0) * normal(ty, 0) + normal(tx, 1) * normal(ty, 1) + normal(tx, 2) * normal(ty, 2);
+                if (!(std::fabs(c) > 1 - 1e-6)) continue;
+                partners_[tx] = Partner{ty, edges[x].edge, edges[y].edge};
+            }
+    }
 }
 
 // Appends the node of triangles idx[first, first + count) and its subtree (the left child right
@@ -155,6 +205,8 @@ uint32_t ShaftCuller::build(std::vector<uint32_t>& idx, uint32_t first, uint32_t
         node.leaf = true;
         node.index = uint32_t(leaves_.size());
         leaves_.push_back(leaf);
+        sceneTriangle_.resize(leaves_.size() * kLeaf, ~0u);
+        for (uint32_t k = 0; k < count; ++k) sceneTriangle_[size_t(node.index) * kLeaf + k] = idx[first + k];
         nodes_[at] = node;
         return at;
     }
@@ -255,6 +307,16 @@ ShaftCuller::Receivers ShaftCuller::receivers(const ReceiverPoint* rows, size_t 
         const double cdot = double(na[0]) * a[0] + double(na[1]) * a[1] + double(na[2]) * a[2];
         gr.cMin = std::min(gr.cMin, cdot), gr.cMax = std::max(gr.cMax, cdot);
     }
+    for (int g = 0; g < groups; ++g) {
+        Group& gr = r.group[g];
+        int axis = -1, units = 0, zeros = 0;
+        for (int c = 0; c < 3; ++c) {
+            if (gr.nMin[c] != gr.nMax[c]) break;
+            if (std::fabs(gr.nMin[c]) == 1) axis = c, ++units;
+            else zeros += gr.nMin[c] == 0;
+        }
+        if (units == 1 && zeros == 2) gr.normalAxis = axis, gr.normalSign = gr.nMin[axis];
+    }
     return r;
 }
 
@@ -269,14 +331,40 @@ ShaftCuller::Proof ShaftCuller::classify(const Receivers& r, const float b[3], c
         // Unproven when it may differ between rows, or lies within the tolerance of 0 (where
         // rounding picks the side).
         const Group& gr = r.group[g];
-        double lo = -gr.cMax, hi = -gr.cMin;
-        addDotRange(gr.nMin, gr.nMax, b, &lo, &hi);
-        if (lo > tol_) boxMin[g] = gr.frontMin, boxMax[g] = gr.frontMax;
-        else if (hi < -tol_) boxMin[g] = gr.backMin, boxMax[g] = gr.backMax;
+        int side = 0;  // 1: every ray leaves the front side; -1: the back side
+        if (gr.normalAxis >= 0) {
+            // The set-up's dot product is exactly sign * (b_k - a_k) (a difference rounded to its
+            // sign, the other terms zeros); 0 counts as the front.
+            const int k = gr.normalAxis;
+            if (gr.normalSign > 0) side = b[k] >= gr.posMax[k] ? 1 : b[k] < gr.posMin[k] ? -1 : 0;
+            else side = b[k] <= gr.posMin[k] ? 1 : b[k] > gr.posMax[k] ? -1 : 0;
+        } else {
+            double lo = -gr.cMax, hi = -gr.cMin;
+            addDotRange(gr.nMin, gr.nMax, b, &lo, &hi);
+            side = lo > tol_ ? 1 : hi < -tol_ ? -1 : 0;
+        }
+        if (side > 0) boxMin[g] = gr.frontMin, boxMax[g] = gr.frontMax;
+        else if (side < 0) boxMin[g] = gr.backMin, boxMax[g] = gr.backMax;
         else return kUnknown;
         // The far end: the representative offset to the side of the group's receivers, the
         // same for all of them.
+        int nk = -1;  // nb's axis, when nb is a unit axis (as normalAxis)
         if (hasNb) {
+            int units = 0, zeros = 0;
+            for (int c = 0; c < 3; ++c) {
+                if (std::fabs(nb[c]) == 1) nk = c, ++units;
+                else zeros += nb[c] == 0;
+            }
+            if (units != 1 || zeros != 2) nk = -1;
+        }
+        if (nk >= 0) {
+            // The set-up's test is exactly the sign of nb_k * (a_k - b_k), 0 counting as positive.
+            float eb;
+            if (nb[nk] > 0) eb = gr.posMin[nk] >= b[nk] ? float(eps_) : gr.posMax[nk] < b[nk] ? -float(eps_) : 0.0f;
+            else eb = b[nk] >= gr.posMax[nk] ? float(eps_) : b[nk] < gr.posMin[nk] ? -float(eps_) : 0.0f;
+            if (eb == 0.0f) return kUnknown;
+            for (int c = 0; c < 3; ++c) apex[g][c] = double(b[c] + eb * nb[c]);
+        } else if (hasNb) {
             double nbb = 0, alo = 0, ahi = 0;  // dot(nb, b), and dot(nb, a) over the receiver points
             for (int c = 0; c < 3; ++c) nbb += double(nb[c]) * b[c];
             addDotRange(gr.posMin, gr.posMax, nb, &alo, &ahi);
@@ -311,29 +399,76 @@ ShaftCuller::Proof ShaftCuller::classify(const Receivers& r, const float b[3], c
 }
 
 // True when every segment from the box (frame coordinates) to the apex crosses triangle tri
-// (leaf * kLeaf + lane) inside it, by more than the tolerance, and farther than the ray offset
-// plus the tolerance from the apex (a shadow ray stops the offset short of its end): the box and
-// the apex on opposite sides of the triangle's plane, and the hull's cross-section there, the
-// convex hull of the box corners' central projections from the apex, inside the triangle.
+// (leaf * kLeaf + lane), or it and its partner, inside them by more than the tolerance, and
+// farther than the ray offset plus the tolerance from the apex (a shadow ray stops the offset
+// short of its end).
+//
+// One triangle: the box and the apex on opposite sides of its plane, and the hull's
+// cross-section there, the convex hull of the box corners' central projections from the apex,
+// inside the triangle.
+//
+// With its partner (shared edge a b, other corners c and f): the box beyond both planes, every
+// corner inside the four outer edges (each measured in its own triangle's plane, where the
+// segment crosses it), and c and f on opposite sides of the plane through the apex and a b. A
+// segment on c's side of that plane then lies in the cone from the apex over the triangle a b c
+// and crosses it before its end; one on f's side, the partner. A segment through the shared edge
+// itself meets both triangles' common edge, whose corners are the same floats in both.
 bool ShaftCuller::hides(uint32_t tri, const double axis[3][3], const double boxMin[3], const double boxMax[3], const double apex[3]) const {
-    const Leaf& lf = leaves_[tri / kLeaf];
-    const int k = int(tri % kLeaf);
-    const double n[3] = {lf.n[0][k], lf.n[1][k], lf.n[2][k]};
-    if (n[0] == 0 && n[1] == 0 && n[2] == 0) return false;  // degenerate
-    const double sa = dot3(n, apex) - lf.d[k];
-    if (!(std::fabs(sa) > eps_ + tol_)) return false;
-    double v[3][3];
-    for (int q = 0; q < 3; ++q)
-        for (int c = 0; c < 3; ++c) v[q][c] = lf.v[q][c][k];
-    double inward[3][3], off[3];  // the edges' inward normals (unit) and offsets
-    for (int e = 0; e < 3; ++e) {
-        double ed[3];
-        for (int c = 0; c < 3; ++c) ed[c] = v[(e + 1) % 3][c] - v[e][c];
-        cross3(n, ed, inward[e]);
+    const Partner& pa = partners_[tri];
+    const int planes = pa.tri == ~0u ? 1 : 2;
+    const uint32_t tris[2] = {tri, pa.tri};
+    double n[2][3], d[2], sa[2], v[2][3][3];  // plane, corner, coordinate
+    for (int q = 0; q < planes; ++q) {
+        const Leaf& lf = leaves_[tris[q] / kLeaf];
+        const int k = int(tris[q] % kLeaf);
+        for (int c = 0; c < 3; ++c) n[q][c] = lf.n[c][k];
+        if (n[q][0] == 0 && n[q][1] == 0 && n[q][2] == 0) return false;  // degenerate
+        d[q] = lf.d[k];
+        sa[q] = dot3(n[q], apex) - d[q];
+        if (!(std::fabs(sa[q]) > eps_ + tol_)) return false;
+        for (int r = 0; r < 3; ++r)
+            for (int c = 0; c < 3; ++c) v[q][r][c] = lf.v[r][c][k];
+    }
+    // The outline's edges (from, to, the corner on their inner side, the plane they lie in): a
+    // triangle's three, or the quad's four outer ones.
+    struct OutlineEdge {
+        const double *from, *to, *inner;
+        int plane;
+    };
+    OutlineEdge outline[4];
+    int edges = 0;
+    if (planes == 1) {
+        for (int e = 0; e < 3; ++e) outline[edges++] = OutlineEdge{v[0][e], v[0][(e + 1) % 3], v[0][(e + 2) % 3], 0};
+    } else {
+        const double* a = v[0][pa.edge];
+        const double* b = v[0][(pa.edge + 1) % 3];
+        const double* c = v[0][(pa.edge + 2) % 3];
+        const double* f = v[1][(pa.partnerEdge + 2) % 3];
+        // The fold: c and f on opposite sides of the plane through the apex and a b, by the tolerance.
+        double ea[3], eb[3], nab[3];
+        for (int k = 0; k < 3; ++k) ea[k] = a[k] - apex[k], eb[k] = b[k] - apex[k];
+        cross3(ea, eb, nab);
+        const double l = std::sqrt(dot3(nab, nab));
+        if (!(l > 0)) return false;
+        double sc = 0, sf = 0;
+        for (int k = 0; k < 3; ++k) sc += nab[k] * (c[k] - apex[k]), sf += nab[k] * (f[k] - apex[k]);
+        if (!((sc > tol_ * l && sf < -tol_ * l) || (sc < -tol_ * l && sf > tol_ * l))) return false;
+        outline[edges++] = OutlineEdge{c, a, b, 0};
+        outline[edges++] = OutlineEdge{b, c, a, 0};
+        outline[edges++] = OutlineEdge{a, f, b, 1};
+        outline[edges++] = OutlineEdge{f, b, a, 1};
+    }
+    double inward[4][3], off[4];  // the edges' inward unit normals, in their plane, and offsets
+    for (int e = 0; e < edges; ++e) {
+        const OutlineEdge& oe = outline[e];
+        double ed[3], toInner[3];
+        for (int c = 0; c < 3; ++c) ed[c] = oe.to[c] - oe.from[c], toInner[c] = oe.inner[c] - oe.from[c];
+        cross3(n[oe.plane], ed, inward[e]);
         const double l = std::sqrt(dot3(inward[e], inward[e]));
         if (!(l > 0)) return false;
-        for (int c = 0; c < 3; ++c) inward[e][c] /= l;
-        off[e] = dot3(inward[e], v[e]);
+        const double sign = dot3(inward[e], toInner) < 0 ? -1.0 : 1.0;
+        for (int c = 0; c < 3; ++c) inward[e][c] *= sign / l;
+        off[e] = dot3(inward[e], oe.from);
     }
     for (int corner = 0; corner < 8; ++corner) {
         double p[3] = {0, 0, 0};
@@ -341,13 +476,15 @@ bool ShaftCuller::hides(uint32_t tri, const double axis[3][3], const double boxM
             const double t = (corner >> a) & 1 ? boxMax[a] : boxMin[a];
             for (int c = 0; c < 3; ++c) p[c] += t * axis[a][c];
         }
-        const double sp = dot3(n, p) - lf.d[k];
-        if (!(sp * sa < 0 && std::fabs(sp) > tol_)) return false;  // on the apex's side, or too near the plane
-        const double t = sa / (sa - sp);  // from the apex toward the corner, to the plane
-        double x[3];
-        for (int c = 0; c < 3; ++c) x[c] = apex[c] + t * (p[c] - apex[c]);
-        for (int e = 0; e < 3; ++e)
-            if (!(dot3(inward[e], x) - off[e] > tol_)) return false;
+        double x[2][3];  // where the segment from the apex to the corner crosses each plane
+        for (int q = 0; q < planes; ++q) {
+            const double sp = dot3(n[q], p) - d[q];
+            if (!(sp * sa[q] < 0 && std::fabs(sp) > tol_)) return false;  // on the apex's side, or too near the plane
+            const double t = sa[q] / (sa[q] - sp);
+            for (int c = 0; c < 3; ++c) x[q][c] = apex[c] + t * (p[c] - apex[c]);
+        }
+        for (int e = 0; e < edges; ++e)
+            if (!(dot3(inward[e], x[outline[e].plane]) - off[e] > tol_)) return false;
     }
     return true;
 }

@@ -41,6 +41,10 @@ public:
         double posMin[3], posMax[3];      // the receiver points (world)
         double nMin[3], nMax[3];          // the geometric normals' components (world)
         double cMin, cMax;                // dot(normal, point)
+        // When every normal of the group is the same unit axis, sign * e_k (zeros of either sign):
+        // k, else -1. The ray set-up's side test is then exact: the sign of sign * (b_k - a_k).
+        int normalAxis = -1;
+        double normalSign = 0;
     };
     struct Receivers {
         Group group[kGroups];
@@ -116,12 +120,24 @@ public:
         uint32_t count;
     };
 
+    // The hidden test tests a triangle (leaf * kLeaf + lane) alone, or with a partner: a
+    // neighbour in nearly its plane sharing one of its edges exactly (the two halves of a split
+    // rectangle, where a shadow across the diagonal is hidden by neither alone). ~0u: none.
+    struct Partner {
+        uint32_t tri = ~0u;
+        uint8_t edge = 0, partnerEdge = 0;  // the shared edge: corners edge, edge + 1 of each (mod 3)
+    };
+    Partner partner(uint32_t tri) const { return tri < partners_.size() ? partners_[tri] : Partner{}; }
+
 private:
     // box[t]: triangle t's bounds, lo then hi
+    void findPartners(const Scene& s);
     bool hides(uint32_t tri, const double axis[3][3], const double boxMin[3], const double boxMax[3], const double apex[3]) const;
     uint32_t build(std::vector<uint32_t>& idx, uint32_t first, uint32_t count, const Scene& s, const std::vector<std::array<double, 6>>& box);
     std::vector<Node> nodes_;
     std::vector<Leaf> leaves_;
+    std::vector<uint32_t> sceneTriangle_;  // by leaf * kLeaf + lane: the scene's triangle (~0u: an empty lane)
+    std::vector<Partner> partners_;        // by leaf * kLeaf + lane
     double tol_ = 0, eps_ = 0;
 };
 

@@ -153,8 +153,16 @@ TEST(Shaft, ProofsAgreeWithShadowRays) {
     const float lowWide[3] = {6, 1, 9};  // past the wall's end as seen from some receivers
     EXPECT_NE(sc.classify(r, lowWide, down, true), ShaftCuller::kHidden);
     EXPECT_GT(seenBy(lowWide, down), 0u);
-    EXPECT_FALSE(sc.clear(r, onFloor, up, true)) << "in the receivers' plane";
+    // In the receivers' plane: the floor's normal is exactly +y, so the set-up's side tests are
+    // exact (every ray leaves the front, at height eps, toward the light's offset end at eps).
+    EXPECT_TRUE(sc.clear(r, onFloor, up, true)) << "a surface light in the receivers' plane";
+    EXPECT_TRUE(seenByAll(onFloor, up));
     EXPECT_FALSE(sc.clear(r, onFloor, none, false)) << "a point light in the receivers' plane";
+    // A light whose shadow crosses the wall's diagonal: neither of its triangles alone hides the
+    // receivers, the two together do.
+    const float acrossDiagonal[3] = {6, 4, 0};
+    EXPECT_EQ(sc.classify(r, acrossDiagonal, down, true), ShaftCuller::kHidden) << "behind both halves of the wall";
+    EXPECT_EQ(seenBy(acrossDiagonal, down), 0u);
     // Below the floor: the rays leave from its back side, into empty space.
     const float below[3] = {-2, -5, 0};
     EXPECT_TRUE(sc.clear(r, below, up, true));
@@ -162,18 +170,79 @@ TEST(Shaft, ProofsAgreeWithShadowRays) {
     // Random lights in the room: every proof is confirmed by the rays.
     std::mt19937 rng(3);
     std::uniform_real_distribution<float> u(-9.5f, 9.5f);
-    int visible = 0, hidden = 0;
-    for (int t = 0; t < 600; ++t) {
-        const float l[3] = {u(rng), 0.05f + std::fabs(u(rng)) / 2, u(rng)};
-        const ShaftCuller::Proof p = sc.classify(r, l, down, true);
+    // A third of them on the floor (normal up) or on the wall's plane (normal -x or +x), where
+    // the side tests are the exact ones.
+    const float minusX[3] = {-1, 0, 0}, plusX[3] = {1, 0, 0};
+    int visible = 0, hidden = 0, inPlane = 0;
+    for (int t = 0; t < 900; ++t) {
+        float l[3] = {u(rng), 0.05f + std::fabs(u(rng)) / 2, u(rng)};
+        const float* n = down;
+        if (t % 3 == 1) l[1] = 0.0f, n = up;
+        if (t % 6 == 2) l[0] = 2.0f, n = l[2] < 0 ? minusX : plusX;
+        const ShaftCuller::Proof p = sc.classify(r, l, n, true);
         if (p == ShaftCuller::kVisible) {
-            ++visible;
-            ASSERT_TRUE(seenByAll(l, down)) << "light at " << l[0] << " " << l[1] << " " << l[2];
+            ++visible, inPlane += n != down;
+            ASSERT_TRUE(seenByAll(l, n)) << "light at " << l[0] << " " << l[1] << " " << l[2];
         } else if (p == ShaftCuller::kHidden) {
-            ++hidden;
-            ASSERT_EQ(seenBy(l, down), 0u) << "light at " << l[0] << " " << l[1] << " " << l[2];
+            ++hidden, inPlane += n != down;
+            ASSERT_EQ(seenBy(l, n), 0u) << "light at " << l[0] << " " << l[1] << " " << l[2];
         }
     }
-    EXPECT_GT(visible, 100);
+    EXPECT_GT(visible, 150);
     EXPECT_GT(hidden, 10);
+    EXPECT_GT(inPlane, 50);
+    // Receivers on the wall's face toward -x (normal exactly -x), lights in the room and in the
+    // wall's plane (on it, or past its ends).
+    std::vector<ReceiverPoint> wall;
+    for (int i = 0; i < 8; ++i)
+        for (int k = 0; k < 8; ++k) wall.push_back(ReceiverPoint{{2.0f, 0.5f + 0.4f * float(i), -2.5f + 0.6f * float(k)}, {-1, 0, 0}});
+    const ShaftCuller::Receivers rw = sc.receivers(wall.data(), wall.size());
+    auto seenOnWall = [&](const float* lp, const float* ln) {
+        AmcVpl v{};
+        for (int c = 0; c < 3; ++c) v.pos[c] = lp[c], v.normal[c] = ln[c];
+        v.kind = AMC_VPL_SURFACE;
+        size_t seen = 0;
+        for (const ReceiverPoint& p : wall) {
+            AmcReceiver a{};
+            for (int c = 0; c < 3; ++c) a.pos[c] = p.pos[c], a.geomNormal[c] = p.geomNormal[c];
+            seen += pairVisible(*scene, a, v);
+        }
+        return seen;
+    };
+    int wallProofs = 0, wallInPlane = 0;
+    for (int t = 0; t < 600; ++t) {
+        float l[3] = {u(rng), 0.05f + std::fabs(u(rng)) / 2, u(rng)};
+        const float* n = down;
+        if (t % 2) l[0] = 2.0f, n = t % 4 == 1 ? minusX : plusX;
+        const ShaftCuller::Proof p = sc.classify(rw, l, n, true);
+        if (p == ShaftCuller::kUnknown) continue;
+        ++wallProofs, wallInPlane += n != down;
+        ASSERT_EQ(seenOnWall(l, n), p == ShaftCuller::kVisible ? wall.size() : 0u) << "light at " << l[0] << " " << l[1] << " " << l[2];
+    }
+    EXPECT_GT(wallProofs, 100);
+    EXPECT_GT(wallInPlane, 30);
+}
+
+// Partners: the two halves of each quad, and no triangle with one in another plane.
+TEST(Shaft, PartnersAreTheHalvesOfAQuad) {
+    TempDir d;
+    GltfBuilder b;
+    int m = b.addMaterial(GltfBuilder::Mat{});
+    b.quad(m, {-10, 0, -10}, {10, 0, -10}, {10, 0, 10}, {-10, 0, 10});  // the floor
+    b.quad(m, {2, 0, -3}, {2, 4, -3}, {2, 4, 3}, {2, 0, 3});            // a wall, sharing no edge with it
+    b.tri(m, {10, 0, -10}, {10, 0, 10}, {12, 1, 0});                    // a ramp off the floor's edge: not coplanar
+    auto scene = sceneFrom(d, b);
+    ShaftCuller sc(*scene);
+    int pairs = 0, alone = 0;
+    for (uint32_t t = 0; t < 8 * 8; ++t) {
+        const ShaftCuller::Partner p = sc.partner(t);
+        if (p.tri == ~0u) {
+            ++alone;
+            continue;
+        }
+        ++pairs;
+        EXPECT_EQ(sc.partner(p.tri).tri, t) << "partners are mutual here";
+        EXPECT_NE(p.tri, t);
+    }
+    EXPECT_EQ(pairs, 4) << "floor and wall halves";
 }
