@@ -155,6 +155,53 @@ void ShaftCuller::findPartners(const Scene& s) {
                 partners_[tx] = Partner{ty, edges[x].edge, edges[y].edge};
             }
     }
+    // The outlines: each edge from, to, the corner on its inner side, and its plane.
+    outlines_.assign(T, Outline{});
+    auto corner = [&](uint32_t t, int k, double* out) {
+        for (int c = 0; c < 3; ++c) out[c] = leaves_[t / kLeaf].v[k % 3][c][t % kLeaf];
+    };
+    for (size_t t = 0; t < T; ++t) {
+        if (sceneTriangle_[t] == ~0u) continue;
+        const Partner& pa = partners_[t];
+        double v[2][3][3];
+        for (int k = 0; k < 3; ++k) corner(uint32_t(t), k, v[0][k]);
+        struct Edge {
+            const double *from, *to, *inner;
+            int plane;
+        } outline[4];
+        int edges = 0;
+        if (pa.tri == ~0u) {
+            for (int e = 0; e < 3; ++e) outline[edges++] = Edge{v[0][e], v[0][(e + 1) % 3], v[0][(e + 2) % 3], 0};
+        } else {
+            for (int k = 0; k < 3; ++k) corner(pa.tri, k, v[1][k]);
+            const double* a = v[0][pa.edge];
+            const double* b = v[0][(pa.edge + 1) % 3];
+            const double* c = v[0][(pa.edge + 2) % 3];
+            const double* f = v[1][(pa.partnerEdge + 2) % 3];
+            outline[edges++] = Edge{c, a, b, 0};
+            outline[edges++] = Edge{b, c, a, 0};
+            outline[edges++] = Edge{a, f, b, 1};
+            outline[edges++] = Edge{f, b, a, 1};
+        }
+        Outline& o = outlines_[t];
+        const uint32_t tris[2] = {uint32_t(t), pa.tri};
+        bool ok = true;
+        for (int e = 0; e < edges && ok; ++e) {
+            const Edge& oe = outline[e];
+            const uint32_t pt = tris[oe.plane];
+            const double n[3] = {leaves_[pt / kLeaf].n[0][pt % kLeaf], leaves_[pt / kLeaf].n[1][pt % kLeaf], leaves_[pt / kLeaf].n[2][pt % kLeaf]};
+            double ed[3], toInner[3];
+            for (int c = 0; c < 3; ++c) ed[c] = oe.to[c] - oe.from[c], toInner[c] = oe.inner[c] - oe.from[c];
+            cross3(n, ed, o.in[e]);
+            const double l = std::sqrt(dot3(o.in[e], o.in[e]));
+            ok = l > 0;
+            const double sign = dot3(o.in[e], toInner) < 0 ? -1.0 : 1.0;
+            for (int c = 0; c < 3; ++c) o.in[e][c] *= sign / l;
+            o.off[e] = dot3(o.in[e], oe.from);
+            o.plane[e] = uint8_t(oe.plane);
+        }
+        o.edges = ok ? uint8_t(edges) : 0;
+    }
 }
 
 // Appends the node of triangles idx[first, first + count) and its subtree (the left child right
@@ -378,18 +425,22 @@ ShaftCuller::Proof ShaftCuller::classify(const Receivers& r, const float b[3], c
         }
     }
     int blocked = 0;
+    unsigned lanes = 0;  // the blocked group's blocking lanes
     for (; blocked < r.groups; ++blocked)
-        if (!hullClear(r.group[blocked].axis, boxMin[blocked], boxMax[blocked], apex[blocked], &r.lastBlocker[blocked], &r.leavesTested)) break;
+        if (!hullClear(r.group[blocked].axis, boxMin[blocked], boxMax[blocked], apex[blocked], &r.lastBlocker[blocked], &r.leavesTested, &lanes))
+            break;
     if (blocked == r.groups) return kVisible;
     // Hidden: each group by one triangle, tried among the one that hid it last and those of the
-    // leaf that blocked its hull (the blocked group's from the test above; the others' from
-    // earlier columns, as their tests stopped at the first blocked group).
+    // leaf that blocked its hull (the blocked group's from the test above, only its lanes that
+    // meet the hull; the others' from earlier columns, as their tests stopped at the first
+    // blocked group).
     for (int g = 0; g < r.groups; ++g) {
         const Group& gr = r.group[g];
         bool hidden = r.lastOccluder[g] < leaves_.size() * kLeaf && hides(r.lastOccluder[g], gr.axis, boxMin[g], boxMax[g], apex[g]);
         const uint32_t leaf = r.lastBlocker[g];
+        const unsigned tryLanes = g == blocked ? lanes : ~0u;
         for (int k = 0; !hidden && leaf < leaves_.size() && k < int(leaves_[leaf].count); ++k)
-            if (hides(leaf * kLeaf + uint32_t(k), gr.axis, boxMin[g], boxMax[g], apex[g])) {
+            if ((tryLanes >> k & 1u) && leaf * kLeaf + uint32_t(k) != r.lastOccluder[g] && hides(leaf * kLeaf + uint32_t(k), gr.axis, boxMin[g], boxMax[g], apex[g])) {
                 hidden = true;
                 r.lastOccluder[g] = leaf * kLeaf + uint32_t(k);
             }
@@ -414,61 +465,19 @@ ShaftCuller::Proof ShaftCuller::classify(const Receivers& r, const float b[3], c
 // and crosses it before its end; one on f's side, the partner. A segment through the shared edge
 // itself meets both triangles' common edge, whose corners are the same floats in both.
 bool ShaftCuller::hides(uint32_t tri, const double axis[3][3], const double boxMin[3], const double boxMax[3], const double apex[3]) const {
+    const Outline& o = outlines_[tri];
+    if (o.edges == 0) return false;  // degenerate
     const Partner& pa = partners_[tri];
     const int planes = pa.tri == ~0u ? 1 : 2;
     const uint32_t tris[2] = {tri, pa.tri};
-    double n[2][3], d[2], sa[2], v[2][3][3];  // plane, corner, coordinate
+    double n[2][3], d[2], sa[2];
     for (int q = 0; q < planes; ++q) {
         const Leaf& lf = leaves_[tris[q] / kLeaf];
         const int k = int(tris[q] % kLeaf);
         for (int c = 0; c < 3; ++c) n[q][c] = lf.n[c][k];
-        if (n[q][0] == 0 && n[q][1] == 0 && n[q][2] == 0) return false;  // degenerate
         d[q] = lf.d[k];
         sa[q] = dot3(n[q], apex) - d[q];
         if (!(std::fabs(sa[q]) > eps_ + tol_)) return false;
-        for (int r = 0; r < 3; ++r)
-            for (int c = 0; c < 3; ++c) v[q][r][c] = lf.v[r][c][k];
-    }
-    // The outline's edges (from, to, the corner on their inner side, the plane they lie in): a
-    // triangle's three, or the quad's four outer ones.
-    struct OutlineEdge {
-        const double *from, *to, *inner;
-        int plane;
-    };
-    OutlineEdge outline[4];
-    int edges = 0;
-    if (planes == 1) {
-        for (int e = 0; e < 3; ++e) outline[edges++] = OutlineEdge{v[0][e], v[0][(e + 1) % 3], v[0][(e + 2) % 3], 0};
-    } else {
-        const double* a = v[0][pa.edge];
-        const double* b = v[0][(pa.edge + 1) % 3];
-        const double* c = v[0][(pa.edge + 2) % 3];
-        const double* f = v[1][(pa.partnerEdge + 2) % 3];
-        // The fold: c and f on opposite sides of the plane through the apex and a b, by the tolerance.
-        double ea[3], eb[3], nab[3];
-        for (int k = 0; k < 3; ++k) ea[k] = a[k] - apex[k], eb[k] = b[k] - apex[k];
-        cross3(ea, eb, nab);
-        const double l = std::sqrt(dot3(nab, nab));
-        if (!(l > 0)) return false;
-        double sc = 0, sf = 0;
-        for (int k = 0; k < 3; ++k) sc += nab[k] * (c[k] - apex[k]), sf += nab[k] * (f[k] - apex[k]);
-        if (!((sc > tol_ * l && sf < -tol_ * l) || (sc < -tol_ * l && sf > tol_ * l))) return false;
-        outline[edges++] = OutlineEdge{c, a, b, 0};
-        outline[edges++] = OutlineEdge{b, c, a, 0};
-        outline[edges++] = OutlineEdge{a, f, b, 1};
-        outline[edges++] = OutlineEdge{f, b, a, 1};
-    }
-    double inward[4][3], off[4];  // the edges' inward unit normals, in their plane, and offsets
-    for (int e = 0; e < edges; ++e) {
-        const OutlineEdge& oe = outline[e];
-        double ed[3], toInner[3];
-        for (int c = 0; c < 3; ++c) ed[c] = oe.to[c] - oe.from[c], toInner[c] = oe.inner[c] - oe.from[c];
-        cross3(n[oe.plane], ed, inward[e]);
-        const double l = std::sqrt(dot3(inward[e], inward[e]));
-        if (!(l > 0)) return false;
-        const double sign = dot3(inward[e], toInner) < 0 ? -1.0 : 1.0;
-        for (int c = 0; c < 3; ++c) inward[e][c] *= sign / l;
-        off[e] = dot3(inward[e], oe.from);
     }
     for (int corner = 0; corner < 8; ++corner) {
         double p[3] = {0, 0, 0};
@@ -483,8 +492,24 @@ bool ShaftCuller::hides(uint32_t tri, const double axis[3][3], const double boxM
             const double t = sa[q] / (sa[q] - sp);
             for (int c = 0; c < 3; ++c) x[q][c] = apex[c] + t * (p[c] - apex[c]);
         }
-        for (int e = 0; e < edges; ++e)
-            if (!(dot3(inward[e], x[outline[e].plane]) - off[e] > tol_)) return false;
+        for (int e = 0; e < o.edges; ++e)
+            if (!(dot3(o.in[e], x[o.plane[e]]) - o.off[e] > tol_)) return false;
+    }
+    if (planes == 2) {
+        // The fold: c and f on opposite sides of the plane through the apex and a b, by the tolerance.
+        const Leaf& lx = leaves_[tri / kLeaf];
+        const Leaf& ly = leaves_[pa.tri / kLeaf];
+        const int kx = int(tri % kLeaf), ky = int(pa.tri % kLeaf);
+        double ea[3], eb[3], ec[3], ef[3], nab[3];
+        for (int c = 0; c < 3; ++c) {
+            ea[c] = lx.v[pa.edge][c][kx] - apex[c];
+            eb[c] = lx.v[(pa.edge + 1) % 3][c][kx] - apex[c];
+            ec[c] = lx.v[(pa.edge + 2) % 3][c][kx] - apex[c];
+            ef[c] = ly.v[(pa.partnerEdge + 2) % 3][c][ky] - apex[c];
+        }
+        cross3(ea, eb, nab);
+        const double l = std::sqrt(dot3(nab, nab)), sc = dot3(nab, ec), sf = dot3(nab, ef);
+        if (!(l > 0) || !((sc > tol_ * l && sf < -tol_ * l) || (sc < -tol_ * l && sf > tol_ * l))) return false;
     }
     return true;
 }
@@ -568,28 +593,31 @@ AMC_INLINE bool planesCull(const ShaftCuller::Node& nd, const HullPlanes& pl) {
     return out != 0;
 }
 
-AMC_INLINE bool leafBlocks(const ShaftCuller::Leaf& lf, Hull& hu) {
+// The leaf's lanes whose triangles no plane separates from the hull (0: the leaf is clear of it).
+AMC_INLINE unsigned leafBlocks(const ShaftCuller::Leaf& lf, Hull& hu) {
+    unsigned blocking = 0;
     for (unsigned m = unseparated(lf, hu); m; m &= m - 1) {
         if (!hu.planesReady) silhouettePlanes(hu);
-        if (!planesSeparate(lf, __builtin_ctz(m), hu.planes)) return true;
+        const int k = __builtin_ctz(m);
+        if (!planesSeparate(lf, k, hu.planes)) blocking |= 1u << k;
     }
-    return false;
+    return blocking;
 }
 
 // The hull against the tree, depth first: a node outside the hull's bounding box, or an inner
 // node beyond one of its planes (once a triangle has needed them), is skipped; a leaf's triangles are tested side by side, and those left against
 // the planes. Returns 1 when the hull is clear, 0 when a triangle may meet it (*blocker set to
-// its leaf), or when more than maxLeaves leaves would be tested; *visited: the leaves tested.
-// Cloned for AVX-512 and AVX2.
+// its leaf, *lanes to its blocking lanes), or when more than maxLeaves leaves would be tested;
+// *visited: the leaves tested. Cloned for AVX-512 and AVX2.
 #if defined(__GNUC__) && !defined(__clang__) && defined(__x86_64__)
 __attribute__((target_clones("arch=x86-64-v4", "arch=x86-64-v3", "default")))
 #endif
 int traverse(const ShaftCuller::Node* nodes, const ShaftCuller::Leaf* leaves, size_t leafCount, Hull& hu, uint32_t* blocker,
-             int maxLeaves, int* visitedOut) {
+             int maxLeaves, int* visitedOut, unsigned* lanes) {
     int& visited = *visitedOut;
     if (blocker && *blocker < leafCount) {
         ++visited;
-        if (leafBlocks(leaves[*blocker], hu)) return 0;
+        if ((*lanes = leafBlocks(leaves[*blocker], hu)) != 0) return 0;
     }
     uint32_t stack[64];
     int sp = 0, tree = 0;  // tree: the leaves of the tree tested
@@ -609,7 +637,7 @@ int traverse(const ShaftCuller::Node* nodes, const ShaftCuller::Leaf* leaves, si
         }
         if (++tree > maxLeaves) return 0;
         ++visited;
-        if (leafBlocks(leaves[nd.index], hu)) {
+        if ((*lanes = leafBlocks(leaves[nd.index], hu)) != 0) {
             if (blocker) *blocker = nd.index;
             return 0;
         }
@@ -620,7 +648,7 @@ int traverse(const ShaftCuller::Node* nodes, const ShaftCuller::Leaf* leaves, si
 }  // namespace
 
 bool ShaftCuller::hullClear(const double axis[3][3], const double boxMin[3], const double boxMax[3], const double apex[3],
-                            uint32_t* blocker, uint64_t* leaves) const {
+                            uint32_t* blocker, uint64_t* leaves, unsigned* lanes) const {
     Hull hu;
     const double tol = hu.tol = tol_;
     // The box: center and half widths in the frame, the center and extent in the world, and the
@@ -639,7 +667,9 @@ bool ShaftCuller::hullClear(const double axis[3][3], const double boxMin[3], con
     hu.planesReady = false;
     for (int k = 0; k < 3; ++k) hu.boxMin[k] = boxMin[k], hu.boxMax[k] = boxMax[k], hu.al[k] = al[k], hu.cl[k] = cl[k];
     int visited = 0;
-    const bool clear = traverse(nodes_.data(), leaves_.data(), leaves_.size(), hu, blocker, kMaxLeaves, &visited) != 0;
+    unsigned blocking = 0;
+    const bool clear = traverse(nodes_.data(), leaves_.data(), leaves_.size(), hu, blocker, kMaxLeaves, &visited, &blocking) != 0;
+    if (lanes) *lanes = blocking;
     if (leaves) *leaves += uint64_t(visited);
     return clear;
 }

@@ -76,8 +76,10 @@ public:
     // A hull that needs more than kMaxLeaves leaves tested stays unproven (bounded work per
     // column in large scenes).
     // leaves: adds the leaves tested.
+    // lanes: set, when the hull is blocked, to the blocking leaf's lanes whose triangles no plane
+    // separates from it (only those can hide the hull).
     bool hullClear(const double axis[3][3], const double boxMin[3], const double boxMax[3], const double apex[3],
-                   uint32_t* blocker = nullptr, uint64_t* leaves = nullptr) const;
+                   uint32_t* blocker = nullptr, uint64_t* leaves = nullptr, unsigned* lanes = nullptr) const;
     static constexpr int kMaxLeaves = 64;
 
     // Proves a slice's columns (proven[j] = kVisible or kHidden for those proven), in column order, while it pays:
@@ -128,6 +130,15 @@ public:
         uint8_t edge = 0, partnerEdge = 0;  // the shared edge: corners edge, edge + 1 of each (mod 3)
     };
     Partner partner(uint32_t tri) const { return tri < partners_.size() ? partners_[tri] : Partner{}; }
+    // The outline the hidden test checks the hull's cross-section against (tri alone: its three
+    // edges; with its partner: the quad's four outer ones), each edge in the plane of its own
+    // triangle: inward unit normal there, offset, and which plane (0: tri's, 1: the partner's).
+    // edges 0: degenerate, never hides.
+    struct Outline {
+        double in[4][3], off[4];
+        uint8_t plane[4];
+        uint8_t edges = 0;
+    };
 
 private:
     // box[t]: triangle t's bounds, lo then hi
@@ -138,6 +149,7 @@ private:
     std::vector<Leaf> leaves_;
     std::vector<uint32_t> sceneTriangle_;  // by leaf * kLeaf + lane: the scene's triangle (~0u: an empty lane)
     std::vector<Partner> partners_;        // by leaf * kLeaf + lane
+    std::vector<Outline> outlines_;        // by leaf * kLeaf + lane
     double tol_ = 0, eps_ = 0;
 };
 
