@@ -5,6 +5,7 @@
 #include <cmath>
 #include <cstring>
 #include <fcntl.h>
+#include <sys/mman.h>
 #include <sys/stat.h>
 #include <unistd.h>
 
@@ -258,6 +259,10 @@ ContainerReader::ContainerReader(const std::string& path, std::optional<Kind> ex
             }
             if (S_ISREG(st.st_mode)) fileSize_ = st.st_size;
         }
+        if (fileSize_ >= (int64_t(1) << 20)) {
+            void* m = mmap(nullptr, size_t(fileSize_), PROT_READ, MAP_PRIVATE | MAP_POPULATE, fileno(f_), 0);
+            if (m != MAP_FAILED) map_ = static_cast<const uint8_t*>(m), mapSize_ = size_t(fileSize_);  // else read as a stream
+        }
     }
     try {
         begin(expected);
@@ -279,6 +284,8 @@ ContainerReader::ContainerReader(FILE* stream, const std::string& name, std::opt
 ContainerReader::~ContainerReader() { release(); }
 
 void ContainerReader::release() {
+    if (map_) munmap(const_cast<uint8_t*>(map_), mapSize_);
+    map_ = nullptr;
     if (owned_ && f_) fclose(f_);
     f_ = nullptr;
     if (state_) XXH64_freeState(static_cast<XXH64_state_t*>(state_));
@@ -287,10 +294,17 @@ void ContainerReader::release() {
 
 void ContainerReader::fail(uint64_t offset, const std::string& problem) const { throw FormatError(name_, offset, problem); }
 
+size_t ContainerReader::readSome(void* data, size_t size) {
+    if (!map_) return size ? fread(data, 1, size, f_) : 0;
+    const size_t got = offset_ < mapSize_ ? std::min<size_t>(size, mapSize_ - size_t(offset_)) : 0;
+    if (got) memcpy(data, map_ + offset_, got);
+    return got;
+}
+
 void ContainerReader::get(void* data, size_t size, const char* what) {
-    size_t got = size ? fread(data, 1, size, f_) : 0;
+    size_t got = readSome(data, size);
     if (got != size) {
-        if (ferror(f_)) fail(offset_ + got, std::string("read error in ") + what + ": " + strerror(errno));
+        if (!map_ && ferror(f_)) fail(offset_ + got, std::string("read error in ") + what + ": " + strerror(errno));
         fail(offset_ + got, std::string("truncated: file ends inside the ") + what);
     }
     offset_ += size;
@@ -301,7 +315,7 @@ void ContainerReader::begin(std::optional<Kind> expected) {
     XXH64_reset(static_cast<XXH64_state_t*>(state_), kHashSeed);
     uint8_t b[kHeaderBytes];
     // The magic first, alone, so that a file of another type gets "not an AMC file" and not "truncated".
-    size_t got = fread(b, 1, 8, f_);
+    size_t got = readSome(b, 8);
     if (got < 8 ? memcmp(b, kMagic, got) != 0 : memcmp(b, kMagic, 8) != 0)
         fail(0, "not an intermediate file of this project (wrong magic)");
     if (got < 8) fail(got, "truncated: file ends inside the header");
@@ -345,9 +359,16 @@ void ContainerReader::begin(std::optional<Kind> expected) {
     st.add(mh);
 }
 
-bool ContainerReader::next(Chunk& c) { return next(c, nullptr); }
+bool ContainerReader::next(Chunk& c) { return nextChunk(c, nullptr, false); }
 
 bool ContainerReader::next(Chunk& c, const std::function<void*(uint32_t tag, uint64_t size)>& place) {
+    return nextChunk(c, place ? &place : nullptr, false);
+}
+
+bool ContainerReader::nextView(Chunk& c) { return nextChunk(c, nullptr, true); }
+
+bool ContainerReader::nextChunk(Chunk& c, const std::function<void*(uint32_t tag, uint64_t size)>* place, bool view) {
+    c.view = nullptr, c.viewSize = 0;
     if (done_) return false;
     uint64_t start = offset_;
     uint32_t tag, reserved;
@@ -363,7 +384,7 @@ bool ContainerReader::next(Chunk& c, const std::function<void*(uint32_t tag, uin
         Hasher st(state_);
         st.add(chunks_);
         if (XXH64_digest(static_cast<XXH64_state_t*>(state_)) != total) fail(start + 16, "trailer checksum mismatch");
-        if (fgetc(f_) != EOF) fail(offset_, "trailing bytes after the trailer");
+        if (map_ ? offset_ < mapSize_ : fgetc(f_) != EOF) fail(offset_, "trailing bytes after the trailer");
         done_ = true;
         return false;
     }
@@ -375,8 +396,12 @@ bool ContainerReader::next(Chunk& c, const std::function<void*(uint32_t tag, uin
     c.tag = tag;
     c.index = chunks_;
     c.offset = offset_;
-    void* dst = place ? place(tag, size) : nullptr;
-    if (dst) {
+    void* dst = place ? (*place)(tag, size) : nullptr;
+    if (view && map_) {
+        c.data.clear();
+        c.view = map_ + offset_, c.viewSize = size;  // within the file, checked above
+        offset_ += size;
+    } else if (dst) {
         c.data.clear();
         get(dst, size, "chunk payload");
     } else if (fileSize_ >= 0) {
@@ -396,7 +421,7 @@ bool ContainerReader::next(Chunk& c, const std::function<void*(uint32_t tag, uin
     }
     uint64_t stored;
     get(&stored, 8, "chunk checksum");
-    uint64_t h = XXH64(dst ? dst : c.data.data(), size, kHashSeed + chunks_);
+    uint64_t h = XXH64(c.view ? c.view : dst ? dst : c.data.data(), size, kHashSeed + chunks_);
     if (h != stored) fail(offset_ - 8, "checksum mismatch in chunk " + std::to_string(chunks_));
     Hasher(state_).add(h);
     ++chunks_;

@@ -112,6 +112,12 @@ struct Chunk {
     uint64_t index = 0;   // position in the file, from 0
     uint64_t offset = 0;  // byte offset of the payload in the file
     std::vector<uint8_t> data;
+    // Set by ContainerReader::nextView on a mapped file: the payload in the mapping (data is
+    // then empty). bytes() and size() give the payload either way.
+    const uint8_t* view = nullptr;
+    uint64_t viewSize = 0;
+    const uint8_t* bytes() const { return view ? view : data.data(); }
+    uint64_t size() const { return view ? viewSize : uint64_t(data.size()); }
 };
 
 // Reads a container one chunk at a time. Path "-" is stdin. Every problem throws FormatError
@@ -132,6 +138,10 @@ public:
     // checksummed there) and chunk.data is left empty; nullptr reads it into chunk.data. Lets a
     // reader fill its records in place, with no copy.
     bool next(Chunk& chunk, const std::function<void*(uint32_t tag, uint64_t size)>& place);
+    // The same as next(chunk), but where the file is mapped in memory (a regular file of 1 MiB or
+    // more) the payload is not copied: chunk.view points into the mapping, valid while the reader
+    // lives. Elsewhere chunk.data holds it, as next gives it.
+    bool nextView(Chunk& chunk);
     // Bytes left in the file after the current offset; -1 when unknown (a stream).
     int64_t bytesLeft() const { return fileSize_ >= 0 ? fileSize_ - int64_t(offset_) : -1; }
     const std::string& name() const { return name_; }
@@ -142,7 +152,14 @@ private:
     void begin(std::optional<Kind> expected);
     void release();
     void get(void* data, size_t size, const char* what);
+    size_t readSome(void* data, size_t size);  // up to size bytes at the current offset; the count read
+    bool nextChunk(Chunk& chunk, const std::function<void*(uint32_t tag, uint64_t size)>* place, bool view);
     std::string name_;
+    // A regular file is read through a read-only mapping of it (populated up front): no copy
+    // through the kernel, and chunk payloads can be used in place. (Like any mapping, it assumes
+    // the file is not truncated while it is read: the stages replace their outputs by renaming.)
+    const uint8_t* map_ = nullptr;
+    size_t mapSize_ = 0;
     FILE* f_ = nullptr;
     bool owned_ = false, done_ = false;
     uint64_t offset_ = 0, chunks_ = 0;

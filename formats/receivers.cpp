@@ -62,27 +62,42 @@ uint64_t readReceiverHeader(ContainerReader& r, ReceiverFile& f) {
     return n;
 }
 
+static_assert(sizeof(AmcReceiver) == 128, "a receiver is 32 words");
+// The words of a receiver that do not hold floats: flags, pixel and sample.
+constexpr uint32_t kNotFloats = 1u << (offsetof(AmcReceiver, flags) / 4) | 1u << (offsetof(AmcReceiver, pixel) / 4) |
+                                1u << (offsetof(AmcReceiver, sample) / 4);
+struct FloatWords {  // 1 for the words that hold floats
+    uint32_t bit[32];
+    constexpr FloatWords() : bit() {
+        for (uint32_t i = 0; i < 32; ++i) bit[i] = (kNotFloats >> i & 1u) ? 0u : 1u;
+    }
+};
+constexpr FloatWords kIsFloat{};
+
 // Checks one receiver of f's file (given its file offset); throws through r.fail.
 class ReceiverCheck {
 public:
     ReceiverCheck(const ContainerReader& r, const ReceiverFile& f) : r_(r), pixels_(uint64_t(f.width) * f.height), spp_(f.spp) {}
     void operator()(const AmcReceiver& v, uint64_t at) const {
+        // Every check at once, in a loop the compiler vectorizes; the ones below only for a bad record.
+        uint32_t w[sizeof(AmcReceiver) / 4];
+        memcpy(w, &v, sizeof w);
+        uint32_t nonFinite = 0;
+        for (uint32_t i = 0; i < 32; ++i) nonFinite |= ((w[i] & 0x7f800000u) == 0x7f800000u ? 1u : 0u) & kIsFloat.bit[i];
+        if (!(nonFinite | (v.flags & ~AMC_RCV_BACKGROUND) | uint32_t(v.pixel >= pixels_) | uint32_t(v.sample >= spp_))) return;
+        fail(v, at);
+    }
+private:
+    [[noreturn]] void fail(const AmcReceiver& v, uint64_t at) const {
         if (v.flags & ~AMC_RCV_BACKGROUND) r_.fail(at + offsetof(AmcReceiver, flags), "unknown receiver flags");
         if (v.pixel >= pixels_) r_.fail(at + offsetof(AmcReceiver, pixel), "pixel index out of range");
         if (v.sample >= spp_) r_.fail(at + offsetof(AmcReceiver, sample), "sample index out of range");
         uint32_t w[sizeof(AmcReceiver) / 4];
         memcpy(w, &v, sizeof w);
-        uint32_t bad = 0;  // a float word with an all-ones exponent (inf or NaN); a loop the compiler vectorizes
-        for (uint32_t i = 0; i < 32; ++i) bad |= (~w[i] & 0x7f800000u) == 0 ? uint32_t(!(kNotFloats >> i & 1u)) : 0u;
-        if (bad)
-            for (uint32_t i = 0; i < 32; ++i)
-                if (!(kNotFloats >> i & 1u) && (~w[i] & 0x7f800000u) == 0) r_.fail(at + 4 * i, "receiver holds a non-finite number");
+        for (uint32_t i = 0; i < 32; ++i)  // a float word with an all-ones exponent: inf or NaN
+            if (kIsFloat.bit[i] && (~w[i] & 0x7f800000u) == 0) r_.fail(at + 4 * i, "receiver holds a non-finite number");
+        throw std::logic_error("ReceiverCheck: a bad receiver passed every check");
     }
-private:
-    static_assert(sizeof(AmcReceiver) == 128, "a receiver is 32 words");
-    // The words of a receiver that do not hold floats: flags, pixel and sample.
-    static constexpr uint32_t kNotFloats = 1u << (offsetof(AmcReceiver, flags) / 4) | 1u << (offsetof(AmcReceiver, pixel) / 4) |
-                                           1u << (offsetof(AmcReceiver, sample) / 4);
     const ContainerReader& r_;
     uint64_t pixels_;
     uint32_t spp_;
@@ -104,7 +119,13 @@ ReceiverPoints readReceiverPoints(ContainerReader& r) {
     p.points.reserve(recordRoom<AmcReceiver>(r, n));
     visitRecords<AmcReceiver>(
         r, kReceiverChunk, n, "receivers", check, [&](uint64_t upTo) { p.points.resize(size_t(upTo)); },
-        [&](const AmcReceiver& v, uint64_t i) { p.points[size_t(i)] = pointOf(v); });
+        [out = &p.points](const AmcReceiver& v, uint64_t i) {
+            // Straight into place (a ReceiverPoint built on the stack and copied would be stored
+            // in pieces and loaded whole, which stalls).
+            ReceiverPoint& q = (*out)[size_t(i)];
+            memcpy(q.pos, v.pos, sizeof q.pos);
+            memcpy(q.geomNormal, v.geomNormal, sizeof q.geomNormal);
+        });
     return p;
 }
 

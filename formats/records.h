@@ -28,9 +28,9 @@ template <class T> size_t recordRoom(const ContainerReader& r, uint64_t count) {
 template <class T>
 size_t recordsIn(const ContainerReader& r, const Chunk& c, uint32_t tag, uint64_t seen, uint64_t count, const char* what) {
     if (c.tag != tag) r.fail(c.offset - 16, "unexpected chunk '" + fourccString(c.tag) + "' among the " + what);
-    if (c.data.size() % sizeof(T) != 0)
-        r.fail(c.offset - 8, "chunk size " + std::to_string(c.data.size()) + " is not a whole number of " + what);
-    const size_t n = c.data.size() / sizeof(T);
+    if (c.size() % sizeof(T) != 0)
+        r.fail(c.offset - 8, "chunk size " + std::to_string(c.size()) + " is not a whole number of " + what);
+    const size_t n = size_t(c.size() / sizeof(T));
     if (n == 0 || n > kRecordsPerChunk || seen + n > count)
         r.fail(c.offset - 8, "chunk of " + std::to_string(n) + " " + what + " does not fit the count " + std::to_string(count));
     return n;
@@ -80,37 +80,54 @@ std::vector<T> readRecords(ContainerReader& r, uint32_t tag, uint64_t count, con
 }
 
 // Reads `count` records chunk by chunk, checks each (as readRecords) and hands it to
-// visit(record, index): for a reader that keeps only part of each record. Two chunk buffers:
-// while one chunk is checked and visited on a second thread, the next is read and its checksum
-// verified. Errors come in file order, as a reader of one chunk at a time would give them: a
-// chunk's bad record before anything wrong with the chunks after it. visit runs on one thread at
-// a time, for increasing indices; `reserve(n)` is called (on the reading thread, with no visit
-// running) before the records up to index n are visited.
+// visit(record, index): for a reader that keeps only part of each record. Errors come in file
+// order, as a reader of one chunk at a time would give them: a chunk's bad record before anything
+// wrong with the records or chunks after it. visit may run on two threads at once, for different
+// indices (each thread's in increasing order); `reserve(n)` is called (with no visit running)
+// before the records up to index n are visited.
+//
+// A mapped file's chunks are used in place: each chunk's checksum is verified, then its two
+// halves are checked and visited side by side. A stream's are read into two buffers: while one
+// chunk is checked and visited on a second thread, the next is read and its checksum verified.
 template <class T, class Check, class Reserve, class Visit>
 void visitRecords(ContainerReader& r, uint32_t tag, uint64_t count, const char* what, Check check, Reserve reserve, Visit visit) {
     Chunk chunks[2];
-    std::future<void> pending;  // the previous chunk's checks and visits
+    std::future<void> pending;  // the previous chunk's checks and visits (or the first half of this one's)
     auto settle = [&] {
         if (pending.valid()) pending.get();  // rethrows its error
+    };
+    auto run = [&check, &visit](const Chunk& c, size_t from, size_t to, uint64_t base) {
+        for (size_t i = from; i < to; ++i) {
+            T v;
+            memcpy(&v, c.bytes() + i * sizeof(T), sizeof(T));
+            check(v, c.offset + i * sizeof(T));
+            visit(v, base + i);
+        }
     };
     uint64_t seen = 0;
     try {
         for (int k = 0; seen < count; ++k) {
             Chunk& c = chunks[k % 2];  // the buffer the chunk before last used: settled
             const uint64_t at = r.offset();
-            if (!r.next(c))
+            if (!r.nextView(c))
                 r.fail(at, "file holds " + std::to_string(seen) + " " + what + ", metadata says " + std::to_string(count));
             const size_t n = recordsIn<T>(r, c, tag, seen, count, what);
             settle();
             reserve(seen + n);
-            pending = std::async(std::launch::async, [&check, &visit, &c, n, base = seen] {
-                for (size_t i = 0; i < n; ++i) {
-                    T v;
-                    memcpy(&v, c.data.data() + i * sizeof(T), sizeof(T));
-                    check(v, c.offset + i * sizeof(T));
-                    visit(v, base + i);
+            if (c.view) {
+                const size_t half = n / 2;
+                pending = std::async(std::launch::async, [&run, &c, half, base = seen] { run(c, 0, half, base); });
+                std::exception_ptr second;
+                try {
+                    run(c, half, n, seen);
+                } catch (...) {
+                    second = std::current_exception();
                 }
-            });
+                settle();  // the first half's error comes first
+                if (second) std::rethrow_exception(second);
+            } else {
+                pending = std::async(std::launch::async, [&run, &c, n, base = seen] { run(c, 0, n, base); });
+            }
             seen += n;
         }
         settle();

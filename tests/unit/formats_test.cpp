@@ -865,6 +865,39 @@ TEST(Formats, ReceiverPointErrorsComeInFileOrder) {
     const std::string flip = error(d.path("flip.rcv"));
     EXPECT_NE(flip.find("checksum"), std::string::npos) << flip;
     EXPECT_EQ(readReceiverPoints(d.path("good.rcv")).points.size(), big.receivers.size());
+    // A mapped file's chunk is checked in two halves side by side: a bad record in the second
+    // half alone is found, and one in the first half comes before it. Read as a stream (one
+    // chunk checked while the next is read), the same errors.
+    auto streamError = [&](const std::string& path) {
+        FILE* f = fopen(path.c_str(), "rb");
+        EXPECT_TRUE(f != nullptr);
+        std::string e;
+        try {
+            readReceiverPoints(f, path);
+        } catch (const FormatError& err) {
+            e = err.what();
+        }
+        fclose(f);
+        return e;
+    };
+    ReceiverFile halves = big;
+    halves.receivers[65536 + 60000].flags = 4;  // the second chunk's second half
+    writeReceivers(d.path("late.rcv"), halves);
+    const std::string late = error(d.path("late.rcv"));
+    EXPECT_NE(late.find("unknown receiver flags"), std::string::npos) << late;
+    EXPECT_EQ(streamError(d.path("late.rcv")), late);
+    halves.receivers[65536 + 10].pos[1] = std::numeric_limits<float>::infinity();  // its first half too
+    writeReceivers(d.path("early.rcv"), halves);
+    const std::string early = error(d.path("early.rcv"));
+    EXPECT_NE(early.find("non-finite"), std::string::npos) << early;
+    EXPECT_EQ(streamError(d.path("early.rcv")), early);
+    // Bytes after the trailer of a mapped file.
+    bytes = readFileBytes(d.path("good.rcv"));
+    bytes.push_back(0);
+    writeFileBytes(d.path("trailing.rcv"), bytes);
+    const std::string trailing = error(d.path("trailing.rcv"));
+    EXPECT_NE(trailing.find("trailing bytes"), std::string::npos) << trailing;
+    EXPECT_EQ(streamError(d.path("trailing.rcv")), trailing);
 }
 
 TEST(Formats, CountsThatDoNotFitTheSizeAreRefused) {
