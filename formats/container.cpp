@@ -260,8 +260,11 @@ ContainerReader::ContainerReader(const std::string& path, std::optional<Kind> ex
             if (S_ISREG(st.st_mode)) fileSize_ = st.st_size;
         }
         if (fileSize_ >= (int64_t(1) << 20)) {
-            void* m = mmap(nullptr, size_t(fileSize_), PROT_READ, MAP_PRIVATE | MAP_POPULATE, fileno(f_), 0);
-            if (m != MAP_FAILED) map_ = static_cast<const uint8_t*>(m), mapSize_ = size_t(fileSize_);  // else read as a stream
+            void* m = mmap(nullptr, size_t(fileSize_), PROT_READ, MAP_PRIVATE, fileno(f_), 0);
+            if (m != MAP_FAILED) {  // else read as a stream
+                map_ = static_cast<const uint8_t*>(m), mapSize_ = size_t(fileSize_);
+                madvise(m, mapSize_, MADV_SEQUENTIAL);
+            }
         }
     }
     try {
@@ -365,7 +368,16 @@ bool ContainerReader::next(Chunk& c, const std::function<void*(uint32_t tag, uin
     return nextChunk(c, place ? &place : nullptr, false);
 }
 
-bool ContainerReader::nextView(Chunk& c) { return nextChunk(c, nullptr, true); }
+bool ContainerReader::nextView(Chunk& c) {
+    if (map_) {
+        // The pages read so far (whole pages only) leave the process; the file stays cached.
+        const size_t page = size_t(sysconf(_SC_PAGESIZE));
+        const size_t upTo = std::min<size_t>(size_t(offset_), mapSize_) / page * page;
+        if (upTo > viewed_) madvise(const_cast<uint8_t*>(map_) + viewed_, upTo - viewed_, MADV_DONTNEED);
+        viewed_ = std::max(viewed_, upTo);
+    }
+    return nextChunk(c, nullptr, true);
+}
 
 bool ContainerReader::nextChunk(Chunk& c, const std::function<void*(uint32_t tag, uint64_t size)>* place, bool view) {
     c.view = nullptr, c.viewSize = 0;

@@ -139,8 +139,9 @@ public:
     // reader fill its records in place, with no copy.
     bool next(Chunk& chunk, const std::function<void*(uint32_t tag, uint64_t size)>& place);
     // The same as next(chunk), but where the file is mapped in memory (a regular file of 1 MiB or
-    // more) the payload is not copied: chunk.view points into the mapping, valid while the reader
-    // lives. Elsewhere chunk.data holds it, as next gives it.
+    // more) the payload is not copied: chunk.view points into the mapping, valid until the next
+    // call (which lets the kernel drop the pages read, so that a large file does not stay
+    // resident). Elsewhere chunk.data holds it, as next gives it.
     bool nextView(Chunk& chunk);
     // Bytes left in the file after the current offset; -1 when unknown (a stream).
     int64_t bytesLeft() const { return fileSize_ >= 0 ? fileSize_ - int64_t(offset_) : -1; }
@@ -155,11 +156,12 @@ private:
     size_t readSome(void* data, size_t size);  // up to size bytes at the current offset; the count read
     bool nextChunk(Chunk& chunk, const std::function<void*(uint32_t tag, uint64_t size)>* place, bool view);
     std::string name_;
-    // A regular file is read through a read-only mapping of it (populated up front): no copy
-    // through the kernel, and chunk payloads can be used in place. (Like any mapping, it assumes
-    // the file is not truncated while it is read: the stages replace their outputs by renaming.)
+    // A regular file is read through a read-only mapping of it: no copy through the kernel, and
+    // chunk payloads can be used in place. (Like any mapping, it assumes the file is not
+    // truncated while it is read: the stages replace their outputs by renaming.)
     const uint8_t* map_ = nullptr;
     size_t mapSize_ = 0;
+    size_t viewed_ = 0;  // the mapping's bytes up to here are read: their pages can go
     FILE* f_ = nullptr;
     bool owned_ = false, done_ = false;
     uint64_t offset_ = 0, chunks_ = 0;
