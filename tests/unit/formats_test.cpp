@@ -634,6 +634,51 @@ TEST(Formats, TruncationAtEveryByteIsRejected) {
     }
 }
 
+// A regular file of 1 MiB or more is read through a mapping of it: cut anywhere, or with a bit
+// flipped in its trailer, it is refused with the same error by the reader of whole records and
+// by the points reader (as a stream of it is, with the stream's errors).
+TEST(Formats, MappedFilesCutOrDamagedAreRefused) {
+    TempDir d;
+    const std::string good = d.path("big.rcv");
+    writeReceivers(good, bigReceivers(7));
+    const std::vector<uint8_t> bytes = readFileBytes(good);
+    ASSERT_GT(bytes.size(), size_t(4) << 20);
+    auto errors = [&](const std::string& path) {
+        std::string byPath, byStream, pointsByPath, pointsByStream;
+        auto catchIt = [](const std::function<void()>& f) {
+            try {
+                f();
+            } catch (const FormatError& e) {
+                return std::string(e.what());
+            }
+            return std::string();
+        };
+        byPath = catchIt([&] { readReceivers(path); });
+        pointsByPath = catchIt([&] { readReceiverPoints(path); });
+        FILE* f = fopen(path.c_str(), "rb");
+        byStream = catchIt([&] { readReceivers(f, path); });
+        rewind(f);
+        pointsByStream = catchIt([&] { readReceiverPoints(f, path); });
+        fclose(f);
+        EXPECT_EQ(byPath, pointsByPath) << path;
+        EXPECT_EQ(byStream, pointsByStream) << path;
+        EXPECT_EQ(byPath.empty(), byStream.empty()) << path;
+        return byPath;
+    };
+    EXPECT_EQ(errors(good), "");
+    const size_t n = bytes.size();
+    for (size_t cut : {size_t(8), size_t(60), size_t(1) << 20, n / 2, n / 2 + 3, n - 30, n - 16, n - 9, n - 1}) {
+        writeFileBytes(d.path("cut.rcv"), std::vector<uint8_t>(bytes.begin(), bytes.begin() + ptrdiff_t(cut)));
+        const std::string e = errors(d.path("cut.rcv"));
+        EXPECT_NE(e.find("cut.rcv"), std::string::npos) << cut << ": " << e;
+        EXPECT_NE(e.find("truncated"), std::string::npos) << cut << ": " << e;
+    }
+    std::vector<uint8_t> flipped = bytes;
+    flipped[n - 3] ^= 0x10;  // the trailer's checksum
+    writeFileBytes(d.path("flip.rcv"), flipped);
+    EXPECT_NE(errors(d.path("flip.rcv")).find("trailer checksum mismatch"), std::string::npos);
+}
+
 TEST(Formats, FlippedBitInEachRegionIsRejected) {
     TempDir d;
     for (const auto& k : allKinds()) {
