@@ -424,6 +424,16 @@ ShaftCuller::Proof ShaftCuller::classify(const Receivers& r, const float b[3], c
             for (int c = 0; c < 3; ++c) apex[g][c] = b[c];
         }
     }
+    // After a hidden column, the next (its light most often near the last one's) is first tried
+    // on the triangles that hid the last one: a proof by itself, and no hull to traverse.
+    if (r.lastHidden) {
+        int g = 0;
+        while (g < r.groups && r.lastOccluder[g] < leaves_.size() * kLeaf &&
+               hides(r.lastOccluder[g], r.group[g].axis, boxMin[g], boxMax[g], apex[g]))
+            ++g;
+        if (g == r.groups) return kHidden;
+    }
+    r.lastHidden = false;
     int blocked = 0;
     unsigned lanes = 0;  // the blocked group's blocking lanes
     for (; blocked < r.groups; ++blocked)
@@ -446,6 +456,7 @@ ShaftCuller::Proof ShaftCuller::classify(const Receivers& r, const float b[3], c
             }
         if (!hidden) return kUnknown;
     }
+    r.lastHidden = true;
     return kHidden;
 }
 

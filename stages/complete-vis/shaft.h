@@ -57,6 +57,7 @@ public:
         mutable uint32_t lastBlocker[kGroups] = {~0u, ~0u, ~0u, ~0u};
         mutable uint32_t lastOccluder[kGroups] = {~0u, ~0u, ~0u, ~0u};  // the triangle (leaf * kLeaf + lane) that last hid the group
         mutable uint64_t leavesTested = 0;  // the work so far: leaves tested, over every column and group
+        mutable bool lastHidden = false;    // the column tested last was proven hidden
     };
     Receivers receivers(const ReceiverPoint* rows, size_t n) const;
 
