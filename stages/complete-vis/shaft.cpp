@@ -37,6 +37,10 @@ struct Hull {
     double boxMin[3], boxMax[3], al[3], cl[3];  // the box's corners, the apex and the center in the frame
     bool planesReady;  // the planes are found when first needed (silhouettePlanes)
     HullPlanes planes;
+    // The box's least and greatest signed distance to each leaf's lanes' planes (per leaf, 16
+    // doubles), cached across the columns of a slice; null: computed each time.
+    double* boxRange;
+    uint8_t* boxReady;
 };
 
 // The box edges a point's silhouette runs along, by the point's region: for each axis q, 0 below
@@ -437,7 +441,8 @@ ShaftCuller::Proof ShaftCuller::classify(const Receivers& r, const float b[3], c
     int blocked = 0;
     unsigned lanes = 0;  // the blocked group's blocking lanes
     for (; blocked < r.groups; ++blocked)
-        if (!hullClear(r.group[blocked].axis, boxMin[blocked], boxMax[blocked], apex[blocked], &r.lastBlocker[blocked], &r.leavesTested, &lanes))
+        if (!hullClear(r.group[blocked].axis, boxMin[blocked], boxMax[blocked], apex[blocked], &r.lastBlocker[blocked], &r.leavesTested, &lanes,
+                       &r.sides[blocked][boxMin[blocked] == r.group[blocked].frontMin ? 0 : 1]))
             break;
     if (blocked == r.groups) return kVisible;
     // Hidden: each group by one triangle, tried among the one that hid it last and those of the
@@ -565,16 +570,27 @@ void silhouettePlanes(Hull& hu) {
 // Which of a leaf's triangles no simple plane separates from the hull: bit k set for lane k.
 // Tested: the hull's bounding box, and the triangle's own plane, with the box and the apex on
 // one side of it.
-AMC_INLINE unsigned unseparated(const ShaftCuller::Leaf& lf, const Hull& hu) {
-    int keep[8];  // a lane at a time, with no branch: a loop the compiler vectorizes
+AMC_INLINE void boxRange(const ShaftCuller::Leaf& lf, const Hull& hu, double* range) {
     const double(*tn)[8] = lf.n;
     for (int k = 0; k < 8; ++k) {
         const double sc = tn[0][k] * hu.c[0] + tn[1][k] * hu.c[1] + tn[2][k] * hu.c[2] - lf.d[k];
         double r = 0;
         for (int a = 0; a < 3; ++a) r += hu.h[a] * std::fabs(tn[0][k] * hu.axis[a][0] + tn[1][k] * hu.axis[a][1] + tn[2][k] * hu.axis[a][2]);
+        range[k] = sc - r, range[8 + k] = sc + r;
+    }
+}
+
+// Which of a leaf's triangles no simple plane separates from the hull: bit k set for lane k.
+// Tested: the hull's bounding box, and the triangle's own plane, with the box (its least and
+// greatest signed distance to the plane: range, boxRange) and the apex on one side of it.
+AMC_INLINE unsigned unseparated(const ShaftCuller::Leaf& lf, const Hull& hu, const double* range) {
+    int keep[8];  // a lane at a time, with no branch: a loop the compiler vectorizes
+    const double(*tn)[8] = lf.n;
+    for (int k = 0; k < 8; ++k) {
         const double sa = tn[0][k] * hu.apex[0] + tn[1][k] * hu.apex[1] + tn[2][k] * hu.apex[2] - lf.d[k];
         const bool out = (lf.hi[0][k] < hu.lo[0]) | (lf.lo[0][k] > hu.hi[0]) | (lf.hi[1][k] < hu.lo[1]) | (lf.lo[1][k] > hu.hi[1]) |
-                         (lf.hi[2][k] < hu.lo[2]) | (lf.lo[2][k] > hu.hi[2]) | (std::min(sc - r, sa) > hu.tol) | (std::max(sc + r, sa) < -hu.tol);
+                         (lf.hi[2][k] < hu.lo[2]) | (lf.lo[2][k] > hu.hi[2]) | (std::min(range[k], sa) > hu.tol) |
+                         (std::max(range[8 + k], sa) < -hu.tol);
         keep[k] = out ? 0 : 1;
     }
     unsigned mask = 0;
@@ -605,9 +621,18 @@ AMC_INLINE bool planesCull(const ShaftCuller::Node& nd, const HullPlanes& pl) {
 }
 
 // The leaf's lanes whose triangles no plane separates from the hull (0: the leaf is clear of it).
-AMC_INLINE unsigned leafBlocks(const ShaftCuller::Leaf& lf, Hull& hu) {
+AMC_INLINE unsigned leafBlocks(const ShaftCuller::Leaf* leaves, uint32_t leaf, Hull& hu) {
+    const ShaftCuller::Leaf& lf = leaves[leaf];
+    double local[16];
+    double* range = local;
+    if (hu.boxRange) {
+        range = hu.boxRange + 16 * size_t(leaf);
+        if (!hu.boxReady[leaf]) boxRange(lf, hu, range), hu.boxReady[leaf] = 1;
+    } else {
+        boxRange(lf, hu, range);
+    }
     unsigned blocking = 0;
-    for (unsigned m = unseparated(lf, hu); m; m &= m - 1) {
+    for (unsigned m = unseparated(lf, hu, range); m; m &= m - 1) {
         if (!hu.planesReady) silhouettePlanes(hu);
         const int k = __builtin_ctz(m);
         if (!planesSeparate(lf, k, hu.planes)) blocking |= 1u << k;
@@ -628,7 +653,7 @@ int traverse(const ShaftCuller::Node* nodes, const ShaftCuller::Leaf* leaves, si
     int& visited = *visitedOut;
     if (blocker && *blocker < leafCount) {
         ++visited;
-        if ((*lanes = leafBlocks(leaves[*blocker], hu)) != 0) return 0;
+        if ((*lanes = leafBlocks(leaves, *blocker, hu)) != 0) return 0;
     }
     uint32_t stack[64];
     int sp = 0, tree = 0;  // tree: the leaves of the tree tested
@@ -648,7 +673,7 @@ int traverse(const ShaftCuller::Node* nodes, const ShaftCuller::Leaf* leaves, si
         }
         if (++tree > maxLeaves) return 0;
         ++visited;
-        if ((*lanes = leafBlocks(leaves[nd.index], hu)) != 0) {
+        if ((*lanes = leafBlocks(leaves, nd.index, hu)) != 0) {
             if (blocker) *blocker = nd.index;
             return 0;
         }
@@ -659,8 +684,16 @@ int traverse(const ShaftCuller::Node* nodes, const ShaftCuller::Leaf* leaves, si
 }  // namespace
 
 bool ShaftCuller::hullClear(const double axis[3][3], const double boxMin[3], const double boxMax[3], const double apex[3],
-                            uint32_t* blocker, uint64_t* leaves, unsigned* lanes) const {
+                            uint32_t* blocker, uint64_t* leaves, unsigned* lanes, Receivers::BoxSides* sides) const {
     Hull hu;
+    hu.boxRange = nullptr, hu.boxReady = nullptr;
+    if (sides) {
+        if (!sides->range) {
+            sides->range.reset(new double[16 * leaves_.size()]);
+            sides->ready.assign(leaves_.size(), 0);
+        }
+        hu.boxRange = sides->range.get(), hu.boxReady = sides->ready.data();
+    }
     const double tol = hu.tol = tol_;
     // The box: center and half widths in the frame, the center and extent in the world, and the
     // apex in the frame.

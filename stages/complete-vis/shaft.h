@@ -16,6 +16,7 @@
 #include <array>
 #include <cstddef>
 #include <cstdint>
+#include <memory>
 #include <vector>
 
 #include "../../formats/files.h"
@@ -58,6 +59,13 @@ public:
         mutable uint32_t lastOccluder[kGroups] = {~0u, ~0u, ~0u, ~0u};  // the triangle (leaf * kLeaf + lane) that last hid the group
         mutable uint64_t leavesTested = 0;  // the work so far: leaves tested, over every column and group
         mutable bool lastHidden = false;    // the column tested last was proven hidden
+        // What the leaves' triangles give against each group's front and back box, the same for
+        // every column: filled as the leaves are first tested (BoxSides).
+        struct BoxSides {
+            std::unique_ptr<double[]> range;  // per leaf, lane: the box's least, then greatest, signed distance to the plane
+            std::vector<uint8_t> ready;       // per leaf
+        };
+        mutable BoxSides sides[kGroups][2];  // [group][0: front, 1: back]
     };
     Receivers receivers(const ReceiverPoint* rows, size_t n) const;
 
@@ -79,8 +87,10 @@ public:
     // leaves: adds the leaves tested.
     // lanes: set, when the hull is blocked, to the blocking leaf's lanes whose triangles no plane
     // separates from it (only those can hide the hull).
+    // sides: the box's terms cached for its leaves (Receivers::BoxSides; null: none).
     bool hullClear(const double axis[3][3], const double boxMin[3], const double boxMax[3], const double apex[3],
-                   uint32_t* blocker = nullptr, uint64_t* leaves = nullptr, unsigned* lanes = nullptr) const;
+                   uint32_t* blocker = nullptr, uint64_t* leaves = nullptr, unsigned* lanes = nullptr,
+                   Receivers::BoxSides* sides = nullptr) const;
     static constexpr int kMaxLeaves = 64;
 
     // Proves a slice's columns (proven[j] = kVisible or kHidden for those proven), in column order, while it pays:
