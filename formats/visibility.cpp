@@ -102,18 +102,20 @@ void VisibilityWriter::write(const SliceVisibility& s) {
         throw std::logic_error("more columns proven constant than columns referring to a constant column");
     // A reference must name a stored column (or a constant) and hold its words exactly.
     const uint64_t last = s.rows % 64 ? (uint64_t(1) << (s.rows % 64)) - 1 : ~uint64_t(0);
-    std::vector<uint64_t> want(W);
     for (uint32_t j = 0; j < s.refs.size(); ++j) {
         const uint32_t ref = s.refs[j];
         if (ref == SliceVisibility::kColumnStored) continue;
+        const bool constant = SliceVisibility::constantRef(ref);
         const uint32_t src = ref & ~SliceVisibility::kColumnComplement;
-        if (!SliceVisibility::constantRef(ref) && (src >= s.cols || s.refs[src] != SliceVisibility::kColumnStored))
+        if (!constant && (src >= s.cols || s.refs[src] != SliceVisibility::kColumnStored))
             throw std::logic_error("visibility column reference does not name a stored column");
         if (W == 0) continue;  // no rows: nothing to compare
-        s.referredColumn(ref, want.data());
+        // The column against the one it names (as referredColumn gives it), a word at a time.
         const uint64_t* a = s.bits.data() + size_t(j) * W;
-        uint64_t diff = (a[W - 1] & last) ^ want[W - 1];
-        for (uint32_t w = 0; w + 1 < W; ++w) diff |= a[w] ^ want[w];
+        const uint64_t flip = constant ? (ref == SliceVisibility::kColumnOnes ? ~uint64_t(0) : 0) : ref & SliceVisibility::kColumnComplement ? ~uint64_t(0) : 0;
+        const uint64_t* q = constant ? nullptr : s.bits.data() + size_t(src) * W;
+        uint64_t diff = (a[W - 1] ^ (q ? q[W - 1] : 0) ^ flip) & last;
+        for (uint32_t w = 0; w + 1 < W; ++w) diff |= a[w] ^ (q ? q[w] : 0) ^ flip;
         if (diff) throw std::logic_error("visibility column differs from the column it refers to");
     }
     ByteWriter b;
