@@ -110,12 +110,16 @@ void VisibilityWriter::write(const SliceVisibility& s) {
         if (!constant && (src >= s.cols || s.refs[src] != SliceVisibility::kColumnStored))
             throw std::logic_error("visibility column reference does not name a stored column");
         if (W == 0) continue;  // no rows: nothing to compare
-        // The column against the one it names (as referredColumn gives it), a word at a time.
+        // The column against the one it names (as referredColumn gives it), a word at a time:
+        // the stored column's words (none for a constant), flipped for a complement or the
+        // column of 1s.
         const uint64_t* a = s.bits.data() + size_t(j) * W;
-        const uint64_t flip = constant ? (ref == SliceVisibility::kColumnOnes ? ~uint64_t(0) : 0) : ref & SliceVisibility::kColumnComplement ? ~uint64_t(0) : 0;
         const uint64_t* q = constant ? nullptr : s.bits.data() + size_t(src) * W;
-        uint64_t diff = (a[W - 1] ^ (q ? q[W - 1] : 0) ^ flip) & last;
-        for (uint32_t w = 0; w + 1 < W; ++w) diff |= a[w] ^ (q ? q[w] : 0) ^ flip;
+        const bool flipped = constant ? ref == SliceVisibility::kColumnOnes : (ref & SliceVisibility::kColumnComplement) != 0;
+        const uint64_t flip = flipped ? ~uint64_t(0) : 0;
+        auto named = [q, flip](uint32_t w) { return (q ? q[w] : 0) ^ flip; };
+        uint64_t diff = (a[W - 1] ^ named(W - 1)) & last;
+        for (uint32_t w = 0; w + 1 < W; ++w) diff |= a[w] ^ named(w);
         if (diff) throw std::logic_error("visibility column differs from the column it refers to");
     }
     ByteWriter b;

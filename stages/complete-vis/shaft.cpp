@@ -75,6 +75,17 @@ const SilhouetteEdges& silhouetteEdges() {
     return e;
 }
 
+// k when v is the unit axis +-e_k (its other components zeros of either sign), else -1.
+template <typename T>
+int unitAxis(const T* v) {
+    int axis = -1, units = 0, zeros = 0;
+    for (int c = 0; c < 3; ++c) {
+        if (std::fabs(v[c]) == 1) axis = c, ++units;
+        else zeros += v[c] == 0;
+    }
+    return units == 1 && zeros == 2 ? axis : -1;
+}
+
 // The range of dot(v, x) over the box lo <= v <= hi, added to [*min, *max]: its least and greatest
 // value are at corners, one coordinate at a time.
 inline void addDotRange(const double* lo, const double* hi, const float* x, double* min, double* max) {
@@ -360,13 +371,9 @@ ShaftCuller::Receivers ShaftCuller::receivers(const ReceiverPoint* rows, size_t 
     }
     for (int g = 0; g < groups; ++g) {
         Group& gr = r.group[g];
-        int axis = -1, units = 0, zeros = 0;
-        for (int c = 0; c < 3; ++c) {
-            if (gr.nMin[c] != gr.nMax[c]) break;
-            if (std::fabs(gr.nMin[c]) == 1) axis = c, ++units;
-            else zeros += gr.nMin[c] == 0;
-        }
-        if (units == 1 && zeros == 2) gr.normalAxis = axis, gr.normalSign = gr.nMin[axis];
+        if (!std::equal(gr.nMin, gr.nMin + 3, gr.nMax)) continue;  // not one normal
+        const int axis = unitAxis(gr.nMin);
+        if (axis >= 0) gr.normalAxis = axis, gr.normalSign = gr.nMin[axis];
     }
     return r;
 }
@@ -376,6 +383,7 @@ ShaftCuller::Proof ShaftCuller::classify(const Receivers& r, const float b[3], c
     const double* boxMin[kGroups];
     const double* boxMax[kGroups];
     double apex[kGroups][3];
+    const int nk = hasNb ? unitAxis(nb) : -1;  // nb's axis, when nb is a unit axis (as normalAxis)
     for (int g = 0; g < r.groups; ++g) {
         // Which side every ray of the group leaves its receiver from: the sign of
         // dot(n_i, b - a_i), bounded over the group by its normals' and dot(n_i, a_i)'s ranges.
@@ -399,15 +407,6 @@ ShaftCuller::Proof ShaftCuller::classify(const Receivers& r, const float b[3], c
         else return kUnknown;
         // The far end: the representative offset to the side of the group's receivers, the
         // same for all of them.
-        int nk = -1;  // nb's axis, when nb is a unit axis (as normalAxis)
-        if (hasNb) {
-            int units = 0, zeros = 0;
-            for (int c = 0; c < 3; ++c) {
-                if (std::fabs(nb[c]) == 1) nk = c, ++units;
-                else zeros += nb[c] == 0;
-            }
-            if (units != 1 || zeros != 2) nk = -1;
-        }
         if (nk >= 0) {
             // The set-up's test is exactly the sign of nb_k * (a_k - b_k), 0 counting as positive.
             float eb;

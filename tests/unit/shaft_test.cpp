@@ -125,19 +125,20 @@ TEST(Shaft, ProofsAgreeWithShadowRays) {
     for (int i = 0; i < 10; ++i)
         for (int k = 0; k < 10; ++k) rows.push_back(ReceiverPoint{{-3.0f + 0.2f * float(i), 0.0f, -1.0f + 0.2f * float(k)}, {0, 1, 0}});
     const ShaftCuller::Receivers r = sc.receivers(rows.data(), rows.size());
-    // How many receivers see the light (a surface VPL at lp, normal ln) through their own shadow rays.
-    auto seenBy = [&](const float* lp, const float* ln) {
+    // How many of the receivers see the light (a surface VPL at lp, normal ln) through their own shadow rays.
+    auto seenFrom = [&](const std::vector<ReceiverPoint>& receivers, const float* lp, const float* ln) {
         AmcVpl v{};
         for (int c = 0; c < 3; ++c) v.pos[c] = lp[c], v.normal[c] = ln[c];
         v.kind = AMC_VPL_SURFACE;
         size_t seen = 0;
-        for (const ReceiverPoint& p : rows) {
+        for (const ReceiverPoint& p : receivers) {
             AmcReceiver a{};
             for (int c = 0; c < 3; ++c) a.pos[c] = p.pos[c], a.geomNormal[c] = p.geomNormal[c];
             seen += pairVisible(*scene, a, v);
         }
         return seen;
     };
+    auto seenBy = [&](const float* lp, const float* ln) { return seenFrom(rows, lp, ln); };
     auto seenByAll = [&](const float* lp, const float* ln) { return seenBy(lp, ln) == rows.size(); };
     const float down[3] = {0, -1, 0}, up[3] = {0, 1, 0}, none[3] = {0, 0, 0};
     const float near[3] = {-2, 5, 0}, far[3] = {6, 1, 5}, onFloor[3] = {-8, 0, 0}, ceiling[3] = {0, 9.9f, 0};
@@ -197,18 +198,7 @@ TEST(Shaft, ProofsAgreeWithShadowRays) {
     for (int i = 0; i < 8; ++i)
         for (int k = 0; k < 8; ++k) wall.push_back(ReceiverPoint{{2.0f, 0.5f + 0.4f * float(i), -2.5f + 0.6f * float(k)}, {-1, 0, 0}});
     const ShaftCuller::Receivers rw = sc.receivers(wall.data(), wall.size());
-    auto seenOnWall = [&](const float* lp, const float* ln) {
-        AmcVpl v{};
-        for (int c = 0; c < 3; ++c) v.pos[c] = lp[c], v.normal[c] = ln[c];
-        v.kind = AMC_VPL_SURFACE;
-        size_t seen = 0;
-        for (const ReceiverPoint& p : wall) {
-            AmcReceiver a{};
-            for (int c = 0; c < 3; ++c) a.pos[c] = p.pos[c], a.geomNormal[c] = p.geomNormal[c];
-            seen += pairVisible(*scene, a, v);
-        }
-        return seen;
-    };
+    auto seenOnWall = [&](const float* lp, const float* ln) { return seenFrom(wall, lp, ln); };
     int wallProofs = 0, wallInPlane = 0;
     for (int t = 0; t < 600; ++t) {
         float l[3] = {u(rng), 0.05f + std::fabs(u(rng)) / 2, u(rng)};
