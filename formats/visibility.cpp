@@ -59,14 +59,19 @@ void SliceVisibility::resize(uint32_t r, uint32_t c, bool withMask) {
 void SliceVisibility::referredColumn(uint32_t ref, uint64_t* out) const {
     const uint32_t W = wordsPerColumn();
     if (W == 0) return;
+    // Each word stored once (the last one masked before it is stored: reading it back right
+    // after the store would wait for it).
+    const uint64_t last = rows % 64 ? (uint64_t(1) << (rows % 64)) - 1 : ~uint64_t(0);
     if (constantRef(ref)) {
-        std::fill(out, out + W, ref == kColumnOnes ? ~uint64_t(0) : 0);
+        const uint64_t c = ref == kColumnOnes ? ~uint64_t(0) : 0;
+        for (uint32_t w = 0; w + 1 < W; ++w) out[w] = c;
+        out[W - 1] = c & last;
     } else {
         const uint64_t flip = ref & kColumnComplement ? ~uint64_t(0) : 0;
         const uint64_t* q = bits.data() + size_t(ref & ~kColumnComplement) * W;
-        for (uint32_t w = 0; w < W; ++w) out[w] = q[w] ^ flip;
+        for (uint32_t w = 0; w + 1 < W; ++w) out[w] = q[w] ^ flip;
+        out[W - 1] = (q[W - 1] ^ flip) & last;
     }
-    if (rows % 64) out[W - 1] &= (uint64_t(1) << (rows % 64)) - 1;
 }
 
 void SliceVisibility::setColumnFrom(uint32_t j, uint32_t ref) {
