@@ -251,39 +251,52 @@ void completeBamc(uint32_t rows, uint32_t /*cols*/, const std::vector<uint8_t>& 
             v.stats.raysSampled += ns;
             // Boolean match (sec. 4.5.1): a basis column, or its complement, equal on the sampled
             // rows; 64 basis columns at a time. matchWords[w]: bit b set, basis column 64 w + b
-            // matches (sameWords: as it is; otherwise complemented).
-            const uint32_t nb = g.size();
-            bool any = false, several = false;  // (no popcount: without -mpopcnt it is a library call)
-            matchWords.resize(g.words);
-            sameWords.resize(g.words);
-            for (uint32_t w = 0; w < g.words; ++w) {
-                uint64_t same = nb - w * 64 >= 64 ? ~uint64_t(0) : (uint64_t(1) << (nb - w * 64)) - 1, comp = same;
-                for (size_t t = 0; t < ns && (same | comp); ++t) {
-                    uint64_t r = g.rowBits[size_t(omega[t]) * g.words + w];
-                    uint64_t x = r ^ (uint64_t(sampled[t] & 1u) - 1);  // bit b set: basis column b agrees with the sample
-                    same &= x;
-                    comp &= ~x;
+            // of group h matches (sameWords: as it is; otherwise complemented). Returns whether
+            // any does; several: more than one.
+            auto matchIn = [&](const Group& h, bool& several) {
+                const uint32_t nb = h.size();
+                bool any = false;  // (no popcount: without -mpopcnt it is a library call)
+                several = false;
+                matchWords.resize(h.words);
+                sameWords.resize(h.words);
+                for (uint32_t w = 0; w < h.words; ++w) {
+                    uint64_t same = nb - w * 64 >= 64 ? ~uint64_t(0) : (uint64_t(1) << (nb - w * 64)) - 1, comp = same;
+                    for (size_t t = 0; t < ns && (same | comp); ++t) {
+                        uint64_t r = h.rowBits[size_t(omega[t]) * h.words + w];
+                        uint64_t x = r ^ (uint64_t(sampled[t] & 1u) - 1);  // bit b set: basis column b agrees with the sample
+                        same &= x;
+                        comp &= ~x;
+                    }
+                    const uint64_t m = same | comp;
+                    matchWords[w] = m;
+                    sameWords[w] = same;
+                    several |= (m & (m - 1)) != 0 || (any && m != 0);
+                    any |= m != 0;
                 }
-                const uint64_t m = same | comp;
-                matchWords[w] = m;
-                sameWords[w] = same;
-                several |= (m & (m - 1)) != 0 || (any && m != 0);
-                any |= m != 0;
-            }
-            // The match to verify: ref names it (kColumnStored: none).
+                return any;
+            };
+            // The light distance from column j's light to basis column c of group h.
+            auto distance = [&](const Group& h, uint32_t c) {
+                const auto& q = positions[j];
+                const auto& p = positions[h.basisColumn[c]];
+                return (p[0] - q[0]) * (p[0] - q[0]) + (p[1] - q[1]) * (p[1] - q[1]) + (p[2] - q[2]) * (p[2] - q[2]);
+            };
+            bool several = false;
+            bool any = matchIn(g, several);
+            // The match to verify: ref names it (kColumnStored: none); b, its basis column in
+            // group mg.
             uint32_t ref = SliceVisibility::kColumnStored, b = ~0u;
+            const Group* mg = &g;
             bool complement = false;
             if (any) {
                 // One match: the first in basis order; with nearest, the first of those whose light
                 // is nearest; otherwise the pick-th at random.
                 if (several && nearest) {
-                    const auto& q = positions[j];
                     float best = 0;
                     for (uint32_t w = 0; w < g.words; ++w)
                         for (uint64_t m = matchWords[w]; m; m &= m - 1) {
                             const uint32_t c = w * 64 + uint32_t(__builtin_ctzll(m));
-                            const auto& p = positions[g.basisColumn[c]];
-                            const float d = (p[0] - q[0]) * (p[0] - q[0]) + (p[1] - q[1]) * (p[1] - q[1]) + (p[2] - q[2]) * (p[2] - q[2]);
+                            const float d = distance(g, c);
                             if (b == ~0u || d < best) b = c, best = d;
                         }
                 } else {
@@ -306,14 +319,37 @@ void completeBamc(uint32_t rows, uint32_t /*cols*/, const std::vector<uint8_t>& 
                     }
                 }
                 complement = !((sameWords[b / 64] >> (b % 64)) & 1u);
-                ref = g.basisColumn[b] | (complement ? SliceVisibility::kColumnComplement : 0);
-            } else if (o.constantColumn && ns > 0) {
-                // No basis column matches (or there is none yet): the constant column, when every
-                // sampled entry has the same value.
-                bool same = true;
-                for (size_t t = 1; t < ns; ++t) same &= sampled[t] == sampled[0];
-                if (same) ref = sampled[0] ? SliceVisibility::kColumnOnes : SliceVisibility::kColumnZeros;
             }
+            // No basis column of the group matches (or it has none yet): the constant column, when
+            // every sampled entry has the same value; else, with otherGroups, a basis column of
+            // the slice's other groups, the one whose light is nearest with nearest, else the
+            // first in group and basis order. A light near its octant's border often casts the
+            // column a light of the neighbouring octant did.
+            bool constant = false;
+            if (!any && o.constantColumn && ns > 0) {
+                constant = true;
+                for (size_t t = 1; t < ns; ++t) constant &= sampled[t] == sampled[0];
+            }
+            if (!any && !constant && o.otherGroups) {
+                float best = 0;
+                for (int q = 0; q < 8; ++q) {
+                    const Group& h = gs[q];
+                    if (&h == &g || h.size() == 0 || !matchIn(h, several)) continue;
+                    for (uint32_t w = 0; w < h.words; ++w)
+                        for (uint64_t m = matchWords[w]; m; m &= m - 1) {
+                            const uint32_t c = w * 64 + uint32_t(__builtin_ctzll(m));
+                            const float d = nearest ? distance(h, c) : 0.0f;
+                            if (b == ~0u || d < best) {
+                                b = c, best = d, mg = &h;
+                                complement = !((sameWords[w] >> (c % 64)) & 1u);
+                            }
+                        }
+                    if (!nearest && b != ~0u) break;
+                }
+                any = b != ~0u;
+            }
+            if (any) ref = mg->basisColumn[b] | (complement ? SliceVisibility::kColumnComplement : 0);
+            else if (constant) ref = sampled[0] ? SliceVisibility::kColumnOnes : SliceVisibility::kColumnZeros;
             if (ref == SliceVisibility::kColumnStored) {
                 v.stats.raysFull += nv;  // traced ahead for a verification that does not happen
             } else {
@@ -323,7 +359,7 @@ void completeBamc(uint32_t rows, uint32_t /*cols*/, const std::vector<uint8_t>& 
                 if (b == ~0u)
                     for (size_t t = ns; t < omega.size(); ++t) ok &= sampled[t] == sampled[0];
                 else
-                    for (size_t t = ns; t < omega.size(); ++t) ok &= uint8_t(g.bit(b, omega[t]) ^ complement) == sampled[t];
+                    for (size_t t = ns; t < omega.size(); ++t) ok &= uint8_t(mg->bit(b, omega[t]) ^ complement) == sampled[t];
                 if (ok) {
                     // The match agrees with every traced entry: the column is the one ref names.
                     v.setColumnFrom(j, ref);

@@ -53,6 +53,7 @@ Json completeVisParameters(const CompleteVisOptions& o) {
         p["rate"] = !o.bamc.adaptive ? "static" : o.bamc.decay ? "decay" : "adaptive";
         p["match"] = o.bamc.nearestMatch ? "nearest" : "random";
         p["basis"] = o.bamc.constantColumn ? "constant" : "empty";
+        p["groups"] = o.bamc.otherGroups ? "all" : "own";
         p["shaft"] = o.bamc.shaft;
     }
     return p;

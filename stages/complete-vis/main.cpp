@@ -7,7 +7,7 @@
 int main(int argc, char** argv) {
     amc::StageCli cli("complete-vis", "Compute each slice's boolean visibility matrix (receivers x clusters of its cut).");
     amc::CompleteVisOptions o;
-    std::string scene, rcvPath, slcPath, cutPath, output, method = "bamc", sampling = "importance", rate = "decay", match = "nearest", basis = "constant", shaft = "on";
+    std::string scene, rcvPath, slcPath, cutPath, output, method = "bamc", sampling = "importance", rate = "decay", match = "nearest", basis = "constant", shaft = "on", groups = "all";
     // required
     cli.app.add_option("SCENE", scene, "glTF 2.0 scene")->required();
     cli.app.add_option("RECEIVERS", rcvPath, "Receiver file (receivergen)")->required();
@@ -30,6 +30,8 @@ int main(int argc, char** argv) {
         ->capture_default_str()->check(CLI::IsMember({"random", "nearest"}));
     cli.app.add_option("--basis", basis, "What a column with no matching basis column is matched against: constant (the column of all 1s or all 0s, also for a group's first column) or empty (nothing: traced fully, the paper)")
         ->capture_default_str()->check(CLI::IsMember({"constant", "empty"}));
+    cli.app.add_option("--groups", groups, "Where a column's match is looked for: all (its own group's basis columns; when none matches and its sampled entries are not all equal, the slice's other groups') or own (its own group's only: the paper)")
+        ->capture_default_str()->check(CLI::IsMember({"all", "own"}));
     cli.app.add_option("--shaft", shaft, "bamc: prove columns visible (no triangle meets the hull of the slice's ray origins and the cluster's representative) or hidden (one triangle crosses every ray) with no ray traced (on), or trace every column's samples (off: the paper)")
         ->capture_default_str()->check(CLI::IsMember({"on", "off"}));
     cli.app.add_flag("--keep-mask", o.keepMask, "Also store which entries were traced");
@@ -41,6 +43,7 @@ int main(int argc, char** argv) {
         amc::parseMethod(method, &o.method);
         o.bamc.importance = sampling == "importance";
         o.bamc.constantColumn = basis == "constant";
+        o.bamc.otherGroups = groups == "all";
         o.bamc.shaft = shaft == "on";
         o.bamc.adaptive = rate != "static";
         o.bamc.decay = rate == "decay";

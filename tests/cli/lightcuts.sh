@@ -191,6 +191,23 @@ test_basis_option_reaches_the_file() {
     [ ! -e x.vis ]
 }
 
+# --groups all (the default) also matches a column against the slice's other groups' basis
+# columns when its own group has none that matches; own is the paper's rule. Another parameter,
+# another lineage, fewer columns traced fully; a bad value is refused.
+test_groups_option_reaches_the_file() {
+    make_inputs
+    "$BIN/cluster" v.vpl r.rcv s.slc -o c.cut --clusters 200 -q
+    "$BIN/complete-vis" "$SCENE" r.rcv s.slc c.cut -o all.vis -q
+    "$BIN/complete-vis" "$SCENE" r.rcv s.slc c.cut -o own.vis --groups own -q
+    "$BIN/inspect" all.vis --json > all.json
+    "$BIN/inspect" own.vis --json > own.json
+    [ "$(json_get all.json parameters.groups)" = all ] && [ "$(json_get own.json parameters.groups)" = own ]
+    [ "$(json_get all.json id)" != "$(json_get own.json id)" ]
+    [ "$(json_get all.json metadata.columns_full)" -lt "$(json_get own.json metadata.columns_full)" ]
+    expect_error 2 "groups" "$BIN/complete-vis" "$SCENE" r.rcv s.slc c.cut -o x.vis --groups some
+    [ ! -e x.vis ]
+}
+
 # --shaft on (the default) proves columns visible with no ray traced; off is the paper's bamc.
 test_shaft_option_reaches_the_file() {
     make_inputs

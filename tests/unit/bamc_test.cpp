@@ -51,11 +51,12 @@ struct Result {
 // Runs a completion method on m through a matrix oracle and counts the wrong entries.
 using Method = std::function<void(uint32_t rows, const std::vector<uint8_t>& groups, const std::vector<uint32_t>& order,
                                   const ColumnOracle& oracle, SliceVisibility& v)>;
-Result run(const Matrix& m, const Method& method) {
+// groups: each column's group (empty: all in group 0).
+Result run(const Matrix& m, const Method& method, std::vector<uint8_t> groups = {}) {
     uint32_t cols = uint32_t(m.size()), rows = uint32_t(m[0].size());
     Result r;
     r.v.resize(rows, cols, true);
-    std::vector<uint8_t> groups(cols, 0);
+    if (groups.empty()) groups.assign(cols, 0);
     std::vector<uint32_t> order(cols);
     for (uint32_t j = 0; j < cols; ++j) order[j] = j;
     ColumnOracle oracle = [&](uint32_t j, const uint32_t* rowsIn, size_t n, uint8_t* out) {
@@ -68,9 +69,12 @@ Result run(const Matrix& m, const Method& method) {
     return r;
 }
 
-Result complete(const Matrix& m, const BamcOptions& o, uint64_t seed = 1) {
-    return run(m, [&](uint32_t rows, const std::vector<uint8_t>& g, const std::vector<uint32_t>& order, const ColumnOracle& oracle,
-                      SliceVisibility& v) { completeBamc(rows, uint32_t(m.size()), g, order, o, seed, 0, oracle, v); });
+Result complete(const Matrix& m, const BamcOptions& o, uint64_t seed = 1, const std::vector<uint8_t>& groups = {}) {
+    return run(
+        m,
+        [&](uint32_t rows, const std::vector<uint8_t>& g, const std::vector<uint32_t>& order, const ColumnOracle& oracle,
+            SliceVisibility& v) { completeBamc(rows, uint32_t(m.size()), g, order, o, seed, 0, oracle, v); },
+        groups);
 }
 
 void expectCountersAddUp(const Result& r) {
@@ -236,6 +240,50 @@ TEST(Bamc, ConstantColumnsMatchWithoutFullSampling) {
     EXPECT_GT(e.v.stats.columnsFull, 0u);
     EXPECT_LT(r.v.stats.rays(), e.v.stats.rays()) << "the first column is not traced fully";
     for (uint32_t ref : e.v.refs) EXPECT_TRUE(ref != SliceVisibility::kColumnZeros && ref != SliceVisibility::kColumnOnes);
+}
+
+// --groups all: a column whose own group has no matching basis column (here: no basis yet) is
+// matched against the other groups'. Group 1's columns are copies and complements of group 0's
+// distinct columns: with the other groups searched, none of them is traced fully, and each
+// refers to a group-0 column; with its own group only (the paper), group 1 builds its own basis.
+TEST(Bamc, OtherGroupsBasisColumnsMatched) {
+    const uint32_t rows = 1000, distinct = 5, perGroup = 100;
+    std::mt19937 rng(23);
+    const Matrix base = runColumns(rows, rng, int(distinct), 4);
+    Matrix m(base.begin(), base.end());
+    const Matrix copies = copiesAndComplements(base, 2 * perGroup - distinct, rng);
+    m.insert(m.end(), copies.begin(), copies.end());
+    std::vector<uint8_t> groups(m.size(), 0);
+    std::fill(groups.begin() + perGroup, groups.end(), uint8_t(1));
+
+    Result all = complete(m, BamcOptions{}, 1, groups);
+    EXPECT_EQ(all.mismatches, 0u);
+    expectCountersAddUp(all);
+    EXPECT_LE(all.v.stats.columnsFull, distinct + all.v.stats.verificationFailures);
+    // Group 1's columns: traced fully only after a failed verification (a wrong match among
+    // several), else referring to group 0's columns or to those.
+    uint32_t fromGroup0 = 0, stored1 = 0;
+    for (uint32_t j = perGroup; j < m.size(); ++j) {
+        const uint32_t ref = all.v.refs[j];
+        stored1 += ref == SliceVisibility::kColumnStored;
+        if (ref == SliceVisibility::kColumnStored || SliceVisibility::constantRef(ref)) continue;
+        fromGroup0 += (ref & ~SliceVisibility::kColumnComplement) < perGroup;
+    }
+    EXPECT_LE(stored1, all.v.stats.verificationFailures);
+    EXPECT_GE(fromGroup0, perGroup / 2) << "group 1 matched to group 0's basis";
+
+    BamcOptions own;
+    own.otherGroups = false;
+    Result paper = complete(m, own, 1, groups);
+    EXPECT_EQ(paper.mismatches, 0u);
+    expectCountersAddUp(paper);
+    EXPECT_GE(paper.v.stats.columnsFull, distinct + 1) << "group 1 traces its own first column";
+    for (uint32_t j = perGroup; j < m.size(); ++j) {
+        const uint32_t ref = paper.v.refs[j];
+        if (ref == SliceVisibility::kColumnStored || SliceVisibility::constantRef(ref)) continue;
+        EXPECT_GE(ref & ~SliceVisibility::kColumnComplement, perGroup) << "column " << j << " refers to its own group only";
+    }
+    EXPECT_LT(all.v.stats.rays(), paper.v.stats.rays());
 }
 
 TEST(Bamc, DistinctColumnsAndComplementsCompletedExactly) {
