@@ -240,6 +240,7 @@ uint32_t ShaftCuller::build(std::vector<uint32_t>& idx, uint32_t first, uint32_t
     for (int c = 0; c < 3; ++c) {
         node.c[c] = 0.5 * (blo[c] + bhi[c]);
         node.h[c] = std::nextafter(std::max(node.c[c] - blo[c], bhi[c] - node.c[c]), HUGE_VAL);
+        node.lo[c] = node.c[c] - node.h[c], node.hi[c] = node.c[c] + node.h[c];
     }
     if (count <= uint32_t(kLeaf)) {
         Leaf leaf{};
@@ -371,6 +372,19 @@ ShaftCuller::Receivers ShaftCuller::receivers(const ReceiverPoint* rows, size_t 
     }
     for (int g = 0; g < groups; ++g) {
         Group& gr = r.group[g];
+        // The two boxes' corners in the world (the hidden test's, the same for every column).
+        for (int side = 0; side < 2; ++side) {
+            const double* lo = side ? gr.backMin : gr.frontMin;
+            const double* hi = side ? gr.backMax : gr.frontMax;
+            for (int corner = 0; corner < 8; ++corner) {
+                double* p = gr.corners[side][corner];
+                p[0] = p[1] = p[2] = 0;
+                for (int a = 0; a < 3; ++a) {
+                    const double t = (corner >> a) & 1 ? hi[a] : lo[a];
+                    for (int c = 0; c < 3; ++c) p[c] += t * gr.axis[a][c];
+                }
+            }
+        }
         if (!std::equal(gr.nMin, gr.nMin + 3, gr.nMax)) continue;  // not one normal
         const int axis = unitAxis(gr.nMin);
         if (axis >= 0) gr.normalAxis = axis, gr.normalSign = gr.nMin[axis];
@@ -382,6 +396,7 @@ ShaftCuller::Proof ShaftCuller::classify(const Receivers& r, const float b[3], c
     if (r.groups == 0) return kUnknown;
     const double* boxMin[kGroups];
     const double* boxMax[kGroups];
+    const double(*corners[kGroups])[3];
     double apex[kGroups][3];
     const int nk = hasNb ? unitAxis(nb) : -1;  // nb's axis, when nb is a unit axis (as normalAxis)
     for (int g = 0; g < r.groups; ++g) {
@@ -402,8 +417,8 @@ ShaftCuller::Proof ShaftCuller::classify(const Receivers& r, const float b[3], c
             addDotRange(gr.nMin, gr.nMax, b, &lo, &hi);
             side = lo > tol_ ? 1 : hi < -tol_ ? -1 : 0;
         }
-        if (side > 0) boxMin[g] = gr.frontMin, boxMax[g] = gr.frontMax;
-        else if (side < 0) boxMin[g] = gr.backMin, boxMax[g] = gr.backMax;
+        if (side > 0) boxMin[g] = gr.frontMin, boxMax[g] = gr.frontMax, corners[g] = gr.corners[0];
+        else if (side < 0) boxMin[g] = gr.backMin, boxMax[g] = gr.backMax, corners[g] = gr.corners[1];
         else return kUnknown;
         // The far end: the representative offset to the side of the group's receivers, the
         // same for all of them.
@@ -432,7 +447,7 @@ ShaftCuller::Proof ShaftCuller::classify(const Receivers& r, const float b[3], c
     if (r.lastHidden) {
         int g = 0;
         while (g < r.groups && r.lastOccluder[g] < leaves_.size() * kLeaf &&
-               hides(r.lastOccluder[g], r.group[g].axis, boxMin[g], boxMax[g], apex[g]))
+               hides(r.lastOccluder[g], corners[g], apex[g]))
             ++g;
         if (g == r.groups) return kHidden;
     }
@@ -450,11 +465,11 @@ ShaftCuller::Proof ShaftCuller::classify(const Receivers& r, const float b[3], c
     // blocked group).
     for (int g = 0; g < r.groups; ++g) {
         const Group& gr = r.group[g];
-        bool hidden = r.lastOccluder[g] < leaves_.size() * kLeaf && hides(r.lastOccluder[g], gr.axis, boxMin[g], boxMax[g], apex[g]);
+        bool hidden = r.lastOccluder[g] < leaves_.size() * kLeaf && hides(r.lastOccluder[g], corners[g], apex[g]);
         const uint32_t leaf = r.lastBlocker[g];
         const unsigned tryLanes = g == blocked ? lanes : ~0u;
         for (int k = 0; !hidden && leaf < leaves_.size() && k < int(leaves_[leaf].count); ++k)
-            if ((tryLanes >> k & 1u) && leaf * kLeaf + uint32_t(k) != r.lastOccluder[g] && hides(leaf * kLeaf + uint32_t(k), gr.axis, boxMin[g], boxMax[g], apex[g])) {
+            if ((tryLanes >> k & 1u) && leaf * kLeaf + uint32_t(k) != r.lastOccluder[g] && hides(leaf * kLeaf + uint32_t(k), corners[g], apex[g])) {
                 hidden = true;
                 r.lastOccluder[g] = leaf * kLeaf + uint32_t(k);
             }
@@ -479,7 +494,7 @@ ShaftCuller::Proof ShaftCuller::classify(const Receivers& r, const float b[3], c
 // segment on c's side of that plane then lies in the cone from the apex over the triangle a b c
 // and crosses it before its end; one on f's side, the partner. A segment through the shared edge
 // itself meets both triangles' common edge, whose corners are the same floats in both.
-bool ShaftCuller::hides(uint32_t tri, const double axis[3][3], const double boxMin[3], const double boxMax[3], const double apex[3]) const {
+bool ShaftCuller::hides(uint32_t tri, const double (*corners)[3], const double apex[3]) const {
     const Outline& o = outlines_[tri];
     if (o.edges == 0) return false;  // degenerate
     const Partner& pa = partners_[tri];
@@ -495,11 +510,7 @@ bool ShaftCuller::hides(uint32_t tri, const double axis[3][3], const double boxM
         if (!(std::fabs(sa[q]) > eps_ + tol_)) return false;
     }
     for (int corner = 0; corner < 8; ++corner) {
-        double p[3] = {0, 0, 0};
-        for (int a = 0; a < 3; ++a) {
-            const double t = (corner >> a) & 1 ? boxMax[a] : boxMin[a];
-            for (int c = 0; c < 3; ++c) p[c] += t * axis[a][c];
-        }
+        const double* p = corners[corner];
         double x[2][3];  // where the segment from the apex to the corner crosses each plane
         for (int q = 0; q < planes; ++q) {
             const double sp = dot3(n[q], p) - d[q];
@@ -650,9 +661,11 @@ __attribute__((target_clones("arch=x86-64-v4", "arch=x86-64-v3", "default")))
 int traverse(const ShaftCuller::Node* nodes, const ShaftCuller::Leaf* leaves, size_t leafCount, Hull& hu, uint32_t* blocker,
              int maxLeaves, int* visitedOut, unsigned* lanes) {
     int& visited = *visitedOut;
+    uint32_t clearFirst = ~0u;  // the leaf tested first, found clear: not tested again below (but counted)
     if (blocker && *blocker < leafCount) {
         ++visited;
         if ((*lanes = leafBlocks(leaves, *blocker, hu)) != 0) return 0;
+        clearFirst = *blocker;
     }
     uint32_t stack[64];
     int sp = 0, tree = 0;  // tree: the leaves of the tree tested
@@ -661,7 +674,7 @@ int traverse(const ShaftCuller::Node* nodes, const ShaftCuller::Leaf* leaves, si
         const uint32_t at = stack[--sp];
         const ShaftCuller::Node& nd = nodes[at];
         bool out = false;
-        for (int q = 0; q < 3; ++q) out |= (nd.c[q] + nd.h[q] < hu.lo[q]) | (nd.c[q] - nd.h[q] > hu.hi[q]);
+        for (int q = 0; q < 3; ++q) out |= (nd.hi[q] < hu.lo[q]) | (nd.lo[q] > hu.hi[q]);
         if (out) continue;
         if (!nd.leaf) {
             if (hu.planesReady && planesCull(nd, hu.planes)) continue;
@@ -672,7 +685,7 @@ int traverse(const ShaftCuller::Node* nodes, const ShaftCuller::Leaf* leaves, si
         }
         if (++tree > maxLeaves) return 0;
         ++visited;
-        if ((*lanes = leafBlocks(leaves, nd.index, hu)) != 0) {
+        if (nd.index != clearFirst && (*lanes = leafBlocks(leaves, nd.index, hu)) != 0) {
             if (blocker) *blocker = nd.index;
             return 0;
         }

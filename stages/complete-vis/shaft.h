@@ -42,6 +42,7 @@ public:
         double posMin[3], posMax[3];      // the receiver points (world)
         double nMin[3], nMax[3];          // the geometric normals' components (world)
         double cMin, cMax;                // dot(normal, point)
+        double corners[2][8][3];          // the front box's corners (world), then the back box's
         // When every normal of the group is the same unit axis, sign * e_k (zeros of either sign):
         // k, else -1. The ray set-up's side test is then exact: the sign of sign * (b_k - a_k).
         int normalAxis = -1;
@@ -120,7 +121,8 @@ public:
     // The tree, public for the traversal's vectorized clones (shaft.cpp): nodes depth first.
     static constexpr int kLeaf = 8;  // triangles per leaf, tested side by side
     struct Node {
-        double c[3], h[3];  // the box: center, half widths
+        double c[3], h[3];    // the box: center, half widths
+        double lo[3], hi[3];  // c - h and c + h, as the traversal's box test rounds them
         uint32_t index;     // inner: the right child (the left one is the next node); leaf: its Leaf
         bool leaf;
     };
@@ -154,7 +156,7 @@ public:
 private:
     // box[t]: triangle t's bounds, lo then hi
     void findPartners(const Scene& s);
-    bool hides(uint32_t tri, const double axis[3][3], const double boxMin[3], const double boxMax[3], const double apex[3]) const;
+    bool hides(uint32_t tri, const double (*corners)[3], const double apex[3]) const;
     uint32_t build(std::vector<uint32_t>& idx, uint32_t first, uint32_t count, const Scene& s, const std::vector<std::array<double, 6>>& box);
     std::vector<Node> nodes_;
     std::vector<Leaf> leaves_;
