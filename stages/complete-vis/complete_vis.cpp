@@ -333,9 +333,12 @@ ColumnOrder columnOrder(const CutFile& cuts, const Slice& slice, const std::vect
 
 namespace {
 
-// shaft: bamc's shaft test (null: none); shaftTicks: its time (TraceClock ticks) is added there.
+// shaft: bamc's shaft test (null: none); shaftTicks: its time (TraceClock ticks); setupTicks: the
+// time taken by the slice's set-up (its matrix, rays and column order).
 SliceVisibility bamcSlice(const ColumnTracer& tracer, const CutFile& cuts, const Slice& slice, const std::vector<uint32_t>& cut,
-                          uint32_t index, const CompleteVisOptions& o, const ShaftCuller* shaft, uint64_t& shaftTicks) {
+                          uint32_t index, const CompleteVisOptions& o, const ShaftCuller* shaft, uint64_t& shaftTicks,
+                          uint64_t& setupTicks) {
+    const uint64_t start = TraceClock::now();
     SliceVisibility v;
     v.slice = index;
     v.resize(uint32_t(slice.receivers.size()), uint32_t(cut.size()), o.keepMask);
@@ -346,6 +349,7 @@ SliceVisibility bamcSlice(const ColumnTracer& tracer, const CutFile& cuts, const
     const std::vector<uint8_t>& groups = c.groups;
     const std::vector<uint32_t>& order = c.order;
     const std::vector<std::array<float, 3>>& positions = c.positions;
+    setupTicks = TraceClock::now() - start;
     if (o.method == VisMethod::Amc) completeAmc(v.rows, groups, order, o.bamc.alpha, o.seed, index, oracle, v);
     else if (o.method == VisMethod::Gauss) completeGauss(v.rows, groups, order, o.bamc.alpha, o.seed, index, oracle, v);
     else {
@@ -398,7 +402,7 @@ void completeVisibility(const Scene& scene, const ReceiverPoints& rcv, const Sli
         if (!shaftIn) built = std::make_unique<ShaftCuller>(scene);
         shaft = shaftIn ? shaftIn : built.get();
     }
-    std::atomic<uint64_t> shaftTicks{0};
+    std::atomic<uint64_t> shaftTicks{0}, setupTicks{0};
     size_t n = slices.slices.size();
     std::mutex m;
     std::map<size_t, SliceVisibility> ready;  // finished slices waiting for those before them
@@ -406,11 +410,12 @@ void completeVisibility(const Scene& scene, const ReceiverPoints& rcv, const Sli
     Progress progress("slices", n);
     tbb::parallel_for(size_t(0), n, size_t(1), [&](size_t k) {
         auto t0 = std::chrono::steady_clock::now();
-        uint64_t ticks = 0;
+        uint64_t ticks = 0, setup = 0;
         SliceVisibility v = o.method == VisMethod::Full
                                 ? fullSlice(tracer, slices.slices[k], cuts.cuts[k], uint32_t(k), o.keepMask)
-                                : bamcSlice(tracer, cuts, slices.slices[k], cuts.cuts[k], uint32_t(k), o, shaft, ticks);
+                                : bamcSlice(tracer, cuts, slices.slices[k], cuts.cuts[k], uint32_t(k), o, shaft, ticks, setup);
         shaftTicks += ticks;
+        setupTicks += setup;
         sliceNs += uint64_t(std::chrono::duration_cast<std::chrono::nanoseconds>(std::chrono::steady_clock::now() - t0).count());
         std::lock_guard<std::mutex> lock(m);
         ready.emplace(k, std::move(v));
@@ -427,6 +432,7 @@ void completeVisibility(const Scene& scene, const ReceiverPoints& rcv, const Sli
         timing->sliceSeconds = double(sliceNs.load()) * 1e-9;
         timing->calls = tracer.calls();
         timing->shaftSeconds = tracer.clockSeconds(shaftTicks.load());
+        timing->setupSeconds = tracer.clockSeconds(setupTicks.load());
     }
 }
 

@@ -96,6 +96,7 @@ bool gatherRows16(const ReceiverPoint* rows, const uint32_t* idx, float* out, bo
 struct VisTiming {
     double traceSeconds = 0, sliceSeconds = 0;
     double shaftSeconds = 0;  // in bamc's shaft tests (part of the time outside ray tracing)
+    double setupSeconds = 0;  // in the slices' set-up for bamc, amc and gauss (matrix, rays, column order; also outside)
     uint64_t calls = 0;  // Embree packet calls (up to 16 rays each): what sets the time in Embree here
 };
 

@@ -98,6 +98,7 @@ int main(int argc, char** argv) {
         amc::detail("time in slices " + std::to_string(timing.sliceSeconds) + " s (thread time), of which ray tracing " +
                     std::to_string(timing.traceSeconds) + " s, outside ray tracing " +
                     std::to_string(timing.sliceSeconds > 0 ? 100.0 * (1.0 - timing.traceSeconds / timing.sliceSeconds) : 0.0) + " % (shaft tests " +
-                    std::to_string(timing.shaftSeconds) + " s)");
+                    std::to_string(timing.shaftSeconds) + " s, slice set-up " + std::to_string(timing.setupSeconds) + " s, the rest " +
+                    std::to_string(std::max(0.0, timing.sliceSeconds - timing.traceSeconds - timing.shaftSeconds - timing.setupSeconds)) + " s)");
     });
 }

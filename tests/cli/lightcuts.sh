@@ -225,7 +225,7 @@ test_shaft_option_reaches_the_file() {
     [ "$(json_get on.json metadata.rays_traced)" -lt "$(json_get off.json metadata.rays_traced)" ]
     [ "$(( $(json_get on.json metadata.columns_full) + $(json_get on.json metadata.matches) + $(json_get on.json counts.columns_proven) ))" = "$(json_get on.json counts.columns)" ]
     grep -q "$(json_get on.json counts.columns_proven) proven by the shaft test" on.log
-    grep -q "shaft tests" on.log
+    grep -q "shaft tests [0-9.]* s, slice set-up [0-9.]* s, the rest [0-9.]* s)" on.log
     # the proofs are exact: on differs from full in no more entries than off does
     "$BIN/inspect" --diff full.vis on.vis --json > d_on.json
     "$BIN/inspect" --diff full.vis off.vis --json > d_off.json
