@@ -622,6 +622,12 @@ TEST(Bamc, ColumnOrderIsBrightestFirstTiesByIndex) {
     // Two nodes a hair apart, their sums differing in the last bits of a double's mantissa only.
     for (int c = 0; c < 3; ++c) cuts.nodes[0].intensity[c] = cuts.nodes[1].intensity[c] = c == 0 ? 1.0f : 0.0f;
     cuts.nodes[1].intensity[2] = std::ldexp(1.0f, -50);
+    // 40 nodes whose brightnesses share a double's high 32 bits and differ below them (a long run
+    // for the low halves' sort), some equal.
+    for (uint32_t k = 2; k < 42; ++k) {
+        cuts.nodes[k].intensity[0] = 1.0f, cuts.nodes[k].intensity[2] = 0.0f;
+        cuts.nodes[k].intensity[1] = std::ldexp(float(gen() % 30), -45);
+    }
     Slice slice;
     slice.centroid = {1.5f, -2.5f, 3.5f};
     std::vector<uint32_t> cut;
@@ -629,6 +635,7 @@ TEST(Bamc, ColumnOrderIsBrightestFirstTiesByIndex) {
     for (uint32_t k = 0; k < 20; ++k) cut.push_back(cut[k * 7]);
     cut.push_back(0);
     cut.push_back(1);  // the brighter one after
+    for (uint32_t k = 0; k < 50; ++k) cut.push_back(2 + gen() % 40);
     const ColumnOrder c = columnOrder(cuts, slice, cut);
     std::vector<uint32_t> want(cut.size());
     for (uint32_t j = 0; j < want.size(); ++j) want[j] = j;
