@@ -198,7 +198,33 @@ bool gatherRows16(const ReceiverPoint* rows, const uint32_t* idx, float* out, bo
     return true;
 }
 
-SliceRays ColumnTracer::prepare(const Slice& slice, const std::vector<uint32_t>& cut, bool allRows) const {
+namespace {
+
+// bamc's brightness key of a node: the bits of its brightness (a double >= 0) complemented, so
+// that they order as the brightness descends.
+uint64_t brightnessKey(const AmcLightNode& node) {
+    double bright = double(node.intensity[0]) + node.intensity[1] + node.intensity[2];
+    if (!(bright > 0)) bright = 0;  // -0 and NaN (never in a checked cut file) sort as 0
+    uint64_t bits;
+    memcpy(&bits, &bright, 8);
+    return ~bits;
+}
+
+}  // namespace
+
+CutColumns::CutColumns(const CutFile& cuts) : nodes(cuts.nodes.size()) {
+    tbb::parallel_for(size_t(0), nodes.size(), size_t(4096), [&](size_t k) {
+        for (size_t i = k; i < std::min(nodes.size(), k + 4096); ++i) {
+            const AmcLightNode& rep = cuts.nodes[i];
+            const bool oriented = orientedKind(rep.repKind);  // as pairShadowRay
+            Node& n = nodes[i];
+            for (int c = 0; c < 3; ++c) n.b[c] = rep.repPos[c], n.nb[c] = oriented ? rep.repNormal[c] : 0.0f;
+            n.key = brightnessKey(rep);
+        }
+    });
+}
+
+SliceRays ColumnTracer::prepare(const Slice& slice, const std::vector<uint32_t>& cut, bool allRows, const CutColumns* columns) const {
     SliceRays s;
     s.rows.resize(slice.receivers.size());
     for (size_t i = 0; i < s.rows.size(); ++i) s.rows[i] = r_.points[slice.receivers[i]];
@@ -212,10 +238,15 @@ SliceRays ColumnTracer::prepare(const Slice& slice, const std::vector<uint32_t>&
     }
     s.lights.resize(cut.size());
     for (size_t j = 0; j < cut.size(); ++j) {
-        const AmcLightNode& rep = c_.nodes[cut[j]];
-        const bool oriented = orientedKind(rep.repKind);  // as pairShadowRay
         SliceRays::Light& l = s.lights[j];
-        for (int c = 0; c < 3; ++c) l.b[c] = rep.repPos[c], l.nb[c] = oriented ? rep.repNormal[c] : 0.0f;
+        if (columns) {
+            const CutColumns::Node& n = columns->nodes[cut[j]];
+            for (int c = 0; c < 3; ++c) l.b[c] = n.b[c], l.nb[c] = n.nb[c];
+        } else {
+            const AmcLightNode& rep = c_.nodes[cut[j]];
+            const bool oriented = orientedKind(rep.repKind);  // as pairShadowRay
+            for (int c = 0; c < 3; ++c) l.b[c] = rep.repPos[c], l.nb[c] = oriented ? rep.repNormal[c] : 0.0f;
+        }
         l.hasNb = (l.nb[0] * l.nb[0] + l.nb[1] * l.nb[1]) + l.nb[2] * l.nb[2] > 0;
         l.eps = s_.rayEpsilon;
     }
@@ -291,28 +322,28 @@ SliceVisibility fullSlice(const ColumnTracer& tracer, const Slice& slice, const 
 
 }  // namespace
 
-ColumnOrder columnOrder(const CutFile& cuts, const Slice& slice, const std::vector<uint32_t>& cut) {
+namespace {
+
+// columnOrder from each column's representative position and brightness key (at(j): a pair of
+// the position's floats and the key).
+template <class At>
+ColumnOrder orderColumns(const Slice& slice, size_t n, At at) {
     ColumnOrder c;
-    const size_t n = cut.size();
     c.groups.resize(n);
     c.order.resize(n);
     c.positions.resize(n);
     // Brightest first, ties by column: a stable sort, by a key that orders as the brightness
-    // descends (the bits of a double >= 0 order as its value), of the columns in index order.
-    // Radix, a byte a time (bytes all columns share are skipped).
+    // descends (brightnessKey), of the columns in index order. Radix, a byte a time (bytes all
+    // columns share are skipped).
     std::vector<uint64_t> key(n), keyTmp(n);
     std::vector<uint32_t> tmp(n);
     for (uint32_t j = 0; j < n; ++j) {
-        const AmcLightNode& node = cuts.nodes[cut[j]];
+        const auto [pos, k] = at(j);
         uint8_t g = 0;
-        for (int k = 0; k < 3; ++k) g |= uint8_t(node.repPos[k] - slice.centroid[k] > 0 ? 1 << k : 0);
+        for (int q = 0; q < 3; ++q) g |= uint8_t(pos[q] - slice.centroid[q] > 0 ? 1 << q : 0);
         c.groups[j] = g;
-        c.positions[j] = {node.repPos[0], node.repPos[1], node.repPos[2]};
-        double bright = double(node.intensity[0]) + node.intensity[1] + node.intensity[2];
-        if (!(bright > 0)) bright = 0;  // -0 and NaN (never in a checked cut file) sort as 0
-        uint64_t bits;
-        memcpy(&bits, &bright, 8);
-        key[j] = ~bits;
+        c.positions[j] = {pos[0], pos[1], pos[2]};
+        key[j] = k;
         c.order[j] = j;
     }
     for (int shift = 0; shift < 64; shift += 8) {
@@ -331,21 +362,37 @@ ColumnOrder columnOrder(const CutFile& cuts, const Slice& slice, const std::vect
     return c;
 }
 
+}  // namespace
+
+ColumnOrder columnOrder(const CutFile& cuts, const Slice& slice, const std::vector<uint32_t>& cut) {
+    return orderColumns(slice, cut.size(), [&](uint32_t j) {
+        const AmcLightNode& node = cuts.nodes[cut[j]];
+        return std::make_pair(node.repPos, brightnessKey(node));
+    });
+}
+
+ColumnOrder columnOrder(const CutColumns& columns, const Slice& slice, const std::vector<uint32_t>& cut) {
+    return orderColumns(slice, cut.size(), [&](uint32_t j) {
+        const CutColumns::Node& node = columns.nodes[cut[j]];
+        return std::make_pair(node.b, node.key);
+    });
+}
+
 namespace {
 
 // shaft: bamc's shaft test (null: none); shaftTicks: its time (TraceClock ticks); setupTicks: the
 // time taken by the slice's set-up (its matrix, rays and column order).
-SliceVisibility bamcSlice(const ColumnTracer& tracer, const CutFile& cuts, const Slice& slice, const std::vector<uint32_t>& cut,
+SliceVisibility bamcSlice(const ColumnTracer& tracer, const Slice& slice, const std::vector<uint32_t>& cut,
                           uint32_t index, const CompleteVisOptions& o, const ShaftCuller* shaft, uint64_t& shaftTicks,
-                          uint64_t& setupTicks) {
+                          uint64_t& setupTicks, const CutColumns& columns) {
     const uint64_t start = TraceClock::now();
     SliceVisibility v;
     v.slice = index;
     v.resize(uint32_t(slice.receivers.size()), uint32_t(cut.size()), o.keepMask);
     v.receivers = slice.receivers;
-    const SliceRays rays = tracer.prepare(slice, cut);
+    const SliceRays rays = tracer.prepare(slice, cut, false, &columns);
     ColumnOracle oracle = [&](uint32_t j, const uint32_t* rows, size_t n, uint8_t* out) { tracer.trace(rays, j, rows, n, out); };
-    const ColumnOrder c = columnOrder(cuts, slice, cut);
+    const ColumnOrder c = columnOrder(columns, slice, cut);
     const std::vector<uint8_t>& groups = c.groups;
     const std::vector<uint32_t>& order = c.order;
     const std::vector<std::array<float, 3>>& positions = c.positions;
@@ -403,6 +450,8 @@ void completeVisibility(const Scene& scene, const ReceiverPoints& rcv, const Sli
         shaft = shaftIn ? shaftIn : built.get();
     }
     std::atomic<uint64_t> shaftTicks{0}, setupTicks{0};
+    std::unique_ptr<CutColumns> columns;  // what the slices' set-up reads of the cut file's nodes
+    if (o.method != VisMethod::Full) columns = std::make_unique<CutColumns>(cuts);
     size_t n = slices.slices.size();
     std::mutex m;
     std::map<size_t, SliceVisibility> ready;  // finished slices waiting for those before them
@@ -413,7 +462,7 @@ void completeVisibility(const Scene& scene, const ReceiverPoints& rcv, const Sli
         uint64_t ticks = 0, setup = 0;
         SliceVisibility v = o.method == VisMethod::Full
                                 ? fullSlice(tracer, slices.slices[k], cuts.cuts[k], uint32_t(k), o.keepMask)
-                                : bamcSlice(tracer, cuts, slices.slices[k], cuts.cuts[k], uint32_t(k), o, shaft, ticks, setup);
+                                : bamcSlice(tracer, slices.slices[k], cuts.cuts[k], uint32_t(k), o, shaft, ticks, setup, *columns);
         shaftTicks += ticks;
         setupTicks += setup;
         sliceNs += uint64_t(std::chrono::duration_cast<std::chrono::nanoseconds>(std::chrono::steady_clock::now() - t0).count());

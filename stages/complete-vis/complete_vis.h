@@ -43,6 +43,18 @@ struct SliceRays {
     mutable uint64_t calls = 0;  // Embree packet calls for this slice
 };
 
+// What a slice's set-up reads of each node of the cut file, 32 bytes a node (one cache line
+// where an AmcLightNode spans two or three): the representative's position, the normal its rays
+// are offset along (zero when it is not oriented), and bamc's brightness key (columnOrder).
+struct CutColumns {
+    struct Node {
+        float b[3], nb[3];
+        uint64_t key;  // ordering as the brightness descends
+    };
+    std::vector<Node> nodes;  // by node index
+    explicit CutColumns(const CutFile& cuts);
+};
+
 // The clock of the time spent tracing: the CPU's time-stamp counter where there is one (a read
 // costs a few cycles, where a system clock read would weigh on millions of short trace calls),
 // converted to seconds against the steady clock over the tracer's lifetime.
@@ -64,7 +76,8 @@ class ColumnTracer {
 public:
     ColumnTracer(const Scene& s, const ReceiverPoints& r, const CutFile& c) : s_(s), r_(r), c_(c) {}
     // allRows: also the coordinate arrays traceColumn reads.
-    SliceRays prepare(const Slice& slice, const std::vector<uint32_t>& cut, bool allRows = false) const;
+    // columns: the cut file's nodes as CutColumns holds them (null: read from the cut file).
+    SliceRays prepare(const Slice& slice, const std::vector<uint32_t>& cut, bool allRows = false, const CutColumns* columns = nullptr) const;
     // column: the index in the slice's cut.
     void trace(const SliceRays& slice, uint32_t column, const uint32_t* rows, size_t n, uint8_t* out) const;
     // Every row of the column, in order (the packets trace's would be for rows 0, 1, ...), read
@@ -109,6 +122,7 @@ struct ColumnOrder {
     std::vector<std::array<float, 3>> positions;
 };
 ColumnOrder columnOrder(const CutFile& cuts, const Slice& slice, const std::vector<uint32_t>& cut);
+ColumnOrder columnOrder(const CutColumns& columns, const Slice& slice, const std::vector<uint32_t>& cut);  // the same
 
 class ShaftCuller;
 // Computes every slice (in parallel) and hands each to sink in slice order as soon as it and
