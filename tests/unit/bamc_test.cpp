@@ -645,6 +645,11 @@ TEST(Bamc, ColumnOrderIsBrightestFirstTiesByIndex) {
     };
     std::stable_sort(want.begin(), want.end(), [&](uint32_t a, uint32_t b) { return bright(a) > bright(b); });
     ASSERT_EQ(c.order, want);
+    // The same from the nodes' compact copy (what complete-vis's slices read).
+    const ColumnOrder d = columnOrder(CutColumns(cuts), slice, cut);
+    EXPECT_EQ(d.order, c.order);
+    EXPECT_EQ(d.groups, c.groups);
+    EXPECT_EQ(d.positions, c.positions);
     for (uint32_t j = 0; j < cut.size(); ++j) {
         const AmcLightNode& node = cuts.nodes[cut[j]];
         uint8_t g = uint8_t((node.repPos[0] > 1.5f) | (node.repPos[1] > -2.5f) << 1 | (node.repPos[2] > 3.5f) << 2);
