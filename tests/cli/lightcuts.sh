@@ -168,17 +168,26 @@ test_baseline_methods_run_and_count_their_rays() {
     done
 }
 
-# --basis: constant (default) matches columns no basis column matches against the all-1s / all-0s
-# column; empty is the paper's rule. Another parameter, another lineage; a bad value is refused.
-test_basis_option_reaches_the_file() {
+# complete-vis at 200 clusters with its defaults (k.vis, k.json, its -v in k.log) and with the
+# options after KEY DEFAULT VALUE (e.vis, e.json): the parameter KEY reads DEFAULT, then VALUE,
+# and the two files' lineages differ.
+run_with_and_without() {
+    local key=$1 default=$2 value=$3
+    shift 3
     make_inputs
     "$BIN/cluster" v.vpl r.rcv s.slc -o c.cut --clusters 200 -q
     "$BIN/complete-vis" "$SCENE" r.rcv s.slc c.cut -o k.vis -v 2> k.log
-    "$BIN/complete-vis" "$SCENE" r.rcv s.slc c.cut -o e.vis --basis empty -q
+    "$BIN/complete-vis" "$SCENE" r.rcv s.slc c.cut -o e.vis "$@" -q
     "$BIN/inspect" k.vis --json > k.json
     "$BIN/inspect" e.vis --json > e.json
-    [ "$(json_get k.json parameters.basis)" = constant ] && [ "$(json_get e.json parameters.basis)" = empty ]
+    [ "$(json_get k.json "parameters.$key")" = "$default" ] && [ "$(json_get e.json "parameters.$key")" = "$value" ]
     [ "$(json_get k.json id)" != "$(json_get e.json id)" ]
+}
+
+# --basis: constant (default) matches columns no basis column matches against the all-1s / all-0s
+# column; empty is the paper's rule. Another parameter, another lineage; a bad value is refused.
+test_basis_option_reaches_the_file() {
+    run_with_and_without basis constant empty --basis empty
     # the empty basis fully traces every group's first column: more full-column rays
     [ "$(json_get e.json metadata.rays_full)" -gt "$(json_get k.json metadata.rays_full)" ]
     # inspect tells the constant matches apart: some here, none with the empty basis
@@ -195,30 +204,17 @@ test_basis_option_reaches_the_file() {
 # columns when its own group has none that matches; own is the paper's rule. Another parameter,
 # another lineage, fewer columns traced fully; a bad value is refused.
 test_groups_option_reaches_the_file() {
-    make_inputs
-    "$BIN/cluster" v.vpl r.rcv s.slc -o c.cut --clusters 200 -q
-    "$BIN/complete-vis" "$SCENE" r.rcv s.slc c.cut -o all.vis -q
-    "$BIN/complete-vis" "$SCENE" r.rcv s.slc c.cut -o own.vis --groups own -q
-    "$BIN/inspect" all.vis --json > all.json
-    "$BIN/inspect" own.vis --json > own.json
-    [ "$(json_get all.json parameters.groups)" = all ] && [ "$(json_get own.json parameters.groups)" = own ]
-    [ "$(json_get all.json id)" != "$(json_get own.json id)" ]
-    [ "$(json_get all.json metadata.columns_full)" -lt "$(json_get own.json metadata.columns_full)" ]
+    run_with_and_without groups all own --groups own
+    [ "$(json_get k.json metadata.columns_full)" -lt "$(json_get e.json metadata.columns_full)" ]
     expect_error 2 "groups" "$BIN/complete-vis" "$SCENE" r.rcv s.slc c.cut -o x.vis --groups some
     [ ! -e x.vis ]
 }
 
 # --shaft on (the default) proves columns visible with no ray traced; off is the paper's bamc.
 test_shaft_option_reaches_the_file() {
-    make_inputs
-    "$BIN/cluster" v.vpl r.rcv s.slc -o c.cut --clusters 200 -q
-    "$BIN/complete-vis" "$SCENE" r.rcv s.slc c.cut -o on.vis -v 2> on.log
-    "$BIN/complete-vis" "$SCENE" r.rcv s.slc c.cut -o off.vis --shaft off -q
+    run_with_and_without shaft True False --shaft off
+    mv k.vis on.vis && mv k.json on.json && mv k.log on.log && mv e.vis off.vis && mv e.json off.json
     "$BIN/complete-vis" "$SCENE" r.rcv s.slc c.cut -o full.vis --method full -q
-    "$BIN/inspect" on.vis --json > on.json
-    "$BIN/inspect" off.vis --json > off.json
-    [ "$(json_get on.json parameters.shaft)" = True ] && [ "$(json_get off.json parameters.shaft)" = False ]
-    [ "$(json_get on.json id)" != "$(json_get off.json id)" ]
     [ "$(json_get on.json counts.columns_proven)" -gt 0 ] && [ "$(json_get off.json counts.columns_proven)" = 0 ]
     [ "$(json_get on.json metadata.columns_proven)" = "$(json_get on.json counts.columns_proven)" ]
     # proven columns cost no ray: fewer rays, and every column is traced fully, matched or proven
