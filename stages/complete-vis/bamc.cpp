@@ -275,7 +275,7 @@ void completeBamc(uint32_t rows, uint32_t /*cols*/, const std::vector<uint8_t>& 
                 }
                 return any;
             };
-            // The light distance from column j's light to basis column c of group h.
+            // The squared distance from column j's light to that of basis column c of group h.
             auto distance = [&](const Group& h, uint32_t c) {
                 const auto& q = positions[j];
                 const auto& p = positions[h.basisColumn[c]];

@@ -22,8 +22,9 @@ struct BamcOptions {
     bool decay = true;       // adaptive, and lower alpha by beta/8 after each verified match (not below its start)
     bool nearestMatch = true;   // among several matches take the basis column whose light is nearest
                                 // (positions given); false: one at random, as the paper does
-    bool otherGroups = true;  // when no basis column of the column's group matches, match the slice's other
-                              // groups' basis columns (before the constant column); false: the paper
+    bool otherGroups = true;  // when no basis column of the column's group matches and its sampled entries are
+                              // not all equal (those take the constant column), match the slice's other groups'
+                              // basis columns; false: the paper
     bool constantColumn = true;  // when no basis column matches (the group's first column included),
                                  // match the constant column (every entry 1, or every 0); false: the paper
     bool shaft = true;  // columns the shaft test proves visible or hidden (shaft.h) are all 1s or all 0s, with no ray traced;
