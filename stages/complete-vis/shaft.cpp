@@ -119,8 +119,7 @@ ShaftCuller::ShaftCuller(const Scene& s) {
         corners(s, uint32_t(t), v);
         for (int c = 0; c < 3; ++c) box[t][c] = std::min({v[0][c], v[1][c], v[2][c]}), box[t][3 + c] = std::max({v[0][c], v[1][c], v[2][c]});
     }
-    if (n) build(idx, 0, uint32_t(n), s, box);
-    else nodes_.push_back(Node{{0, 0, 0}, {-1, -1, -1}, 0, true});  // a box of negative size: nothing to meet
+    if (n) build(idx, 0, uint32_t(n), s, box);  // else no node: every hull is clear (hullClear)
     findPartners(s);
 }
 
@@ -724,7 +723,7 @@ bool ShaftCuller::hullClear(const double axis[3][3], const double boxMin[3], con
     for (int k = 0; k < 3; ++k) hu.boxMin[k] = boxMin[k], hu.boxMax[k] = boxMax[k], hu.al[k] = al[k], hu.cl[k] = cl[k];
     int visited = 0;
     unsigned blocking = 0;
-    const bool clear = traverse(nodes_.data(), leaves_.data(), leaves_.size(), hu, blocker, kMaxLeaves, &visited, &blocking) != 0;
+    const bool clear = nodes_.empty() || traverse(nodes_.data(), leaves_.data(), leaves_.size(), hu, blocker, kMaxLeaves, &visited, &blocking) != 0;
     if (lanes) *lanes = blocking;
     if (leaves) *leaves += uint64_t(visited);
     return clear;

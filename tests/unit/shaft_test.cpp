@@ -236,3 +236,25 @@ TEST(Shaft, PartnersAreTheHalvesOfAQuad) {
     }
     EXPECT_EQ(pairs, 4) << "floor and wall halves";
 }
+
+// A culler over no triangles (a scene whose geometry is taken away before it is built): every
+// hull is clear, and a column of receivers is proven visible whatever the light.
+TEST(Shaft, NoTrianglesEveryHullClear) {
+    TempDir d;
+    GltfBuilder b;
+    int m = b.addMaterial(GltfBuilder::Mat{});
+    b.tri(m, {0, 0, 0}, {1, 0, 0}, {0, 1, 0});
+    auto scene = sceneFrom(d, b);
+    scene->positions.clear(), scene->normals.clear(), scene->uvs.clear(), scene->triMaterial.clear();
+    ASSERT_EQ(scene->triangleCount(), 0u);
+    ShaftCuller sc(*scene);
+    const double axis[3][3] = {{1, 0, 0}, {0, 1, 0}, {0, 0, 1}};
+    const double lo[3] = {-1, -1, -1}, hi[3] = {1, 1, 1}, apex[3] = {0.5, 3, 0.25};
+    EXPECT_TRUE(sc.hullClear(axis, lo, hi, apex));
+    std::vector<ReceiverPoint> rows(8);
+    for (int i = 0; i < 8; ++i) rows[i] = ReceiverPoint{{float(i % 4), 0, float(i / 4)}, {0, 1, 0}};
+    const ShaftCuller::Receivers r = sc.receivers(rows.data(), rows.size());
+    const float light[3] = {0.5f, 2, 0.5f}, down[3] = {0, -1, 0}, none[3] = {0, 0, 0};
+    EXPECT_EQ(sc.classify(r, light, down, true), ShaftCuller::kVisible);
+    EXPECT_EQ(sc.classify(r, light, none, false), ShaftCuller::kVisible);
+}
