@@ -393,9 +393,7 @@ ShaftCuller::Receivers ShaftCuller::receivers(const ReceiverPoint* rows, size_t 
 
 ShaftCuller::Proof ShaftCuller::classify(const Receivers& r, const float b[3], const float nb[3], bool hasNb) const {
     if (r.groups == 0) return kUnknown;
-    const double* boxMin[kGroups];
-    const double* boxMax[kGroups];
-    const double(*corners[kGroups])[3];
+    int box[kGroups];  // each group's box: 0 the front one, 1 the back one (Group::corners, Receivers::sides)
     double apex[kGroups][3];
     const int nk = hasNb ? unitAxis(nb) : -1;  // nb's axis, when nb is a unit axis (as normalAxis)
     for (int g = 0; g < r.groups; ++g) {
@@ -416,9 +414,8 @@ ShaftCuller::Proof ShaftCuller::classify(const Receivers& r, const float b[3], c
             addDotRange(gr.nMin, gr.nMax, b, &lo, &hi);
             side = lo > tol_ ? 1 : hi < -tol_ ? -1 : 0;
         }
-        if (side > 0) boxMin[g] = gr.frontMin, boxMax[g] = gr.frontMax, corners[g] = gr.corners[0];
-        else if (side < 0) boxMin[g] = gr.backMin, boxMax[g] = gr.backMax, corners[g] = gr.corners[1];
-        else return kUnknown;
+        if (side == 0) return kUnknown;
+        box[g] = side > 0 ? 0 : 1;
         // The far end: the representative offset to the side of the group's receivers, the
         // same for all of them.
         if (nk >= 0) {
@@ -446,17 +443,20 @@ ShaftCuller::Proof ShaftCuller::classify(const Receivers& r, const float b[3], c
     if (r.lastHidden) {
         int g = 0;
         while (g < r.groups && r.lastOccluder[g] < leaves_.size() * kLeaf &&
-               hides(r.lastOccluder[g], corners[g], apex[g]))
+               hides(r.lastOccluder[g], r.group[g].corners[box[g]], apex[g]))
             ++g;
         if (g == r.groups) return kHidden;
     }
     r.lastHidden = false;
     int blocked = 0;
     unsigned lanes = 0;  // the blocked group's blocking lanes
-    for (; blocked < r.groups; ++blocked)
-        if (!hullClear(r.group[blocked].axis, boxMin[blocked], boxMax[blocked], apex[blocked], &r.lastBlocker[blocked], &r.leavesTested, &lanes,
-                       &r.sides[blocked][boxMin[blocked] == r.group[blocked].frontMin ? 0 : 1]))
+    for (; blocked < r.groups; ++blocked) {
+        const Group& gr = r.group[blocked];
+        const int k = box[blocked];
+        if (!hullClear(gr.axis, k ? gr.backMin : gr.frontMin, k ? gr.backMax : gr.frontMax, apex[blocked], &r.lastBlocker[blocked], &r.leavesTested,
+                       &lanes, &r.sides[blocked][k]))
             break;
+    }
     if (blocked == r.groups) return kVisible;
     // Hidden: each group by one triangle, tried among the one that hid it last and those of the
     // leaf that blocked its hull (the blocked group's from the test above, only its lanes that
@@ -464,11 +464,12 @@ ShaftCuller::Proof ShaftCuller::classify(const Receivers& r, const float b[3], c
     // blocked group).
     for (int g = 0; g < r.groups; ++g) {
         const Group& gr = r.group[g];
-        bool hidden = r.lastOccluder[g] < leaves_.size() * kLeaf && hides(r.lastOccluder[g], corners[g], apex[g]);
+        const double(*corners)[3] = gr.corners[box[g]];
+        bool hidden = r.lastOccluder[g] < leaves_.size() * kLeaf && hides(r.lastOccluder[g], corners, apex[g]);
         const uint32_t leaf = r.lastBlocker[g];
         const unsigned tryLanes = g == blocked ? lanes : ~0u;
         for (int k = 0; !hidden && leaf < leaves_.size() && k < int(leaves_[leaf].count); ++k)
-            if ((tryLanes >> k & 1u) && leaf * kLeaf + uint32_t(k) != r.lastOccluder[g] && hides(leaf * kLeaf + uint32_t(k), corners[g], apex[g])) {
+            if ((tryLanes >> k & 1u) && leaf * kLeaf + uint32_t(k) != r.lastOccluder[g] && hides(leaf * kLeaf + uint32_t(k), corners, apex[g])) {
                 hidden = true;
                 r.lastOccluder[g] = leaf * kLeaf + uint32_t(k);
             }
@@ -576,9 +577,8 @@ void silhouettePlanes(Hull& hu) {
     hu.planesReady = true;
 }
 
-// Which of a leaf's triangles no simple plane separates from the hull: bit k set for lane k.
-// Tested: the hull's bounding box, and the triangle's own plane, with the box and the apex on
-// one side of it.
+// The hull's box's least and greatest signed distance to each of the leaf's lanes' planes:
+// range[k] and range[8 + k] (the same for every column of a slice: cached, Receivers::BoxSides).
 AMC_INLINE void boxRange(const ShaftCuller::Leaf& lf, const Hull& hu, double* range) {
     const double(*tn)[8] = lf.n;
     for (int k = 0; k < 8; ++k) {
