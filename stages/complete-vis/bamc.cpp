@@ -288,17 +288,23 @@ void completeBamc(uint32_t rows, uint32_t /*cols*/, const std::vector<uint8_t>& 
             uint32_t ref = SliceVisibility::kColumnStored, b = ~0u;
             const Group* mg = &g;
             bool complement = false;
+            // Group h's matches (matchWords) against the best so far (b in mg, its light at
+            // distance best): with nearest, one whose light is nearer; without, only when there is
+            // none yet (the first in basis order).
+            float best = 0;
+            auto takeNearest = [&](const Group& h) {
+                for (uint32_t w = 0; w < h.words; ++w)
+                    for (uint64_t m = matchWords[w]; m; m &= m - 1) {
+                        const uint32_t c = w * 64 + uint32_t(__builtin_ctzll(m));
+                        const float d = nearest ? distance(h, c) : 0.0f;
+                        if (b == ~0u || d < best) b = c, best = d, mg = &h, complement = !((sameWords[w] >> (c % 64)) & 1u);
+                    }
+            };
             if (any) {
                 // One match: the first in basis order; with nearest, the first of those whose light
                 // is nearest; otherwise the pick-th at random.
                 if (several && nearest) {
-                    float best = 0;
-                    for (uint32_t w = 0; w < g.words; ++w)
-                        for (uint64_t m = matchWords[w]; m; m &= m - 1) {
-                            const uint32_t c = w * 64 + uint32_t(__builtin_ctzll(m));
-                            const float d = distance(g, c);
-                            if (b == ~0u || d < best) b = c, best = d;
-                        }
+                    takeNearest(g);
                 } else {
                     uint32_t count = 0;
                     if (several)
@@ -317,8 +323,8 @@ void completeBamc(uint32_t rows, uint32_t /*cols*/, const std::vector<uint8_t>& 
                         }
                         b = w * 64 + uint32_t(__builtin_ctzll(m));
                     }
+                    complement = !((sameWords[b / 64] >> (b % 64)) & 1u);
                 }
-                complement = !((sameWords[b / 64] >> (b % 64)) & 1u);
             }
             // No basis column of the group matches (or it has none yet): the constant column, when
             // every sampled entry has the same value; else, with otherGroups, a basis column of
@@ -331,21 +337,8 @@ void completeBamc(uint32_t rows, uint32_t /*cols*/, const std::vector<uint8_t>& 
                 for (size_t t = 1; t < ns; ++t) constant &= sampled[t] == sampled[0];
             }
             if (!any && !constant && o.otherGroups) {
-                float best = 0;
-                for (int q = 0; q < 8; ++q) {
-                    const Group& h = gs[q];
-                    if (&h == &g || h.size() == 0 || !matchIn(h, several)) continue;
-                    for (uint32_t w = 0; w < h.words; ++w)
-                        for (uint64_t m = matchWords[w]; m; m &= m - 1) {
-                            const uint32_t c = w * 64 + uint32_t(__builtin_ctzll(m));
-                            const float d = nearest ? distance(h, c) : 0.0f;
-                            if (b == ~0u || d < best) {
-                                b = c, best = d, mg = &h;
-                                complement = !((sameWords[w] >> (c % 64)) & 1u);
-                            }
-                        }
-                    if (!nearest && b != ~0u) break;
-                }
+                for (int q = 0; q < 8 && (nearest || b == ~0u); ++q)
+                    if (&gs[q] != &g && gs[q].size() > 0 && matchIn(gs[q], several)) takeNearest(gs[q]);
                 any = b != ~0u;
             }
             if (any) ref = mg->basisColumn[b] | (complement ? SliceVisibility::kColumnComplement : 0);
