@@ -212,15 +212,17 @@ uint64_t brightnessKey(const AmcLightNode& node) {
 
 }  // namespace
 
+CutColumns::Node CutColumns::of(const AmcLightNode& rep) {
+    Node n;
+    const bool oriented = orientedKind(rep.repKind);  // as pairShadowRay
+    for (int c = 0; c < 3; ++c) n.b[c] = rep.repPos[c], n.nb[c] = oriented ? rep.repNormal[c] : 0.0f;
+    n.key = brightnessKey(rep);
+    return n;
+}
+
 CutColumns::CutColumns(const CutFile& cuts) : nodes(cuts.nodes.size()) {
     tbb::parallel_for(size_t(0), nodes.size(), size_t(4096), [&](size_t k) {
-        for (size_t i = k; i < std::min(nodes.size(), k + 4096); ++i) {
-            const AmcLightNode& rep = cuts.nodes[i];
-            const bool oriented = orientedKind(rep.repKind);  // as pairShadowRay
-            Node& n = nodes[i];
-            for (int c = 0; c < 3; ++c) n.b[c] = rep.repPos[c], n.nb[c] = oriented ? rep.repNormal[c] : 0.0f;
-            n.key = brightnessKey(rep);
-        }
+        for (size_t i = k; i < std::min(nodes.size(), k + 4096); ++i) nodes[i] = of(cuts.nodes[i]);
     });
 }
 
@@ -239,14 +241,8 @@ SliceRays ColumnTracer::prepare(const Slice& slice, const std::vector<uint32_t>&
     s.lights.resize(cut.size());
     for (size_t j = 0; j < cut.size(); ++j) {
         SliceRays::Light& l = s.lights[j];
-        if (columns) {
-            const CutColumns::Node& n = columns->nodes[cut[j]];
-            for (int c = 0; c < 3; ++c) l.b[c] = n.b[c], l.nb[c] = n.nb[c];
-        } else {
-            const AmcLightNode& rep = c_.nodes[cut[j]];
-            const bool oriented = orientedKind(rep.repKind);  // as pairShadowRay
-            for (int c = 0; c < 3; ++c) l.b[c] = rep.repPos[c], l.nb[c] = oriented ? rep.repNormal[c] : 0.0f;
-        }
+        const CutColumns::Node n = columns ? columns->nodes[cut[j]] : CutColumns::of(c_.nodes[cut[j]]);
+        for (int c = 0; c < 3; ++c) l.b[c] = n.b[c], l.nb[c] = n.nb[c];
         l.hasNb = (l.nb[0] * l.nb[0] + l.nb[1] * l.nb[1]) + l.nb[2] * l.nb[2] > 0;
         l.eps = s_.rayEpsilon;
     }

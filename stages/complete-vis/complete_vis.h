@@ -53,6 +53,7 @@ struct CutColumns {
     };
     std::vector<Node> nodes;  // by node index
     explicit CutColumns(const CutFile& cuts);
+    static Node of(const AmcLightNode& node);  // one node's
 };
 
 // The clock of the time spent tracing: the CPU's time-stamp counter where there is one (a read
