@@ -368,7 +368,20 @@ bool ContainerReader::next(Chunk& c, const std::function<void*(uint32_t tag, uin
     return nextChunk(c, place ? &place : nullptr, false);
 }
 
-bool ContainerReader::nextView(Chunk& c) {
+bool ContainerReader::nextView(Chunk& c) { return viewChunk(c, false); }
+
+bool ContainerReader::nextViewDeferred(Chunk& c) { return viewChunk(c, true); }
+
+uint64_t ContainerReader::checksumOf(const Chunk& c) { return XXH64(c.bytes(), size_t(c.size()), kHashSeed + c.index); }
+
+void ContainerReader::acceptChecksum(uint64_t h) {
+    if (!pending_) throw std::logic_error("ContainerReader::acceptChecksum: no checksum pending");
+    pending_ = false;
+    if (h != pendingStored_) fail(pendingAt_, "checksum mismatch in chunk " + std::to_string(pendingIndex_));
+    Hasher(state_).add(h);
+}
+
+bool ContainerReader::viewChunk(Chunk& c, bool defer) {
     if (map_) {
         // The pages read so far (whole pages only) leave the process; the file stays cached.
         const size_t page = size_t(sysconf(_SC_PAGESIZE));
@@ -376,10 +389,11 @@ bool ContainerReader::nextView(Chunk& c) {
         if (upTo > viewed_) madvise(const_cast<uint8_t*>(map_) + viewed_, upTo - viewed_, MADV_DONTNEED);
         viewed_ = std::max(viewed_, upTo);
     }
-    return nextChunk(c, nullptr, true);
+    return nextChunk(c, nullptr, true, defer);
 }
 
-bool ContainerReader::nextChunk(Chunk& c, const std::function<void*(uint32_t tag, uint64_t size)>* place, bool view) {
+bool ContainerReader::nextChunk(Chunk& c, const std::function<void*(uint32_t tag, uint64_t size)>* place, bool view, bool defer) {
+    if (pending_) throw std::logic_error("ContainerReader: the last chunk's checksum is not accepted yet");
     c.view = nullptr, c.viewSize = 0;
     if (done_) return false;
     uint64_t start = offset_;
@@ -433,6 +447,11 @@ bool ContainerReader::nextChunk(Chunk& c, const std::function<void*(uint32_t tag
     }
     uint64_t stored;
     get(&stored, 8, "chunk checksum");
+    if (defer && c.view) {  // the caller checks it (acceptChecksum)
+        pending_ = true, pendingStored_ = stored, pendingAt_ = offset_ - 8, pendingIndex_ = chunks_;
+        ++chunks_;
+        return true;
+    }
     uint64_t h = XXH64(c.view ? c.view : dst ? dst : c.data.data(), size, kHashSeed + chunks_);
     if (h != stored) fail(offset_ - 8, "checksum mismatch in chunk " + std::to_string(chunks_));
     Hasher(state_).add(h);

@@ -143,6 +143,15 @@ public:
     // call (which lets the kernel drop the pages read, so that a large file does not stay
     // resident). Elsewhere chunk.data holds it, as next gives it.
     bool nextView(Chunk& chunk);
+    // The same, but a payload viewed in the mapping is not checksummed here (elsewhere it is, as
+    // nextView does): the caller computes checksumOf(chunk), on any thread, and hands it to
+    // acceptChecksum before it reads on, so that the check runs beside the payload's other uses.
+    // Until the checksum is accepted the payload is unverified.
+    bool nextViewDeferred(Chunk& chunk);
+    static uint64_t checksumOf(const Chunk& chunk);
+    // Throws "checksum mismatch" (as the reader would have) when h is not the stored checksum.
+    void acceptChecksum(uint64_t h);
+    bool checksumPending() const { return pending_; }
     // Bytes left in the file after the current offset; -1 when unknown (a stream).
     int64_t bytesLeft() const { return fileSize_ >= 0 ? fileSize_ - int64_t(offset_) : -1; }
     const std::string& name() const { return name_; }
@@ -154,7 +163,8 @@ private:
     void release();
     void get(void* data, size_t size, const char* what);
     size_t readSome(void* data, size_t size);  // up to size bytes at the current offset; the count read
-    bool nextChunk(Chunk& chunk, const std::function<void*(uint32_t tag, uint64_t size)>* place, bool view);
+    bool nextChunk(Chunk& chunk, const std::function<void*(uint32_t tag, uint64_t size)>* place, bool view, bool defer = false);
+    bool viewChunk(Chunk& chunk, bool defer);  // nextView, its checksum deferred or not
     std::string name_;
     // A regular file is read through a read-only mapping of it: no copy through the kernel, and
     // chunk payloads can be used in place. (Like any mapping, it assumes the file is not
@@ -168,6 +178,9 @@ private:
     int64_t fileSize_ = -1;  // known for regular files: bounds chunk sizes before allocation
     Header header_;
     void* state_ = nullptr;
+    // A deferred checksum (nextViewDeferred): the stored value, where it is, and the chunk.
+    bool pending_ = false;
+    uint64_t pendingStored_ = 0, pendingAt_ = 0, pendingIndex_ = 0;
 };
 
 // Little helpers for building and parsing payloads.

@@ -81,18 +81,19 @@ std::vector<T> readRecords(ContainerReader& r, uint32_t tag, uint64_t count, con
 
 // Reads `count` records chunk by chunk, checks each (as readRecords) and hands it to
 // visit(record, index): for a reader that keeps only part of each record. Errors come in file
-// order, as a reader of one chunk at a time would give them: a chunk's bad record before anything
-// wrong with the records or chunks after it. visit may run on two threads at once, for different
-// indices (each thread's in increasing order); `reserve(n)` is called (with no visit running)
-// before the records up to index n are visited.
+// order, as a reader of one chunk at a time would give them: a chunk's bad checksum, then its
+// bad record, before anything wrong with the records or chunks after it. visit may run on two
+// threads at once, for different indices (each thread's in increasing order); `reserve(n)` is
+// called (with no visit running) before the records up to index n are visited.
 //
-// A mapped file's chunks are used in place: each chunk's checksum is verified, then its two
-// halves are checked and visited side by side. A stream's are read into two buffers: while one
-// chunk is checked and visited on a second thread, the next is read and its checksum verified.
+// A mapped file's chunks are used in place: each chunk's checksum is computed on a second thread
+// while its records are checked and visited, and the chunk is accepted only when both are done.
+// A stream's are read into two buffers: while one chunk is checked and visited on a second
+// thread, the next is read and its checksum verified.
 template <class T, class Check, class Reserve, class Visit>
 void visitRecords(ContainerReader& r, uint32_t tag, uint64_t count, const char* what, Check check, Reserve reserve, Visit visit) {
     Chunk chunks[2];
-    std::future<void> pending;  // the previous chunk's checks and visits (or the first half of this one's)
+    std::future<void> pending;  // the previous chunk's checks and visits
     auto settle = [&] {
         if (pending.valid()) pending.get();  // rethrows its error
     };
@@ -109,22 +110,27 @@ void visitRecords(ContainerReader& r, uint32_t tag, uint64_t count, const char* 
         for (int k = 0; seen < count; ++k) {
             Chunk& c = chunks[k % 2];  // the buffer the chunk before last used: settled
             const uint64_t at = r.offset();
-            if (!r.nextView(c))
+            if (!r.nextViewDeferred(c))
                 r.fail(at, "file holds " + std::to_string(seen) + " " + what + ", metadata says " + std::to_string(count));
-            const size_t n = recordsIn<T>(r, c, tag, seen, count, what);
+            size_t n;
+            try {
+                n = recordsIn<T>(r, c, tag, seen, count, what);
+            } catch (...) {
+                if (r.checksumPending()) r.acceptChecksum(ContainerReader::checksumOf(c));  // a bad checksum first
+                throw;
+            }
             settle();
             reserve(seen + n);
-            if (c.view) {
-                const size_t half = n / 2;
-                pending = std::async(std::launch::async, [&run, &c, half, base = seen] { run(c, 0, half, base); });
-                std::exception_ptr second;
+            if (r.checksumPending()) {
+                std::future<uint64_t> sum = std::async(std::launch::async, [&c] { return ContainerReader::checksumOf(c); });
+                std::exception_ptr bad;
                 try {
-                    run(c, half, n, seen);
+                    run(c, 0, n, seen);
                 } catch (...) {
-                    second = std::current_exception();
+                    bad = std::current_exception();
                 }
-                settle();  // the first half's error comes first
-                if (second) std::rethrow_exception(second);
+                r.acceptChecksum(sum.get());  // a bad checksum before a bad record
+                if (bad) std::rethrow_exception(bad);
             } else {
                 pending = std::async(std::launch::async, [&run, &c, n, base = seen] { run(c, 0, n, base); });
             }

@@ -908,11 +908,35 @@ TEST(Formats, ReceiverPointErrorsComeInFileOrder) {
     bytes[inSecond] ^= 1;
     writeFileBytes(d.path("flip.rcv"), bytes);
     const std::string flip = error(d.path("flip.rcv"));
-    EXPECT_NE(flip.find("checksum"), std::string::npos) << flip;
+    EXPECT_NE(flip.find("checksum mismatch in chunk 1"), std::string::npos) << flip;
     EXPECT_EQ(readReceiverPoints(d.path("good.rcv")).points.size(), big.receivers.size());
-    // A mapped file's chunk is checked in two halves side by side: a bad record in the second
-    // half alone is found, and one in the first half comes before it. Read as a stream (one
-    // chunk checked while the next is read), the same errors.
+    // A mapped chunk's checksum is computed while its records are checked: a damaged chunk is
+    // refused for its checksum even where the damage also makes a bad record, or where its tag
+    // is damaged too (as a reader that checksums first would).
+    bytes = readFileBytes(d.path("second.rcv"));
+    bytes[inSecond] ^= 1;
+    writeFileBytes(d.path("flip-bad.rcv"), bytes);
+    const std::string flipBad = error(d.path("flip-bad.rcv"));
+    EXPECT_NE(flipBad.find("checksum mismatch in chunk 1"), std::string::npos) << flipBad;
+    uint32_t metaLen;
+    memcpy(&metaLen, bytes.data() + 20, 4);
+    const size_t firstChunk = 40 + size_t(metaLen) + 8;
+    uint64_t firstSize;
+    memcpy(&firstSize, bytes.data() + firstChunk + 8, 8);
+    const size_t secondChunk = firstChunk + 16 + size_t(firstSize) + 8;
+    ASSERT_LT(secondChunk, inSecond);
+    bytes[secondChunk] ^= 1;  // its tag
+    writeFileBytes(d.path("flip-tag.rcv"), bytes);
+    const std::string flipTag = error(d.path("flip-tag.rcv"));
+    EXPECT_NE(flipTag.find("checksum mismatch in chunk 1"), std::string::npos) << flipTag;
+    bytes = readFileBytes(d.path("good.rcv"));
+    bytes[secondChunk] ^= 1;  // the tag alone
+    writeFileBytes(d.path("tag.rcv"), bytes);
+    const std::string tagOnly = error(d.path("tag.rcv"));
+    EXPECT_NE(tagOnly.find("unexpected chunk"), std::string::npos) << tagOnly;
+    // A mapped file's chunk is checked beside its checksum: a bad record late in the chunk alone
+    // is found, and one early in it comes before it. Read as a stream (one chunk checked while
+    // the next is read), the same errors.
     auto streamError = [&](const std::string& path) {
         FILE* f = fopen(path.c_str(), "rb");
         EXPECT_TRUE(f != nullptr);
