@@ -4,7 +4,10 @@
 #include <cerrno>
 #include <cmath>
 #include <cstring>
+#include <atomic>
+#include <csignal>
 #include <fcntl.h>
+#include <mutex>
 #include <sys/mman.h>
 #include <sys/stat.h>
 #include <unistd.h>
@@ -24,6 +27,113 @@ constexpr uint64_t kHashSeed = 0x414d43u;  // "AMC"
 
 std::string offsetMessage(const std::string& file, uint64_t offset, const std::string& problem) {
     return file + ": offset " + std::to_string(offset) + ": " + problem;
+}
+
+// A file read through a mapping that another program cuts short while it is read turns the next
+// read past its new end into SIGBUS. The mappings in use and the temporary outputs being written
+// are kept in fixed slots, so that a handler (which may only read memory and make system calls)
+// can name the file in a one-line error, remove the partial outputs and exit 1. A SIGBUS at any
+// other address is not ours: the default action follows.
+constexpr int kGuardSlots = 64;
+struct MapSlot {
+    std::atomic<const uint8_t*> start{nullptr};
+    std::atomic<size_t> size{0};
+    char name[1024];
+};
+struct TmpSlot {
+    std::atomic<bool> used{false};
+    char path[4096];
+};
+MapSlot gMaps[kGuardSlots];
+TmpSlot gTmps[kGuardSlots];
+std::mutex gGuardMutex;
+
+void writeAll(const char* s) {
+    size_t n = strlen(s);
+    while (n > 0) {
+        const ssize_t w = write(2, s, n);
+        if (w <= 0) return;
+        s += w, n -= size_t(w);
+    }
+}
+
+void onSigbus(int sig, siginfo_t* si, void*) {
+    const uint8_t* at = static_cast<const uint8_t*>(si->si_addr);
+    const char* name = nullptr;
+    for (MapSlot& m : gMaps) {
+        const uint8_t* start = m.start.load(std::memory_order_acquire);
+        if (start && at >= start && at < start + m.size.load(std::memory_order_relaxed)) {
+            name = m.name;
+            break;
+        }
+    }
+    if (!name) {
+        signal(sig, SIG_DFL);
+        raise(sig);
+        return;
+    }
+    for (TmpSlot& t : gTmps)
+        if (t.used.load(std::memory_order_acquire)) unlink(t.path);
+    writeAll(program_invocation_short_name);
+    writeAll(": error: ");
+    writeAll(name);
+    writeAll(": the file was cut short while it was read (changed by another program?)\n");
+    _exit(1);
+}
+
+void installSigbusGuard() {
+    static std::once_flag once;
+    std::call_once(once, [] {
+        struct sigaction sa;
+        memset(&sa, 0, sizeof sa);
+        sa.sa_sigaction = onSigbus;
+        sa.sa_flags = SA_SIGINFO;
+        sigemptyset(&sa.sa_mask);
+        sigaction(SIGBUS, &sa, nullptr);
+    });
+}
+
+// Copies s into a slot's buffer (cut to fit).
+template <size_t N> void copyName(char (&to)[N], const std::string& s) {
+    const size_t n = std::min(s.size(), N - 1);
+    memcpy(to, s.data(), n);
+    to[n] = '\0';
+}
+
+// The slot now holding the mapping (-1: none free; the mapping is then unguarded).
+int guardMapping(const uint8_t* start, size_t size, const std::string& name) {
+    installSigbusGuard();
+    std::lock_guard<std::mutex> lock(gGuardMutex);
+    for (int k = 0; k < kGuardSlots; ++k) {
+        MapSlot& m = gMaps[k];
+        if (m.start.load(std::memory_order_relaxed)) continue;
+        copyName(m.name, name);
+        m.size.store(size, std::memory_order_relaxed);
+        m.start.store(start, std::memory_order_release);
+        return k;
+    }
+    return -1;
+}
+void unguardMapping(int slot) {
+    if (slot < 0) return;
+    std::lock_guard<std::mutex> lock(gGuardMutex);
+    gMaps[slot].start.store(nullptr, std::memory_order_release);
+}
+int guardTemporary(const std::string& path) {
+    std::lock_guard<std::mutex> lock(gGuardMutex);
+    for (int k = 0; k < kGuardSlots; ++k) {
+        TmpSlot& t = gTmps[k];
+        if (t.used.load(std::memory_order_relaxed) || path.size() >= sizeof t.path) continue;
+        copyName(t.path, path);
+        t.used.store(true, std::memory_order_release);
+        return k;
+    }
+    return -1;
+}
+void unguardTemporary(int slot) {
+    if (slot < 0) return;
+    std::lock_guard<std::mutex> lock(gGuardMutex);
+    gTmps[slot].used.store(false, std::memory_order_release);
 }
 
 struct Hasher {
@@ -127,6 +237,7 @@ ContainerWriter::ContainerWriter(const std::string& path, const Header& header) 
         f_ = fopen(tmpPath_.c_str(), "wb");
         if (!f_) throw IoError(path, std::string("cannot create: ") + strerror(errno));
         owned_ = true;
+        guard_ = guardTemporary(tmpPath_);
     }
     try {
         begin(header);
@@ -152,6 +263,8 @@ void ContainerWriter::release() {
     if (owned_ && f_) fclose(f_);
     f_ = nullptr;
     if (!finished_ && !tmpPath_.empty()) unlink(tmpPath_.c_str());
+    unguardTemporary(guard_);
+    guard_ = -1;
     tmpPath_.clear();
     if (state_) XXH64_freeState(static_cast<XXH64_state_t*>(state_));
     state_ = nullptr;
@@ -234,6 +347,8 @@ void ContainerWriter::finish() {
         if (rc != 0) throw IoError(path_, std::string("write failed: ") + strerror(errno));
         if (rename(tmpPath_.c_str(), path_.c_str()) != 0)
             throw IoError(path_, std::string("cannot rename temporary file: ") + strerror(errno));
+        unguardTemporary(guard_);  // renamed: no longer a partial output
+        guard_ = -1;
     }
     finished_ = true;
 }
@@ -264,6 +379,7 @@ ContainerReader::ContainerReader(const std::string& path, std::optional<Kind> ex
             if (m != MAP_FAILED) {  // else read as a stream
                 map_ = static_cast<const uint8_t*>(m), mapSize_ = size_t(fileSize_);
                 madvise(m, mapSize_, MADV_SEQUENTIAL);
+                guard_ = guardMapping(map_, mapSize_, name_);
             }
         }
     }
@@ -287,6 +403,8 @@ ContainerReader::ContainerReader(FILE* stream, const std::string& name, std::opt
 ContainerReader::~ContainerReader() { release(); }
 
 void ContainerReader::release() {
+    unguardMapping(guard_);
+    guard_ = -1;
     if (map_) munmap(const_cast<uint8_t*>(map_), mapSize_);
     map_ = nullptr;
     if (owned_ && f_) fclose(f_);

@@ -100,6 +100,7 @@ private:
     void release();
     void put(const void* data, size_t size);
     std::string path_, tmpPath_, name_;
+    int guard_ = -1;  // the temporary file's slot in the SIGBUS guard (container.cpp)
     FILE* f_ = nullptr;
     bool owned_ = false, finished_ = false;
     uint64_t chunks_ = 0;
@@ -167,9 +168,12 @@ private:
     bool viewChunk(Chunk& chunk, bool defer);  // nextView, its checksum deferred or not
     std::string name_;
     // A regular file is read through a read-only mapping of it: no copy through the kernel, and
-    // chunk payloads can be used in place. (Like any mapping, it assumes the file is not
-    // truncated while it is read: the stages replace their outputs by renaming.)
+    // chunk payloads can be used in place. The stages replace their outputs by renaming, so a
+    // rerun does not change a file being read; a file cut short in place by another program
+    // meanwhile gets a one-line error from the SIGBUS guard (container.cpp), which removes the
+    // partial outputs and exits 1.
     const uint8_t* map_ = nullptr;
+    int guard_ = -1;  // the mapping's slot in the SIGBUS guard
     size_t mapSize_ = 0;
     size_t viewed_ = 0;  // the mapping's bytes up to here are read: their pages can go
     FILE* f_ = nullptr;

@@ -1020,3 +1020,25 @@ TEST(Formats, LineageIdDependsOnParametersAndInputs) {
     p2["a"] = 1;
     EXPECT_EQ(lineageId(Kind::Vpls, p1, {}), lineageId(Kind::Vpls, p2, {}));
 }
+
+// A mapped input cut short by another program while it is read: instead of dying of SIGBUS, the
+// program prints one line naming the file, removes the partial output it was writing, and exits
+// with status 1. (A death test: the reading runs in a child process.)
+TEST(FormatsDeathTest, MappedFileCutShortWhileReadIsRefused) {
+    TempDir d;
+    const std::string path = d.path("big.rcv"), out = d.path("out.vis");
+    writeReceivers(path, bigReceivers(3));
+    ASSERT_GT(readFileBytes(path).size(), size_t(1) << 20);  // mapped
+    EXPECT_EXIT(
+        {
+            ContainerReader r(path, Kind::Receivers);
+            VisibilityWriter w(out, VisibilityInfo{});  // a partial output, open while reading
+            if (truncate(path.c_str(), 4096) != 0) _exit(3);
+            readReceivers(r);
+            _exit(4);  // not reached: the read must fail
+        },
+        ::testing::ExitedWithCode(1), "error: " + path + ": the file was cut short while it was read");
+    // Nothing of the output is left (its temporary file removed), and the file is cut indeed.
+    EXPECT_EQ(system(("ls '" + d.dir + "' | grep -q out.vis").c_str()) == 0, false);
+    EXPECT_THROW(readReceivers(path), FormatError);
+}
