@@ -33,7 +33,8 @@ std::string offsetMessage(const std::string& file, uint64_t offset, const std::s
 // read past its new end into SIGBUS. The mappings in use and the temporary outputs being written
 // are kept in fixed slots, so that a handler (which may only read memory and make system calls)
 // can name the file in a one-line error, remove the partial outputs and exit 1. A SIGBUS at any
-// other address is not ours: the default action follows.
+// other address is not ours: it goes to the action there was before (the default's core dump, a
+// sanitizer's report).
 constexpr int kGuardSlots = 64;
 struct MapSlot {
     std::atomic<const uint8_t*> start{nullptr};
@@ -47,6 +48,7 @@ struct TmpSlot {
 MapSlot gMaps[kGuardSlots];
 TmpSlot gTmps[kGuardSlots];
 std::mutex gGuardMutex;
+struct sigaction gPreviousSigbus;
 
 void writeAll(const char* s) {
     size_t n = strlen(s);
@@ -68,9 +70,9 @@ void onSigbus(int sig, siginfo_t* si, void*) {
         }
     }
     if (!name) {
-        signal(sig, SIG_DFL);
-        raise(sig);
-        return;
+        sigaction(SIGBUS, &gPreviousSigbus, nullptr);
+        if (si->si_code <= 0) raise(sig);  // sent by a process: delivered again, to the previous action
+        return;  // a fault: the access runs again and faults to the previous action
     }
     for (TmpSlot& t : gTmps)
         if (t.used.load(std::memory_order_acquire)) unlink(t.path);
@@ -89,7 +91,7 @@ void installSigbusGuard() {
         sa.sa_sigaction = onSigbus;
         sa.sa_flags = SA_SIGINFO;
         sigemptyset(&sa.sa_mask);
-        sigaction(SIGBUS, &sa, nullptr);
+        sigaction(SIGBUS, &sa, &gPreviousSigbus);
     });
 }
 
