@@ -36,17 +36,14 @@ std::string offsetMessage(const std::string& file, uint64_t offset, const std::s
 // other address is not ours: it goes to the action there was before (the default's core dump, a
 // sanitizer's report).
 constexpr int kGuardSlots = 64;
-struct MapSlot {
-    std::atomic<const uint8_t*> start{nullptr};
-    std::atomic<size_t> size{0};
-    char name[1024];
+enum : int { kSlotFree = 0, kSlotMapping = 1, kSlotTemporary = 2 };
+struct GuardSlot {
+    std::atomic<int> kind{kSlotFree};  // published last, once the rest is filled in
+    const uint8_t* start = nullptr;    // a mapping's bytes
+    size_t size = 0;
+    char path[4096];  // the mapped file's name, or the temporary file's path
 };
-struct TmpSlot {
-    std::atomic<bool> used{false};
-    char path[4096];
-};
-MapSlot gMaps[kGuardSlots];
-TmpSlot gTmps[kGuardSlots];
+GuardSlot gSlots[kGuardSlots];
 std::mutex gGuardMutex;
 struct sigaction gPreviousSigbus;
 
@@ -62,20 +59,18 @@ void writeAll(const char* s) {
 void onSigbus(int sig, siginfo_t* si, void*) {
     const uint8_t* at = static_cast<const uint8_t*>(si->si_addr);
     const char* name = nullptr;
-    for (MapSlot& m : gMaps) {
-        const uint8_t* start = m.start.load(std::memory_order_acquire);
-        if (start && at >= start && at < start + m.size.load(std::memory_order_relaxed)) {
-            name = m.name;
+    for (const GuardSlot& g : gSlots)
+        if (g.kind.load(std::memory_order_acquire) == kSlotMapping && at >= g.start && at < g.start + g.size) {
+            name = g.path;
             break;
         }
-    }
     if (!name) {
         sigaction(SIGBUS, &gPreviousSigbus, nullptr);
         if (si->si_code <= 0) raise(sig);  // sent by a process: delivered again, to the previous action
         return;  // a fault: the access runs again and faults to the previous action
     }
-    for (TmpSlot& t : gTmps)
-        if (t.used.load(std::memory_order_acquire)) unlink(t.path);
+    for (const GuardSlot& g : gSlots)
+        if (g.kind.load(std::memory_order_acquire) == kSlotTemporary) unlink(g.path);
     writeAll(program_invocation_short_name);
     writeAll(": error: ");
     writeAll(name);
@@ -95,47 +90,26 @@ void installSigbusGuard() {
     });
 }
 
-// Copies s into a slot's buffer (cut to fit).
-template <size_t N> void copyName(char (&to)[N], const std::string& s) {
-    const size_t n = std::min(s.size(), N - 1);
-    memcpy(to, s.data(), n);
-    to[n] = '\0';
-}
-
-// The slot now holding the mapping (-1: none free; the mapping is then unguarded).
-int guardMapping(const uint8_t* start, size_t size, const std::string& name) {
-    installSigbusGuard();
+// The slot now holding a mapping (start, size; path: the file's name) or a temporary output
+// (path), or -1 when none is free or the path does not fit: then it is not guarded.
+int guard(int kind, const std::string& path, const uint8_t* start = nullptr, size_t size = 0) {
+    if (path.size() >= sizeof gSlots[0].path) return -1;
+    if (kind == kSlotMapping) installSigbusGuard();
     std::lock_guard<std::mutex> lock(gGuardMutex);
     for (int k = 0; k < kGuardSlots; ++k) {
-        MapSlot& m = gMaps[k];
-        if (m.start.load(std::memory_order_relaxed)) continue;
-        copyName(m.name, name);
-        m.size.store(size, std::memory_order_relaxed);
-        m.start.store(start, std::memory_order_release);
+        GuardSlot& g = gSlots[k];
+        if (g.kind.load(std::memory_order_relaxed) != kSlotFree) continue;
+        g.start = start, g.size = size;
+        memcpy(g.path, path.c_str(), path.size() + 1);
+        g.kind.store(kind, std::memory_order_release);
         return k;
     }
     return -1;
 }
-void unguardMapping(int slot) {
+void unguard(int slot) {
     if (slot < 0) return;
     std::lock_guard<std::mutex> lock(gGuardMutex);
-    gMaps[slot].start.store(nullptr, std::memory_order_release);
-}
-int guardTemporary(const std::string& path) {
-    std::lock_guard<std::mutex> lock(gGuardMutex);
-    for (int k = 0; k < kGuardSlots; ++k) {
-        TmpSlot& t = gTmps[k];
-        if (t.used.load(std::memory_order_relaxed) || path.size() >= sizeof t.path) continue;
-        copyName(t.path, path);
-        t.used.store(true, std::memory_order_release);
-        return k;
-    }
-    return -1;
-}
-void unguardTemporary(int slot) {
-    if (slot < 0) return;
-    std::lock_guard<std::mutex> lock(gGuardMutex);
-    gTmps[slot].used.store(false, std::memory_order_release);
+    gSlots[slot].kind.store(kSlotFree, std::memory_order_release);
 }
 
 struct Hasher {
@@ -239,7 +213,7 @@ ContainerWriter::ContainerWriter(const std::string& path, const Header& header) 
         f_ = fopen(tmpPath_.c_str(), "wb");
         if (!f_) throw IoError(path, std::string("cannot create: ") + strerror(errno));
         owned_ = true;
-        guard_ = guardTemporary(tmpPath_);
+        guard_ = guard(kSlotTemporary, tmpPath_);
     }
     try {
         begin(header);
@@ -265,7 +239,7 @@ void ContainerWriter::release() {
     if (owned_ && f_) fclose(f_);
     f_ = nullptr;
     if (!finished_ && !tmpPath_.empty()) unlink(tmpPath_.c_str());
-    unguardTemporary(guard_);
+    unguard(guard_);
     guard_ = -1;
     tmpPath_.clear();
     if (state_) XXH64_freeState(static_cast<XXH64_state_t*>(state_));
@@ -349,7 +323,7 @@ void ContainerWriter::finish() {
         if (rc != 0) throw IoError(path_, std::string("write failed: ") + strerror(errno));
         if (rename(tmpPath_.c_str(), path_.c_str()) != 0)
             throw IoError(path_, std::string("cannot rename temporary file: ") + strerror(errno));
-        unguardTemporary(guard_);  // renamed: no longer a partial output
+        unguard(guard_);  // renamed: no longer a partial output
         guard_ = -1;
     }
     finished_ = true;
@@ -381,7 +355,7 @@ ContainerReader::ContainerReader(const std::string& path, std::optional<Kind> ex
             if (m != MAP_FAILED) {  // else read as a stream
                 map_ = static_cast<const uint8_t*>(m), mapSize_ = size_t(fileSize_);
                 madvise(m, mapSize_, MADV_SEQUENTIAL);
-                guard_ = guardMapping(map_, mapSize_, name_);
+                guard_ = guard(kSlotMapping, name_, map_, mapSize_);
             }
         }
     }
@@ -405,7 +379,7 @@ ContainerReader::ContainerReader(FILE* stream, const std::string& name, std::opt
 ContainerReader::~ContainerReader() { release(); }
 
 void ContainerReader::release() {
-    unguardMapping(guard_);
+    unguard(guard_);
     guard_ = -1;
     if (map_) munmap(const_cast<uint8_t*>(map_), mapSize_);
     map_ = nullptr;
@@ -497,7 +471,8 @@ uint64_t ContainerReader::checksumOf(const Chunk& c) { return XXH64(c.bytes(), s
 void ContainerReader::acceptChecksum(uint64_t h) {
     if (!pending_) throw std::logic_error("ContainerReader::acceptChecksum: no checksum pending");
     pending_ = false;
-    if (h != pendingStored_) fail(pendingAt_, "checksum mismatch in chunk " + std::to_string(pendingIndex_));
+    // Nothing is read while it is pending: the chunk is the last one, its checksum just behind offset_.
+    if (h != pendingStored_) fail(offset_ - 8, "checksum mismatch in chunk " + std::to_string(chunks_ - 1));
     Hasher(state_).add(h);
 }
 
@@ -568,7 +543,7 @@ bool ContainerReader::nextChunk(Chunk& c, const std::function<void*(uint32_t tag
     uint64_t stored;
     get(&stored, 8, "chunk checksum");
     if (defer && c.view) {  // the caller checks it (acceptChecksum)
-        pending_ = true, pendingStored_ = stored, pendingAt_ = offset_ - 8, pendingIndex_ = chunks_;
+        pending_ = true, pendingStored_ = stored;
         ++chunks_;
         return true;
     }

@@ -182,9 +182,9 @@ private:
     int64_t fileSize_ = -1;  // known for regular files: bounds chunk sizes before allocation
     Header header_;
     void* state_ = nullptr;
-    // A deferred checksum (nextViewDeferred): the stored value, where it is, and the chunk.
+    // A deferred checksum (nextViewDeferred): the last chunk's stored checksum.
     bool pending_ = false;
-    uint64_t pendingStored_ = 0, pendingAt_ = 0, pendingIndex_ = 0;
+    uint64_t pendingStored_ = 0;
 };
 
 // Little helpers for building and parsing payloads.
