@@ -41,6 +41,10 @@ struct Hull {
     // doubles), cached across the columns of a slice; null: computed each time.
     double* boxRange;
     uint8_t* boxReady;
+    // Separating planes found for earlier columns of the same box (Receivers::BoxSides::planes);
+    // null: none kept.
+    double* cachedPlanes;
+    uint8_t* planeSlots;
 };
 
 // The box edges a point's silhouette runs along, by the point's region: for each axis q, 0 below
@@ -593,29 +597,56 @@ AMC_INLINE void boxRange(const ShaftCuller::Leaf& lf, const Hull& hu, double* ra
 // Tested: the hull's bounding box, and the triangle's own plane, with the box (its least and
 // greatest signed distance to the plane: range, boxRange) and the apex on one side of it.
 AMC_INLINE unsigned unseparated(const ShaftCuller::Leaf& lf, const Hull& hu, const double* range) {
-    int keep[8];  // a lane at a time, with no branch: a loop the compiler vectorizes
+    unsigned mask = 0;  // a lane at a time, with no branch: a loop the compiler vectorizes
     const double(*tn)[8] = lf.n;
     for (int k = 0; k < 8; ++k) {
         const double sa = tn[0][k] * hu.apex[0] + tn[1][k] * hu.apex[1] + tn[2][k] * hu.apex[2] - lf.d[k];
         const bool out = (lf.hi[0][k] < hu.lo[0]) | (lf.lo[0][k] > hu.hi[0]) | (lf.hi[1][k] < hu.lo[1]) | (lf.lo[1][k] > hu.hi[1]) |
                          (lf.hi[2][k] < hu.lo[2]) | (lf.lo[2][k] > hu.hi[2]) | (std::min(range[k], sa) > hu.tol) |
                          (std::max(range[8 + k], sa) < -hu.tol);
-        keep[k] = out ? 0 : 1;
+        mask |= unsigned(!out) << k;
     }
-    unsigned mask = 0;
-    for (int k = 0; k < 8; ++k) mask |= unsigned(keep[k]) << k;
     return mask;
 }
 
-// True when a plane separates triangle lane k of the leaf: its three corners beyond it.
-AMC_INLINE bool planesSeparate(const ShaftCuller::Leaf& lf, int k, const HullPlanes& pl) {
-    int sep = 0;
+// The first plane that separates triangle lane k of the leaf (its three corners beyond it), -1
+// when none does; *least: the least signed distance of the corners along its normal.
+AMC_INLINE int planesSeparate(const ShaftCuller::Leaf& lf, int k, const HullPlanes& pl, double* least) {
+    double s[8];
+    unsigned sep = 0;
     for (int p = 0; p < 8; ++p) {
-        double s = HUGE_VAL;
-        for (int q = 0; q < 3; ++q) s = std::min(s, pl.n[0][p] * lf.v[q][0][k] + pl.n[1][p] * lf.v[q][1][k] + pl.n[2][p] * lf.v[q][2][k]);
-        sep |= s - pl.d[p] > pl.tol[p];
+        s[p] = HUGE_VAL;
+        for (int q = 0; q < 3; ++q) s[p] = std::min(s[p], pl.n[0][p] * lf.v[q][0][k] + pl.n[1][p] * lf.v[q][1][k] + pl.n[2][p] * lf.v[q][2][k]);
+        sep |= unsigned(s[p] - pl.d[p] > pl.tol[p]) << p;
     }
-    return sep != 0;
+    if (!sep) return -1;
+    const int p = __builtin_ctz(sep);
+    *least = s[p];
+    return p;
+}
+
+// True when a plane kept for lane k of the leaf (Hull::cachedPlanes) has the apex on the box's
+// side: the hull is then separated from the lane's triangle.
+AMC_INLINE bool cachedSeparate(const Hull& hu, uint32_t leaf, int k) {
+    const size_t lane = size_t(leaf) * ShaftCuller::kLeaf + size_t(k);
+    const int held = hu.planeSlots[lane] & 15;
+    const double* c = hu.cachedPlanes + lane * ShaftCuller::Receivers::kCachedPlanes * 4;
+    bool sep = false;
+    for (int t = 0; t < held; ++t, c += 4) sep |= c[0] * hu.apex[0] + c[1] * hu.apex[1] + c[2] * hu.apex[2] < c[3];
+    return sep;
+}
+
+// Keeps plane p of the hull's planes, which separates lane k of the leaf (its corners at least
+// `least` along its normal), for the columns to come (the oldest kept one replaced).
+AMC_INLINE void keepPlane(const Hull& hu, uint32_t leaf, int k, int p, double least) {
+    constexpr int K = ShaftCuller::Receivers::kCachedPlanes;
+    const size_t lane = size_t(leaf) * ShaftCuller::kLeaf + size_t(k);
+    uint8_t& slots = hu.planeSlots[lane];
+    const int held = slots & 15, next = slots >> 4;
+    double* c = hu.cachedPlanes + (lane * K + size_t(next)) * 4;
+    const HullPlanes& pl = hu.planes;
+    c[0] = pl.n[0][p], c[1] = pl.n[1][p], c[2] = pl.n[2][p], c[3] = least - pl.tol[p];
+    slots = uint8_t(std::min(held + 1, K) | ((next + 1) % K) << 4);
 }
 
 // True when a plane leaves the node's box beyond it.
@@ -642,16 +673,24 @@ AMC_INLINE unsigned leafBlocks(const ShaftCuller::Leaf* leaves, uint32_t leaf, H
     }
     unsigned blocking = 0;
     for (unsigned m = unseparated(lf, hu, range); m; m &= m - 1) {
-        if (!hu.planesReady) silhouettePlanes(hu);
         const int k = __builtin_ctz(m);
-        if (!planesSeparate(lf, k, hu.planes)) blocking |= 1u << k;
+        if (hu.cachedPlanes && cachedSeparate(hu, leaf, k)) continue;
+        if (!hu.planesReady) silhouettePlanes(hu);
+        double least = 0;
+        const int p = planesSeparate(lf, k, hu.planes, &least);
+        if (p < 0) blocking |= 1u << k;
+        else if (hu.cachedPlanes) keepPlane(hu, leaf, k, p, least);
     }
     return blocking;
 }
 
+// Trees of more leaves than this find the hull's planes for their inner nodes' sake (traverse).
+constexpr size_t kSmallTreeLeaves = 16;
+
 // The hull against the tree, depth first: a node outside the hull's bounding box, or an inner
-// node beyond one of its planes (once a triangle has needed them), is skipped; a leaf's triangles are tested side by side, and those left against
-// the planes. Returns 1 when the hull is clear, 0 when a triangle may meet it (*blocker set to
+// node beyond one of its planes (once a triangle has needed them, or in a large tree once a leaf
+// is tested), is skipped; a leaf's triangles are tested side by side, and those left against the
+// planes kept from the box's earlier columns, then against the hull's own. Returns 1 when the hull is clear, 0 when a triangle may meet it (*blocker set to
 // its leaf, *lanes to its blocking lanes), or when more than maxLeaves leaves would be tested;
 // *visited: the leaves tested. Cloned for AVX-512 and AVX2.
 #if defined(__GNUC__) && !defined(__clang__) && defined(__x86_64__)
@@ -676,6 +715,10 @@ int traverse(const ShaftCuller::Node* nodes, const ShaftCuller::Leaf* leaves, si
         for (int q = 0; q < 3; ++q) out |= (nd.hi[q] < hu.lo[q]) | (nd.lo[q] > hu.hi[q]);
         if (out) continue;
         if (!nd.leaf) {
+            // The planes cull inner nodes too: in a large tree they are found once a leaf is
+            // tested, even when the kept planes have served its triangles (they spare far more
+            // leaves than they cost); in a small one, only when a triangle needs them.
+            if (!hu.planesReady && tree > 0 && leafCount > kSmallTreeLeaves) silhouettePlanes(hu);
             if (hu.planesReady && planesCull(nd, hu.planes)) continue;
             if (sp + 2 > 64) return 0;  // deeper than a median split of 2^31 triangles
             stack[sp++] = nd.index;  // right
@@ -697,13 +740,16 @@ int traverse(const ShaftCuller::Node* nodes, const ShaftCuller::Leaf* leaves, si
 bool ShaftCuller::hullClear(const double axis[3][3], const double boxMin[3], const double boxMax[3], const double apex[3],
                             uint32_t* blocker, uint64_t* leaves, unsigned* lanes, Receivers::BoxSides* sides) const {
     Hull hu;
-    hu.boxRange = nullptr, hu.boxReady = nullptr;
+    hu.boxRange = nullptr, hu.boxReady = nullptr, hu.cachedPlanes = nullptr, hu.planeSlots = nullptr;
     if (sides) {
         if (!sides->range) {
             sides->range.reset(new double[16 * leaves_.size()]);
             sides->ready.assign(leaves_.size(), 0);
+            sides->planes.reset(new double[size_t(kLeaf) * Receivers::kCachedPlanes * 4 * leaves_.size()]);
+            sides->planeSlots.assign(size_t(kLeaf) * leaves_.size(), 0);
         }
         hu.boxRange = sides->range.get(), hu.boxReady = sides->ready.data();
+        hu.cachedPlanes = sides->planes.get(), hu.planeSlots = sides->planeSlots.data();
     }
     const double tol = hu.tol = tol_;
     // The box: center and half widths in the frame, the center and extent in the world, and the

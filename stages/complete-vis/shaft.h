@@ -65,7 +65,15 @@ public:
         struct BoxSides {
             std::unique_ptr<double[]> range;  // per leaf, lane: the box's least, then greatest, signed distance to the plane
             std::vector<uint8_t> ready;       // per leaf
+            // Per leaf and lane, up to kCachedPlanes planes that separated the box and an earlier
+            // column's hull from the lane's triangle (silhouette planes: through a box edge and
+            // that column's apex), each as n and theta: the box lies where n.x < theta and the
+            // triangle beyond theta by the tolerance, so that a hull whose apex also has
+            // n.apex < theta is separated from it too, with no plane of its own computed.
+            std::unique_ptr<double[]> planes;  // [leaf][lane][slot][4]: n, theta
+            std::vector<uint8_t> planeSlots;   // per leaf and lane: planes held (low 4 bits), next slot to fill (high 4)
         };
+        static constexpr int kCachedPlanes = 2;
         mutable BoxSides sides[kGroups][2];  // [group][0: front, 1: back]
     };
     Receivers receivers(const ReceiverPoint* rows, size_t n) const;

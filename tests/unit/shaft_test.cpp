@@ -109,6 +109,68 @@ TEST(Shaft, HullClearAgreesWithBruteForceSegments) {
     EXPECT_LT(refusedFree, clear / 2) << "the test proves most of the hulls no sampled segment shows blocked";
 }
 
+// The planes kept across the columns of one box (Receivers::BoxSides): random triangles, one
+// box per run and many apexes, every hull tested with the box's cache, as a slice's columns are.
+// Whenever the test says the hull is clear, none of 300 segments from the box to the apex meets
+// a triangle; the kept planes are used (most lanes' separations come from them once the cache
+// fills), and the test with the cache proves at least every hull the test without it proves.
+TEST(Shaft, KeptPlanesAgreeWithBruteForceSegments) {
+    std::mt19937 rng(11);
+    std::uniform_real_distribution<double> u01(0, 1);
+    uint64_t clear = 0, clearWithout = 0, blocked = 0, kept = 0;
+    for (int run = 0; run < 6; ++run) {
+        TempDir d;
+        GltfBuilder b;
+        int m = b.addMaterial(GltfBuilder::Mat{});
+        std::vector<glm::vec3> tris;
+        for (int t = 0; t < 16 + 8 * run; ++t) {
+            glm::vec3 c(float(10 * u01(rng)), float(10 * u01(rng)), float(10 * u01(rng)));
+            const float size = float(0.5 + 2 * u01(rng));
+            glm::vec3 v[3];
+            for (auto& x : v) x = c + size * glm::vec3(float(u01(rng) - 0.5), float(u01(rng) - 0.5), float(u01(rng) - 0.5));
+            b.tri(m, v[0], v[1], v[2]);
+            tris.insert(tris.end(), {v[0], v[1], v[2]});
+        }
+        auto scene = sceneFrom(d, b);
+        ShaftCuller sc(*scene);
+        double axis[3][3], lo[3], hi[3], center[3];
+        randomFrame(rng, axis);
+        for (int k = 0; k < 3; ++k) center[k] = 10 * u01(rng);
+        for (int k = 0; k < 3; ++k) {
+            const double c = axis[k][0] * center[0] + axis[k][1] * center[1] + axis[k][2] * center[2];
+            const double h = k == 0 ? 0.0 : 0.3 + u01(rng);  // flat along its first axis, as a slice's box
+            lo[k] = c - h, hi[k] = c + h;
+        }
+        ShaftCuller::Receivers::BoxSides sides;
+        for (int trial = 0; trial < 2000; ++trial) {
+            double apex[3];
+            for (int k = 0; k < 3; ++k) apex[k] = -2 + 14 * u01(rng);
+            const bool proven = sc.hullClear(axis, lo, hi, apex, nullptr, nullptr, nullptr, &sides);
+            const bool provenWithout = sc.hullClear(axis, lo, hi, apex);
+            bool meets = false;
+            for (int s = 0; s < 300 && !meets; ++s) {
+                double l[3], p[3] = {0, 0, 0};
+                for (int k = 0; k < 3; ++k) {
+                    const double f = s < 8 ? double((s >> k) & 1) : s == 8 ? 0.5 : u01(rng);
+                    l[k] = lo[k] + f * (hi[k] - lo[k]);
+                }
+                for (int k = 0; k < 3; ++k)
+                    for (int c = 0; c < 3; ++c) p[c] += l[k] * axis[k][c];
+                for (size_t t = 0; t < tris.size() && !meets; t += 3) meets = segmentMeets(p, apex, tris[t], tris[t + 1], tris[t + 2]);
+            }
+            ASSERT_FALSE(proven && meets) << "run " << run << " trial " << trial << ": proven clear with kept planes, but a segment meets a triangle";
+            ASSERT_TRUE(proven || !provenWithout) << "run " << run << " trial " << trial << ": the kept planes lost a proof";
+            clear += proven, clearWithout += provenWithout, blocked += meets;
+        }
+        for (uint8_t slots : sides.planeSlots) kept += slots & 15;
+    }
+    std::printf("hulls proven clear %lu with kept planes, %lu without, shown blocked %lu, planes kept %lu\n", (unsigned long)clear,
+                (unsigned long)clearWithout, (unsigned long)blocked, (unsigned long)kept);
+    EXPECT_GT(clear, 2000u);
+    EXPECT_GT(blocked, 2000u);
+    EXPECT_GT(kept, 100u);
+}
+
 // A floor with a wall standing on it, receivers on the floor: a light above the far side of the
 // wall is hidden from some of them (unproven), one low behind the wall from all of them (proven
 // hidden), one on the near side is proven visible, one in the floor's plane is unproven (the side
