@@ -154,7 +154,7 @@ void sampleUniform(uint32_t rows, uint32_t used, uint32_t k, BlockRng& rng, std:
 
 }  // namespace
 
-void completeBamc(uint32_t rows, uint32_t /*cols*/, const std::vector<uint8_t>& groups, const std::vector<uint32_t>& order,
+void completeBamc(uint32_t rows, uint32_t cols, const std::vector<uint8_t>& groups, const std::vector<uint32_t>& order,
                   const BamcOptions& o, uint64_t seed, uint64_t stream, const ColumnOracle& oracle, SliceVisibility& v,
                   const std::vector<std::array<float, 3>>& positions, const std::vector<uint8_t>& proven) {
     const bool nearest = o.nearestMatch && !positions.empty();
@@ -224,12 +224,16 @@ void completeBamc(uint32_t rows, uint32_t /*cols*/, const std::vector<uint8_t>& 
         return uint64_t(n);
     };
 
+    // The proven columns: every ray unoccluded (the column of 1s) or occluded (0s). Set first, in
+    // index order, whether or not order lists them (nothing below reads them).
+    if (!proven.empty())
+        for (uint32_t j = 0; j < cols; ++j)
+            if (proven[j] != kNotProven) {
+                v.setColumnFrom(j, proven[j] == kProvenHidden ? SliceVisibility::kColumnZeros : SliceVisibility::kColumnOnes);
+                v.stats.columnsProven++;
+            }
     for (uint32_t j : order) {
-        if (!proven.empty() && proven[j] != kNotProven) {  // every ray unoccluded (the column of 1s) or occluded (0s)
-            v.setColumnFrom(j, proven[j] == kProvenHidden ? SliceVisibility::kColumnZeros : SliceVisibility::kColumnOnes);
-            v.stats.columnsProven++;
-            continue;
-        }
+        if (!proven.empty() && proven[j] != kNotProven) continue;
         Group& g = gs[groups[j] & 7];
         if (g.d.rows() != rows) g.d.reset(rows);
         ++stamp;

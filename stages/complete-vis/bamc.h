@@ -43,7 +43,7 @@ using ColumnOracle = std::function<void(uint32_t col, const uint32_t* rows, size
 // when v.mask is sized, the traced entries. rng draws from (seed, slice).
 // positions: each column's light position (used by nearestMatch; may be empty otherwise).
 // proven: each column's ColumnProof; a proven column is set with no ray traced and counted in
-// stats.columnsProven. Empty: none proven.
+// stats.columnsProven, whether or not order lists it. Empty: none proven.
 void completeBamc(uint32_t rows, uint32_t cols, const std::vector<uint8_t>& groups, const std::vector<uint32_t>& order,
                   const BamcOptions& o, uint64_t seed, uint64_t stream, const ColumnOracle& oracle, SliceVisibility& v,
                   const std::vector<std::array<float, 3>>& positions = {}, const std::vector<uint8_t>& proven = {});

@@ -321,33 +321,37 @@ SliceVisibility fullSlice(const ColumnTracer& tracer, const Slice& slice, const 
 namespace {
 
 // columnOrder from each column's representative position and brightness key (at(j): a pair of
-// the position's floats and the key).
+// the position's floats and the key); columns with skip[j] != 0 left out (skip may be null).
 template <class At>
-ColumnOrder orderColumns(const Slice& slice, size_t n, At at) {
+ColumnOrder orderColumns(const Slice& slice, size_t n, const std::vector<uint8_t>* skip, At at) {
     ColumnOrder c;
-    c.groups.resize(n);
-    c.order.resize(n);
-    c.positions.resize(n);
+    c.groups.assign(n, 0);
+    c.positions.assign(n, {0.0f, 0.0f, 0.0f});
+    c.order.reserve(n);
     // Brightest first, ties by column: a stable sort, by a key that orders as the brightness
     // descends (brightnessKey), of the columns in index order. Radix, a byte a time (bytes all
     // columns share are skipped).
-    std::vector<uint64_t> key(n), keyTmp(n);
-    std::vector<uint32_t> tmp(n);
+    std::vector<uint64_t> key, keyTmp;
+    key.reserve(n);
     for (uint32_t j = 0; j < n; ++j) {
+        if (skip && (*skip)[j]) continue;
         const auto [pos, k] = at(j);
         uint8_t g = 0;
         for (int q = 0; q < 3; ++q) g |= uint8_t(pos[q] - slice.centroid[q] > 0 ? 1 << q : 0);
         c.groups[j] = g;
         c.positions[j] = {pos[0], pos[1], pos[2]};
-        key[j] = k;
-        c.order[j] = j;
+        key.push_back(k);
+        c.order.push_back(j);
     }
+    const size_t m = key.size();
+    keyTmp.resize(m);
+    std::vector<uint32_t> tmp(m);
     for (int shift = 0; shift < 64; shift += 8) {
         size_t count[257] = {0};
-        for (size_t j = 0; j < n; ++j) count[((key[j] >> shift) & 255) + 1]++;
-        if (std::find(count + 1, count + 257, n) != count + 257) continue;  // one byte value: nothing moves
+        for (size_t j = 0; j < m; ++j) count[((key[j] >> shift) & 255) + 1]++;
+        if (std::find(count + 1, count + 257, m) != count + 257) continue;  // one byte value: nothing moves
         for (int b = 0; b < 256; ++b) count[b + 1] += count[b];
-        for (size_t j = 0; j < n; ++j) {
+        for (size_t j = 0; j < m; ++j) {
             const size_t to = count[(key[j] >> shift) & 255]++;
             keyTmp[to] = key[j];
             tmp[to] = c.order[j];
@@ -360,15 +364,16 @@ ColumnOrder orderColumns(const Slice& slice, size_t n, At at) {
 
 }  // namespace
 
-ColumnOrder columnOrder(const CutFile& cuts, const Slice& slice, const std::vector<uint32_t>& cut) {
-    return orderColumns(slice, cut.size(), [&](uint32_t j) {
+ColumnOrder columnOrder(const CutFile& cuts, const Slice& slice, const std::vector<uint32_t>& cut, const std::vector<uint8_t>* skip) {
+    return orderColumns(slice, cut.size(), skip, [&](uint32_t j) {
         const AmcLightNode& node = cuts.nodes[cut[j]];
         return std::make_pair(node.repPos, brightnessKey(node));
     });
 }
 
-ColumnOrder columnOrder(const CutColumns& columns, const Slice& slice, const std::vector<uint32_t>& cut) {
-    return orderColumns(slice, cut.size(), [&](uint32_t j) {
+ColumnOrder columnOrder(const CutColumns& columns, const Slice& slice, const std::vector<uint32_t>& cut,
+                        const std::vector<uint8_t>* skip) {
+    return orderColumns(slice, cut.size(), skip, [&](uint32_t j) {
         const CutColumns::Node& node = columns.nodes[cut[j]];
         return std::make_pair(node.b, node.key);
     });
@@ -388,21 +393,25 @@ SliceVisibility bamcSlice(const ColumnTracer& tracer, const Slice& slice, const 
     v.receivers = slice.receivers;
     const SliceRays rays = tracer.prepare(slice, cut, false, &columns);
     ColumnOracle oracle = [&](uint32_t j, const uint32_t* rows, size_t n, uint8_t* out) { tracer.trace(rays, j, rows, n, out); };
-    const ColumnOrder c = columnOrder(columns, slice, cut);
-    const std::vector<uint8_t>& groups = c.groups;
-    const std::vector<uint32_t>& order = c.order;
-    const std::vector<std::array<float, 3>>& positions = c.positions;
     setupTicks = TraceClock::now() - start;
-    if (o.method == VisMethod::Amc) completeAmc(v.rows, groups, order, o.bamc.alpha, o.seed, index, oracle, v);
-    else if (o.method == VisMethod::Gauss) completeGauss(v.rows, groups, order, o.bamc.alpha, o.seed, index, oracle, v);
-    else {
+    if (o.method == VisMethod::Amc || o.method == VisMethod::Gauss) {
+        const uint64_t t0 = TraceClock::now();
+        const ColumnOrder c = columnOrder(columns, slice, cut);
+        setupTicks += TraceClock::now() - t0;
+        if (o.method == VisMethod::Amc) completeAmc(v.rows, c.groups, c.order, o.bamc.alpha, o.seed, index, oracle, v);
+        else completeGauss(v.rows, c.groups, c.order, o.bamc.alpha, o.seed, index, oracle, v);
+    } else {
         std::vector<uint8_t> proven;
         if (shaft) {
             const uint64_t t0 = TraceClock::now();
             shaft->prove(rays.rows.data(), rays.rows.size(), rays.lights.data(), v.cols, proven);
             shaftTicks = TraceClock::now() - t0;
         }
-        completeBamc(v.rows, v.cols, groups, order, o.bamc, o.seed, index, oracle, v, positions, proven);
+        // Only the columns left unproven are ordered: bamc sets the proven ones as they are.
+        const uint64_t t0 = TraceClock::now();
+        const ColumnOrder c = columnOrder(columns, slice, cut, proven.empty() ? nullptr : &proven);
+        setupTicks += TraceClock::now() - t0;
+        completeBamc(v.rows, v.cols, c.groups, c.order, o.bamc, o.seed, index, oracle, v, c.positions, proven);
     }
     tracer.finish(rays);
     return v;

@@ -116,14 +116,17 @@ struct VisTiming {
 
 // bamc's view of a slice's columns: each column's group (the octant of the direction from the
 // slice centroid to its representative), the columns brightest first (ties by index), and each
-// column's representative position.
+// column's representative position. skip (null: none): columns left out of the order (the
+// shaft test's proven ones, which bamc never orders), their group and position left 0.
 struct ColumnOrder {
     std::vector<uint8_t> groups;
     std::vector<uint32_t> order;
     std::vector<std::array<float, 3>> positions;
 };
-ColumnOrder columnOrder(const CutFile& cuts, const Slice& slice, const std::vector<uint32_t>& cut);
-ColumnOrder columnOrder(const CutColumns& columns, const Slice& slice, const std::vector<uint32_t>& cut);  // the same
+ColumnOrder columnOrder(const CutFile& cuts, const Slice& slice, const std::vector<uint32_t>& cut,
+                        const std::vector<uint8_t>* skip = nullptr);
+ColumnOrder columnOrder(const CutColumns& columns, const Slice& slice, const std::vector<uint32_t>& cut,
+                        const std::vector<uint8_t>* skip = nullptr);  // the same
 
 class ShaftCuller;
 // Computes every slice (in parallel) and hands each to sink in slice order as soon as it and

@@ -70,7 +70,7 @@ int main(int argc, char** argv) {
                 shaftSeconds = std::chrono::duration<double>(Clock::now() - s0).count();
             }
             const auto t1 = Clock::now();
-            const ColumnOrder c = columnOrder(cuts, slice, cut);
+            const ColumnOrder c = columnOrder(cuts, slice, cut, proven.empty() ? nullptr : &proven);  // as bamcSlice
             SliceVisibility v;
             v.resize(truth.rows, truth.cols, false);
             completeBamc(v.rows, v.cols, c.groups, c.order, BamcOptions{}, 1, truth.slice, oracle, v, c.positions, proven);

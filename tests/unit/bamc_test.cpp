@@ -204,6 +204,20 @@ TEST(Bamc, ProvenColumnsTakeNoRays) {
             EXPECT_FALSE(proven[r.v.refs[j] & ~SliceVisibility::kColumnComplement]) << "a proven column is in no basis";
         }
     }
+    // The order without the proven columns (as complete-vis orders a slice's columns once the
+    // shaft test has run) gives the same matrix, references and counts.
+    Result left = run(m, [&](uint32_t n, const std::vector<uint8_t>& g, const std::vector<uint32_t>& order, const ColumnOracle& oracle,
+                             SliceVisibility& v) {
+        std::vector<uint32_t> unproven;
+        for (uint32_t j : order)
+            if (!proven[j]) unproven.push_back(j);
+        ASSERT_LT(unproven.size(), order.size());
+        completeBamc(n, cols, g, unproven, BamcOptions{}, 1, 0, oracle, v, {}, proven);
+    });
+    EXPECT_EQ(left.v.bits, r.v.bits);
+    EXPECT_EQ(left.v.refs, r.v.refs);
+    EXPECT_EQ(left.v.stats.columnsProven, r.v.stats.columnsProven);
+    EXPECT_EQ(left.v.stats.rays(), r.v.stats.rays());
 }
 
 TEST(Bamc, ConstantColumnsMatchWithoutFullSampling) {
@@ -650,6 +664,22 @@ TEST(Bamc, ColumnOrderIsBrightestFirstTiesByIndex) {
     EXPECT_EQ(d.order, c.order);
     EXPECT_EQ(d.groups, c.groups);
     EXPECT_EQ(d.positions, c.positions);
+    // Columns skipped (the shaft test's proven ones): the order of the rest as it was, their
+    // groups and positions as they were, the skipped ones' 0.
+    std::vector<uint8_t> skip(cut.size(), 0);
+    for (uint32_t j = 0; j < cut.size(); ++j) skip[j] = gen() % 3 == 0;
+    for (const ColumnOrder& e : {columnOrder(cuts, slice, cut, &skip), columnOrder(CutColumns(cuts), slice, cut, &skip)}) {
+        std::vector<uint32_t> kept;
+        for (uint32_t j : c.order)
+            if (!skip[j]) kept.push_back(j);
+        ASSERT_LT(kept.size(), c.order.size());
+        EXPECT_EQ(e.order, kept);
+        for (uint32_t j = 0; j < cut.size(); ++j) {
+            EXPECT_EQ(e.groups[j], skip[j] ? 0 : c.groups[j]) << "column " << j;
+            const std::array<float, 3> zero{0.0f, 0.0f, 0.0f};
+            EXPECT_EQ(e.positions[j], skip[j] ? zero : c.positions[j]) << "column " << j;
+        }
+    }
     for (uint32_t j = 0; j < cut.size(); ++j) {
         const AmcLightNode& node = cuts.nodes[cut[j]];
         uint8_t g = uint8_t((node.repPos[0] > 1.5f) | (node.repPos[1] > -2.5f) << 1 | (node.repPos[2] > 3.5f) << 2);
