@@ -219,8 +219,7 @@ ClShader::~ClShader() = default;
 
 void ClShader::submit(const ReceiverFile& rcv, const VplFile& vpls, const CutFile& cuts, const std::vector<SliceVisibility>& batch,
                       std::vector<std::array<float, 3>>& radiance, const std::vector<float>& vslRadius) {
-    wait();
-    if (batch.empty()) return;
+    if (batch.empty()) return wait();
     const bool lanes = lanes_ && vslRadius.empty();
     // lanes: every slice's lights in one field-major table, each slice from a multiple of AMC_LANES
     size_t tableLights = 0;
@@ -267,6 +266,8 @@ void ClShader::submit(const ReceiverFile& rcv, const VplFile& vpls, const CutFil
         pairs += uint64_t(v.rows) * v.cols;
     }
     if (bits.size() > 0xffffffffu) throw std::runtime_error("OpenCL batch too large");
+    // The batch before is waited for only now: its kernel ran while this one was gathered.
+    wait();
     cl_int e;
     auto buffer = [&](const void* data, size_t bytes) {
         cl_mem m = clCreateBuffer(p_->ctx, CL_MEM_READ_ONLY | CL_MEM_COPY_HOST_PTR, std::max<size_t>(bytes, 4), const_cast<void*>(data), &e);

@@ -47,7 +47,8 @@ public:
         wait();
     }
     // The same in two steps, so that the caller reads the next batch while the device works:
-    // submit uploads the batch and starts the kernel (after waiting for the one before, if any);
+    // submit gathers the batch (while the kernel before, if any, still runs), waits for the
+    // kernel before, then uploads the batch and starts its kernel;
     // wait blocks until it is done and writes its radiance. rcv and radiance must stay alive
     // until then; the batch itself may go.
     void submit(const ReceiverFile& rcv, const VplFile& vpls, const CutFile& cuts, const std::vector<SliceVisibility>& batch,
