@@ -52,6 +52,49 @@ void randomFrame(std::mt19937& rng, double axis[3][3]) {
     axis[2][0] = a[1] * b[2] - a[2] * b[1], axis[2][1] = a[2] * b[0] - a[0] * b[2], axis[2][2] = a[0] * b[1] - a[1] * b[0];
 }
 
+// A scene of `count` random triangles in the cube [0, 10]^3, each within a cube of side 0.5 +
+// spread x U(0, 1) around its center (tris: their corners, three per triangle), and its culler.
+struct RandomTriangles {
+    TempDir d;
+    std::vector<glm::vec3> tris;
+    std::unique_ptr<Scene> scene;
+    std::unique_ptr<ShaftCuller> culler;
+    RandomTriangles(int count, double spread, std::mt19937& rng) {
+        std::uniform_real_distribution<double> u01(0, 1);
+        GltfBuilder b;
+        const int m = b.addMaterial(GltfBuilder::Mat{});
+        for (int t = 0; t < count; ++t) {
+            glm::vec3 c(float(10 * u01(rng)), float(10 * u01(rng)), float(10 * u01(rng)));
+            const float size = float(0.5 + spread * u01(rng));
+            glm::vec3 v[3];
+            for (auto& x : v) x = c + size * glm::vec3(float(u01(rng) - 0.5), float(u01(rng) - 0.5), float(u01(rng) - 0.5));
+            b.tri(m, v[0], v[1], v[2]);
+            tris.insert(tris.end(), {v[0], v[1], v[2]});
+        }
+        scene = sceneFrom(d, b);
+        culler = std::make_unique<ShaftCuller>(*scene);
+    }
+};
+
+// Whether one of 300 segments from the box (frame axis, lo..hi: its corners, its center, then
+// random points) to the apex meets one of the triangles.
+bool sampledSegmentMeets(const double axis[3][3], const double* lo, const double* hi, const double* apex,
+                         const std::vector<glm::vec3>& tris, std::mt19937& rng) {
+    std::uniform_real_distribution<double> u01(0, 1);
+    bool meets = false;
+    for (int s = 0; s < 300 && !meets; ++s) {
+        double l[3], p[3] = {0, 0, 0};
+        for (int k = 0; k < 3; ++k) {
+            const double f = s < 8 ? double((s >> k) & 1) : s == 8 ? 0.5 : u01(rng);
+            l[k] = lo[k] + f * (hi[k] - lo[k]);
+        }
+        for (int k = 0; k < 3; ++k)
+            for (int c = 0; c < 3; ++c) p[c] += l[k] * axis[k][c];
+        for (size_t t = 0; t < tris.size() && !meets; t += 3) meets = segmentMeets(p, apex, tris[t], tris[t + 1], tris[t + 2]);
+    }
+    return meets;
+}
+
 }  // namespace
 
 // Random triangles, random boxes in random frames (some flat), random apexes: whenever the test
@@ -63,20 +106,9 @@ TEST(Shaft, HullClearAgreesWithBruteForceSegments) {
     std::uniform_real_distribution<double> u01(0, 1);
     uint64_t clear = 0, blocked = 0, refusedFree = 0;
     for (int sceneNo = 0; sceneNo < 3; ++sceneNo) {
-        TempDir d;
-        GltfBuilder b;
-        int m = b.addMaterial(GltfBuilder::Mat{});
-        std::vector<glm::vec3> tris;
-        for (int t = 0; t < 12 + 20 * sceneNo; ++t) {  // 12, 32 and 52 triangles: one, and several, tree levels
-            glm::vec3 c(float(10 * u01(rng)), float(10 * u01(rng)), float(10 * u01(rng)));
-            const float size = float(0.5 + 3 * u01(rng));
-            glm::vec3 v[3];
-            for (auto& x : v) x = c + size * glm::vec3(float(u01(rng) - 0.5), float(u01(rng) - 0.5), float(u01(rng) - 0.5));
-            b.tri(m, v[0], v[1], v[2]);
-            tris.insert(tris.end(), {v[0], v[1], v[2]});
-        }
-        auto scene = sceneFrom(d, b);
-        ShaftCuller sc(*scene);
+        const RandomTriangles rt(12 + 20 * sceneNo, 3, rng);  // 12, 32 and 52 triangles: one, and several, tree levels
+        const std::vector<glm::vec3>& tris = rt.tris;
+        const ShaftCuller& sc = *rt.culler;
         for (int trial = 0; trial < 1500; ++trial) {
             double axis[3][3], lo[3], hi[3], apex[3], center[3];
             randomFrame(rng, axis);
@@ -87,17 +119,7 @@ TEST(Shaft, HullClearAgreesWithBruteForceSegments) {
                 lo[k] = c - h, hi[k] = c + h;
             }
             const bool proven = sc.hullClear(axis, lo, hi, apex);
-            bool meets = false;
-            for (int s = 0; s < 300 && !meets; ++s) {
-                double l[3], p[3] = {0, 0, 0};
-                for (int k = 0; k < 3; ++k) {
-                    const double f = s < 8 ? double((s >> k) & 1) : s == 8 ? 0.5 : u01(rng);
-                    l[k] = lo[k] + f * (hi[k] - lo[k]);
-                }
-                for (int k = 0; k < 3; ++k)
-                    for (int c = 0; c < 3; ++c) p[c] += l[k] * axis[k][c];
-                for (size_t t = 0; t < tris.size() && !meets; t += 3) meets = segmentMeets(p, apex, tris[t], tris[t + 1], tris[t + 2]);
-            }
+            const bool meets = sampledSegmentMeets(axis, lo, hi, apex, tris, rng);
             ASSERT_FALSE(proven && meets) << "scene " << sceneNo << " trial " << trial << ": proven clear, but a segment meets a triangle";
             clear += proven, blocked += meets, refusedFree += !proven && !meets;
         }
@@ -119,20 +141,9 @@ TEST(Shaft, KeptPlanesAgreeWithBruteForceSegments) {
     std::uniform_real_distribution<double> u01(0, 1);
     uint64_t clear = 0, clearWithout = 0, blocked = 0, kept = 0;
     for (int run = 0; run < 6; ++run) {
-        TempDir d;
-        GltfBuilder b;
-        int m = b.addMaterial(GltfBuilder::Mat{});
-        std::vector<glm::vec3> tris;
-        for (int t = 0; t < 16 + 8 * run; ++t) {
-            glm::vec3 c(float(10 * u01(rng)), float(10 * u01(rng)), float(10 * u01(rng)));
-            const float size = float(0.5 + 2 * u01(rng));
-            glm::vec3 v[3];
-            for (auto& x : v) x = c + size * glm::vec3(float(u01(rng) - 0.5), float(u01(rng) - 0.5), float(u01(rng) - 0.5));
-            b.tri(m, v[0], v[1], v[2]);
-            tris.insert(tris.end(), {v[0], v[1], v[2]});
-        }
-        auto scene = sceneFrom(d, b);
-        ShaftCuller sc(*scene);
+        const RandomTriangles rt(16 + 8 * run, 2, rng);
+        const std::vector<glm::vec3>& tris = rt.tris;
+        const ShaftCuller& sc = *rt.culler;
         double axis[3][3], lo[3], hi[3], center[3];
         randomFrame(rng, axis);
         for (int k = 0; k < 3; ++k) center[k] = 10 * u01(rng);
@@ -147,17 +158,7 @@ TEST(Shaft, KeptPlanesAgreeWithBruteForceSegments) {
             for (int k = 0; k < 3; ++k) apex[k] = -2 + 14 * u01(rng);
             const bool proven = sc.hullClear(axis, lo, hi, apex, nullptr, nullptr, nullptr, &sides);
             const bool provenWithout = sc.hullClear(axis, lo, hi, apex);
-            bool meets = false;
-            for (int s = 0; s < 300 && !meets; ++s) {
-                double l[3], p[3] = {0, 0, 0};
-                for (int k = 0; k < 3; ++k) {
-                    const double f = s < 8 ? double((s >> k) & 1) : s == 8 ? 0.5 : u01(rng);
-                    l[k] = lo[k] + f * (hi[k] - lo[k]);
-                }
-                for (int k = 0; k < 3; ++k)
-                    for (int c = 0; c < 3; ++c) p[c] += l[k] * axis[k][c];
-                for (size_t t = 0; t < tris.size() && !meets; t += 3) meets = segmentMeets(p, apex, tris[t], tris[t + 1], tris[t + 2]);
-            }
+            const bool meets = sampledSegmentMeets(axis, lo, hi, apex, tris, rng);
             ASSERT_FALSE(proven && meets) << "run " << run << " trial " << trial << ": proven clear with kept planes, but a segment meets a triangle";
             ASSERT_TRUE(proven || !provenWithout) << "run " << run << " trial " << trial << ": the kept planes lost a proof";
             clear += proven, clearWithout += provenWithout, blocked += meets;
