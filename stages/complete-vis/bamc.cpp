@@ -4,6 +4,10 @@
 #include <cmath>
 #include <cstring>
 
+#if defined(__GNUC__) && defined(__x86_64__)
+#include <x86intrin.h>
+#endif
+
 #include "../lib/sampling.h"
 
 namespace amc {
@@ -124,6 +128,88 @@ void RowDistribution::draw(uint32_t k, BlockRng& rng, std::vector<uint32_t>& tak
 
 namespace {
 
+#if defined(__GNUC__) && defined(__x86_64__)
+// 16 rows a step: their indices compressed in a register by the step's 16 bits, all 16 stored
+// (those past the count are written over by the next step or lie in out's slack). In a
+// register, not with the compressing store, which some CPUs run as slow microcode.
+__attribute__((target("avx512f,popcnt"))) size_t untracedAvx512(const uint64_t* traced, uint32_t rows, uint32_t* out) {
+    const uint32_t W = (rows + 63) / 64;
+    const __m512i lane = _mm512_setr_epi32(0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 12, 13, 14, 15);
+    size_t n = 0;
+    for (uint32_t w = 0; w < W; ++w) {
+        const uint64_t m = ~traced[w] & (w + 1 == W && rows % 64 ? (uint64_t(1) << (rows % 64)) - 1 : ~uint64_t(0));
+        for (uint32_t q = 0; q < 4; ++q) {
+            const __mmask16 k = __mmask16(m >> (16 * q));
+            const __m512i idx = _mm512_add_epi32(_mm512_set1_epi32(int(w * 64 + 16 * q)), lane);
+            _mm512_storeu_si512(out + n, _mm512_maskz_compress_epi32(k, idx));
+            n += size_t(__builtin_popcount(unsigned(k)));
+        }
+    }
+    return n;
+}
+
+// 64 rows a step: the next values (as many as the step's untraced rows, a masked load: nothing
+// read past them) expanded in a register into the step's untraced bytes, its traced ones kept.
+__attribute__((target("avx512f,avx512bw,avx512vbmi2,popcnt"))) void fillAvx512(const uint64_t* traced, uint32_t rows,
+                                                                                  const uint8_t* values, uint8_t* col) {
+    const uint32_t W = (rows + 63) / 64;
+    size_t used = 0;
+    for (uint32_t w = 0; w < W; ++w) {
+        const uint32_t here = std::min<uint32_t>(64, rows - 64 * w);
+        const __mmask64 bytes = here == 64 ? ~__mmask64(0) : (__mmask64(1) << here) - 1;
+        const __mmask64 m = ~traced[w] & bytes;
+        const unsigned count = unsigned(__builtin_popcountll(m));
+        const __m512i v = _mm512_maskz_loadu_epi8(count == 64 ? ~__mmask64(0) : (__mmask64(1) << count) - 1, values + used);
+        const __m512i kept = _mm512_maskz_loadu_epi8(bytes, col + 64 * size_t(w));
+        _mm512_mask_storeu_epi8(col + 64 * size_t(w), bytes, _mm512_mask_expand_epi8(kept, m, v));
+        used += count;
+    }
+}
+
+bool hasAvx512(bool vbmi2) {
+    __builtin_cpu_init();
+    return __builtin_cpu_supports("avx512f") && (!vbmi2 || (__builtin_cpu_supports("avx512bw") && __builtin_cpu_supports("avx512vbmi2")));
+}
+const bool kUntracedAvx512 = hasAvx512(false);
+const bool kFillAvx512 = hasAvx512(true);
+#else
+const bool kUntracedAvx512 = false, kFillAvx512 = false;
+#endif
+
+}  // namespace
+
+size_t untracedRows(const uint64_t* traced, uint32_t rows, uint32_t* out, bool vector) {
+    if (vector) {
+#if defined(__GNUC__) && defined(__x86_64__)
+        if (kUntracedAvx512) return untracedAvx512(traced, rows, out);
+#endif
+        return 0;
+    }
+    const uint32_t W = (rows + 63) / 64;
+    size_t n = 0;
+    for (uint32_t w = 0; w < W; ++w)  // a word at a time, its clear bits in order
+        for (uint64_t m = ~traced[w] & (w + 1 == W && rows % 64 ? (uint64_t(1) << (rows % 64)) - 1 : ~uint64_t(0)); m; m &= m - 1)
+            out[n++] = w * 64 + uint32_t(__builtin_ctzll(m));
+    return n;
+}
+
+bool fillUntraced(const uint64_t* traced, uint32_t rows, const uint32_t* untraced, size_t n, const uint8_t* values, uint8_t* col,
+                  bool vector) {
+    if (vector) {
+#if defined(__GNUC__) && defined(__x86_64__)
+        if (kFillAvx512) {
+            fillAvx512(traced, rows, values, col);
+            return true;
+        }
+#endif
+        return false;
+    }
+    for (size_t k = 0; k < n; ++k) col[untraced[k]] = values[k];
+    return true;
+}
+
+namespace {
+
 // k distinct rows uniformly among those not yet taken (taken is updated), in the order drawn.
 // `used`: how many rows are taken already (so no scan counts them).
 void sampleUniform(uint32_t rows, uint32_t used, uint32_t k, BlockRng& rng, std::vector<uint32_t>& taken, uint32_t stamp,
@@ -162,7 +248,6 @@ void completeBamc(uint32_t rows, uint32_t cols, const std::vector<uint8_t>& grou
     double alpha = o.alpha;
     const bool keepMask = !v.mask.empty();
     const uint32_t W = v.wordsPerColumn();
-    const uint64_t lastMask = rows % 64 ? (uint64_t(1) << (rows % 64)) - 1 : ~uint64_t(0);
     // A group's basis Q: its fully sampled columns, whose bits are those v.bits holds for them.
     struct Group {
         std::vector<uint32_t> basisColumn;  // the column each basis column is
@@ -208,18 +293,17 @@ void completeBamc(uint32_t rows, uint32_t cols, const std::vector<uint8_t>& grou
     };
     // Traces every row of column j not traced yet (tracedRows: those traced; none when null),
     // completing col; returns the rays. Every entry of the column is traced afterwards.
-    rest.resize(rows);
+    rest.resize(rows + 16);  // untracedRows' slack
     std::vector<uint64_t> tracedBits(W);
     auto fullySample = [&](uint32_t j, const std::vector<uint32_t>* tracedRows) {
         std::fill(tracedBits.begin(), tracedBits.end(), 0);
         if (tracedRows)
             for (uint32_t i : *tracedRows) tracedBits[i / 64] |= uint64_t(1) << (i % 64);
-        size_t n = 0;
-        for (uint32_t w = 0; w < W; ++w)  // the rows left, a word at a time, in row order
-            for (uint64_t m = ~tracedBits[w] & (w + 1 == W ? lastMask : ~uint64_t(0)); m; m &= m - 1)
-                rest[n++] = w * 64 + uint32_t(__builtin_ctzll(m));
+        // The rows left, in row order (the vector paths where the CPU has them: the same rows, the same bytes).
+        const size_t n = kUntracedAvx512 ? untracedRows(tracedBits.data(), rows, rest.data(), true)
+                                         : untracedRows(tracedBits.data(), rows, rest.data(), false);
         oracle(j, rest.data(), n, buf.data());
-        for (size_t k = 0; k < n; ++k) col[rest[k]] = buf[k];
+        fillUntraced(tracedBits.data(), rows, rest.data(), n, buf.data(), col.data(), kFillAvx512);
         v.maskColumn(j);
         return uint64_t(n);
     };

@@ -55,6 +55,17 @@ inline uint32_t rowsAtRate(double rate, uint32_t rows) {
     return uint32_t(std::min<double>(rows, std::ceil(x - 1e-9 * x)));
 }
 
+// A fully sampled column's rows left to trace: those not set in traced (row i at bit i % 64 of
+// traced[i / 64], ceil(rows / 64) words, bits past the last row ignored), in row order, into out,
+// which must have room for rows + 16 (the vector path stores 16 at a time); returns how many.
+// vector: the AVX-512 path, false where the CPU has not got it (nothing written then, 0 returned).
+size_t untracedRows(const uint64_t* traced, uint32_t rows, uint32_t* out, bool vector);
+// Their traced values (values[k] for the k-th untraced row, untraced[k]; n of them) into col (one
+// byte per row), the traced rows' bytes left as they are. vector: the AVX-512 path (VBMI2), false
+// where the CPU has not got it (nothing written then, false returned).
+bool fillUntraced(const uint64_t* traced, uint32_t rows, const uint32_t* untraced, size_t n, const uint8_t* values, uint8_t* col,
+                  bool vector);
+
 class BlockRng;
 // Algorithm 3's row distribution d, held as the mixture it is: the initial uniform weight 1/rows
 // per row and one component per fully sampled column, each of total weight 1 (each run of equal

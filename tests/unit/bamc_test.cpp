@@ -451,6 +451,46 @@ TEST(Bamc, LocalizedFeatureCaughtOrBounded) {
 // then the high half of each value, whichever vector path the CPU takes; blocks and single
 // numbers interleave without a gap or a repeat; keys differ by seed and by stream; below() and
 // uniform() stay in range and spread evenly (chi-square over 16 bins, 99.99 % quantile 44.3).
+// A fully sampled column's rows left to trace and the scatter of their values: the scalar path
+// against the rows' definition, and the AVX-512 path (where the CPU has it) against the scalar
+// one, on sizes with partial last words and masks none, some and all traced; the traced rows'
+// bytes untouched, and nothing written past the column.
+TEST(Bamc, UntracedRowsAndTheirValues) {
+    std::mt19937 rng(29);
+    bool rowsVector = false, fillVector = false;
+    for (uint32_t rows : {1u, 17u, 63u, 64u, 65u, 128u, 700u, 1000u}) {
+        for (int t = 0; t < 12; ++t) {
+            const uint32_t W = (rows + 63) / 64;
+            std::vector<uint64_t> traced(W);
+            for (uint64_t& w : traced) w = t == 0 ? 0 : t == 1 ? ~uint64_t(0) : (uint64_t(rng()) << 32 | rng()) & (uint64_t(rng()) << 32 | rng());
+            std::vector<uint32_t> want;
+            for (uint32_t i = 0; i < rows; ++i)
+                if (!((traced[i / 64] >> (i % 64)) & 1)) want.push_back(i);
+            std::vector<uint32_t> scalar(rows + 16, 7), vector(rows + 16, 7);
+            const size_t n = untracedRows(traced.data(), rows, scalar.data(), false);
+            ASSERT_EQ(n, want.size()) << rows << " rows, try " << t;
+            ASSERT_TRUE(std::equal(want.begin(), want.end(), scalar.begin())) << rows << " rows, try " << t;
+            const size_t nv = untracedRows(traced.data(), rows, vector.data(), true);
+            if (nv || want.empty()) {
+                rowsVector |= nv > 0;
+                ASSERT_EQ(nv, n);
+                ASSERT_TRUE(std::equal(want.begin(), want.end(), vector.begin())) << rows << " rows, try " << t;
+            }
+            std::vector<uint8_t> values(n);
+            for (uint8_t& v : values) v = uint8_t(2 + rng() % 250);
+            std::vector<uint8_t> a(rows + 64, 1), b(rows + 64, 1);  // 1: the traced rows' bytes, and past the column
+            ASSERT_TRUE(fillUntraced(traced.data(), rows, scalar.data(), n, values.data(), a.data(), false));
+            for (size_t k = 0; k < n; ++k) ASSERT_EQ(a[want[k]], values[k]);
+            for (uint32_t i = rows; i < rows + 64; ++i) ASSERT_EQ(a[i], 1);
+            if (fillUntraced(traced.data(), rows, scalar.data(), n, values.data(), b.data(), true)) {
+                fillVector = true;
+                ASSERT_EQ(a, b) << rows << " rows, try " << t;
+            }
+        }
+    }
+    if (!rowsVector || !fillVector) GTEST_SKIP() << "no AVX-512 (VBMI2) on this CPU: the scalar paths alone checked";
+}
+
 TEST(Bamc, BlockRngIsSplitMix64sStream) {
     const uint64_t seed = 42, stream = 7;
     const uint64_t key = splitmix64(seed) ^ splitmix64(stream ^ 0x5851f42d4c957f2dull);
