@@ -696,8 +696,8 @@ constexpr size_t kSmallTreeLeaves = 16;
 #if defined(__GNUC__) && !defined(__clang__) && defined(__x86_64__)
 __attribute__((target_clones("arch=x86-64-v4", "arch=x86-64-v3", "default")))
 #endif
-int traverse(const ShaftCuller::Node* nodes, const ShaftCuller::Leaf* leaves, size_t leafCount, Hull& hu, uint32_t* blocker,
-             int maxLeaves, int* visitedOut, unsigned* lanes) {
+int traverse(const ShaftCuller::Node* nodes, uint32_t nodeCount, const ShaftCuller::Leaf* leaves, size_t leafCount, Hull& hu,
+             uint32_t* blocker, int maxLeaves, int* visitedOut, unsigned* lanes) {
     int& visited = *visitedOut;
     uint32_t clearFirst = ~0u;  // the leaf tested first, found clear: not tested again below (but counted)
     if (blocker && *blocker < leafCount) {
@@ -705,8 +705,27 @@ int traverse(const ShaftCuller::Node* nodes, const ShaftCuller::Leaf* leaves, si
         if ((*lanes = leafBlocks(leaves, *blocker, hu)) != 0) return 0;
         clearFirst = *blocker;
     }
+    int tree = 0;  // tree: the leaves of the tree tested
+    if (leafCount <= kSmallTreeLeaves) {
+        // A small tree: its leaves in the walk's order (the nodes are stored depth first), each
+        // against the hull's bounding box, no inner node tested (in a small scene they all meet it).
+        for (uint32_t at = 0; at < nodeCount; ++at) {
+            const ShaftCuller::Node& nd = nodes[at];
+            if (!nd.leaf) continue;
+            bool out = false;
+            for (int q = 0; q < 3; ++q) out |= (nd.hi[q] < hu.lo[q]) | (nd.lo[q] > hu.hi[q]);
+            if (out) continue;
+            if (++tree > maxLeaves) return 0;
+            ++visited;
+            if (nd.index != clearFirst && (*lanes = leafBlocks(leaves, nd.index, hu)) != 0) {
+                if (blocker) *blocker = nd.index;
+                return 0;
+            }
+        }
+        return 1;
+    }
     uint32_t stack[64];
-    int sp = 0, tree = 0;  // tree: the leaves of the tree tested
+    int sp = 0;
     stack[sp++] = 0;
     while (sp) {
         const uint32_t at = stack[--sp];
@@ -769,7 +788,7 @@ bool ShaftCuller::hullClear(const double axis[3][3], const double boxMin[3], con
     for (int k = 0; k < 3; ++k) hu.boxMin[k] = boxMin[k], hu.boxMax[k] = boxMax[k], hu.al[k] = al[k], hu.cl[k] = cl[k];
     int visited = 0;
     unsigned blocking = 0;
-    const bool clear = nodes_.empty() || traverse(nodes_.data(), leaves_.data(), leaves_.size(), hu, blocker, kMaxLeaves, &visited, &blocking) != 0;
+    const bool clear = nodes_.empty() || traverse(nodes_.data(), uint32_t(nodes_.size()), leaves_.data(), leaves_.size(), hu, blocker, kMaxLeaves, &visited, &blocking) != 0;
     if (lanes) *lanes = blocking;
     if (leaves) *leaves += uint64_t(visited);
     return clear;

@@ -105,8 +105,10 @@ TEST(Shaft, HullClearAgreesWithBruteForceSegments) {
     std::mt19937 rng(5);
     std::uniform_real_distribution<double> u01(0, 1);
     uint64_t clear = 0, blocked = 0, refusedFree = 0;
-    for (int sceneNo = 0; sceneNo < 3; ++sceneNo) {
-        const RandomTriangles rt(12 + 20 * sceneNo, 3, rng);  // 12, 32 and 52 triangles: one, and several, tree levels
+    for (int sceneNo = 0; sceneNo < 4; ++sceneNo) {
+        // 12, 32, 52 and 200 triangles: one, and several, tree levels; the last a tree of more than
+        // 16 leaves (ShaftCuller walks small trees' leaves in a row, larger ones node by node)
+        const RandomTriangles rt(sceneNo < 3 ? 12 + 20 * sceneNo : 200, sceneNo < 3 ? 3 : 1.5, rng);
         const std::vector<glm::vec3>& tris = rt.tris;
         const ShaftCuller& sc = *rt.culler;
         for (int trial = 0; trial < 1500; ++trial) {
@@ -140,8 +142,8 @@ TEST(Shaft, KeptPlanesAgreeWithBruteForceSegments) {
     std::mt19937 rng(11);
     std::uniform_real_distribution<double> u01(0, 1);
     uint64_t clear = 0, clearWithout = 0, blocked = 0, kept = 0;
-    for (int run = 0; run < 6; ++run) {
-        const RandomTriangles rt(16 + 8 * run, 2, rng);
+    for (int run = 0; run < 7; ++run) {
+        const RandomTriangles rt(run < 6 ? 16 + 8 * run : 200, run < 6 ? 2 : 1, rng);  // the last: a tree of more than 16 leaves
         const std::vector<glm::vec3>& tris = rt.tris;
         const ShaftCuller& sc = *rt.culler;
         double axis[3][3], lo[3], hi[3], center[3];
