@@ -684,15 +684,17 @@ AMC_INLINE unsigned leafBlocks(const ShaftCuller::Leaf* leaves, uint32_t leaf, H
     return blocking;
 }
 
-// Trees of more leaves than this find the hull's planes for their inner nodes' sake (traverse).
+// Trees of more leaves than this are walked node by node, and find the hull's planes for their
+// inner nodes' sake; smaller ones have their leaves tested in a row (traverse).
 constexpr size_t kSmallTreeLeaves = 16;
 
-// The hull against the tree, depth first: a node outside the hull's bounding box, or an inner
-// node beyond one of its planes (once a triangle has needed them, or in a large tree once a leaf
+// The hull against the tree, depth first (a small tree: its leaves in that order): a node
+// outside the hull's bounding box, or an inner node beyond one of its planes (found once a leaf
 // is tested), is skipped; a leaf's triangles are tested side by side, and those left against the
-// planes kept from the box's earlier columns, then against the hull's own. Returns 1 when the hull is clear, 0 when a triangle may meet it (*blocker set to
-// its leaf, *lanes to its blocking lanes), or when more than maxLeaves leaves would be tested;
-// *visited: the leaves tested. Cloned for AVX-512 and AVX2.
+// planes kept from the box's earlier columns, then against the hull's own. Returns 1 when the
+// hull is clear, 0 when a triangle may meet it (*blocker set to its leaf, *lanes to its blocking
+// lanes), or when more than maxLeaves leaves would be tested; *visited: the leaves tested.
+// Cloned for AVX-512 and AVX2.
 #if defined(__GNUC__) && !defined(__clang__) && defined(__x86_64__)
 __attribute__((target_clones("arch=x86-64-v4", "arch=x86-64-v3", "default")))
 #endif
@@ -706,22 +708,27 @@ int traverse(const ShaftCuller::Node* nodes, uint32_t nodeCount, const ShaftCull
         clearFirst = *blocker;
     }
     int tree = 0;  // tree: the leaves of the tree tested
+    auto outside = [&](const ShaftCuller::Node& nd) {
+        bool out = false;
+        for (int q = 0; q < 3; ++q) out |= (nd.hi[q] < hu.lo[q]) | (nd.lo[q] > hu.hi[q]);
+        return out;
+    };
+    // A leaf node met: false when the walk ends there (its triangles may meet the hull, or too
+    // many leaves are tested).
+    auto clearLeaf = [&](const ShaftCuller::Node& nd) {
+        if (++tree > maxLeaves) return false;
+        ++visited;
+        if (nd.index != clearFirst && (*lanes = leafBlocks(leaves, nd.index, hu)) != 0) {
+            if (blocker) *blocker = nd.index;
+            return false;
+        }
+        return true;
+    };
     if (leafCount <= kSmallTreeLeaves) {
         // A small tree: its leaves in the walk's order (the nodes are stored depth first), each
         // against the hull's bounding box, no inner node tested (in a small scene they all meet it).
-        for (uint32_t at = 0; at < nodeCount; ++at) {
-            const ShaftCuller::Node& nd = nodes[at];
-            if (!nd.leaf) continue;
-            bool out = false;
-            for (int q = 0; q < 3; ++q) out |= (nd.hi[q] < hu.lo[q]) | (nd.lo[q] > hu.hi[q]);
-            if (out) continue;
-            if (++tree > maxLeaves) return 0;
-            ++visited;
-            if (nd.index != clearFirst && (*lanes = leafBlocks(leaves, nd.index, hu)) != 0) {
-                if (blocker) *blocker = nd.index;
-                return 0;
-            }
-        }
+        for (uint32_t at = 0; at < nodeCount; ++at)
+            if (nodes[at].leaf && !outside(nodes[at]) && !clearLeaf(nodes[at])) return 0;
         return 1;
     }
     uint32_t stack[64];
@@ -730,26 +737,19 @@ int traverse(const ShaftCuller::Node* nodes, uint32_t nodeCount, const ShaftCull
     while (sp) {
         const uint32_t at = stack[--sp];
         const ShaftCuller::Node& nd = nodes[at];
-        bool out = false;
-        for (int q = 0; q < 3; ++q) out |= (nd.hi[q] < hu.lo[q]) | (nd.lo[q] > hu.hi[q]);
-        if (out) continue;
+        if (outside(nd)) continue;
         if (!nd.leaf) {
             // The planes cull inner nodes too: in a large tree they are found once a leaf is
             // tested, even when the kept planes have served its triangles (they spare far more
-            // leaves than they cost); in a small one, only when a triangle needs them.
-            if (!hu.planesReady && tree > 0 && leafCount > kSmallTreeLeaves) silhouettePlanes(hu);
+            // leaves than they cost).
+            if (!hu.planesReady && tree > 0) silhouettePlanes(hu);
             if (hu.planesReady && planesCull(nd, hu.planes)) continue;
             if (sp + 2 > 64) return 0;  // deeper than a median split of 2^31 triangles
             stack[sp++] = nd.index;  // right
             stack[sp++] = at + 1;    // left
             continue;
         }
-        if (++tree > maxLeaves) return 0;
-        ++visited;
-        if (nd.index != clearFirst && (*lanes = leafBlocks(leaves, nd.index, hu)) != 0) {
-            if (blocker) *blocker = nd.index;
-            return 0;
-        }
+        if (!clearLeaf(nd)) return 0;
     }
     return 1;
 }
