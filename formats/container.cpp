@@ -472,7 +472,11 @@ void ContainerReader::acceptChecksum(uint64_t h) {
     if (!pending_) throw std::logic_error("ContainerReader::acceptChecksum: no checksum pending");
     pending_ = false;
     // Nothing is read while it is pending: the chunk is the last one, its checksum just behind offset_.
-    if (h != pendingStored_) fail(offset_ - 8, "checksum mismatch in chunk " + std::to_string(chunks_ - 1));
+    verifyChecksum(h, pendingStored_, chunks_ - 1);
+}
+
+void ContainerReader::verifyChecksum(uint64_t h, uint64_t stored, uint64_t chunk) {
+    if (h != stored) fail(offset_ - 8, "checksum mismatch in chunk " + std::to_string(chunk));
     Hasher(state_).add(h);
 }
 
@@ -547,9 +551,7 @@ bool ContainerReader::nextChunk(Chunk& c, const std::function<void*(uint32_t tag
         ++chunks_;
         return true;
     }
-    uint64_t h = XXH64(c.view ? c.view : dst ? dst : c.data.data(), size, kHashSeed + chunks_);
-    if (h != stored) fail(offset_ - 8, "checksum mismatch in chunk " + std::to_string(chunks_));
-    Hasher(state_).add(h);
+    verifyChecksum(XXH64(c.view ? c.view : dst ? dst : c.data.data(), size, kHashSeed + chunks_), stored, chunks_);
     ++chunks_;
     return true;
 }

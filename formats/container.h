@@ -166,6 +166,8 @@ private:
     size_t readSome(void* data, size_t size);  // up to size bytes at the current offset; the count read
     bool nextChunk(Chunk& chunk, const std::function<void*(uint32_t tag, uint64_t size)>* place, bool view, bool defer = false);
     bool viewChunk(Chunk& chunk, bool defer);  // nextView, its checksum deferred or not
+    // h, the payload's checksum, against the stored one (chunk: its index, offset_ just past it).
+    void verifyChecksum(uint64_t h, uint64_t stored, uint64_t chunk);
     std::string name_;
     // A regular file is read through a read-only mapping of it: no copy through the kernel, and
     // chunk payloads can be used in place. The stages replace their outputs by renaming, so a

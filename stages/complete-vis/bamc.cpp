@@ -128,6 +128,11 @@ void RowDistribution::draw(uint32_t k, BlockRng& rng, std::vector<uint32_t>& tak
 
 namespace {
 
+// Word w (of W) of the rows not traced: traced's clear bits, none past the last row.
+inline uint64_t untracedWord(const uint64_t* traced, uint32_t w, uint32_t W, uint32_t rows) {
+    return ~traced[w] & (w + 1 == W && rows % 64 ? (uint64_t(1) << (rows % 64)) - 1 : ~uint64_t(0));
+}
+
 #if defined(__GNUC__) && defined(__x86_64__)
 // 16 rows a step: their indices compressed in a register by the step's 16 bits, all 16 stored
 // (those past the count are written over by the next step or lie in out's slack). In a
@@ -137,7 +142,7 @@ __attribute__((target("avx512f,popcnt"))) size_t untracedAvx512(const uint64_t* 
     const __m512i lane = _mm512_setr_epi32(0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 12, 13, 14, 15);
     size_t n = 0;
     for (uint32_t w = 0; w < W; ++w) {
-        const uint64_t m = ~traced[w] & (w + 1 == W && rows % 64 ? (uint64_t(1) << (rows % 64)) - 1 : ~uint64_t(0));
+        const uint64_t m = untracedWord(traced, w, W, rows);
         for (uint32_t q = 0; q < 4; ++q) {
             const __mmask16 k = __mmask16(m >> (16 * q));
             const __m512i idx = _mm512_add_epi32(_mm512_set1_epi32(int(w * 64 + 16 * q)), lane);
@@ -157,7 +162,7 @@ __attribute__((target("avx512f,avx512bw,avx512vbmi2,popcnt"))) void fillAvx512(c
     for (uint32_t w = 0; w < W; ++w) {
         const uint32_t here = std::min<uint32_t>(64, rows - 64 * w);
         const __mmask64 bytes = here == 64 ? ~__mmask64(0) : (__mmask64(1) << here) - 1;
-        const __mmask64 m = ~traced[w] & bytes;
+        const __mmask64 m = untracedWord(traced, w, W, rows);
         const unsigned count = unsigned(__builtin_popcountll(m));
         const __m512i v = _mm512_maskz_loadu_epi8(count == 64 ? ~__mmask64(0) : (__mmask64(1) << count) - 1, values + used);
         const __m512i kept = _mm512_maskz_loadu_epi8(bytes, col + 64 * size_t(w));
@@ -188,8 +193,7 @@ size_t untracedRows(const uint64_t* traced, uint32_t rows, uint32_t* out, bool v
     const uint32_t W = (rows + 63) / 64;
     size_t n = 0;
     for (uint32_t w = 0; w < W; ++w)  // a word at a time, its clear bits in order
-        for (uint64_t m = ~traced[w] & (w + 1 == W && rows % 64 ? (uint64_t(1) << (rows % 64)) - 1 : ~uint64_t(0)); m; m &= m - 1)
-            out[n++] = w * 64 + uint32_t(__builtin_ctzll(m));
+        for (uint64_t m = untracedWord(traced, w, W, rows); m; m &= m - 1) out[n++] = w * 64 + uint32_t(__builtin_ctzll(m));
     return n;
 }
 
@@ -300,8 +304,7 @@ void completeBamc(uint32_t rows, uint32_t cols, const std::vector<uint8_t>& grou
         if (tracedRows)
             for (uint32_t i : *tracedRows) tracedBits[i / 64] |= uint64_t(1) << (i % 64);
         // The rows left, in row order (the vector paths where the CPU has them: the same rows, the same bytes).
-        const size_t n = kUntracedAvx512 ? untracedRows(tracedBits.data(), rows, rest.data(), true)
-                                         : untracedRows(tracedBits.data(), rows, rest.data(), false);
+        const size_t n = untracedRows(tracedBits.data(), rows, rest.data(), kUntracedAvx512);
         oracle(j, rest.data(), n, buf.data());
         fillUntraced(tracedBits.data(), rows, rest.data(), n, buf.data(), col.data(), kFillAvx512);
         v.maskColumn(j);

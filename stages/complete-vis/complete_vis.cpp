@@ -394,25 +394,19 @@ SliceVisibility bamcSlice(const ColumnTracer& tracer, const Slice& slice, const 
     const SliceRays rays = tracer.prepare(slice, cut, false, &columns);
     ColumnOracle oracle = [&](uint32_t j, const uint32_t* rows, size_t n, uint8_t* out) { tracer.trace(rays, j, rows, n, out); };
     setupTicks = TraceClock::now() - start;
-    if (o.method == VisMethod::Amc || o.method == VisMethod::Gauss) {
+    std::vector<uint8_t> proven;  // bamc's shaft test's proofs (shaft: bamc only)
+    if (shaft) {
         const uint64_t t0 = TraceClock::now();
-        const ColumnOrder c = columnOrder(columns, slice, cut);
-        setupTicks += TraceClock::now() - t0;
-        if (o.method == VisMethod::Amc) completeAmc(v.rows, c.groups, c.order, o.bamc.alpha, o.seed, index, oracle, v);
-        else completeGauss(v.rows, c.groups, c.order, o.bamc.alpha, o.seed, index, oracle, v);
-    } else {
-        std::vector<uint8_t> proven;
-        if (shaft) {
-            const uint64_t t0 = TraceClock::now();
-            shaft->prove(rays.rows.data(), rays.rows.size(), rays.lights.data(), v.cols, proven);
-            shaftTicks = TraceClock::now() - t0;
-        }
-        // Only the columns left unproven are ordered: bamc sets the proven ones as they are.
-        const uint64_t t0 = TraceClock::now();
-        const ColumnOrder c = columnOrder(columns, slice, cut, proven.empty() ? nullptr : &proven);
-        setupTicks += TraceClock::now() - t0;
-        completeBamc(v.rows, v.cols, c.groups, c.order, o.bamc, o.seed, index, oracle, v, c.positions, proven);
+        shaft->prove(rays.rows.data(), rays.rows.size(), rays.lights.data(), v.cols, proven);
+        shaftTicks = TraceClock::now() - t0;
     }
+    // Only the columns left unproven are ordered: bamc sets the proven ones as they are.
+    const uint64_t t0 = TraceClock::now();
+    const ColumnOrder c = columnOrder(columns, slice, cut, proven.empty() ? nullptr : &proven);
+    setupTicks += TraceClock::now() - t0;
+    if (o.method == VisMethod::Amc) completeAmc(v.rows, c.groups, c.order, o.bamc.alpha, o.seed, index, oracle, v);
+    else if (o.method == VisMethod::Gauss) completeGauss(v.rows, c.groups, c.order, o.bamc.alpha, o.seed, index, oracle, v);
+    else completeBamc(v.rows, v.cols, c.groups, c.order, o.bamc, o.seed, index, oracle, v, c.positions, proven);
     tracer.finish(rays);
     return v;
 }
