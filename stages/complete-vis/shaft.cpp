@@ -3,6 +3,11 @@
 #include <algorithm>
 #include <cmath>
 #include <cstring>
+#include <stdexcept>
+
+#if defined(__GNUC__) && defined(__x86_64__)
+#include <immintrin.h>
+#endif
 
 // The traversal's helpers are inlined into each of its clones (else they would run the default
 // target's code).
@@ -395,10 +400,8 @@ ShaftCuller::Receivers ShaftCuller::receivers(const ReceiverPoint* rows, size_t 
     return r;
 }
 
-ShaftCuller::Proof ShaftCuller::classify(const Receivers& r, const float b[3], const float nb[3], bool hasNb) const {
-    if (r.groups == 0) return kUnknown;
-    int box[kGroups];  // each group's box: 0 the front one, 1 the back one (Group::corners, Receivers::sides)
-    double apex[kGroups][3];
+bool ShaftCuller::farEnds(const Receivers& r, const float b[3], const float nb[3], bool hasNb, int box[kGroups], double apex[kGroups][3]) const {
+    if (r.groups == 0) return false;
     const int nk = hasNb ? unitAxis(nb) : -1;  // nb's axis, when nb is a unit axis (as normalAxis)
     for (int g = 0; g < r.groups; ++g) {
         // Which side every ray of the group leaves its receiver from: the sign of
@@ -418,7 +421,7 @@ ShaftCuller::Proof ShaftCuller::classify(const Receivers& r, const float b[3], c
             addDotRange(gr.nMin, gr.nMax, b, &lo, &hi);
             side = lo > tol_ ? 1 : hi < -tol_ ? -1 : 0;
         }
-        if (side == 0) return kUnknown;
+        if (side == 0) return false;
         box[g] = side > 0 ? 0 : 1;
         // The far end: the representative offset to the side of the group's receivers, the
         // same for all of them.
@@ -427,7 +430,7 @@ ShaftCuller::Proof ShaftCuller::classify(const Receivers& r, const float b[3], c
             float eb;
             if (nb[nk] > 0) eb = gr.posMin[nk] >= b[nk] ? float(eps_) : gr.posMax[nk] < b[nk] ? -float(eps_) : 0.0f;
             else eb = b[nk] >= gr.posMax[nk] ? float(eps_) : b[nk] < gr.posMin[nk] ? -float(eps_) : 0.0f;
-            if (eb == 0.0f) return kUnknown;
+            if (eb == 0.0f) return false;
             for (int c = 0; c < 3; ++c) apex[g][c] = double(b[c] + eb * nb[c]);
         } else if (hasNb) {
             double nbb = 0, alo = 0, ahi = 0;  // dot(nb, b), and dot(nb, a) over the receiver points
@@ -436,12 +439,19 @@ ShaftCuller::Proof ShaftCuller::classify(const Receivers& r, const float b[3], c
             float eb;
             if (alo - nbb > tol_) eb = float(eps_);
             else if (ahi - nbb < -tol_) eb = -float(eps_);
-            else return kUnknown;
+            else return false;
             for (int c = 0; c < 3; ++c) apex[g][c] = double(b[c] + eb * nb[c]);
         } else {
             for (int c = 0; c < 3; ++c) apex[g][c] = b[c];
         }
     }
+    return true;
+}
+
+ShaftCuller::Proof ShaftCuller::classify(const Receivers& r, const float b[3], const float nb[3], bool hasNb) const {
+    int box[kGroups];  // each group's box: 0 the front one, 1 the back one (Group::corners, Receivers::sides)
+    double apex[kGroups][3];
+    if (!farEnds(r, b, nb, hasNb, box, apex)) return kUnknown;
     // After a hidden column, the next (its light most often near the last one's) is first tried
     // on the triangles that hid the last one: a proof by itself, and no hull to traverse.
     if (r.lastHidden) {
@@ -546,38 +556,47 @@ bool ShaftCuller::hides(uint32_t tri, const double (*corners)[3], const double a
 
 namespace {
 
-// The planes through the box's silhouette edges and the apex (silhouetteEdges, in the frame).
-// Planes that come out degenerate are left out (a looser hull, never a wrong one).
-void silhouettePlanes(Hull& hu) {
-    const double *boxMin = hu.boxMin, *boxMax = hu.boxMax, *al = hu.al, *cl = hu.cl, *h = hu.h;
-    const double(*axis)[3] = hu.axis;
-    HullPlanes& pl = hu.planes;
-    for (int p = 0; p < 8; ++p) pl.n[0][p] = pl.n[1][p] = pl.n[2][p] = pl.d[p] = 0, pl.tol[p] = HUGE_VAL;
-    int np = 0;
+// The planes through a point (pl: in the frame) and the silhouette edges of the box lo..hi
+// (frame; cl, h: its center and half widths) seen from it (silhouetteEdges): f(n1, n2, a1, a2,
+// d, len) for each, its normal n1 axis[a1] + n2 axis[a2] (of length len) oriented so that the box
+// lies on the side n.x <= d. Planes that come out degenerate are left out (a looser hull, never a
+// wrong one).
+template <typename F>
+AMC_INLINE void forSilhouettePlanes(const double* lo, const double* hi, const double* pl, const double* cl, const double* h, F f) {
     int region = 0;
-    for (int q = 2; q >= 0; --q) region = 3 * region + (al[q] < boxMin[q] ? 0 : al[q] > boxMax[q] ? 2 : 1);
+    for (int q = 2; q >= 0; --q) region = 3 * region + (pl[q] < lo[q] ? 0 : pl[q] > hi[q] ? 2 : 1);
     const EdgeList& edges = silhouetteEdges().byRegion[region];
     for (int k = 0; k < edges.count; ++k) {
         // The edge runs along axis a3 through the corner q of the faces (a1, s1), (a2, s2): the
-        // plane through it and the apex holds the a3 axis, so that its normal is the
-        // perpendicular, in the (a1, a2) plane, of the apex's offset f from q.
+        // plane through it and the point holds the a3 axis, so that its normal is the
+        // perpendicular, in the (a1, a2) plane, of the point's offset f from q.
         const Edge& ed = edges.edge[k];
-        const double q1 = ed.s1 ? boxMax[ed.a1] : boxMin[ed.a1], q2 = ed.s2 ? boxMax[ed.a2] : boxMin[ed.a2];
-        const double f1 = al[ed.a1] - q1, f2 = al[ed.a2] - q2;
+        const double q1 = ed.s1 ? hi[ed.a1] : lo[ed.a1], q2 = ed.s2 ? hi[ed.a2] : lo[ed.a2];
+        const double f1 = pl[ed.a1] - q1, f2 = pl[ed.a2] - q2;
         double n1 = f2, n2 = -f1;
         const double n2sum = n1 * n1 + n2 * n2;
-        if (!(n2sum > 0)) continue;  // the apex on the edge's line
+        if (!(n2sum > 0)) continue;  // the point on the edge's line
         // Oriented so that the box lies on the side n.x <= d; a plane the box straddles
         // (rounding in a near-degenerate case) bounds nothing: left out.
         const double sc = n1 * (cl[ed.a1] - q1) + n2 * (cl[ed.a2] - q2), r = std::fabs(n1) * h[ed.a1] + std::fabs(n2) * h[ed.a2];
         const double len = std::sqrt(n2sum);
         if (std::fabs(sc) + 1e-9 * len * (std::fabs(q1) + std::fabs(q2) + h[ed.a1] + h[ed.a2]) < r) continue;
         if (sc > 0) n1 = -n1, n2 = -n2;
-        for (int q = 0; q < 3; ++q) pl.n[q][np] = n1 * axis[ed.a1][q] + n2 * axis[ed.a2][q];
-        pl.d[np] = n1 * q1 + n2 * q2;
+        f(n1, n2, ed.a1, ed.a2, n1 * q1 + n2 * q2, len);
+    }
+}
+
+// The hull's planes: those through the box's silhouette edges and the apex.
+void silhouettePlanes(Hull& hu) {
+    HullPlanes& pl = hu.planes;
+    for (int p = 0; p < 8; ++p) pl.n[0][p] = pl.n[1][p] = pl.n[2][p] = pl.d[p] = 0, pl.tol[p] = HUGE_VAL;
+    int np = 0;
+    forSilhouettePlanes(hu.boxMin, hu.boxMax, hu.al, hu.cl, hu.h, [&](double n1, double n2, int a1, int a2, double d, double len) {
+        for (int q = 0; q < 3; ++q) pl.n[q][np] = n1 * hu.axis[a1][q] + n2 * hu.axis[a2][q];
+        pl.d[np] = d;
         pl.tol[np] = hu.tol * len;
         ++np;
-    }
+    });
     hu.planesReady = true;
 }
 
@@ -792,6 +811,286 @@ bool ShaftCuller::hullClear(const double axis[3][3], const double boxMin[3], con
     if (lanes) *lanes = blocking;
     if (leaves) *leaves += uint64_t(visited);
     return clear;
+}
+
+namespace {
+
+// A plane of the small-scene test, in floats: the hull of the box and an apex a is separated
+// from the plane's triangle when (n0 a0 + n1 a1) + n2 a2 < theta, so evaluated in floats.
+struct SepPlane {
+    float n[3], theta;
+    double dn[3], dtheta;  // the plane in doubles: n.a < theta separates (the boxes of apexes are tested so)
+};
+
+// True when the plane separates every point of the box lo..hi (of coordinates up to scale) from
+// its triangle: the box's greatest n.x, with room for its rounding, below theta.
+inline bool separatesBox(const SepPlane& p, const double* lo, const double* hi, double scale) {
+    double s = 0;
+    for (int c = 0; c < 3; ++c) s += std::max(p.dn[c] * lo[c], p.dn[c] * hi[c]);
+    return s + 1e-12 * (scale + std::fabs(p.dtheta)) < p.dtheta;
+}
+
+// The box of a small-scene test: the frame, its corners' coordinates in it, the center (world)
+// and half widths, and the magnitude of its coordinates (for the rounding allowances).
+struct BoxShape {
+    double axis[3][3], lo[3], hi[3], cl[3], c[3], h[3], scale;
+    BoxShape(const double a[3][3], const double* boxMin, const double* boxMax) {
+        scale = 0;
+        for (int k = 0; k < 3; ++k) {
+            for (int q = 0; q < 3; ++q) axis[k][q] = a[k][q];
+            lo[k] = boxMin[k], hi[k] = boxMax[k];
+            cl[k] = 0.5 * (lo[k] + hi[k]), h[k] = 0.5 * (hi[k] - lo[k]);
+            scale = std::max({scale, std::fabs(lo[k]), std::fabs(hi[k])});
+        }
+        for (int q = 0; q < 3; ++q) c[q] = cl[0] * axis[0][q] + cl[1] * axis[1][q] + cl[2] * axis[2][q];
+    }
+    // The greatest n.x over the box.
+    double support(const double* n) const {
+        double s = dot3(n, c);
+        for (int k = 0; k < 3; ++k) s += h[k] * std::fabs(dot3(n, axis[k]));
+        return s;
+    }
+};
+
+// The planes of one triangle against one box, found in stages (planes): 0, its own plane; 1,
+// the world's and the box frame's axes; 2, the planes through one of its corners and a
+// silhouette edge, seen from that corner, of the box widened by twice the tolerance (so that the
+// box itself lies below the plane by the tolerance). Each plane is kept when it separates the
+// box from the triangle by the tolerance: theta the triangle's least n.x less the tolerance, the
+// box wholly at or below it (with room for the rounding of these sums). In floats, theta is
+// lowered by a bound on the rounding of n's floats and of the float test for apexes of
+// coordinates up to apexScale.
+struct TrianglePlanes {
+    const BoxShape& bx;
+    double v[3][3], tn[3], td, vscale, tol, apexScale;
+    TrianglePlanes(const BoxShape& b, const ShaftCuller::Leaf& lf, int k, double tolerance, double scale)
+        : bx(b), tol(tolerance), apexScale(scale) {
+        vscale = 0;
+        for (int q = 0; q < 3; ++q)
+            for (int c = 0; c < 3; ++c) v[q][c] = lf.v[q][c][k], vscale = std::max(vscale, std::fabs(v[q][c]));
+        for (int c = 0; c < 3; ++c) tn[c] = lf.n[c][k];
+        td = lf.d[k];
+    }
+    // n of unit length, the triangle's least n.x and the box's greatest.
+    void add(const double* n, double least, double support, std::vector<SepPlane>& out) const {
+        const double theta = least - tol;
+        if (!(support + 1e-12 * (bx.scale + vscale + 1) <= theta)) return;
+        // |float test - n.a| <= 4.01 2^-24 |n|_1 max|a| (n's floats, and three products and two sums).
+        const double l1 = std::fabs(n[0]) + std::fabs(n[1]) + std::fabs(n[2]);
+        const double lowered = theta - 5.0 * 0x1p-24 * l1 * apexScale - 1e-30;
+        float t = float(lowered);
+        if (double(t) > lowered) t = std::nextafter(t, -HUGE_VALF);
+        if (!std::isfinite(t)) return;
+        out.push_back(SepPlane{{float(n[0]), float(n[1]), float(n[2])}, t, {n[0], n[1], n[2]}, theta});
+    }
+    void add(const double* n, std::vector<SepPlane>& out) const {
+        add(n, std::min({dot3(n, v[0]), dot3(n, v[1]), dot3(n, v[2])}), bx.support(n), out);
+    }
+    // Adds stage `stage`'s planes; false when there is no such stage.
+    bool stage(int stage, std::vector<SepPlane>& out) const {
+        if (stage == 0) {
+            if (!(dot3(tn, tn) > 0)) return true;  // degenerate: no plane of its own
+            const double sc = dot3(tn, bx.c) - td;  // the box's signed distances to the plane: sc -+ r
+            double r = 0;
+            for (int a = 0; a < 3; ++a) r += bx.h[a] * std::fabs(dot3(tn, bx.axis[a]));
+            const double minus[3] = {-tn[0], -tn[1], -tn[2]};
+            const double d[3] = {dot3(tn, v[0]), dot3(tn, v[1]), dot3(tn, v[2])};  // td, up to rounding
+            add(tn, std::min({d[0], d[1], d[2]}), sc + r + td, out);          // the box below the plane
+            add(minus, -std::max({d[0], d[1], d[2]}), r - sc - td, out);      // ... above it
+            return true;
+        }
+        if (stage == 1) {
+            for (int a = 0; a < 3; ++a) {
+                const double lo = std::min({v[0][a], v[1][a], v[2][a]}), hi = std::max({v[0][a], v[1][a], v[2][a]});
+                double ext = 0;
+                for (int k = 0; k < 3; ++k) ext += bx.h[k] * std::fabs(bx.axis[k][a]);
+                double e[3] = {0, 0, 0};
+                e[a] = 1;
+                add(e, lo, bx.c[a] + ext, out);
+                e[a] = -1;
+                add(e, -hi, ext - bx.c[a], out);
+                const double f[3] = {bx.axis[a][0], bx.axis[a][1], bx.axis[a][2]};
+                const double fd[3] = {dot3(f, v[0]), dot3(f, v[1]), dot3(f, v[2])};
+                add(f, std::min({fd[0], fd[1], fd[2]}), bx.hi[a], out);
+                const double g[3] = {-f[0], -f[1], -f[2]};
+                add(g, -std::max({fd[0], fd[1], fd[2]}), -bx.lo[a], out);
+            }
+            return true;
+        }
+        if (stage == 2) {
+            double lo[3], hi[3], h[3];
+            for (int a = 0; a < 3; ++a) lo[a] = bx.lo[a] - 2 * tol, hi[a] = bx.hi[a] + 2 * tol, h[a] = bx.h[a] + 2 * tol;
+            for (int q = 0; q < 3; ++q) {
+                double pl[3];
+                for (int a = 0; a < 3; ++a) pl[a] = dot3(bx.axis[a], v[q]);
+                forSilhouettePlanes(lo, hi, pl, bx.cl, h, [&](double n1, double n2, int a1, int a2, double, double len) {
+                    double n[3];
+                    for (int c = 0; c < 3; ++c) n[c] = (n1 * bx.axis[a1][c] + n2 * bx.axis[a2][c]) / len;
+                    add(n, out);
+                });
+            }
+            return true;
+        }
+        return false;
+    }
+};
+
+// Which of 16 apexes (x, y, z) no plane of the list separates: bit k for apex k (an apex with a
+// coordinate NaN meets every plane). The same floats on every path: products and sums in one
+// order, none fused (the planes allow for the rounding of either).
+unsigned meetPlanes16Scalar(const SepPlane* planes, size_t count, const float* x, const float* y, const float* z) {
+    unsigned meet = 0xffffu;
+    for (size_t p = 0; p < count && meet; ++p) {
+        const SepPlane& pl = planes[p];
+        for (int k = 0; k < 16; ++k) {
+            const float s = (pl.n[0] * x[k] + pl.n[1] * y[k]) + pl.n[2] * z[k];
+            if (s < pl.theta) meet &= ~(1u << k);
+        }
+    }
+    return meet;
+}
+#if defined(__GNUC__) && defined(__x86_64__)
+__attribute__((target("avx512f"))) unsigned meetPlanes16Avx512(const SepPlane* planes, size_t count, const float* x, const float* y,
+                                                               const float* z) {
+    const __m512 X = _mm512_loadu_ps(x), Y = _mm512_loadu_ps(y), Z = _mm512_loadu_ps(z);
+    __mmask16 meet = 0xffff;
+    for (size_t p = 0; p < count && meet; ++p) {
+        const SepPlane& pl = planes[p];
+        const __m512 s = _mm512_add_ps(_mm512_add_ps(_mm512_mul_ps(_mm512_set1_ps(pl.n[0]), X), _mm512_mul_ps(_mm512_set1_ps(pl.n[1]), Y)),
+                                       _mm512_mul_ps(_mm512_set1_ps(pl.n[2]), Z));
+        meet = _mm512_mask_cmp_ps_mask(meet, s, _mm512_set1_ps(pl.theta), _CMP_NLT_UQ);
+    }
+    return meet;
+}
+#endif
+using MeetPlanes16 = unsigned (*)(const SepPlane*, size_t, const float*, const float*, const float*);
+MeetPlanes16 pickMeetPlanes16() {
+#if defined(__GNUC__) && defined(__x86_64__)
+    __builtin_cpu_init();
+    if (__builtin_cpu_supports("avx512f")) return meetPlanes16Avx512;
+#endif
+    return meetPlanes16Scalar;
+}
+const MeetPlanes16 meetPlanes16 = pickMeetPlanes16();
+
+}  // namespace
+
+void ShaftCuller::clearHulls(const double axis[3][3], const double boxMin[3], const double boxMax[3], const float* x, const float* y,
+                             const float* z, size_t n, uint64_t* meets) const {
+    if (!smallScene()) throw std::logic_error("ShaftCuller::clearHulls: not a small scene");
+    std::fill(meets, meets + 2 * n, 0);
+    if (n == 0) return;
+    const BoxShape bx(axis, boxMin, boxMax);
+    // The apexes' bounding box and magnitude.
+    const size_t blocks = (n + 15) / 16;
+    double all[6] = {HUGE_VAL, HUGE_VAL, HUGE_VAL, -HUGE_VAL, -HUGE_VAL, -HUGE_VAL};
+    for (size_t k = 0; k < n; ++k) {
+        const double p[3] = {x[k], y[k], z[k]};
+        for (int c = 0; c < 3; ++c) all[c] = std::min(all[c], p[c]), all[3 + c] = std::max(all[3 + c], p[c]);
+    }
+    double apexScale = 0;
+    for (int c = 0; c < 6; ++c) apexScale = std::max(apexScale, std::fabs(all[c]));
+    // Each triangle against every apex: a stage of planes at a time (TrianglePlanes) against the
+    // apexes' box (most triangles are done there), then, with every stage, the apexes 16 at a
+    // time side by side.
+    std::vector<SepPlane> planes;
+    for (uint32_t leaf = 0; leaf < leaves_.size(); ++leaf)
+        for (int k = 0; k < int(leaves_[leaf].count); ++k) {
+            const uint32_t tri = leaf * kLeaf + uint32_t(k);
+            const TrianglePlanes tp(bx, leaves_[leaf], k, tol_, apexScale);
+            planes.clear();
+            auto boxSeparated = [&](const double* lo, const double* hi, size_t from) {
+                for (size_t p = from; p < planes.size(); ++p)
+                    if (separatesBox(planes[p], lo, hi, apexScale)) return true;
+                return false;
+            };
+            int stages = 0;
+            bool separated = false;
+            for (size_t from = 0; !separated && tp.stage(stages, planes); from = planes.size(), ++stages)
+                separated = boxSeparated(all, all + 3, from);
+            if (separated) continue;
+            // Every stage is found (a triangle the apexes' box meets after all of them is tested
+            // against every plane).
+            for (size_t b = 0; b < blocks; ++b) {
+                const size_t base = 16 * b;
+                unsigned m = meetPlanes16(planes.data(), planes.size(), x + base, y + base, z + base);
+                if (n - base < 16) m &= (1u << (n - base)) - 1;
+                for (; m; m &= m - 1) meets[2 * (base + size_t(__builtin_ctz(m))) + tri / 64] |= uint64_t(1) << (tri % 64);
+            }
+        }
+}
+
+void ShaftCuller::proveAll(const Receivers& r, const FarEnd* ends, uint32_t cols, std::vector<uint8_t>& proven) const {
+    proven.assign(cols, kUnknown);
+    if (r.groups == 0 || cols == 0) return;
+    // Each column's boxes and far ends, and per group and box the columns that use it.
+    std::vector<int8_t> boxOf(size_t(cols) * kGroups, -1);  // -1: the column is not tested
+    std::vector<double> apexOf(size_t(cols) * kGroups * 3);
+    struct Batch {
+        std::vector<uint32_t> columns;
+        std::vector<float> x, y, z;
+        std::vector<uint64_t> meets;
+    };
+    Batch batch[kGroups][2];
+    std::vector<uint32_t> at(size_t(cols) * kGroups);  // the column's place in its group's batch
+    for (uint32_t j = 0; j < cols; ++j) {
+        int box[kGroups];
+        double apex[kGroups][3];
+        if (!farEnds(r, ends[j].b, ends[j].nb, ends[j].hasNb, box, apex)) continue;
+        for (int g = 0; g < r.groups; ++g) {
+            Batch& bt = batch[g][box[g]];
+            boxOf[size_t(j) * kGroups + size_t(g)] = int8_t(box[g]);
+            for (int c = 0; c < 3; ++c) apexOf[(size_t(j) * kGroups + size_t(g)) * 3 + size_t(c)] = apex[g][c];
+            at[size_t(j) * kGroups + size_t(g)] = uint32_t(bt.columns.size());
+            bt.columns.push_back(j);
+            // The far end is a float sum (farEnds), held exactly.
+            bt.x.push_back(float(apex[g][0])), bt.y.push_back(float(apex[g][1])), bt.z.push_back(float(apex[g][2]));
+        }
+    }
+    for (int g = 0; g < r.groups; ++g)
+        for (int k = 0; k < 2; ++k) {
+            Batch& bt = batch[g][k];
+            const size_t n = bt.columns.size();
+            if (n == 0) continue;
+            const size_t padded = (n + 15) / 16 * 16;  // the last apex repeated
+            bt.x.resize(padded, bt.x.back()), bt.y.resize(padded, bt.y.back()), bt.z.resize(padded, bt.z.back());
+            bt.meets.resize(2 * n);
+            const Group& gr = r.group[g];
+            clearHulls(gr.axis, k ? gr.backMin : gr.frontMin, k ? gr.backMax : gr.frontMax, bt.x.data(), bt.y.data(), bt.z.data(), n,
+                       bt.meets.data());
+        }
+    for (uint32_t j = 0; j < cols; ++j) {
+        if (boxOf[size_t(j) * kGroups] < 0) continue;
+        const uint64_t* m[kGroups];
+        int blocked = 0;
+        for (int g = 0; g < r.groups; ++g) {
+            const size_t q = size_t(j) * kGroups + size_t(g);
+            m[g] = batch[g][boxOf[q]].meets.data() + 2 * size_t(at[q]);
+            blocked += (m[g][0] | m[g][1]) != 0;
+        }
+        if (blocked == 0) {
+            proven[j] = kVisible;
+            continue;
+        }
+        if (blocked < r.groups) continue;  // a clear group sees the light: not hidden
+        // Hidden: each group by one of the triangles that may meet its hull, the one that hid it
+        // last tried first.
+        bool hidden = true;
+        for (int g = 0; g < r.groups && hidden; ++g) {
+            const size_t q = size_t(j) * kGroups + size_t(g);
+            const double(*corners)[3] = r.group[g].corners[boxOf[q]];
+            const double* apex = &apexOf[q * 3];
+            const uint32_t last = r.lastOccluder[g];
+            auto meetsTri = [&](uint32_t t) { return t < 128 && (m[g][t / 64] >> (t % 64) & 1u); };
+            hidden = meetsTri(last) && hides(last, corners, apex);
+            for (int w = 0; w < 2 && !hidden; ++w)
+                for (uint64_t bits = m[g][w]; bits && !hidden; bits &= bits - 1) {
+                    const uint32_t t = uint32_t(64 * w + __builtin_ctzll(bits));
+                    if (t != last && hides(t, corners, apex)) hidden = true, r.lastOccluder[g] = t;
+                }
+        }
+        if (hidden) proven[j] = kHidden;
+    }
 }
 
 }  // namespace amc

@@ -108,6 +108,9 @@ public:
     // three Embree calls, which cost about as much as that many leaves). The work is counted in
     // leaves, not time, so the proofs are the same on every run. lights[j]: column j's light
     // (its b, nb and hasNb, as SliceRays::Light).
+    //
+    // A small scene (kSmallScene leaves at most) is tested another way, every column of the
+    // slice at once (clearHulls): the same kind of proofs, with planes found once per box.
     static constexpr int kTrial = 64, kLeavesPerProof = 24;
     template <typename Light>
     void prove(const ReceiverPoint* rows, size_t n, const Light* lights, uint32_t cols, std::vector<uint8_t>& proven) const {
@@ -115,6 +118,15 @@ public:
     }
     template <typename Light>
     void prove(const Receivers& r, const Light* lights, uint32_t cols, std::vector<uint8_t>& proven) const {
+        if (smallScene()) {
+            std::vector<FarEnd> ends(cols);
+            for (uint32_t j = 0; j < cols; ++j) {
+                for (int c = 0; c < 3; ++c) ends[j].b[c] = lights[j].b[c], ends[j].nb[c] = lights[j].nb[c];
+                ends[j].hasNb = lights[j].hasNb;
+            }
+            proveAll(r, ends.data(), cols, proven);
+            return;
+        }
         proven.assign(cols, 0);
         uint64_t tested = 0, count = 0;
         for (uint32_t j = 0; j < cols; ++j) {
@@ -125,6 +137,30 @@ public:
     }
 
     double tolerance() const { return tol_; }
+
+    // The small-scene test. A scene of at most kSmallScene leaves (kLeaf triangles each) gets,
+    // for each box, the planes that separate it from each triangle whatever the apex (a plane
+    // with the box on one side and the triangle beyond it by the tolerance: the triangle's own,
+    // the world's and the box frame's axes, and those through a triangle corner and an edge of
+    // the box; the hull of the box and an apex on the box's side of one of them is separated from
+    // the triangle); then each apex is tested against them, 16 apexes side by side, in floats
+    // whose rounding the planes' offsets allow for.
+    static constexpr size_t kSmallScene = 16;
+    bool smallScene() const { return !leaves_.empty() && leaves_.size() <= kSmallScene; }
+    // A light of prove's: its representative b, offset along nb when hasNb (SliceRays::Light).
+    struct FarEnd {
+        float b[3], nb[3];
+        bool hasNb;
+    };
+    // Every column of a slice, in a small scene: proven[j] as classify would prove it, from the
+    // same hull and hidden tests.
+    void proveAll(const Receivers& r, const FarEnd* ends, uint32_t cols, std::vector<uint8_t>& proven) const;
+    // The box (frame axis, boxMin..boxMax) and n apexes (floats, x[k], y[k], z[k]; n rounded up to
+    // 16 apexes readable): meets[2 k], meets[2 k + 1] set to the triangles (bit t % 64 of word t / 64
+    // for triangle leaf * kLeaf + lane) that may meet the hull of the box and apex k (none: the hull
+    // is clear). A small scene only.
+    void clearHulls(const double axis[3][3], const double boxMin[3], const double boxMax[3], const float* x, const float* y,
+                    const float* z, size_t n, uint64_t* meets) const;
 
     // The tree, public for the traversal's vectorized clones (shaft.cpp): nodes depth first.
     static constexpr int kLeaf = 8;  // triangles per leaf, tested side by side
@@ -151,6 +187,8 @@ public:
         uint8_t edge = 0, partnerEdge = 0;  // the shared edge: corners edge, edge + 1 of each (mod 3)
     };
     Partner partner(uint32_t tri) const { return tri < partners_.size() ? partners_[tri] : Partner{}; }
+    // The scene's triangle at tri (leaf * kLeaf + lane); ~0u for an empty lane.
+    uint32_t sceneTriangle(uint32_t tri) const { return tri < sceneTriangle_.size() ? sceneTriangle_[tri] : ~0u; }
     // The outline the hidden test checks the hull's cross-section against (tri alone: its three
     // edges; with its partner: the quad's four outer ones), each edge in the plane of its own
     // triangle: inward unit normal there, offset, and which plane (0: tri's, 1: the partner's).
@@ -165,6 +203,10 @@ private:
     // box[t]: triangle t's bounds, lo then hi
     void findPartners(const Scene& s);
     bool hides(uint32_t tri, const double (*corners)[3], const double apex[3]) const;
+    // classify's first part: each group's box (0 front, 1 back) and far end; false when a
+    // group's side is not certain (the column stays unproven).
+    bool farEnds(const Receivers& r, const float b[3], const float nb[3], bool hasNb, int box[kGroups], double apex[kGroups][3]) const;
+
     uint32_t build(std::vector<uint32_t>& idx, uint32_t first, uint32_t count, const Scene& s, const std::vector<std::array<double, 6>>& box);
     std::vector<Node> nodes_;
     std::vector<Leaf> leaves_;

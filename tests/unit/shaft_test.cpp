@@ -76,13 +76,13 @@ struct RandomTriangles {
     }
 };
 
-// Whether one of 300 segments from the box (frame axis, lo..hi: its corners, its center, then
+// Whether one of `segments` segments from the box (frame axis, lo..hi: its corners, its center, then
 // random points) to the apex meets one of the triangles.
 bool sampledSegmentMeets(const double axis[3][3], const double* lo, const double* hi, const double* apex,
-                         const std::vector<glm::vec3>& tris, std::mt19937& rng) {
+                         const std::vector<glm::vec3>& tris, std::mt19937& rng, int segments = 300) {
     std::uniform_real_distribution<double> u01(0, 1);
     bool meets = false;
-    for (int s = 0; s < 300 && !meets; ++s) {
+    for (int s = 0; s < segments && !meets; ++s) {
         double l[3], p[3] = {0, 0, 0};
         for (int k = 0; k < 3; ++k) {
             const double f = s < 8 ? double((s >> k) & 1) : s == 8 ? 0.5 : u01(rng);
@@ -172,6 +172,63 @@ TEST(Shaft, KeptPlanesAgreeWithBruteForceSegments) {
     EXPECT_GT(clear, 2000u);
     EXPECT_GT(blocked, 2000u);
     EXPECT_GT(kept, 100u);
+}
+
+// The small-scene test (clearHulls): random triangles (up to 16 leaves), one box per run, many
+// apexes tested at once. For every apex and every triangle it leaves out of the apex's set, none
+// of 40 segments from the box (its corners, center and random points) to the apex meets that
+// triangle. It proves nearly every hull the traversal proves, and more besides; a larger scene is
+// refused.
+TEST(Shaft, SmallSceneHullsAgreeWithBruteForceSegments) {
+    std::mt19937 rng(23);
+    std::uniform_real_distribution<double> u01(0, 1);
+    uint64_t clear = 0, clearTraversal = 0, lostProofs = 0, leftOut = 0;
+    for (int run = 0; run < 8; ++run) {
+        const RandomTriangles rt(run < 7 ? 8 + 17 * run : 128, 2, rng);  // 1 to 16 leaves
+        const std::vector<glm::vec3>& tris = rt.tris;
+        const ShaftCuller& sc = *rt.culler;
+        ASSERT_TRUE(sc.smallScene());
+        double axis[3][3], lo[3], hi[3], center[3];
+        randomFrame(rng, axis);
+        for (int k = 0; k < 3; ++k) center[k] = 10 * u01(rng);
+        for (int k = 0; k < 3; ++k) {
+            const double c = axis[k][0] * center[0] + axis[k][1] * center[1] + axis[k][2] * center[2];
+            const double h = k == 0 && run % 2 == 0 ? 0.0 : 0.2 + u01(rng);  // flat along its first axis in half the runs
+            lo[k] = c - h, hi[k] = c + h;
+        }
+        const size_t n = 600;
+        std::vector<float> x(n + 16), y(n + 16), z(n + 16);
+        for (size_t k = 0; k < n; ++k) x[k] = float(-2 + 14 * u01(rng)), y[k] = float(-2 + 14 * u01(rng)), z[k] = float(-2 + 14 * u01(rng));
+        std::vector<uint64_t> meets(2 * n);
+        sc.clearHulls(axis, lo, hi, x.data(), y.data(), z.data(), n, meets.data());
+        for (size_t k = 0; k < n; ++k) {
+            const double apex[3] = {x[k], y[k], z[k]};
+            const bool proven = (meets[2 * k] | meets[2 * k + 1]) == 0;
+            const bool traversal = sc.hullClear(axis, lo, hi, apex);
+            clear += proven, clearTraversal += traversal, lostProofs += traversal && !proven;
+            for (uint32_t t = 0; t < 128; ++t) {
+                if (meets[2 * k + t / 64] >> (t % 64) & 1u) continue;
+                const uint32_t st = sc.sceneTriangle(t);
+                if (st == ~0u) continue;  // an empty lane
+                ++leftOut;
+                const std::vector<glm::vec3> one(tris.begin() + 3 * st, tris.begin() + 3 * st + 3);
+                ASSERT_FALSE(sampledSegmentMeets(axis, lo, hi, apex, one, rng, 40))
+                    << "run " << run << " apex " << k << ": triangle " << t << " left out, but a segment meets it";
+            }
+        }
+    }
+    std::printf("small-scene hulls proven clear %lu, by the traversal %lu (of those, %lu not by the small-scene test); triangles left out %lu\n",
+                (unsigned long)clear, (unsigned long)clearTraversal, (unsigned long)lostProofs, (unsigned long)leftOut);
+    EXPECT_GT(clear, 500u);
+    EXPECT_GE(clear, clearTraversal);
+    EXPECT_LE(lostProofs, clearTraversal / 100);
+    std::mt19937 big(1);
+    const RandomTriangles large(200, 1, big);
+    EXPECT_FALSE(large.culler->smallScene());
+    const double axis[3][3] = {{1, 0, 0}, {0, 1, 0}, {0, 0, 1}}, lo[3] = {0, 0, 0}, hi[3] = {1, 1, 1};
+    std::vector<float> p(16, 5.0f);
+    std::vector<uint64_t> m(2);
+    EXPECT_THROW(large.culler->clearHulls(axis, lo, hi, p.data(), p.data(), p.data(), 1, m.data()), std::logic_error);
 }
 
 // A floor with a wall standing on it, receivers on the floor: a light above the far side of the
@@ -276,6 +333,81 @@ TEST(Shaft, ProofsAgreeWithShadowRays) {
     }
     EXPECT_GT(wallProofs, 100);
     EXPECT_GT(wallInPlane, 30);
+}
+
+// The small-scene proofs (prove, every column at once) in the floor and wall scene, a block
+// standing on the floor too: receivers on the floor and on the wall's face (two groups), lights
+// in the room (a third on the floor or on the wall's plane). Every proof agrees with every
+// receiver's own shadow ray; the hidden proofs include every one classify finds, and the visible
+// ones nearly all.
+TEST(Shaft, SmallSceneProofsAgreeWithShadowRays) {
+    TempDir d;
+    GltfBuilder b;
+    int m = b.addMaterial(GltfBuilder::Mat{});
+    b.quad(m, {-10, 0, -10}, {10, 0, -10}, {10, 0, 10}, {-10, 0, 10});  // the floor, y = 0
+    b.quad(m, {2, 0, -3}, {2, 4, -3}, {2, 4, 3}, {2, 0, 3});            // a wall at x = 2
+    b.quad(m, {-6, 0, 4}, {-6, 2, 4}, {-4, 2, 4}, {-4, 0, 4});          // a block's faces
+    b.quad(m, {-6, 2, 4}, {-6, 2, 6}, {-4, 2, 6}, {-4, 2, 4});
+    b.quad(m, {-6, 0, 4}, {-6, 0, 6}, {-6, 2, 6}, {-6, 2, 4});
+    b.quad(m, {-4, 0, 4}, {-4, 2, 4}, {-4, 2, 6}, {-4, 0, 6});
+    auto scene = sceneFrom(d, b);
+    ShaftCuller sc(*scene);
+    ASSERT_TRUE(sc.smallScene());
+    struct Light {
+        float b[3], nb[3];
+        bool hasNb;
+    };
+    std::mt19937 rng(7);
+    std::uniform_real_distribution<float> u(-9.5f, 9.5f);
+    std::vector<Light> lights;
+    for (int t = 0; t < 900; ++t) {
+        Light l{{u(rng), 0.05f + std::fabs(u(rng)) / 2, u(rng)}, {0, -1, 0}, true};
+        if (t % 3 == 1) l.b[1] = 0.0f, l.nb[1] = 1;
+        if (t % 6 == 2) l.b[0] = 2.0f, l.nb[1] = 0, l.nb[0] = l.b[2] < 0 ? -1.0f : 1.0f;
+        if (t % 10 == 9) l.hasNb = false, l.nb[0] = l.nb[1] = l.nb[2] = 0;  // a point light
+        lights.push_back(l);
+    }
+    int visible = 0, hidden = 0, visibleClassify = 0, lost = 0;
+    for (int groups = 1; groups <= 2; ++groups) {
+        std::vector<ReceiverPoint> rows;
+        for (int i = 0; i < 6; ++i)
+            for (int k = 0; k < 6; ++k) {
+                rows.push_back(ReceiverPoint{{-3.0f + 0.3f * float(i), 0.0f, -1.0f + 0.3f * float(k)}, {0, 1, 0}});
+                if (groups == 2) rows.push_back(ReceiverPoint{{2.0f, 0.5f + 0.3f * float(i), -2.5f + 0.4f * float(k)}, {-1, 0, 0}});
+            }
+        const ShaftCuller::Receivers r = sc.receivers(rows.data(), rows.size());
+        ASSERT_EQ(r.groups, groups);
+        std::vector<uint8_t> proven;
+        sc.prove(r, lights.data(), uint32_t(lights.size()), proven);
+        ASSERT_EQ(proven.size(), lights.size());
+        const ShaftCuller::Receivers r2 = sc.receivers(rows.data(), rows.size());
+        for (size_t j = 0; j < lights.size(); ++j) {
+            const Light& l = lights[j];
+            const ShaftCuller::Proof c = sc.classify(r2, l.b, l.nb, l.hasNb);
+            visibleClassify += c == ShaftCuller::kVisible;
+            lost += c != ShaftCuller::kUnknown && proven[j] != c;
+            if (c == ShaftCuller::kHidden) {
+                EXPECT_EQ(proven[j], ShaftCuller::kHidden) << "light " << j;
+            }
+            if (proven[j] == ShaftCuller::kUnknown) continue;
+            visible += proven[j] == ShaftCuller::kVisible, hidden += proven[j] == ShaftCuller::kHidden;
+            AmcVpl v{};
+            for (int k = 0; k < 3; ++k) v.pos[k] = l.b[k], v.normal[k] = l.nb[k];
+            v.kind = l.hasNb ? AMC_VPL_SURFACE : AMC_VPL_POINT;
+            size_t seen = 0;
+            for (const ReceiverPoint& p : rows) {
+                AmcReceiver a{};
+                for (int k = 0; k < 3; ++k) a.pos[k] = p.pos[k], a.geomNormal[k] = p.geomNormal[k];
+                seen += pairVisible(*scene, a, v);
+            }
+            ASSERT_EQ(seen, proven[j] == ShaftCuller::kVisible ? rows.size() : 0u) << "light " << j << " at " << l.b[0] << " " << l.b[1] << " " << l.b[2];
+        }
+    }
+    std::printf("small-scene proofs: %d visible (classify %d), %d hidden; %d of classify's proofs not found\n", visible, visibleClassify, hidden, lost);
+    EXPECT_GT(visible, 100);
+    EXPECT_GT(hidden, 10);
+    EXPECT_GE(visible, visibleClassify);
+    EXPECT_LE(lost, visibleClassify / 100);
 }
 
 // Partners: the two halves of each quad, and no triangle with one in another plane.
