@@ -509,31 +509,58 @@ ShaftCuller::Proof ShaftCuller::classify(const Receivers& r, const float b[3], c
 // and crosses it before its end; one on f's side, the partner. A segment through the shared edge
 // itself meets both triangles' common edge, whose corners are the same floats in both.
 bool ShaftCuller::hides(uint32_t tri, const double (*corners)[3], const double apex[3]) const {
+    HideTerms h;
+    hideTerms(tri, corners, h);
+    return hides(tri, h, apex);
+}
+
+// What hides reads of the box, the same for every apex: each corner's signed distance to the
+// triangle's plane (and its partner's), and its dot product with each outline edge's inward normal.
+void ShaftCuller::hideTerms(uint32_t tri, const double (*corners)[3], HideTerms& h) const {
     const Outline& o = outlines_[tri];
-    if (o.edges == 0) return false;  // degenerate
+    h.possible = o.edges != 0;  // else degenerate
+    if (!h.possible) return;
     const Partner& pa = partners_[tri];
     const int planes = pa.tri == ~0u ? 1 : 2;
     const uint32_t tris[2] = {tri, pa.tri};
-    double n[2][3], d[2], sa[2];
     for (int q = 0; q < planes; ++q) {
         const Leaf& lf = leaves_[tris[q] / kLeaf];
         const int k = int(tris[q] % kLeaf);
-        for (int c = 0; c < 3; ++c) n[q][c] = lf.n[c][k];
-        d[q] = lf.d[k];
-        sa[q] = dot3(n[q], apex) - d[q];
-        if (!(std::fabs(sa[q]) > eps_ + tol_)) return false;
-    }
-    for (int corner = 0; corner < 8; ++corner) {
-        const double* p = corners[corner];
-        double x[2][3];  // where the segment from the apex to the corner crosses each plane
-        for (int q = 0; q < planes; ++q) {
-            const double sp = dot3(n[q], p) - d[q];
-            if (!(sp * sa[q] < 0 && std::fabs(sp) > tol_)) return false;  // on the apex's side, or too near the plane
-            const double t = sa[q] / (sa[q] - sp);
-            for (int c = 0; c < 3; ++c) x[q][c] = apex[c] + t * (p[c] - apex[c]);
+        const double n[3] = {lf.n[0][k], lf.n[1][k], lf.n[2][k]};
+        int above = 0, below = 0;  // the box wholly on one side, beyond the tolerance
+        for (int c = 0; c < 8; ++c) {
+            h.sp[q][c] = dot3(n, corners[c]) - lf.d[k];
+            above += h.sp[q][c] > tol_, below += h.sp[q][c] < -tol_;
         }
+        h.possible &= above == 8 || below == 8;
+    }
+    for (int e = 0; e < o.edges; ++e)
+        for (int c = 0; c < 8; ++c) h.ic[e][c] = dot3(o.in[e], corners[c]);
+}
+
+bool ShaftCuller::hides(uint32_t tri, const HideTerms& h, const double apex[3]) const {
+    if (!h.possible) return false;
+    const Outline& o = outlines_[tri];
+    const Partner& pa = partners_[tri];
+    const int planes = pa.tri == ~0u ? 1 : 2;
+    const uint32_t tris[2] = {tri, pa.tri};
+    double sa[2];
+    for (int q = 0; q < planes; ++q) {
+        const Leaf& lf = leaves_[tris[q] / kLeaf];
+        const int k = int(tris[q] % kLeaf);
+        sa[q] = lf.n[0][k] * apex[0] + lf.n[1][k] * apex[1] + lf.n[2][k] * apex[2] - lf.d[k];
+        if (!(std::fabs(sa[q]) > eps_ + tol_)) return false;
+        if (!(h.sp[q][0] * sa[q] < 0)) return false;  // the apex on the box's side (the box is on one side)
+    }
+    double ia[4];  // the apex's dot product with each edge's inward normal
+    for (int e = 0; e < o.edges; ++e) ia[e] = dot3(o.in[e], apex);
+    for (int corner = 0; corner < 8; ++corner) {
+        // Where the segment from the apex to the corner crosses each plane, x = apex + t (corner -
+        // apex): its dot product with an edge's normal, ia + t (ic - ia).
+        double t[2];
+        for (int q = 0; q < planes; ++q) t[q] = sa[q] / (sa[q] - h.sp[q][corner]);
         for (int e = 0; e < o.edges; ++e)
-            if (!(dot3(o.in[e], x[o.plane[e]]) - o.off[e] > tol_)) return false;
+            if (!(ia[e] + t[o.plane[e]] * (h.ic[e][corner] - ia[e]) - o.off[e] > tol_)) return false;
     }
     if (planes == 2) {
         // The fold: c and f on opposite sides of the plane through the apex and a b, by the tolerance.
@@ -1059,6 +1086,9 @@ void ShaftCuller::proveAll(const Receivers& r, const FarEnd* ends, uint32_t cols
             clearHulls(gr.axis, k ? gr.backMin : gr.frontMin, k ? gr.backMax : gr.frontMax, bt.x.data(), bt.y.data(), bt.z.data(), n,
                        bt.meets.data());
         }
+    const uint32_t T = uint32_t(leaves_.size()) * kLeaf;
+    std::vector<int32_t> termsAt(size_t(2 * kGroups) * T, -1);  // per group, box and triangle: its HideTerms in terms
+    std::vector<HideTerms> terms;
     for (uint32_t j = 0; j < cols; ++j) {
         if (boxOf[size_t(j) * kGroups] < 0) continue;
         const uint64_t* m[kGroups];
@@ -1074,19 +1104,27 @@ void ShaftCuller::proveAll(const Receivers& r, const FarEnd* ends, uint32_t cols
         }
         if (blocked < r.groups) continue;  // a clear group sees the light: not hidden
         // Hidden: each group by one of the triangles that may meet its hull, the one that hid it
-        // last tried first.
+        // last tried first (the box's terms for each triangle found once).
         bool hidden = true;
         for (int g = 0; g < r.groups && hidden; ++g) {
             const size_t q = size_t(j) * kGroups + size_t(g);
-            const double(*corners)[3] = r.group[g].corners[boxOf[q]];
+            const int k = boxOf[q];
             const double* apex = &apexOf[q * 3];
+            auto tries = [&](uint32_t t) {
+                int32_t& at = termsAt[size_t(2 * g + k) * T + t];
+                if (at < 0) {
+                    at = int32_t(terms.size());
+                    terms.emplace_back();
+                    hideTerms(t, r.group[g].corners[k], terms.back());
+                }
+                return hides(t, terms[size_t(at)], apex);
+            };
             const uint32_t last = r.lastOccluder[g];
-            auto meetsTri = [&](uint32_t t) { return t < 128 && (m[g][t / 64] >> (t % 64) & 1u); };
-            hidden = meetsTri(last) && hides(last, corners, apex);
+            hidden = last < T && (m[g][last / 64] >> (last % 64) & 1u) && tries(last);
             for (int w = 0; w < 2 && !hidden; ++w)
                 for (uint64_t bits = m[g][w]; bits && !hidden; bits &= bits - 1) {
                     const uint32_t t = uint32_t(64 * w + __builtin_ctzll(bits));
-                    if (t != last && hides(t, corners, apex)) hidden = true, r.lastOccluder[g] = t;
+                    if (t != last && tries(t)) hidden = true, r.lastOccluder[g] = t;
                 }
         }
         if (hidden) proven[j] = kHidden;

@@ -203,6 +203,14 @@ private:
     // box[t]: triangle t's bounds, lo then hi
     void findPartners(const Scene& s);
     bool hides(uint32_t tri, const double (*corners)[3], const double apex[3]) const;
+    // hides in two parts: what it reads of the box (the same for every apex), then the apex.
+    struct HideTerms {
+        double sp[2][8];  // each corner's signed distance to the triangle's plane, and its partner's
+        double ic[4][8];  // each corner's dot product with each outline edge's inward normal
+        bool possible;    // false: the triangle hides no hull of the box
+    };
+    void hideTerms(uint32_t tri, const double (*corners)[3], HideTerms& h) const;
+    bool hides(uint32_t tri, const HideTerms& h, const double apex[3]) const;
     // classify's first part: each group's box (0 front, 1 back) and far end; false when a
     // group's side is not certain (the column stays unproven).
     bool farEnds(const Receivers& r, const float b[3], const float nb[3], bool hasNb, int box[kGroups], double apex[kGroups][3]) const;
