@@ -962,48 +962,60 @@ struct TrianglePlanes {
     }
 };
 
-// Which of 16 apexes (x, y, z) no plane of the list separates: bit k for apex k (an apex with a
-// coordinate NaN meets every plane). The same floats on every path: products and sums in one
-// order, none fused (the planes allow for the rounding of either).
-unsigned meetPlanes16Scalar(const SepPlane* planes, size_t count, const float* x, const float* y, const float* z) {
-    unsigned meet = 0xffffu;
-    for (size_t p = 0; p < count && meet; ++p) {
-        const SepPlane& pl = planes[p];
-        for (int k = 0; k < 16; ++k) {
-            const float s = (pl.n[0] * x[k] + pl.n[1] * y[k]) + pl.n[2] * z[k];
-            if (s < pl.theta) meet &= ~(1u << k);
+// Which apexes (x, y, z, blocks of 16) no plane of the list separates: masks[b] bit k for apex
+// 16 b + k (an apex with a coordinate NaN meets every plane). The same floats on every path:
+// products and sums in one order, none fused (the planes allow for the rounding of either). A
+// block's planes are tried from the one that settled the block before (blocks of nearby
+// apexes are mostly settled by the same plane); which lanes meet them all does not depend on it.
+void meetPlanesScalar(const SepPlane* planes, size_t count, const float* x, const float* y, const float* z, size_t blocks, uint16_t* masks) {
+    size_t start = 0;
+    for (size_t b = 0; b < blocks; ++b) {
+        unsigned meet = 0xffffu;
+        for (size_t i = 0; i < count && meet; ++i) {
+            const size_t p = (start + i) % count;
+            const SepPlane& pl = planes[p];
+            for (int k = 0; k < 16; ++k) {
+                const float s = (pl.n[0] * x[16 * b + k] + pl.n[1] * y[16 * b + k]) + pl.n[2] * z[16 * b + k];
+                if (s < pl.theta) meet &= ~(1u << k);
+            }
+            if (!meet) start = p;
         }
+        masks[b] = uint16_t(meet);
     }
-    return meet;
 }
 #if defined(__GNUC__) && defined(__x86_64__)
-__attribute__((target("avx512f"))) unsigned meetPlanes16Avx512(const SepPlane* planes, size_t count, const float* x, const float* y,
-                                                               const float* z) {
-    const __m512 X = _mm512_loadu_ps(x), Y = _mm512_loadu_ps(y), Z = _mm512_loadu_ps(z);
-    __mmask16 meet = 0xffff;
-    for (size_t p = 0; p < count && meet; ++p) {
-        const SepPlane& pl = planes[p];
-        const __m512 s = _mm512_add_ps(_mm512_add_ps(_mm512_mul_ps(_mm512_set1_ps(pl.n[0]), X), _mm512_mul_ps(_mm512_set1_ps(pl.n[1]), Y)),
-                                       _mm512_mul_ps(_mm512_set1_ps(pl.n[2]), Z));
-        meet = _mm512_mask_cmp_ps_mask(meet, s, _mm512_set1_ps(pl.theta), _CMP_NLT_UQ);
+__attribute__((target("avx512f"))) void meetPlanesAvx512(const SepPlane* planes, size_t count, const float* x, const float* y, const float* z,
+                                                         size_t blocks, uint16_t* masks) {
+    size_t start = 0;
+    for (size_t b = 0; b < blocks; ++b) {
+        const __m512 X = _mm512_loadu_ps(x + 16 * b), Y = _mm512_loadu_ps(y + 16 * b), Z = _mm512_loadu_ps(z + 16 * b);
+        __mmask16 meet = 0xffff;
+        for (size_t i = 0, p = start; i < count && meet; ++i, p = p + 1 == count ? 0 : p + 1) {
+            const SepPlane& pl = planes[p];
+            const __m512 s = _mm512_add_ps(_mm512_add_ps(_mm512_mul_ps(_mm512_set1_ps(pl.n[0]), X), _mm512_mul_ps(_mm512_set1_ps(pl.n[1]), Y)),
+                                           _mm512_mul_ps(_mm512_set1_ps(pl.n[2]), Z));
+            meet = _mm512_mask_cmp_ps_mask(meet, s, _mm512_set1_ps(pl.theta), _CMP_NLT_UQ);
+            if (!meet) start = p;
+        }
+        masks[b] = uint16_t(meet);
     }
-    return meet;
 }
 #endif
-using MeetPlanes16 = unsigned (*)(const SepPlane*, size_t, const float*, const float*, const float*);
-MeetPlanes16 pickMeetPlanes16() {
+using MeetPlanes = void (*)(const SepPlane*, size_t, const float*, const float*, const float*, size_t, uint16_t*);
+MeetPlanes pickMeetPlanes() {
 #if defined(__GNUC__) && defined(__x86_64__)
     __builtin_cpu_init();
-    if (__builtin_cpu_supports("avx512f")) return meetPlanes16Avx512;
+    if (__builtin_cpu_supports("avx512f")) return meetPlanesAvx512;
 #endif
-    return meetPlanes16Scalar;
+    return meetPlanesScalar;
 }
-const MeetPlanes16 meetPlanes16 = pickMeetPlanes16();
+const MeetPlanes meetPlanes = pickMeetPlanes();
 
 }  // namespace
 
 void ShaftCuller::clearHulls(const double axis[3][3], const double boxMin[3], const double boxMax[3], const float* x, const float* y,
-                             const float* z, size_t n, uint64_t* meets) const {
+                             const float* z, size_t n, uint64_t* meets, bool vector) const {
+    const MeetPlanes meetPlanes = vector ? amc::meetPlanes : meetPlanesScalar;
     if (!smallScene()) throw std::logic_error("ShaftCuller::clearHulls: not a small scene");
     std::fill(meets, meets + 2 * n, 0);
     if (n == 0) return;
@@ -1021,6 +1033,7 @@ void ShaftCuller::clearHulls(const double axis[3][3], const double boxMin[3], co
     // apexes' box (most triangles are done there), then, with every stage, the apexes 16 at a
     // time side by side.
     std::vector<SepPlane> planes;
+    std::vector<uint16_t> masks(blocks);
     for (uint32_t leaf = 0; leaf < leaves_.size(); ++leaf)
         for (int k = 0; k < int(leaves_[leaf].count); ++k) {
             const uint32_t tri = leaf * kLeaf + uint32_t(k);
@@ -1038,9 +1051,10 @@ void ShaftCuller::clearHulls(const double axis[3][3], const double boxMin[3], co
             if (separated) continue;
             // Every stage is found (a triangle the apexes' box meets after all of them is tested
             // against every plane).
+            meetPlanes(planes.data(), planes.size(), x, y, z, blocks, masks.data());
             for (size_t b = 0; b < blocks; ++b) {
                 const size_t base = 16 * b;
-                unsigned m = meetPlanes16(planes.data(), planes.size(), x + base, y + base, z + base);
+                unsigned m = masks[b];
                 if (n - base < 16) m &= (1u << (n - base)) - 1;
                 for (; m; m &= m - 1) meets[2 * (base + size_t(__builtin_ctz(m))) + tri / 64] |= uint64_t(1) << (tri % 64);
             }

@@ -158,9 +158,10 @@ public:
     // The box (frame axis, boxMin..boxMax) and n apexes (floats, x[k], y[k], z[k]; n rounded up to
     // 16 apexes readable): meets[2 k], meets[2 k + 1] set to the triangles (bit t % 64 of word t / 64
     // for triangle leaf * kLeaf + lane) that may meet the hull of the box and apex k (none: the hull
-    // is clear). A small scene only.
+    // is clear). A small scene only. vector false: the apexes tested with scalar code (the same
+    // floats as the vector path, which is taken where the CPU has AVX-512).
     void clearHulls(const double axis[3][3], const double boxMin[3], const double boxMax[3], const float* x, const float* y,
-                    const float* z, size_t n, uint64_t* meets) const;
+                    const float* z, size_t n, uint64_t* meets, bool vector = true) const;
 
     // The tree, public for the traversal's vectorized clones (shaft.cpp): nodes depth first.
     static constexpr int kLeaf = 8;  // triangles per leaf, tested side by side

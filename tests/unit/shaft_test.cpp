@@ -177,8 +177,8 @@ TEST(Shaft, KeptPlanesAgreeWithBruteForceSegments) {
 // The small-scene test (clearHulls): random triangles (up to 16 leaves), one box per run, many
 // apexes tested at once. For every apex and every triangle it leaves out of the apex's set, none
 // of 40 segments from the box (its corners, center and random points) to the apex meets that
-// triangle. It proves nearly every hull the traversal proves, and more besides; a larger scene is
-// refused.
+// triangle. It proves nearly every hull the traversal proves, and more besides; the scalar path
+// gives the same sets; a larger scene is refused.
 TEST(Shaft, SmallSceneHullsAgreeWithBruteForceSegments) {
     std::mt19937 rng(23);
     std::uniform_real_distribution<double> u01(0, 1);
@@ -201,6 +201,9 @@ TEST(Shaft, SmallSceneHullsAgreeWithBruteForceSegments) {
         for (size_t k = 0; k < n; ++k) x[k] = float(-2 + 14 * u01(rng)), y[k] = float(-2 + 14 * u01(rng)), z[k] = float(-2 + 14 * u01(rng));
         std::vector<uint64_t> meets(2 * n);
         sc.clearHulls(axis, lo, hi, x.data(), y.data(), z.data(), n, meets.data());
+        std::vector<uint64_t> scalar(2 * n);
+        sc.clearHulls(axis, lo, hi, x.data(), y.data(), z.data(), n, scalar.data(), false);
+        ASSERT_EQ(meets, scalar) << "run " << run << ": the scalar path tests the apexes as the vector path does";
         for (size_t k = 0; k < n; ++k) {
             const double apex[3] = {x[k], y[k], z[k]};
             const bool proven = (meets[2 * k] | meets[2 * k + 1]) == 0;
