@@ -508,39 +508,13 @@ ShaftCuller::Proof ShaftCuller::classify(const Receivers& r, const float b[3], c
 // segment on c's side of that plane then lies in the cone from the apex over the triangle a b c
 // and crosses it before its end; one on f's side, the partner. A segment through the shared edge
 // itself meets both triangles' common edge, whose corners are the same floats in both.
-bool ShaftCuller::hides(uint32_t tri, const double (*corners)[3], const double apex[3]) const {
-    HideTerms h;
-    hideTerms(tri, corners, h);
-    return hides(tri, h, apex);
-}
-
-// What hides reads of the box, the same for every apex: each corner's signed distance to the
-// triangle's plane (and its partner's), and its dot product with each outline edge's inward normal.
-void ShaftCuller::hideTerms(uint32_t tri, const double (*corners)[3], HideTerms& h) const {
+// The test itself, for the box's terms (sp: each corner's signed distance to the triangle's
+// plane and its partner's; ic: its dot product with each outline edge's inward normal) as
+// terms(corner, sp, ic) gives them: cached for a slice's box, or computed as the test goes.
+template <typename CornerTerms>
+bool ShaftCuller::hidesWith(uint32_t tri, const double apex[3], CornerTerms terms) const {
     const Outline& o = outlines_[tri];
-    h.possible = o.edges != 0;  // else degenerate
-    if (!h.possible) return;
-    const Partner& pa = partners_[tri];
-    const int planes = pa.tri == ~0u ? 1 : 2;
-    const uint32_t tris[2] = {tri, pa.tri};
-    for (int q = 0; q < planes; ++q) {
-        const Leaf& lf = leaves_[tris[q] / kLeaf];
-        const int k = int(tris[q] % kLeaf);
-        const double n[3] = {lf.n[0][k], lf.n[1][k], lf.n[2][k]};
-        int above = 0, below = 0;  // the box wholly on one side, beyond the tolerance
-        for (int c = 0; c < 8; ++c) {
-            h.sp[q][c] = dot3(n, corners[c]) - lf.d[k];
-            above += h.sp[q][c] > tol_, below += h.sp[q][c] < -tol_;
-        }
-        h.possible &= above == 8 || below == 8;
-    }
-    for (int e = 0; e < o.edges; ++e)
-        for (int c = 0; c < 8; ++c) h.ic[e][c] = dot3(o.in[e], corners[c]);
-}
-
-bool ShaftCuller::hides(uint32_t tri, const HideTerms& h, const double apex[3]) const {
-    if (!h.possible) return false;
-    const Outline& o = outlines_[tri];
+    if (o.edges == 0) return false;  // degenerate
     const Partner& pa = partners_[tri];
     const int planes = pa.tri == ~0u ? 1 : 2;
     const uint32_t tris[2] = {tri, pa.tri};
@@ -550,17 +524,21 @@ bool ShaftCuller::hides(uint32_t tri, const HideTerms& h, const double apex[3]) 
         const int k = int(tris[q] % kLeaf);
         sa[q] = lf.n[0][k] * apex[0] + lf.n[1][k] * apex[1] + lf.n[2][k] * apex[2] - lf.d[k];
         if (!(std::fabs(sa[q]) > eps_ + tol_)) return false;
-        if (!(h.sp[q][0] * sa[q] < 0)) return false;  // the apex on the box's side (the box is on one side)
     }
     double ia[4];  // the apex's dot product with each edge's inward normal
     for (int e = 0; e < o.edges; ++e) ia[e] = dot3(o.in[e], apex);
     for (int corner = 0; corner < 8; ++corner) {
+        double sp[2], ic[4];
+        terms(corner, planes, o, sp, ic);
         // Where the segment from the apex to the corner crosses each plane, x = apex + t (corner -
-        // apex): its dot product with an edge's normal, ia + t (ic - ia).
+        // apex): its dot product with an edge's normal is ia + t (ic - ia).
         double t[2];
-        for (int q = 0; q < planes; ++q) t[q] = sa[q] / (sa[q] - h.sp[q][corner]);
+        for (int q = 0; q < planes; ++q) {
+            if (!(sp[q] * sa[q] < 0 && std::fabs(sp[q]) > tol_)) return false;  // on the apex's side, or too near the plane
+            t[q] = sa[q] / (sa[q] - sp[q]);
+        }
         for (int e = 0; e < o.edges; ++e)
-            if (!(ia[e] + t[o.plane[e]] * (h.ic[e][corner] - ia[e]) - o.off[e] > tol_)) return false;
+            if (!(ia[e] + t[o.plane[e]] * (ic[e] - ia[e]) - o.off[e] > tol_)) return false;
     }
     if (planes == 2) {
         // The fold: c and f on opposite sides of the plane through the apex and a b, by the tolerance.
@@ -579,6 +557,44 @@ bool ShaftCuller::hides(uint32_t tri, const HideTerms& h, const double apex[3]) 
         if (!(l > 0) || !((sc > tol_ * l && sf < -tol_ * l) || (sc < -tol_ * l && sf > tol_ * l))) return false;
     }
     return true;
+}
+
+bool ShaftCuller::hides(uint32_t tri, const double (*corners)[3], const double apex[3]) const {
+    const Partner& pa = partners_[tri];
+    const uint32_t tris[2] = {tri, pa.tri};
+    return hidesWith(tri, apex, [&](int corner, int planes, const Outline& o, double* sp, double* ic) {
+        const double* p = corners[corner];
+        for (int q = 0; q < planes; ++q) {
+            const Leaf& lf = leaves_[tris[q] / kLeaf];
+            const int k = int(tris[q] % kLeaf);
+            sp[q] = lf.n[0][k] * p[0] + lf.n[1][k] * p[1] + lf.n[2][k] * p[2] - lf.d[k];
+        }
+        for (int e = 0; e < o.edges; ++e) ic[e] = dot3(o.in[e], p);
+    });
+}
+
+// The box's terms for hidesWith, the same for every apex.
+void ShaftCuller::hideTerms(uint32_t tri, const double (*corners)[3], HideTerms& h) const {
+    const Outline& o = outlines_[tri];
+    const Partner& pa = partners_[tri];
+    const int planes = pa.tri == ~0u ? 1 : 2;
+    const uint32_t tris[2] = {tri, pa.tri};
+    for (int c = 0; c < 8; ++c) {
+        const double* p = corners[c];
+        for (int q = 0; q < planes; ++q) {
+            const Leaf& lf = leaves_[tris[q] / kLeaf];
+            const int k = int(tris[q] % kLeaf);
+            h.sp[q][c] = lf.n[0][k] * p[0] + lf.n[1][k] * p[1] + lf.n[2][k] * p[2] - lf.d[k];
+        }
+        for (int e = 0; e < o.edges; ++e) h.ic[e][c] = dot3(o.in[e], p);
+    }
+}
+
+bool ShaftCuller::hides(uint32_t tri, const HideTerms& h, const double apex[3]) const {
+    return hidesWith(tri, apex, [&](int corner, int planes, const Outline& o, double* sp, double* ic) {
+        for (int q = 0; q < planes; ++q) sp[q] = h.sp[q][corner];
+        for (int e = 0; e < o.edges; ++e) ic[e] = h.ic[e][corner];
+    });
 }
 
 namespace {

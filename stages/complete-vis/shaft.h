@@ -208,8 +208,9 @@ private:
     struct HideTerms {
         double sp[2][8];  // each corner's signed distance to the triangle's plane, and its partner's
         double ic[4][8];  // each corner's dot product with each outline edge's inward normal
-        bool possible;    // false: the triangle hides no hull of the box
     };
+    template <typename CornerTerms>
+    bool hidesWith(uint32_t tri, const double apex[3], CornerTerms terms) const;
     void hideTerms(uint32_t tri, const double (*corners)[3], HideTerms& h) const;
     bool hides(uint32_t tri, const HideTerms& h, const double apex[3]) const;
     // classify's first part: each group's box (0 front, 1 back) and far end; false when a
