@@ -1081,26 +1081,27 @@ void ShaftCuller::proveAll(const Receivers& r, const FarEnd* ends, uint32_t cols
     proven.assign(cols, kUnknown);
     if (r.groups == 0 || cols == 0) return;
     // Each column's boxes and far ends, and per group and box the columns that use it.
-    std::vector<int8_t> boxOf(size_t(cols) * kGroups, -1);  // -1: the column is not tested
-    std::vector<double> apexOf(size_t(cols) * kGroups * 3);
+    const size_t G = size_t(r.groups);
+    std::vector<int8_t> boxOf(cols * G, -1);  // -1: the column is not tested
     struct Batch {
         std::vector<uint32_t> columns;
         std::vector<float> x, y, z;
         std::vector<uint64_t> meets;
     };
     Batch batch[kGroups][2];
-    std::vector<uint32_t> at(size_t(cols) * kGroups);  // the column's place in its group's batch
+    std::vector<uint32_t> at(cols * G);  // the column's place in its group's batch
+    for (int g = 0; g < r.groups; ++g)
+        for (Batch& bt : batch[g]) bt.columns.reserve(cols), bt.x.reserve(cols + 16), bt.y.reserve(cols + 16), bt.z.reserve(cols + 16);
     for (uint32_t j = 0; j < cols; ++j) {
         int box[kGroups];
         double apex[kGroups][3];
         if (!farEnds(r, ends[j].b, ends[j].nb, ends[j].hasNb, box, apex)) continue;
         for (int g = 0; g < r.groups; ++g) {
             Batch& bt = batch[g][box[g]];
-            boxOf[size_t(j) * kGroups + size_t(g)] = int8_t(box[g]);
-            for (int c = 0; c < 3; ++c) apexOf[(size_t(j) * kGroups + size_t(g)) * 3 + size_t(c)] = apex[g][c];
-            at[size_t(j) * kGroups + size_t(g)] = uint32_t(bt.columns.size());
+            boxOf[j * G + size_t(g)] = int8_t(box[g]);
+            at[j * G + size_t(g)] = uint32_t(bt.columns.size());
             bt.columns.push_back(j);
-            // The far end is a float sum (farEnds), held exactly.
+            // The far end is a float sum (farEnds), held exactly (the hidden test reads it back).
             bt.x.push_back(float(apex[g][0])), bt.y.push_back(float(apex[g][1])), bt.z.push_back(float(apex[g][2]));
         }
     }
@@ -1120,11 +1121,11 @@ void ShaftCuller::proveAll(const Receivers& r, const FarEnd* ends, uint32_t cols
     std::vector<int32_t> termsAt(size_t(2 * kGroups) * T, -1);  // per group, box and triangle: its HideTerms in terms
     std::vector<HideTerms> terms;
     for (uint32_t j = 0; j < cols; ++j) {
-        if (boxOf[size_t(j) * kGroups] < 0) continue;
+        if (boxOf[j * G] < 0) continue;
         const uint64_t* m[kGroups];
         int blocked = 0;
         for (int g = 0; g < r.groups; ++g) {
-            const size_t q = size_t(j) * kGroups + size_t(g);
+            const size_t q = j * G + size_t(g);
             m[g] = batch[g][boxOf[q]].meets.data() + 2 * size_t(at[q]);
             blocked += (m[g][0] | m[g][1]) != 0;
         }
@@ -1137,17 +1138,18 @@ void ShaftCuller::proveAll(const Receivers& r, const FarEnd* ends, uint32_t cols
         // last tried first (the box's terms for each triangle found once).
         bool hidden = true;
         for (int g = 0; g < r.groups && hidden; ++g) {
-            const size_t q = size_t(j) * kGroups + size_t(g);
+            const size_t q = j * G + size_t(g);
             const int k = boxOf[q];
-            const double* apex = &apexOf[q * 3];
+            const Batch& bt = batch[g][k];
+            const double apex[3] = {bt.x[at[q]], bt.y[at[q]], bt.z[at[q]]};
             auto tries = [&](uint32_t t) {
-                int32_t& at = termsAt[size_t(2 * g + k) * T + t];
-                if (at < 0) {
-                    at = int32_t(terms.size());
+                int32_t& slot = termsAt[size_t(2 * g + k) * T + t];
+                if (slot < 0) {
+                    slot = int32_t(terms.size());
                     terms.emplace_back();
                     hideTerms(t, r.group[g].corners[k], terms.back());
                 }
-                return hides(t, terms[size_t(at)], apex);
+                return hides(t, terms[size_t(slot)], apex);
             };
             const uint32_t last = r.lastOccluder[g];
             hidden = last < T && (m[g][last / 64] >> (last % 64) & 1u) && tries(last);
