@@ -898,7 +898,8 @@ struct BoxShape {
 // The planes of one triangle against one box, found in stages (planes): 0, its own plane; 1,
 // the world's and the box frame's axes; 2, the planes through one of its corners and a
 // silhouette edge, seen from that corner, of the box widened by twice the tolerance (so that the
-// box itself lies below the plane by the tolerance). Each plane is kept when it separates the
+// box itself lies below the plane by the tolerance); 3, the planes through one of its edges and
+// a corner of that widened box. Each plane is kept when it separates the
 // box from the triangle by the tolerance: theta the triangle's least n.x less the tolerance, the
 // box wholly at or below it (with room for the rounding of these sums). In floats, theta is
 // lowered by a bound on the rounding of n's floats and of the float test for apexes of
@@ -971,6 +972,37 @@ struct TrianglePlanes {
                     for (int c = 0; c < 3; ++c) n[c] = (n1 * bx.axis[a1][c] + n2 * bx.axis[a2][c]) / len;
                     add(n, out);
                 });
+            }
+            return true;
+        }
+        if (stage == 3) {
+            // Through an edge of the triangle and a corner of the box widened by twice the
+            // tolerance (each corner a candidate; add keeps those with the box below).
+            for (int c = 0; c < 8; ++c) {
+                double cf[3], cw[3] = {0, 0, 0};
+                for (int a = 0; a < 3; ++a) cf[a] = (c >> a & 1) ? bx.hi[a] + 2 * tol : bx.lo[a] - 2 * tol;
+                for (int a = 0; a < 3; ++a)
+                    for (int q = 0; q < 3; ++q) cw[q] += cf[a] * bx.axis[a][q];
+                for (int e = 0; e < 3; ++e) {
+                    const double* p = v[e];
+                    const double* q = v[(e + 1) % 3];
+                    double ed[3], tc[3], n[3];
+                    for (int k = 0; k < 3; ++k) ed[k] = q[k] - p[k], tc[k] = cw[k] - p[k];
+                    cross3(ed, tc, n);
+                    // Oriented toward the triangle's third corner; the box below it only when
+                    // the corner is the box's farthest along n (its side of each frame axis).
+                    const double* w = v[(e + 2) % 3];
+                    const double sign = n[0] * (w[0] - p[0]) + n[1] * (w[1] - p[1]) + n[2] * (w[2] - p[2]) < 0 ? -1.0 : 1.0;
+                    bool farthest = true;
+                    for (int a = 0; a < 3; ++a) {
+                        const double na = sign * dot3(n, bx.axis[a]);
+                        farthest &= na == 0 || (na > 0) == bool(c >> a & 1);
+                    }
+                    const double len = std::sqrt(dot3(n, n));
+                    if (!farthest || !(len > 0)) continue;
+                    for (int k = 0; k < 3; ++k) n[k] *= sign / len;
+                    add(n, out);
+                }
             }
             return true;
         }
