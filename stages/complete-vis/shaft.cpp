@@ -998,8 +998,9 @@ struct TrianglePlanes {
                         const double na = sign * dot3(n, bx.axis[a]);
                         farthest &= na == 0 || (na > 0) == bool(c >> a & 1);
                     }
+                    if (!farthest) continue;
                     const double len = std::sqrt(dot3(n, n));
-                    if (!farthest || !(len > 0)) continue;
+                    if (!(len > 0)) continue;
                     for (int k = 0; k < 3; ++k) n[k] *= sign / len;
                     add(n, out);
                 }
@@ -1011,14 +1012,15 @@ struct TrianglePlanes {
 };
 
 // Which apexes (x, y, z, blocks of 16) no plane of the list separates: masks[b] bit k for apex
-// 16 b + k (an apex with a coordinate NaN meets every plane). The same floats on every path:
+// 16 b + k, kept only where it is set already (a block with none set is skipped; an apex with a
+// coordinate NaN meets every plane). The same floats on every path:
 // products and sums in one order, none fused (the planes allow for the rounding of either). A
 // block's planes are tried from the one that settled the block before (blocks of nearby
 // apexes are mostly settled by the same plane); which lanes meet them all does not depend on it.
 void meetPlanesScalar(const SepPlane* planes, size_t count, const float* x, const float* y, const float* z, size_t blocks, uint16_t* masks) {
     size_t start = 0;
     for (size_t b = 0; b < blocks; ++b) {
-        unsigned meet = 0xffffu;
+        unsigned meet = masks[b];
         for (size_t i = 0; i < count && meet; ++i) {
             const size_t p = (start + i) % count;
             const SepPlane& pl = planes[p];
@@ -1036,8 +1038,9 @@ __attribute__((target("avx512f"))) void meetPlanesAvx512(const SepPlane* planes,
                                                          size_t blocks, uint16_t* masks) {
     size_t start = 0;
     for (size_t b = 0; b < blocks; ++b) {
+        __mmask16 meet = masks[b];
+        if (!meet) continue;
         const __m512 X = _mm512_loadu_ps(x + 16 * b), Y = _mm512_loadu_ps(y + 16 * b), Z = _mm512_loadu_ps(z + 16 * b);
-        __mmask16 meet = 0xffff;
         for (size_t i = 0, p = start; i < count && meet; ++i, p = p + 1 == count ? 0 : p + 1) {
             const SepPlane& pl = planes[p];
             const __m512 s = _mm512_add_ps(_mm512_add_ps(_mm512_mul_ps(_mm512_set1_ps(pl.n[0]), X), _mm512_mul_ps(_mm512_set1_ps(pl.n[1]), Y)),
@@ -1077,9 +1080,9 @@ void ShaftCuller::clearHulls(const double axis[3][3], const double boxMin[3], co
     }
     double apexScale = 0;
     for (int c = 0; c < 6; ++c) apexScale = std::max(apexScale, std::fabs(all[c]));
-    // Each triangle against every apex: a stage of planes at a time (TrianglePlanes) against the
-    // apexes' box (most triangles are done there), then, with every stage, the apexes 16 at a
-    // time side by side.
+    // Each triangle against every apex, a stage of planes at a time (TrianglePlanes): a stage's
+    // planes against the apexes' box (most triangles are done there), then against the apexes
+    // still left, 16 at a time side by side; the next stage only while some are left.
     std::vector<SepPlane> planes;
     std::vector<uint16_t> masks(blocks);
     for (uint32_t leaf = 0; leaf < leaves_.size(); ++leaf)
@@ -1087,25 +1090,20 @@ void ShaftCuller::clearHulls(const double axis[3][3], const double boxMin[3], co
             const uint32_t tri = leaf * kLeaf + uint32_t(k);
             const TrianglePlanes tp(bx, leaves_[leaf], k, tol_, apexScale);
             planes.clear();
-            auto boxSeparated = [&](const double* lo, const double* hi, size_t from) {
-                for (size_t p = from; p < planes.size(); ++p)
-                    if (separatesBox(planes[p], lo, hi, apexScale)) return true;
-                return false;
-            };
-            int stages = 0;
-            bool separated = false;
-            for (size_t from = 0; !separated && tp.stage(stages, planes); from = planes.size(), ++stages)
-                separated = boxSeparated(all, all + 3, from);
-            if (separated) continue;
-            // Every stage is found (a triangle the apexes' box meets after all of them is tested
-            // against every plane).
-            meetPlanes(planes.data(), planes.size(), x, y, z, blocks, masks.data());
-            for (size_t b = 0; b < blocks; ++b) {
-                const size_t base = 16 * b;
-                unsigned m = masks[b];
-                if (n - base < 16) m &= (1u << (n - base)) - 1;
-                for (; m; m &= m - 1) meets[2 * (base + size_t(__builtin_ctz(m))) + tri / 64] |= uint64_t(1) << (tri % 64);
+            for (size_t b = 0; b < blocks; ++b) masks[b] = uint16_t(n - 16 * b < 16 ? (1u << (n - 16 * b)) - 1 : 0xffffu);
+            bool left = true;  // some apex meets every plane so far
+            for (int stage = 0; left && tp.stage(stage, planes); ++stage, planes.clear()) {
+                bool boxClear = false;
+                for (const SepPlane& p : planes) boxClear |= separatesBox(p, all, all + 3, apexScale);
+                left = !boxClear;
+                if (!left) break;
+                meetPlanes(planes.data(), planes.size(), x, y, z, blocks, masks.data());
+                left = false;
+                for (size_t b = 0; b < blocks && !left; ++b) left = masks[b] != 0;
             }
+            if (!left) continue;
+            for (size_t b = 0; b < blocks; ++b)
+                for (unsigned m = masks[b]; m; m &= m - 1) meets[2 * (16 * b + size_t(__builtin_ctz(m))) + tri / 64] |= uint64_t(1) << (tri % 64);
         }
 }
 
