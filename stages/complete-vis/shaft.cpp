@@ -899,11 +899,10 @@ struct BoxShape {
 // the world's and the box frame's axes; 2, the planes through one of its corners and a
 // silhouette edge, seen from that corner, of the box widened by twice the tolerance (so that the
 // box itself lies below the plane by the tolerance); 3, the planes through one of its edges and
-// a corner of that widened box. Each plane is kept when it separates the
-// box from the triangle by the tolerance: theta the triangle's least n.x less the tolerance, the
-// box wholly at or below it (with room for the rounding of these sums). In floats, theta is
-// lowered by a bound on the rounding of n's floats and of the float test for apexes of
-// coordinates up to apexScale.
+// a corner of that widened box. Each plane is kept when it separates the box from the triangle
+// by the tolerance: theta the triangle's least n.x less the tolerance, the box wholly at or below
+// it (with room for the rounding of these sums). In floats, theta is lowered by a bound on the
+// rounding of n's floats and of the float test for apexes of coordinates up to apexScale.
 struct TrianglePlanes {
     const BoxShape& bx;
     double v[3][3], tn[3], td, vscale, tol, apexScale;

@@ -143,8 +143,9 @@ public:
     // with the box on one side and the triangle beyond it by the tolerance: the triangle's own,
     // the world's and the box frame's axes, those through a triangle corner and an edge of the
     // box, and those through a triangle edge and a corner of the box; the hull of the box and an
-    // apex on the box's side of one of them is separated from the triangle); then each apex is tested against them, 16 apexes side by side, in floats
-    // whose rounding the planes' offsets allow for.
+    // apex on the box's side of one of them is separated from the triangle). Then each apex is
+    // tested against them, 16 apexes side by side, in floats whose rounding the planes' offsets
+    // allow for.
     static constexpr size_t kSmallScene = 16;
     bool smallScene() const { return !leaves_.empty() && leaves_.size() <= kSmallScene; }
     // A light of prove's: its representative b, offset along nb when hasNb (SliceRays::Light).
