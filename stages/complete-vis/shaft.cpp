@@ -559,34 +559,33 @@ bool ShaftCuller::hidesWith(uint32_t tri, const double apex[3], CornerTerms term
     return true;
 }
 
+// One box corner's terms for hidesWith: its signed distance to the triangle's plane (and its
+// partner's: planes of them), and its dot product with each outline edge's inward normal.
+void ShaftCuller::cornerTerms(uint32_t tri, int planes, const double* p, double* sp, double* ic) const {
+    const uint32_t tris[2] = {tri, partners_[tri].tri};
+    for (int q = 0; q < planes; ++q) {
+        const Leaf& lf = leaves_[tris[q] / kLeaf];
+        const int k = int(tris[q] % kLeaf);
+        sp[q] = lf.n[0][k] * p[0] + lf.n[1][k] * p[1] + lf.n[2][k] * p[2] - lf.d[k];
+    }
+    const Outline& o = outlines_[tri];
+    for (int e = 0; e < o.edges; ++e) ic[e] = dot3(o.in[e], p);
+}
+
 bool ShaftCuller::hides(uint32_t tri, const double (*corners)[3], const double apex[3]) const {
-    const Partner& pa = partners_[tri];
-    const uint32_t tris[2] = {tri, pa.tri};
-    return hidesWith(tri, apex, [&](int corner, int planes, const Outline& o, double* sp, double* ic) {
-        const double* p = corners[corner];
-        for (int q = 0; q < planes; ++q) {
-            const Leaf& lf = leaves_[tris[q] / kLeaf];
-            const int k = int(tris[q] % kLeaf);
-            sp[q] = lf.n[0][k] * p[0] + lf.n[1][k] * p[1] + lf.n[2][k] * p[2] - lf.d[k];
-        }
-        for (int e = 0; e < o.edges; ++e) ic[e] = dot3(o.in[e], p);
+    return hidesWith(tri, apex, [&](int corner, int planes, const Outline&, double* sp, double* ic) {
+        cornerTerms(tri, planes, corners[corner], sp, ic);
     });
 }
 
 // The box's terms for hidesWith, the same for every apex.
 void ShaftCuller::hideTerms(uint32_t tri, const double (*corners)[3], HideTerms& h) const {
-    const Outline& o = outlines_[tri];
-    const Partner& pa = partners_[tri];
-    const int planes = pa.tri == ~0u ? 1 : 2;
-    const uint32_t tris[2] = {tri, pa.tri};
+    const int planes = partners_[tri].tri == ~0u ? 1 : 2;
     for (int c = 0; c < 8; ++c) {
-        const double* p = corners[c];
-        for (int q = 0; q < planes; ++q) {
-            const Leaf& lf = leaves_[tris[q] / kLeaf];
-            const int k = int(tris[q] % kLeaf);
-            h.sp[q][c] = lf.n[0][k] * p[0] + lf.n[1][k] * p[1] + lf.n[2][k] * p[2] - lf.d[k];
-        }
-        for (int e = 0; e < o.edges; ++e) h.ic[e][c] = dot3(o.in[e], p);
+        double sp[2], ic[4];
+        cornerTerms(tri, planes, corners[c], sp, ic);
+        for (int q = 0; q < planes; ++q) h.sp[q][c] = sp[q];
+        for (int e = 0; e < outlines_[tri].edges; ++e) h.ic[e][c] = ic[e];
     }
 }
 
@@ -746,10 +745,6 @@ AMC_INLINE unsigned leafBlocks(const ShaftCuller::Leaf* leaves, uint32_t leaf, H
     return blocking;
 }
 
-// Trees of more leaves than this are walked node by node, and find the hull's planes for their
-// inner nodes' sake; smaller ones have their leaves tested in a row (traverse).
-constexpr size_t kSmallTreeLeaves = 16;
-
 // The hull against the tree, depth first (a small tree: its leaves in that order): a node
 // outside the hull's bounding box, or an inner node beyond one of its planes (found once a leaf
 // is tested), is skipped; a leaf's triangles are tested side by side, and those left against the
@@ -786,8 +781,9 @@ int traverse(const ShaftCuller::Node* nodes, uint32_t nodeCount, const ShaftCull
         }
         return true;
     };
-    if (leafCount <= kSmallTreeLeaves) {
-        // A small tree: its leaves in the walk's order (the nodes are stored depth first), each
+    if (leafCount <= ShaftCuller::kSmallScene) {
+        // A small tree (a small scene's; larger ones are walked node by node, and find the hull's
+        // planes for their inner nodes' sake): its leaves in the walk's order (the nodes are stored depth first), each
         // against the hull's bounding box, no inner node tested (in a small scene they all meet it).
         for (uint32_t at = 0; at < nodeCount; ++at)
             if (nodes[at].leaf && !outside(nodes[at]) && !clearLeaf(nodes[at])) return 0;
@@ -905,14 +901,13 @@ struct BoxShape {
 // rounding of n's floats and of the float test for apexes of coordinates up to apexScale.
 struct TrianglePlanes {
     const BoxShape& bx;
-    double v[3][3], tn[3], td, vscale, tol, apexScale;
+    double v[3][3], tn[3], vscale, tol, apexScale;
     TrianglePlanes(const BoxShape& b, const ShaftCuller::Leaf& lf, int k, double tolerance, double scale)
         : bx(b), tol(tolerance), apexScale(scale) {
         vscale = 0;
         for (int q = 0; q < 3; ++q)
             for (int c = 0; c < 3; ++c) v[q][c] = lf.v[q][c][k], vscale = std::max(vscale, std::fabs(v[q][c]));
         for (int c = 0; c < 3; ++c) tn[c] = lf.n[c][k];
-        td = lf.d[k];
     }
     // n of unit length, the triangle's least n.x and the box's greatest.
     void add(const double* n, double least, double support, std::vector<SepPlane>& out) const {
@@ -933,13 +928,9 @@ struct TrianglePlanes {
     bool stage(int stage, std::vector<SepPlane>& out) const {
         if (stage == 0) {
             if (!(dot3(tn, tn) > 0)) return true;  // degenerate: no plane of its own
-            const double sc = dot3(tn, bx.c) - td;  // the box's signed distances to the plane: sc -+ r
-            double r = 0;
-            for (int a = 0; a < 3; ++a) r += bx.h[a] * std::fabs(dot3(tn, bx.axis[a]));
             const double minus[3] = {-tn[0], -tn[1], -tn[2]};
-            const double d[3] = {dot3(tn, v[0]), dot3(tn, v[1]), dot3(tn, v[2])};  // td, up to rounding
-            add(tn, std::min({d[0], d[1], d[2]}), sc + r + td, out);          // the box below the plane
-            add(minus, -std::max({d[0], d[1], d[2]}), r - sc - td, out);      // ... above it
+            add(tn, out);     // the box below the plane
+            add(minus, out);  // ... above it
             return true;
         }
         if (stage == 1) {
@@ -1065,7 +1056,7 @@ const MeetPlanes meetPlanes = pickMeetPlanes();
 
 void ShaftCuller::clearHulls(const double axis[3][3], const double boxMin[3], const double boxMax[3], const float* x, const float* y,
                              const float* z, size_t n, uint64_t* meets, bool vector) const {
-    const MeetPlanes meetPlanes = vector ? amc::meetPlanes : meetPlanesScalar;
+    const MeetPlanes meet = vector ? meetPlanes : meetPlanesScalar;
     if (!smallScene()) throw std::logic_error("ShaftCuller::clearHulls: not a small scene");
     std::fill(meets, meets + 2 * n, 0);
     if (n == 0) return;
@@ -1096,7 +1087,7 @@ void ShaftCuller::clearHulls(const double axis[3][3], const double boxMin[3], co
                 for (const SepPlane& p : planes) boxClear |= separatesBox(p, all, all + 3, apexScale);
                 left = !boxClear;
                 if (!left) break;
-                meetPlanes(planes.data(), planes.size(), x, y, z, blocks, masks.data());
+                meet(planes.data(), planes.size(), x, y, z, blocks, masks.data());
                 left = false;
                 for (size_t b = 0; b < blocks && !left; ++b) left = masks[b] != 0;
             }

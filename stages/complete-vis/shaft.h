@@ -212,6 +212,7 @@ private:
     };
     template <typename CornerTerms>
     bool hidesWith(uint32_t tri, const double apex[3], CornerTerms terms) const;
+    void cornerTerms(uint32_t tri, int planes, const double* corner, double* sp, double* ic) const;
     void hideTerms(uint32_t tri, const double (*corners)[3], HideTerms& h) const;
     bool hides(uint32_t tri, const HideTerms& h, const double apex[3]) const;
     // classify's first part: each group's box (0 front, 1 back) and far end; false when a

@@ -95,6 +95,29 @@ bool sampledSegmentMeets(const double axis[3][3], const double* lo, const double
     return meets;
 }
 
+// A floor (y = 0, 20 x 20 around the origin) and a wall standing on it at x = 2.
+int addFloorAndWall(GltfBuilder& b) {
+    const int m = b.addMaterial(GltfBuilder::Mat{});
+    b.quad(m, {-10, 0, -10}, {10, 0, -10}, {10, 0, 10}, {-10, 0, 10});  // the floor, y = 0
+    b.quad(m, {2, 0, -3}, {2, 4, -3}, {2, 4, 3}, {2, 0, 3});            // a wall at x = 2
+    return m;
+}
+
+// How many of the receivers see the light at lp through their own shadow rays: a surface VPL of
+// normal ln when oriented, else a point light.
+size_t seenFrom(const Scene& scene, const std::vector<ReceiverPoint>& receivers, const float* lp, const float* ln, bool oriented = true) {
+    AmcVpl v{};
+    for (int c = 0; c < 3; ++c) v.pos[c] = lp[c], v.normal[c] = ln[c];
+    v.kind = oriented ? AMC_VPL_SURFACE : AMC_VPL_POINT;
+    size_t seen = 0;
+    for (const ReceiverPoint& p : receivers) {
+        AmcReceiver a{};
+        for (int c = 0; c < 3; ++c) a.pos[c] = p.pos[c], a.geomNormal[c] = p.geomNormal[c];
+        seen += pairVisible(scene, a, v);
+    }
+    return seen;
+}
+
 }  // namespace
 
 // Random triangles, random boxes in random frames (some flat), random apexes: whenever the test
@@ -241,29 +264,14 @@ TEST(Shaft, SmallSceneHullsAgreeWithBruteForceSegments) {
 TEST(Shaft, ProofsAgreeWithShadowRays) {
     TempDir d;
     GltfBuilder b;
-    int m = b.addMaterial(GltfBuilder::Mat{});
-    b.quad(m, {-10, 0, -10}, {10, 0, -10}, {10, 0, 10}, {-10, 0, 10});  // the floor, y = 0
-    b.quad(m, {2, 0, -3}, {2, 4, -3}, {2, 4, 3}, {2, 0, 3});            // a wall at x = 2
+    addFloorAndWall(b);
     auto scene = sceneFrom(d, b);
     ShaftCuller sc(*scene);
     std::vector<ReceiverPoint> rows;
     for (int i = 0; i < 10; ++i)
         for (int k = 0; k < 10; ++k) rows.push_back(ReceiverPoint{{-3.0f + 0.2f * float(i), 0.0f, -1.0f + 0.2f * float(k)}, {0, 1, 0}});
     const ShaftCuller::Receivers r = sc.receivers(rows.data(), rows.size());
-    // How many of the receivers see the light (a surface VPL at lp, normal ln) through their own shadow rays.
-    auto seenFrom = [&](const std::vector<ReceiverPoint>& receivers, const float* lp, const float* ln) {
-        AmcVpl v{};
-        for (int c = 0; c < 3; ++c) v.pos[c] = lp[c], v.normal[c] = ln[c];
-        v.kind = AMC_VPL_SURFACE;
-        size_t seen = 0;
-        for (const ReceiverPoint& p : receivers) {
-            AmcReceiver a{};
-            for (int c = 0; c < 3; ++c) a.pos[c] = p.pos[c], a.geomNormal[c] = p.geomNormal[c];
-            seen += pairVisible(*scene, a, v);
-        }
-        return seen;
-    };
-    auto seenBy = [&](const float* lp, const float* ln) { return seenFrom(rows, lp, ln); };
+    auto seenBy = [&](const float* lp, const float* ln) { return seenFrom(*scene, rows, lp, ln); };
     auto seenByAll = [&](const float* lp, const float* ln) { return seenBy(lp, ln) == rows.size(); };
     const float down[3] = {0, -1, 0}, up[3] = {0, 1, 0}, none[3] = {0, 0, 0};
     const float near[3] = {-2, 5, 0}, far[3] = {6, 1, 5}, onFloor[3] = {-8, 0, 0}, ceiling[3] = {0, 9.9f, 0};
@@ -323,7 +331,7 @@ TEST(Shaft, ProofsAgreeWithShadowRays) {
     for (int i = 0; i < 8; ++i)
         for (int k = 0; k < 8; ++k) wall.push_back(ReceiverPoint{{2.0f, 0.5f + 0.4f * float(i), -2.5f + 0.6f * float(k)}, {-1, 0, 0}});
     const ShaftCuller::Receivers rw = sc.receivers(wall.data(), wall.size());
-    auto seenOnWall = [&](const float* lp, const float* ln) { return seenFrom(wall, lp, ln); };
+    auto seenOnWall = [&](const float* lp, const float* ln) { return seenFrom(*scene, wall, lp, ln); };
     int wallProofs = 0, wallInPlane = 0;
     for (int t = 0; t < 600; ++t) {
         float l[3] = {u(rng), 0.05f + std::fabs(u(rng)) / 2, u(rng)};
@@ -346,10 +354,8 @@ TEST(Shaft, ProofsAgreeWithShadowRays) {
 TEST(Shaft, SmallSceneProofsAgreeWithShadowRays) {
     TempDir d;
     GltfBuilder b;
-    int m = b.addMaterial(GltfBuilder::Mat{});
-    b.quad(m, {-10, 0, -10}, {10, 0, -10}, {10, 0, 10}, {-10, 0, 10});  // the floor, y = 0
-    b.quad(m, {2, 0, -3}, {2, 4, -3}, {2, 4, 3}, {2, 0, 3});            // a wall at x = 2
-    b.quad(m, {-6, 0, 4}, {-6, 2, 4}, {-4, 2, 4}, {-4, 0, 4});          // a block's faces
+    const int m = addFloorAndWall(b);
+    b.quad(m, {-6, 0, 4}, {-6, 2, 4}, {-4, 2, 4}, {-4, 0, 4});  // a block's faces
     b.quad(m, {-6, 2, 4}, {-6, 2, 6}, {-4, 2, 6}, {-4, 2, 4});
     b.quad(m, {-6, 0, 4}, {-6, 0, 6}, {-6, 2, 6}, {-6, 2, 4});
     b.quad(m, {-4, 0, 4}, {-4, 2, 4}, {-4, 2, 6}, {-4, 0, 6});
@@ -394,15 +400,7 @@ TEST(Shaft, SmallSceneProofsAgreeWithShadowRays) {
             }
             if (proven[j] == ShaftCuller::kUnknown) continue;
             visible += proven[j] == ShaftCuller::kVisible, hidden += proven[j] == ShaftCuller::kHidden;
-            AmcVpl v{};
-            for (int k = 0; k < 3; ++k) v.pos[k] = l.b[k], v.normal[k] = l.nb[k];
-            v.kind = l.hasNb ? AMC_VPL_SURFACE : AMC_VPL_POINT;
-            size_t seen = 0;
-            for (const ReceiverPoint& p : rows) {
-                AmcReceiver a{};
-                for (int k = 0; k < 3; ++k) a.pos[k] = p.pos[k], a.geomNormal[k] = p.geomNormal[k];
-                seen += pairVisible(*scene, a, v);
-            }
+            const size_t seen = seenFrom(*scene, rows, l.b, l.nb, l.hasNb);
             ASSERT_EQ(seen, proven[j] == ShaftCuller::kVisible ? rows.size() : 0u) << "light " << j << " at " << l.b[0] << " " << l.b[1] << " " << l.b[2];
         }
     }
@@ -417,10 +415,8 @@ TEST(Shaft, SmallSceneProofsAgreeWithShadowRays) {
 TEST(Shaft, PartnersAreTheHalvesOfAQuad) {
     TempDir d;
     GltfBuilder b;
-    int m = b.addMaterial(GltfBuilder::Mat{});
-    b.quad(m, {-10, 0, -10}, {10, 0, -10}, {10, 0, 10}, {-10, 0, 10});  // the floor
-    b.quad(m, {2, 0, -3}, {2, 4, -3}, {2, 4, 3}, {2, 0, 3});            // a wall, sharing no edge with it
-    b.tri(m, {10, 0, -10}, {10, 0, 10}, {12, 1, 0});                    // a ramp off the floor's edge: not coplanar
+    const int m = addFloorAndWall(b);                 // the wall shares no edge with the floor
+    b.tri(m, {10, 0, -10}, {10, 0, 10}, {12, 1, 0});  // a ramp off the floor's edge: not coplanar
     auto scene = sceneFrom(d, b);
     ShaftCuller sc(*scene);
     int pairs = 0, alone = 0;
