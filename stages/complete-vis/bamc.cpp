@@ -63,8 +63,8 @@ namespace {
 // one another, so their loads overlap (the compiler keeps the loop scalar: its loads are
 // gathers of pairs).
 void mixtureCandidates(const uint32_t* u, uint32_t components, const RowDistribution::Span* comp, const RowDistribution::Span* runs,
-                       uint32_t* cand) {
-    for (int k = 0; k < 16; ++k) {
+                       uint32_t* cand, int from, int to) {
+    for (int k = from; k < to; ++k) {
         const RowDistribution::Span c = comp[BlockRng::below(u[k], components)];
         const RowDistribution::Span r = runs[c.first + BlockRng::below(u[16 + k], c.count)];
         cand[k] = r.first + BlockRng::below(u[32 + k], r.count);
@@ -98,8 +98,16 @@ void RowDistribution::draw(uint32_t k, BlockRng& rng, std::vector<uint32_t>& tak
     alignas(64) uint32_t u[48], cand[16];
     while (n < k && tries < limit) {
         rng.block(u), rng.block(u + 16), rng.block(u + 32);
-        mixtureCandidates(u, uint32_t(components_.size()), components_.data(), runs_.data(), cand);
-        takeCandidates(cand, k, limit, taken, stamp, out.data(), n, tries);
+        // The candidates as they are needed: as many as rows are still wanted, then (after
+        // rejections) the rest; the numbers of those not needed are drawn all the same.
+        const int wanted = int(std::min<size_t>(16, k - n));
+        mixtureCandidates(u, uint32_t(components_.size()), components_.data(), runs_.data(), cand, 0, wanted);
+        const size_t before = tries;
+        takeCandidates(cand, k, std::min(limit, before + size_t(wanted)), taken, stamp, out.data(), n, tries);
+        if (n < k && tries < limit && wanted < 16) {
+            mixtureCandidates(u, uint32_t(components_.size()), components_.data(), runs_.data(), cand, wanted, 16);
+            takeCandidates(cand + wanted, k, std::min(limit, before + 16), taken, stamp, out.data(), n, tries);
+        }
     }
     out.resize(n);
     if (n < k) {

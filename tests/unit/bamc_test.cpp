@@ -613,6 +613,60 @@ TEST(Bamc, RowDistributionRunsCrossWords) {
     }
 }
 
+// The draws are the procedure bamc.h writes, number for number: per 16 candidates three blocks
+// of the generator's numbers, candidate t a component (u[t]), a run of it (u[16 + t]) and a row
+// of the run (u[32 + t]), each uniformly, taken in order unless taken already, until k rows.
+// Rebuilt here from the columns' runs (component 0 one run of every row): a draw that skipped a
+// number, or reused a candidate, gives other rows (the same law, so only this test sees it).
+TEST(Bamc, RowDrawsUseTheGeneratorsNumbersInOrder) {
+    std::mt19937 gen(5);
+    for (uint32_t rows : {40u, 333u, 1000u})
+        for (int columns : {0, 1, 6}) {
+            RowDistribution mix(rows);
+            std::vector<std::vector<std::pair<uint32_t, uint32_t>>> comps = {{{0, rows}}};  // runs: first, count
+            for (int c = 0; c < columns; ++c) {
+                std::vector<uint8_t> col(rows);
+                uint8_t b = 1;
+                for (uint32_t i = 0; i < rows; ++i) {
+                    if (gen() % (c == 0 ? 3 : 30) == 0) b ^= 1;  // the first: many short runs
+                    col[i] = b;
+                }
+                mix.addColumn(col);
+                std::vector<std::pair<uint32_t, uint32_t>> runs;
+                for (uint32_t i = 0; i < rows; ++i) {
+                    if (i == 0 || col[i] != col[i - 1]) runs.push_back({i, 0});
+                    runs.back().second++;
+                }
+                comps.push_back(runs);
+            }
+            BlockRng rng(9, rows + uint32_t(columns)), ref(9, rows + uint32_t(columns));
+            std::vector<uint32_t> taken(rows, 0), refTaken(rows, 0), out;
+            for (uint32_t stamp = 1; stamp <= 300; ++stamp) {
+                const uint32_t k = 1 + uint32_t(gen() % std::min<uint32_t>(rows / 2, 60));
+                // Some rows taken before the draw (the verification's share of the stamp).
+                for (int q = 0; q < 3; ++q) {
+                    const uint32_t i = uint32_t(gen() % rows);
+                    taken[i] = refTaken[i] = stamp;
+                }
+                mix.draw(k, rng, taken, stamp, out);
+                std::vector<uint32_t> want;
+                alignas(64) uint32_t u[48];
+                while (want.size() < k) {
+                    ref.block(u), ref.block(u + 16), ref.block(u + 32);
+                    for (int t = 0; t < 16 && want.size() < k; ++t) {
+                        const auto& runs = comps[BlockRng::below(u[t], uint32_t(comps.size()))];
+                        const auto& run = runs[BlockRng::below(u[16 + t], uint32_t(runs.size()))];
+                        const uint32_t i = run.first + BlockRng::below(u[32 + t], run.second);
+                        if (refTaken[i] != stamp) want.push_back(i);
+                        refTaken[i] = stamp;
+                    }
+                }
+                ASSERT_EQ(out, want) << rows << " rows, " << columns << " columns, draw " << stamp << " of " << k;
+                ASSERT_EQ(taken, refTaken);
+            }
+        }
+}
+
 // Two rows drawn without replacement: row i is among them with probability
 // p_i + sum_{j != i} p_j p_i / (1 - p_j), the law of successive draws in proportion to the
 // weight left (the mixture's rejections must give exactly this). Drawing every row makes the
