@@ -873,7 +873,8 @@ inline bool separatesBox(const SepPlane& p, const double* lo, const double* hi, 
 // and half widths, and the magnitude of its coordinates (for the rounding allowances).
 struct BoxShape {
     double axis[3][3], lo[3], hi[3], cl[3], c[3], h[3], scale;
-    BoxShape(const double a[3][3], const double* boxMin, const double* boxMax) {
+    double wcorner[8][3];  // the corners (world) of the box widened by twice the tolerance
+    BoxShape(const double a[3][3], const double* boxMin, const double* boxMax, double tol) {
         scale = 0;
         for (int k = 0; k < 3; ++k) {
             for (int q = 0; q < 3; ++q) axis[k][q] = a[k][q];
@@ -882,6 +883,12 @@ struct BoxShape {
             scale = std::max({scale, std::fabs(lo[k]), std::fabs(hi[k])});
         }
         for (int q = 0; q < 3; ++q) c[q] = cl[0] * axis[0][q] + cl[1] * axis[1][q] + cl[2] * axis[2][q];
+        for (int cn = 0; cn < 8; ++cn) {
+            double cf[3];
+            for (int k = 0; k < 3; ++k) cf[k] = (cn >> k & 1) ? hi[k] + 2 * tol : lo[k] - 2 * tol, wcorner[cn][k] = 0;
+            for (int k = 0; k < 3; ++k)
+                for (int q = 0; q < 3; ++q) wcorner[cn][q] += cf[k] * axis[k][q];
+        }
     }
     // The greatest n.x over the box.
     double support(const double* n) const {
@@ -967,32 +974,39 @@ struct TrianglePlanes {
         }
         if (stage == 3) {
             // Through an edge of the triangle and a corner of the box widened by twice the
-            // tolerance (each corner a candidate; add keeps those with the box below).
-            for (int c = 0; c < 8; ++c) {
-                double cf[3], cw[3] = {0, 0, 0};
-                for (int a = 0; a < 3; ++a) cf[a] = (c >> a & 1) ? bx.hi[a] + 2 * tol : bx.lo[a] - 2 * tol;
-                for (int a = 0; a < 3; ++a)
-                    for (int q = 0; q < 3; ++q) cw[q] += cf[a] * bx.axis[a][q];
-                for (int e = 0; e < 3; ++e) {
-                    const double* p = v[e];
-                    const double* q = v[(e + 1) % 3];
-                    double ed[3], tc[3], n[3];
-                    for (int k = 0; k < 3; ++k) ed[k] = q[k] - p[k], tc[k] = cw[k] - p[k];
-                    cross3(ed, tc, n);
+            // tolerance (each corner a candidate; add keeps those with the box below). Each
+            // edge's 8 candidates are found side by side, with no branch, and only those whose
+            // corner is the box's farthest along the normal are added.
+            for (int e = 0; e < 3; ++e) {
+                const double* p = v[e];
+                const double* q = v[(e + 1) % 3];
+                const double* w = v[(e + 2) % 3];
+                double ed[3];
+                for (int k = 0; k < 3; ++k) ed[k] = q[k] - p[k];
+                double n[3][8], sign[8];
+                bool farthest[8];
+                for (int c = 0; c < 8; ++c) {
+                    const double tc[3] = {bx.wcorner[c][0] - p[0], bx.wcorner[c][1] - p[1], bx.wcorner[c][2] - p[2]};
+                    n[0][c] = ed[1] * tc[2] - ed[2] * tc[1];
+                    n[1][c] = ed[2] * tc[0] - ed[0] * tc[2];
+                    n[2][c] = ed[0] * tc[1] - ed[1] * tc[0];
                     // Oriented toward the triangle's third corner; the box below it only when
                     // the corner is the box's farthest along n (its side of each frame axis).
-                    const double* w = v[(e + 2) % 3];
-                    const double sign = n[0] * (w[0] - p[0]) + n[1] * (w[1] - p[1]) + n[2] * (w[2] - p[2]) < 0 ? -1.0 : 1.0;
-                    bool farthest = true;
+                    sign[c] = n[0][c] * (w[0] - p[0]) + n[1][c] * (w[1] - p[1]) + n[2][c] * (w[2] - p[2]) < 0 ? -1.0 : 1.0;
+                    bool far = true;
                     for (int a = 0; a < 3; ++a) {
-                        const double na = sign * dot3(n, bx.axis[a]);
-                        farthest &= na == 0 || (na > 0) == bool(c >> a & 1);
+                        const double na = sign[c] * (n[0][c] * bx.axis[a][0] + n[1][c] * bx.axis[a][1] + n[2][c] * bx.axis[a][2]);
+                        far &= (na == 0) | ((na > 0) == bool(c >> a & 1));
                     }
-                    if (!farthest) continue;
-                    const double len = std::sqrt(dot3(n, n));
+                    farthest[c] = far;
+                }
+                for (int c = 0; c < 8; ++c) {
+                    if (!farthest[c]) continue;
+                    double m[3] = {n[0][c], n[1][c], n[2][c]};
+                    const double len = std::sqrt(dot3(m, m));
                     if (!(len > 0)) continue;
-                    for (int k = 0; k < 3; ++k) n[k] *= sign / len;
-                    add(n, out);
+                    for (int k = 0; k < 3; ++k) m[k] *= sign[c] / len;
+                    add(m, out);
                 }
             }
             return true;
@@ -1060,7 +1074,7 @@ void ShaftCuller::clearHulls(const double axis[3][3], const double boxMin[3], co
     if (!smallScene()) throw std::logic_error("ShaftCuller::clearHulls: not a small scene");
     std::fill(meets, meets + 2 * n, 0);
     if (n == 0) return;
-    const BoxShape bx(axis, boxMin, boxMax);
+    const BoxShape bx(axis, boxMin, boxMax, tol_);
     // The apexes' bounding box and magnitude.
     const size_t blocks = (n + 15) / 16;
     double all[6] = {HUGE_VAL, HUGE_VAL, HUGE_VAL, -HUGE_VAL, -HUGE_VAL, -HUGE_VAL};
@@ -1074,19 +1088,20 @@ void ShaftCuller::clearHulls(const double axis[3][3], const double boxMin[3], co
     // planes against the apexes' box (most triangles are done there), then against the apexes
     // still left, 16 at a time side by side; the next stage only while some are left.
     std::vector<SepPlane> planes;
-    std::vector<uint16_t> masks(blocks);
+    std::vector<uint16_t> masks(blocks), every(blocks);  // every: each apex (set before a triangle's first vector test)
+    for (size_t b = 0; b < blocks; ++b) every[b] = uint16_t(n - 16 * b < 16 ? (1u << (n - 16 * b)) - 1 : 0xffffu);
     for (uint32_t leaf = 0; leaf < leaves_.size(); ++leaf)
         for (int k = 0; k < int(leaves_[leaf].count); ++k) {
             const uint32_t tri = leaf * kLeaf + uint32_t(k);
             const TrianglePlanes tp(bx, leaves_[leaf], k, tol_, apexScale);
             planes.clear();
-            for (size_t b = 0; b < blocks; ++b) masks[b] = uint16_t(n - 16 * b < 16 ? (1u << (n - 16 * b)) - 1 : 0xffffu);
             bool left = true;  // some apex meets every plane so far
             for (int stage = 0; left && tp.stage(stage, planes); ++stage, planes.clear()) {
                 bool boxClear = false;
                 for (const SepPlane& p : planes) boxClear |= separatesBox(p, all, all + 3, apexScale);
                 left = !boxClear;
                 if (!left) break;
+                if (stage == 0) std::copy(every.begin(), every.end(), masks.begin());
                 meet(planes.data(), planes.size(), x, y, z, blocks, masks.data());
                 left = false;
                 for (size_t b = 0; b < blocks && !left; ++b) left = masks[b] != 0;
