@@ -869,6 +869,18 @@ inline bool separatesBox(const SepPlane& p, const double* lo, const double* hi, 
     return s + 1e-12 * (scale + std::fabs(p.dtheta)) < p.dtheta;
 }
 
+// A stage's planes (TrianglePlanes::stage): at most 24 (stage 3's, 3 edges by 8 corners).
+struct PlaneList {
+    SepPlane p[24];
+    size_t n = 0;
+    void push_back(const SepPlane& q) { p[n++] = q; }
+    void clear() { n = 0; }
+    const SepPlane* data() const { return p; }
+    size_t size() const { return n; }
+    const SepPlane* begin() const { return p; }
+    const SepPlane* end() const { return p + n; }
+};
+
 // The box of a small-scene test: the frame, its corners' coordinates in it, the center (world)
 // and half widths, and the magnitude of its coordinates (for the rounding allowances).
 struct BoxShape {
@@ -917,7 +929,7 @@ struct TrianglePlanes {
         for (int c = 0; c < 3; ++c) tn[c] = lf.n[c][k];
     }
     // n of unit length, the triangle's least n.x and the box's greatest.
-    void add(const double* n, double least, double support, std::vector<SepPlane>& out) const {
+    void add(const double* n, double least, double support, PlaneList& out) const {
         const double theta = least - tol;
         if (!(support + 1e-12 * (bx.scale + vscale + 1) <= theta)) return;
         // |float test - n.a| <= 4.01 2^-24 |n|_1 max|a| (n's floats, and three products and two sums).
@@ -928,11 +940,11 @@ struct TrianglePlanes {
         if (!std::isfinite(t)) return;
         out.push_back(SepPlane{{float(n[0]), float(n[1]), float(n[2])}, t, {n[0], n[1], n[2]}, theta});
     }
-    void add(const double* n, std::vector<SepPlane>& out) const {
+    void add(const double* n, PlaneList& out) const {
         add(n, std::min({dot3(n, v[0]), dot3(n, v[1]), dot3(n, v[2])}), bx.support(n), out);
     }
     // Adds stage `stage`'s planes; false when there is no such stage.
-    bool stage(int stage, std::vector<SepPlane>& out) const {
+    bool stage(int stage, PlaneList& out) const {
         if (stage == 0) {
             if (!(dot3(tn, tn) > 0)) return true;  // degenerate: no plane of its own
             const double minus[3] = {-tn[0], -tn[1], -tn[2]};
@@ -1087,7 +1099,7 @@ void ShaftCuller::clearHulls(const double axis[3][3], const double boxMin[3], co
     // Each triangle against every apex, a stage of planes at a time (TrianglePlanes): a stage's
     // planes against the apexes' box (most triangles are done there), then against the apexes
     // still left, 16 at a time side by side; the next stage only while some are left.
-    std::vector<SepPlane> planes;
+    PlaneList planes;
     std::vector<uint16_t> masks(blocks), every(blocks);  // every: each apex (set before a triangle's first vector test)
     for (size_t b = 0; b < blocks; ++b) every[b] = uint16_t(n - 16 * b < 16 ? (1u << (n - 16 * b)) - 1 : 0xffffu);
     for (uint32_t leaf = 0; leaf < leaves_.size(); ++leaf)
