@@ -71,11 +71,11 @@ void mixtureCandidates(const uint32_t* u, uint32_t components, const RowDistribu
     }
 }
 
-// Takes candidates in order until out holds k rows or tries reach limit: a candidate already
-// taken is rejected (no branch: its slot in out is written over by the next).
-inline void takeCandidates(const uint32_t* cand, uint32_t k, size_t limit, std::vector<uint32_t>& taken, uint32_t stamp,
+// Takes the count candidates in order until out holds k rows or tries reach limit: a candidate
+// already taken is rejected (no branch: its slot in out is written over by the next).
+inline void takeCandidates(const uint32_t* cand, int count, uint32_t k, size_t limit, std::vector<uint32_t>& taken, uint32_t stamp,
                            uint32_t* out, uint32_t& n, size_t& tries) {
-    for (int t = 0; t < 16 && n < k && tries < limit; ++t, ++tries) {
+    for (int t = 0; t < count && n < k && tries < limit; ++t, ++tries) {
         const uint32_t i = cand[t];
         const bool fresh = taken[i] != stamp;
         taken[i] = stamp;
@@ -102,11 +102,10 @@ void RowDistribution::draw(uint32_t k, BlockRng& rng, std::vector<uint32_t>& tak
         // rejections) the rest; the numbers of those not needed are drawn all the same.
         const int wanted = int(std::min<size_t>(16, k - n));
         mixtureCandidates(u, uint32_t(components_.size()), components_.data(), runs_.data(), cand, 0, wanted);
-        const size_t before = tries;
-        takeCandidates(cand, k, std::min(limit, before + size_t(wanted)), taken, stamp, out.data(), n, tries);
+        takeCandidates(cand, wanted, k, limit, taken, stamp, out.data(), n, tries);
         if (n < k && tries < limit && wanted < 16) {
             mixtureCandidates(u, uint32_t(components_.size()), components_.data(), runs_.data(), cand, wanted, 16);
-            takeCandidates(cand + wanted, k, std::min(limit, before + 16), taken, stamp, out.data(), n, tries);
+            takeCandidates(cand + wanted, 16 - wanted, k, limit, taken, stamp, out.data(), n, tries);
         }
     }
     out.resize(n);
@@ -246,7 +245,7 @@ void sampleUniform(uint32_t rows, uint32_t used, uint32_t k, BlockRng& rng, std:
     while (n < k) {
         rng.block(u);
         for (int t = 0; t < 16; ++t) cand[t] = BlockRng::below(u[t], rows);
-        takeCandidates(cand, k, ~size_t(0), taken, stamp, out.data(), n, tries);
+        takeCandidates(cand, 16, k, ~size_t(0), taken, stamp, out.data(), n, tries);
     }
 }
 

@@ -885,7 +885,7 @@ struct PlaneList {
 // and half widths, and the magnitude of its coordinates (for the rounding allowances).
 struct BoxShape {
     double axis[3][3], lo[3], hi[3], cl[3], c[3], h[3], scale;
-    double wcorner[8][3];  // the corners (world) of the box widened by twice the tolerance
+    double wlo[3], whi[3], wh[3], wcorner[8][3];  // the box widened by twice the tolerance: in the frame, and its corners (world)
     BoxShape(const double a[3][3], const double* boxMin, const double* boxMax, double tol) {
         scale = 0;
         for (int k = 0; k < 3; ++k) {
@@ -895,11 +895,11 @@ struct BoxShape {
             scale = std::max({scale, std::fabs(lo[k]), std::fabs(hi[k])});
         }
         for (int q = 0; q < 3; ++q) c[q] = cl[0] * axis[0][q] + cl[1] * axis[1][q] + cl[2] * axis[2][q];
+        for (int k = 0; k < 3; ++k) wlo[k] = lo[k] - 2 * tol, whi[k] = hi[k] + 2 * tol, wh[k] = h[k] + 2 * tol;
         for (int cn = 0; cn < 8; ++cn) {
-            double cf[3];
-            for (int k = 0; k < 3; ++k) cf[k] = (cn >> k & 1) ? hi[k] + 2 * tol : lo[k] - 2 * tol, wcorner[cn][k] = 0;
+            for (int q = 0; q < 3; ++q) wcorner[cn][q] = 0;
             for (int k = 0; k < 3; ++k)
-                for (int q = 0; q < 3; ++q) wcorner[cn][q] += cf[k] * axis[k][q];
+                for (int q = 0; q < 3; ++q) wcorner[cn][q] += ((cn >> k & 1) ? whi[k] : wlo[k]) * axis[k][q];
         }
     }
     // The greatest n.x over the box.
@@ -971,12 +971,10 @@ struct TrianglePlanes {
             return true;
         }
         if (stage == 2) {
-            double lo[3], hi[3], h[3];
-            for (int a = 0; a < 3; ++a) lo[a] = bx.lo[a] - 2 * tol, hi[a] = bx.hi[a] + 2 * tol, h[a] = bx.h[a] + 2 * tol;
             for (int q = 0; q < 3; ++q) {
                 double pl[3];
                 for (int a = 0; a < 3; ++a) pl[a] = dot3(bx.axis[a], v[q]);
-                forSilhouettePlanes(lo, hi, pl, bx.cl, h, [&](double n1, double n2, int a1, int a2, double, double len) {
+                forSilhouettePlanes(bx.wlo, bx.whi, pl, bx.cl, bx.wh, [&](double n1, double n2, int a1, int a2, double, double len) {
                     double n[3];
                     for (int c = 0; c < 3; ++c) n[c] = (n1 * bx.axis[a1][c] + n2 * bx.axis[a2][c]) / len;
                     add(n, out);
@@ -995,26 +993,25 @@ struct TrianglePlanes {
                 const double* w = v[(e + 2) % 3];
                 double ed[3];
                 for (int k = 0; k < 3; ++k) ed[k] = q[k] - p[k];
-                double n[3][8], sign[8];
+                double n[8][3], sign[8];
                 bool farthest[8];
+                const double tw[3] = {w[0] - p[0], w[1] - p[1], w[2] - p[2]};
                 for (int c = 0; c < 8; ++c) {
                     const double tc[3] = {bx.wcorner[c][0] - p[0], bx.wcorner[c][1] - p[1], bx.wcorner[c][2] - p[2]};
-                    n[0][c] = ed[1] * tc[2] - ed[2] * tc[1];
-                    n[1][c] = ed[2] * tc[0] - ed[0] * tc[2];
-                    n[2][c] = ed[0] * tc[1] - ed[1] * tc[0];
+                    cross3(ed, tc, n[c]);
                     // Oriented toward the triangle's third corner; the box below it only when
                     // the corner is the box's farthest along n (its side of each frame axis).
-                    sign[c] = n[0][c] * (w[0] - p[0]) + n[1][c] * (w[1] - p[1]) + n[2][c] * (w[2] - p[2]) < 0 ? -1.0 : 1.0;
+                    sign[c] = dot3(n[c], tw) < 0 ? -1.0 : 1.0;
                     bool far = true;
                     for (int a = 0; a < 3; ++a) {
-                        const double na = sign[c] * (n[0][c] * bx.axis[a][0] + n[1][c] * bx.axis[a][1] + n[2][c] * bx.axis[a][2]);
+                        const double na = sign[c] * dot3(n[c], bx.axis[a]);
                         far &= (na == 0) | ((na > 0) == bool(c >> a & 1));
                     }
                     farthest[c] = far;
                 }
                 for (int c = 0; c < 8; ++c) {
                     if (!farthest[c]) continue;
-                    double m[3] = {n[0][c], n[1][c], n[2][c]};
+                    double* m = n[c];
                     const double len = std::sqrt(dot3(m, m));
                     if (!(len > 0)) continue;
                     for (int k = 0; k < 3; ++k) m[k] *= sign[c] / len;
