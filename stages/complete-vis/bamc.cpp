@@ -290,7 +290,8 @@ void completeBamc(uint32_t rows, uint32_t cols, const std::vector<uint8_t>& grou
     };
     // Verified matches are stored as references to their basis column (the file keeps one copy).
     v.refs.assign(v.cols, SliceVisibility::kColumnStored);
-    const uint32_t kv = rowsAtRate(o.beta, rows);  // verification rows
+    const uint32_t floorRows = std::min(o.minRows, rows);
+    const uint32_t kv = o.beta > 0 ? std::max(rowsAtRate(o.beta, rows), floorRows) : 0;  // verification rows
     std::vector<Group> gs(8);
     std::vector<uint8_t> col(rows), buf(rows);
     std::vector<uint32_t> traced(rows, 0);  // traced[i] == stamp: row i of the current column is traced
@@ -333,7 +334,7 @@ void completeBamc(uint32_t rows, uint32_t cols, const std::vector<uint8_t>& grou
         ++stamp;
         const bool sampleFirst = g.size() > 0 || o.constantColumn;
         if (sampleFirst) {
-            const uint32_t k = rowsAtRate(alpha, rows);
+            const uint32_t k = std::max(rowsAtRate(alpha, rows), floorRows);
             if (o.importance) g.d.draw(k, rng, traced, stamp, omega);
             else sampleUniform(rows, 0, k, rng, traced, stamp, omega);
             // The verification rows (Algorithm 4: beta x rows, uniform, disjoint from the sampled

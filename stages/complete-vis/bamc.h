@@ -17,6 +17,11 @@ struct BamcOptions {
     double alpha = 0.025;  // initial row sample rate
     double beta = 0.025;   // verification rate, and the step alpha grows by on a failure
     double omega = 0.4;    // the most alpha grows to
+    // The fewest rows a column samples, and the fewest it verifies when beta > 0 (every row left,
+    // in a slice with fewer): ceil(alpha x rows) and ceil(beta x rows) are 1 or 2 in a slice of
+    // under 80 rows, far too few to tell columns apart. 0: the rates alone (the paper, whose
+    // slices of 1000 rows sample 25).
+    uint32_t minRows = 8;
     bool importance = true;  // Algorithm 3 row distribution; false: uniform rows
     bool adaptive = true;    // raise alpha on a failed verification; false: static rate
     bool decay = true;       // adaptive, and lower alpha by beta/8 after each verified match (not below its start)

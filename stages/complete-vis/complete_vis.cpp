@@ -49,6 +49,7 @@ Json completeVisParameters(const CompleteVisOptions& o) {
         p["alpha"] = o.bamc.alpha;
         p["beta"] = o.bamc.beta;
         p["omega"] = o.bamc.omega;
+        p["min_rows"] = o.bamc.minRows;
         p["sampling"] = o.bamc.importance ? "importance" : "uniform";
         p["rate"] = !o.bamc.adaptive ? "static" : o.bamc.decay ? "decay" : "adaptive";
         p["match"] = o.bamc.nearestMatch ? "nearest" : "random";

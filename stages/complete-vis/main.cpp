@@ -22,6 +22,10 @@ int main(int argc, char** argv) {
     cli.app.add_option("--alpha", o.bamc.alpha, "Initial row sample rate")->capture_default_str()->check(CLI::Range(1e-6, 1.0));
     cli.app.add_option("--beta", o.bamc.beta, "Verification rate and alpha's step on a failure")->capture_default_str()->check(CLI::Range(0.0, 1.0));
     cli.app.add_option("--omega", o.bamc.omega, "Largest alpha")->capture_default_str()->check(CLI::Range(1e-6, 1.0));
+    cli.app.add_option("--min-rows", o.bamc.minRows,
+                       "bamc: the fewest rows a column samples, and the fewest it verifies (every row left in a smaller slice; 0: "
+                       "ceil(alpha x rows) and ceil(beta x rows) alone, the paper)")
+        ->capture_default_str()->check(CLI::Range(0u, 1000000u));
     cli.app.add_option("--sampling", sampling, "Row sampling: importance (Algorithm 3) or uniform")
         ->capture_default_str()->check(CLI::IsMember({"importance", "uniform"}));
     cli.app.add_option("--rate", rate, "Row rate: adaptive (raised on a failed verification, the paper), decay (also lowered by beta/8 after each verified match) or static")

@@ -210,6 +210,29 @@ test_groups_option_reaches_the_file() {
     [ ! -e x.vis ]
 }
 
+# --min-rows 8 (the default) samples and verifies at least 8 rows a column; 0 is the paper's
+# ceil(alpha x rows) alone, one row each in these slices of at most 40 rows: fewer rays, and
+# several times the wrong entries. Another parameter, another lineage; a bad value is refused.
+test_min_rows_option_reaches_the_file() {
+    make_inputs
+    "$BIN/slice" r.rcv -o s.slc --size 40 -q
+    "$BIN/cluster" v.vpl r.rcv s.slc -o c.cut --clusters 200 -q
+    "$BIN/complete-vis" "$SCENE" r.rcv s.slc c.cut -o k.vis -q
+    "$BIN/complete-vis" "$SCENE" r.rcv s.slc c.cut -o e.vis --min-rows 0 -q
+    "$BIN/complete-vis" "$SCENE" r.rcv s.slc c.cut -o full.vis --method full -q
+    "$BIN/inspect" k.vis --json > k.json
+    "$BIN/inspect" e.vis --json > e.json
+    [ "$(json_get k.json parameters.min_rows)" = 8 ] && [ "$(json_get e.json parameters.min_rows)" = 0 ]
+    [ "$(json_get k.json id)" != "$(json_get e.json id)" ]
+    [ "$(json_get e.json metadata.rays_traced)" -lt "$(json_get k.json metadata.rays_traced)" ]
+    "$BIN/inspect" --diff full.vis k.vis --json > dk.json
+    "$BIN/inspect" --diff full.vis e.vis --json > de.json
+    python3 -c "import json,sys; a=json.load(open('dk.json'))['mismatch_fraction']; b=json.load(open('de.json'))['mismatch_fraction']; sys.exit(0 if a < 0.005 and a * 3 < b else 1)" ||
+        { echo "mismatch: min-rows 8 $(json_get dk.json mismatch_fraction), 0 $(json_get de.json mismatch_fraction)"; return 1; }
+    expect_error 2 "min-rows" "$BIN/complete-vis" "$SCENE" r.rcv s.slc c.cut -o x.vis --min-rows some
+    [ ! -e x.vis ]
+}
+
 # --shaft on (the default) proves columns visible with no ray traced; off is the paper's bamc.
 test_shaft_option_reaches_the_file() {
     run_with_and_without shaft True False --shaft off

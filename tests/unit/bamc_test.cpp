@@ -140,24 +140,31 @@ TEST(Bamc, RankOneBlockMatrixFromFewSamples) {
 // Algorithm 2 samples ceil(alpha x rows) rows and verifies on ceil(beta x rows): exactly that
 // many per matched column, also where the product is a whole number that binary floating point
 // misses by a rounding error (0.025 as a float times 1000 is 25.0000004, 0.07 x 100 is
-// 7.000000000000001).
+// 7.000000000000001). With a floor (--min-rows), at least that many of each (the verification's
+// only when beta > 0), and every row in a slice with fewer rows than sampled and verified rows.
 TEST(Bamc, SampleAndVerificationCountsAreCeilOfRateTimesRows) {
     struct Case {
         uint32_t rows;
         double alpha, beta;
+        uint32_t minRows;
         uint64_t sampled, verified;  // per matched column
     };
-    for (const Case& c : {Case{1000, 0.025, 0.025, 25, 25}, Case{1001, 0.025, 0.025, 26, 26}, Case{100, 0.07, 0.03, 7, 3},
-                          Case{640, 0.1, 0.05, 64, 32}, Case{999, 0.025, 0.01, 25, 10}}) {
+    for (const Case& c : {Case{1000, 0.025, 0.025, 0, 25, 25}, Case{1001, 0.025, 0.025, 0, 26, 26}, Case{100, 0.07, 0.03, 0, 7, 3},
+                          Case{640, 0.1, 0.05, 0, 64, 32}, Case{999, 0.025, 0.01, 0, 25, 10},
+                          // the floor: above both rates, between them, below both, with no verification, a slice under it
+                          Case{100, 0.07, 0.03, 8, 8, 8}, Case{100, 0.07, 0.03, 5, 7, 5}, Case{1000, 0.025, 0.025, 8, 25, 25},
+                          Case{40, 0.025, 0.025, 8, 8, 8}, Case{100, 0.07, 0.0, 8, 8, 0}, Case{12, 0.025, 0.025, 8, 8, 4},
+                          Case{6, 0.025, 0.025, 8, 6, 0}}) {
         const uint32_t cols = 20;
         Matrix m(cols, std::vector<uint8_t>(c.rows, 0));
         for (uint32_t j = 0; j < cols; ++j)
             for (uint32_t i = c.rows / 3; i < c.rows; ++i) m[j][i] = 1;  // one column, repeated: every later one matches
         for (bool constant : {false, true}) {
             BamcOptions o;
-            o.alpha = c.alpha, o.beta = c.beta, o.adaptive = false, o.constantColumn = constant;
+            o.alpha = c.alpha, o.beta = c.beta, o.adaptive = false, o.constantColumn = constant, o.minRows = c.minRows;
             Result r = complete(m, o);
             expectCountersAddUp(r);
+            EXPECT_EQ(r.mismatches, 0u) << c.rows << " rows";
             ASSERT_EQ(r.v.stats.matches, cols - 1u) << c.rows << " rows";
             // With the constant column the first column is sampled too (it is not constant: no
             // match, so its verification rows count as part of its full column).
@@ -165,6 +172,34 @@ TEST(Bamc, SampleAndVerificationCountsAreCeilOfRateTimesRows) {
             EXPECT_EQ(r.v.stats.raysVerification, (cols - 1) * c.verified) << c.rows << " rows, beta " << c.beta;
         }
     }
+}
+
+// The floor on sampled and verified rows (--min-rows) in a slice too small for the rates: 48
+// rows, where alpha = beta = 0.025 sample one row and verify on one. Columns that are each a
+// copy of one of a few distinct columns but for 4 rows of their own (flipped at random): one
+// sample and one verification row see none of those rows in most columns, which then take the
+// wrong entries of the column they match (2.8 % of the entries here); 8 and 8 rows see them
+// far more often (0.5 %).
+TEST(Bamc, MinimumRowsKeepSmallSlicesApart) {
+    const uint32_t rows = 48, cols = 400;
+    std::mt19937 rng(5);
+    const Matrix base = runColumns(rows, rng, 4, 3);
+    Matrix m(cols);
+    for (uint32_t j = 0; j < cols; ++j) {
+        m[j] = base[rng() % base.size()];
+        for (int k = 0; k < 4; ++k) m[j][rng() % rows] ^= 1;  // a few rows of its own
+    }
+    auto wrongFraction = [&](uint32_t minRows) {
+        BamcOptions o;
+        o.minRows = minRows;
+        Result r = complete(m, o);
+        expectCountersAddUp(r);
+        return double(r.mismatches) / (double(rows) * cols);
+    };
+    const double paper = wrongFraction(0), floor8 = wrongFraction(8);
+    std::printf("small slices: wrong %.4f (paper) %.4f (floor 8)\n", paper, floor8);
+    EXPECT_LT(floor8, 0.5 * paper) << "paper's rule " << paper << ", floor of 8 " << floor8;
+    EXPECT_LT(floor8, 0.01);
 }
 
 // The constant column (--basis constant): columns of all 1s or all 0s are matched to it and
