@@ -2,6 +2,7 @@
 #include <cmath>
 #include <cstdio>
 #include <memory>
+#include <sstream>
 
 #include "../lib/cli.h"
 #include "exports.h"
@@ -61,13 +62,12 @@ int main(int argc, char** argv) {
     cli.app.add_flag("--diff", diff, "Compare two visibility files of the same slices and cuts: fraction of entries that differ");
     cli.app.add_option("--ply", ply, "Write a PLY point cloud: of the VPL file (colour: power), or of the receiver file (colour: "
                                      "its slice when a slice file is also given, else albedo)");
-    cli.app.add_option("--slice", slice, "The slice --png draws")->check(CLI::NonNegativeNumber);
+    cli.app.add_option("--slice", slice, "The slice --png draws")->check(CLI::Range(int64_t(0), int64_t(UINT32_MAX)));
     cli.app.add_option("--png", png, "Write slice --slice's visibility matrix as an image: raw, sorted (paper Fig. 3) and, when "
                                      "kept, the sample mask in red");
     cli.app.add_option("--heatmap", heatmap, "Write the per-slice sample fraction over the image (needs the visibility file and "
                                              "its receiver file)");
-    cli.app.add_option("--heatmap-max", heatmapMax, "Sample fraction drawn brightest (default: the largest slice's)")
-        ->check(CLI::PositiveNumber);
+    cli.app.add_option("--heatmap-max", heatmapMax, "Sample fraction drawn brightest, above 0 and at most 1 (default: the largest slice's)");
     cli.app.add_flag("--compare", compare, "Compare IMAGE against REFERENCE: RMSE of both raised to 1/2.2 (as the paper), "
                                            "relMSE, maximum and mean error");
     cli.app.add_option("--diff-image", diffImage, "With --compare: write |a^(1/2.2) - b^(1/2.2)| per channel (EXR, PNG, ...)");
@@ -77,7 +77,12 @@ int main(int argc, char** argv) {
         if (!diffImage.empty() && !compare) throw amc::UsageError("--diff-image goes with --compare");
         if (slice >= 0 && png.empty()) throw amc::UsageError("--slice goes with --png");
         if (!png.empty() && slice < 0) throw amc::UsageError("--png needs --slice K");
-        if (heatmapMax > 0 && heatmap.empty()) throw amc::UsageError("--heatmap-max goes with --heatmap");
+        if (cli.app.count("--heatmap-max") && !(heatmapMax > 0 && heatmapMax <= 1)) {
+            std::ostringstream given;
+            given << heatmapMax;
+            throw amc::UsageError("--heatmap-max must be above 0 and at most 1, not " + given.str());
+        }
+        if (cli.app.count("--heatmap-max") && heatmap.empty()) throw amc::UsageError("--heatmap-max goes with --heatmap");
         if (compare) {
             if (files.size() != 2) throw amc::UsageError("--compare takes two images: IMAGE REFERENCE");
             if (!diffImage.empty()) amc::requireWritableOutput(diffImage);

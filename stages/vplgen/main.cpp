@@ -1,4 +1,6 @@
 // vplgen: light paths from the scene's emitters leave virtual point lights.
+#include <cstdlib>
+
 #include "../lib/cli.h"
 #include "vplgen.h"
 
@@ -10,7 +12,14 @@ int main(int argc, char** argv) {
     cli.app.add_option("SCENE", scene, "glTF 2.0 scene (.gltf or .glb)")->required();
     cli.app.add_option("-o,--output", output, "Output VPL file ('-': stdout)")->required();
     // optional
-    cli.app.add_option("--count", o.count, "VPLs wanted; the number of light paths adapts")->capture_default_str()->check(CLI::PositiveNumber);
+    cli.app.add_option("--count", o.count, "VPLs wanted; the number of light paths adapts")->capture_default_str()
+        ->check(CLI::Validator(
+            [](std::string& in) {
+                char* end = nullptr;
+                const double v = std::strtod(in.c_str(), &end);
+                return end != in.c_str() && *end == 0 && v >= 1 ? std::string() : "must be a number of at least 1, not " + in;
+            },
+            "COUNT >= 1"));
     cli.app.add_option("--max-depth", o.maxDepth, "VPLs at depths 0 .. max-depth - 1")->capture_default_str()->check(CLI::Range(1, 1000));
     cli.app.add_option("--clamping", o.clamping, "Clamping distance factor (0: no clamping)")->capture_default_str()->check(CLI::Range(0.0, 1.0));
     cli.addSeed();

@@ -35,6 +35,12 @@ test_bad_option_value_is_a_usage_error() {
     expect_error 2 "^receivergen: error: .*--spp" "$BIN/receivergen" "$ROOT/scenes/cornell-box.gltf" -o r.rcv --spp 3
     [ ! -e r.rcv ]
     expect_error 2 "^vplgen: error: --count" "$BIN/vplgen" "$ROOT/scenes/cornell-box.gltf" -o v.vpl --count -5
+    # a number out of range names the range, in numbers of a readable size
+    expect_error 2 "^vplgen: error: --count: must be a number of at least 1, not 0 " "$BIN/vplgen" "$ROOT/scenes/cornell-box.gltf" -o v.vpl --count 0
+    [ ! -e v.vpl ]
+    expect_error 2 "^inspect: error: --slice: Value -1 not in range 0 to [0-9]{1,15} " "$BIN/inspect" v.vpl --slice -1
+    expect_error 2 "^inspect: error: --heatmap-max must be above 0 and at most 1, not 0 " "$BIN/inspect" v.vpl --heatmap-max 0
+    expect_error 2 "^inspect: error: --heatmap-max must be above 0 and at most 1, not 1.5 " "$BIN/inspect" v.vpl --heatmap-max 1.5
 }
 
 test_missing_file_names_the_file() {
