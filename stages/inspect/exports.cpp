@@ -110,7 +110,52 @@ size_t writeReceiverPly(const std::string& path, const ReceiverFile& r, const Sl
     return pts.size();
 }
 
-MatrixImage visibilityMatrixImage(const SliceVisibility& v) {
+const char* columnKindName(ColumnKind k) {
+    switch (k) {
+        case ColumnKind::TracedFully: return "traced_fully";
+        case ColumnKind::Stored: return "stored";
+        case ColumnKind::Matched: return "matched";
+        case ColumnKind::Complement: return "matched_complement";
+        case ColumnKind::MatchedConstant: return "matched_constant";
+        case ColumnKind::Proven: return "proven";
+        case ColumnKind::Constant: return "constant";
+    }
+    return "?";
+}
+
+void kindColour(ColumnKind k, uint8_t out[3]) {
+    static const uint8_t colours[kColumnKinds][3] = {
+        {220, 60, 50},   // traced fully: red
+        {240, 150, 40},  // stored, completed from samples: orange
+        {70, 120, 235},  // matched: blue
+        {170, 80, 210},  // matched to a complement: purple
+        {235, 210, 60},  // matched to the constant column: yellow
+        {60, 190, 90},   // proven: green
+        {60, 180, 180},  // constant, proven or matched: teal
+    };
+    for (int c = 0; c < 3; ++c) out[c] = colours[int(k)][c];
+}
+
+ColumnKind columnKind(const SliceVisibility& v, uint32_t col, bool storedAreTraced) {
+    const uint32_t ref = v.refs.empty() ? SliceVisibility::kColumnStored : v.refs[col];
+    const bool withMask = !v.mask.empty();
+    uint32_t traced = 0;
+    if (withMask) {
+        const uint32_t W = v.wordsPerColumn();
+        for (uint32_t w = 0; w < W; ++w) traced += uint32_t(__builtin_popcountll(v.mask[size_t(col) * W + w]));
+    }
+    if (ref == SliceVisibility::kColumnStored) {
+        if (withMask) return traced == v.rows ? ColumnKind::TracedFully : ColumnKind::Stored;
+        return storedAreTraced ? ColumnKind::TracedFully : ColumnKind::Stored;
+    }
+    if (SliceVisibility::constantRef(ref)) {
+        if (!withMask) return ColumnKind::Constant;
+        return traced ? ColumnKind::MatchedConstant : ColumnKind::Proven;
+    }
+    return (ref & SliceVisibility::kColumnComplement) ? ColumnKind::Complement : ColumnKind::Matched;
+}
+
+MatrixImage visibilityMatrixImage(const SliceVisibility& v, bool storedAreTraced) {
     const uint32_t rows = v.rows, cols = v.cols, W = v.wordsPerColumn(), gap = 6;
     const bool withMask = !v.mask.empty();
     // Sorted view: a column and its complement share a key (the form whose first row is 0),
@@ -144,7 +189,7 @@ MatrixImage visibilityMatrixImage(const SliceVisibility& v) {
     MatrixImage img;
     const uint32_t panels = withMask ? 3 : 2;
     img.width = panels * cols + (panels - 1) * gap;
-    img.height = rows;
+    img.height = rows + kKindGap + kKindBand;
     img.withMask = withMask;
     img.rgb.assign(size_t(img.width) * img.height * 3, 128);
     auto put = [&](uint32_t x, uint32_t y, uint8_t r, uint8_t g, uint8_t b) {
@@ -165,6 +210,18 @@ MatrixImage visibilityMatrixImage(const SliceVisibility& v) {
                     put(2 * (cols + gap) + j, i, d, d, d);
                 }
             }
+        }
+    // The bands: each column's kind under it, in each panel's column order.
+    std::vector<ColumnKind> kind(cols);
+    for (uint32_t j = 0; j < cols; ++j) {
+        kind[j] = columnKind(v, j, storedAreTraced);
+        img.kinds[int(kind[j])]++;
+    }
+    for (uint32_t p = 0; p < panels; ++p)
+        for (uint32_t j = 0; j < cols; ++j) {
+            uint8_t c[3];
+            kindColour(kind[p == 1 ? colOrder[j] : j], c);
+            for (uint32_t y = rows + kKindGap; y < img.height; ++y) put(p * (cols + gap) + j, y, c[0], c[1], c[2]);
         }
     return img;
 }

@@ -22,13 +22,29 @@ size_t writeReceiverPly(const std::string& path, const ReceiverFile& receivers, 
 // order), columns its clusters (in cut order), white visible and black occluded; beside it the
 // sorted view (paper Fig. 3: columns, then rows, ordered by their bit patterns, so that equal
 // and complementary columns line up), and, when the file kept its sample mask, the traced
-// entries in red over the matrix. Panels are separated by a grey band.
+// entries in red over the matrix. Panels are separated by a grey band. Under each panel, a band
+// of kKindBand rows shows how each of its columns was completed (ColumnKind, kindColour).
+//
+// How a column was completed, from its reference (SliceVisibility::refs) and, when the file
+// kept it, its sample mask: traced fully (every row traced; without the mask, every stored
+// column of bamc or full, whose stored columns are all traced fully), stored (completed from its
+// samples: amc, gauss), matched to a stored column or its complement, matched to the constant
+// column (constant, and some row traced), proven by the shaft test (constant, no row traced),
+// or constant (without the mask, proven or matched: the slice's statistics count each).
+enum class ColumnKind : uint8_t { TracedFully, Stored, Matched, Complement, MatchedConstant, Proven, Constant };
+constexpr int kColumnKinds = 7;
+const char* columnKindName(ColumnKind k);  // "traced_fully", "stored", ...
+void kindColour(ColumnKind k, uint8_t out[3]);
+// storedAreTraced: the method stores only fully traced columns (bamc, full).
+ColumnKind columnKind(const SliceVisibility& v, uint32_t col, bool storedAreTraced);
+constexpr uint32_t kKindBand = 8, kKindGap = 2;
 struct MatrixImage {
     uint32_t width = 0, height = 0;
     std::vector<uint8_t> rgb;
     bool withMask = false;
+    uint32_t kinds[kColumnKinds] = {};  // columns of each ColumnKind
 };
-MatrixImage visibilityMatrixImage(const SliceVisibility& v);
+MatrixImage visibilityMatrixImage(const SliceVisibility& v, bool storedAreTraced);
 
 // The per-slice sample fraction over the image: each pixel shows the mean sample fraction of
 // the slices its receivers belong to (background pixels dark grey), on a perceptual colour

@@ -133,10 +133,13 @@ int main(int argc, char** argv) {
                 while (in.vis->next(s)) {
                     if (hb) hb->add(s);
                     if (!png.empty() && s.slice == uint64_t(slice)) {
-                        m = amc::visibilityMatrixImage(s);
-                        done["png"] = {{"slice", slice}, {"rows", s.rows}, {"cols", s.cols}, {"mask", m.withMask}};
+                        const std::string& method = in.vis->info().method;
+                        m = amc::visibilityMatrixImage(s, method == "bamc" || method == "full");
+                        amc::Json kinds = amc::Json::object();
+                        for (int k = 0; k < amc::kColumnKinds; ++k) kinds[amc::columnKindName(amc::ColumnKind(k))] = m.kinds[k];
+                        done["png"] = {{"slice", slice}, {"rows", s.rows}, {"cols", s.cols}, {"mask", m.withMask}, {"columns", kinds}};
                         what = "slice " + std::to_string(slice) + ": " + std::to_string(s.rows) + " receivers x " + std::to_string(s.cols) +
-                               " clusters; raw | sorted" + (m.withMask ? " | sample mask" : "");
+                               " clusters; raw | sorted" + (m.withMask ? " | sample mask" : "") + ", each over a band of how its columns were completed";
                     }
                 }
                 if (!png.empty()) {

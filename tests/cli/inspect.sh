@@ -61,17 +61,63 @@ test_png_of_a_slice_matrix_raw_sorted_and_mask() {
     small_pipeline 100000 --keep-mask  # one slice: its visible fraction is the file's
     "$BIN/inspect" vis.vis --json > vis.json
     rows=$(json_get vis.json counts.entries); cols=300; rows=$((rows / cols))
-    "$BIN/inspect" vis.vis --slice 0 --png m.png -q
+    "$BIN/inspect" vis.vis --slice 0 --png m.png --json > png.json
     read -r w h < <(oiiotool --info m.png | grep -oE '[0-9]+ x +[0-9]+' | tr -d ' ' | tr x ' ')
-    [ "$w" = $((3 * cols + 12)) ] && [ "$h" = "$rows" ] || { echo "m.png is ${w}x$h for $rows x $cols with a mask"; return 1; }
+    # three panels, each over a gap of 2 rows and a band of 8 showing how its columns were completed
+    [ "$w" = $((3 * cols + 12)) ] && [ "$h" = $((rows + 10)) ] || { echo "m.png is ${w}x$h for $rows x $cols with a mask"; return 1; }
+    # the band's columns of each kind: as the slice's statistics count them (one slice: the file's)
+    [ "$(json_get png.json png.columns.traced_fully)" = "$(json_get vis.json metadata.columns_full)" ]
+    [ "$(( $(json_get png.json png.columns.matched) + $(json_get png.json png.columns.matched_complement) + $(json_get png.json png.columns.matched_constant) ))" = "$(json_get vis.json metadata.matches)" ]
+    [ "$(json_get png.json png.columns.proven)" = "$(json_get vis.json counts.columns_proven)" ]
+    [ "$(json_get png.json png.columns.stored)" = 0 ] && [ "$(json_get png.json png.columns.constant)" = 0 ]
+    # ... and the band under the raw panel is 8 rows of its colours: red traced fully, blue
+    # matched, purple matched to a complement, yellow to the constant column, green proven
+    band=$(oiiotool m.png --cut "${cols}x8+0+$((rows + 2))" --colorcount "0.8627451,0.2352941,0.1960784:0.2745098,0.4705882,0.9215686:0.6666667,0.3137255,0.8235294:0.9215686,0.8235294,0.2352941:0.2352941,0.7450980,0.3529412" 2>/dev/null | awk '{ printf "%s ", $1 }')
+    want="$(( 8 * $(json_get png.json png.columns.traced_fully) )) $(( 8 * $(json_get png.json png.columns.matched) )) $(( 8 * $(json_get png.json png.columns.matched_complement) )) $(( 8 * $(json_get png.json png.columns.matched_constant) )) $(( 8 * $(json_get png.json png.columns.proven) )) "
+    [ "$band" = "$want" ] || { echo "band pixels '$band', columns say '$want'"; return 1; }
     visible=$(json_get vis.json counts.visible_fraction)
     read -r raw _ < <(stats m.png "${cols}x${rows}+0+0")
     read -r sorted _ < <(stats m.png "${cols}x${rows}+$((cols + 6))+0")
     python3 -c "import sys; v, a, b = map(float, sys.argv[1:]); assert abs(a - v) < 1e-3 and abs(b - v) < 1e-3, (v, a, b)" "$visible" "$raw" "$sorted"
     # without the mask: two panels
     "$BIN/complete-vis" "$SCENE" r.rcv s.slc c.cut -o nomask.vis -q
-    "$BIN/inspect" nomask.vis --slice 0 --png n.png -q
+    "$BIN/inspect" nomask.vis --slice 0 --png n.png --json > n.json
     oiiotool --info n.png | grep -q "$((2 * cols + 6)) x"
+    # without the mask, proven and constant matches are one kind
+    [ "$(json_get n.json png.columns.constant)" = "$(( $(json_get png.json png.columns.proven) + $(json_get png.json png.columns.matched_constant) ))" ]
+    [ "$(json_get n.json png.columns.traced_fully)" = "$(json_get png.json png.columns.traced_fully)" ]
+    # amc's stored columns completed from their samples are told from those traced fully by the mask
+    "$BIN/complete-vis" "$SCENE" r.rcv s.slc c.cut -o amc.vis --method amc --keep-mask -q
+    "$BIN/inspect" amc.vis --json > amc.json
+    "$BIN/inspect" amc.vis --slice 0 --png a.png --json > a.json
+    [ "$(( $(json_get a.json png.columns.stored) + $(json_get a.json png.columns.traced_fully) ))" = "$cols" ]
+    [ "$(json_get a.json png.columns.traced_fully)" = "$(json_get amc.json metadata.columns_full)" ]
+}
+
+# The bands of every slice's --png, added up: the file's totals of columns traced fully,
+# matched (to a stored column, its complement or the constant column: columns_constant) and
+# proven.
+test_png_column_kinds_add_up_over_the_slices() {
+    small_pipeline 200 --keep-mask
+    "$BIN/inspect" vis.vis --json > vis.json
+    n=$(json_get vis.json counts.slices)
+    [ "$n" -gt 3 ] || { echo "only $n slices"; return 1; }
+    for k in $(seq 0 $((n - 1))); do "$BIN/inspect" vis.vis --slice "$k" --png "m$k.png" --json > "m$k.json"; done
+    python3 - vis.json "$n" <<'PY'
+import json, sys
+v = json.load(open(sys.argv[1]))
+total = {}
+for k in range(int(sys.argv[2])):
+    for kind, count in json.load(open("m%d.json" % k))["png"]["columns"].items():
+        total[kind] = total.get(kind, 0) + count
+m, c = v["metadata"], v["counts"]
+assert total["traced_fully"] == m["columns_full"], (total, m["columns_full"])
+assert total["matched"] + total["matched_complement"] + total["matched_constant"] == m["matches"], (total, m["matches"])
+assert total["proven"] == c["columns_proven"] > 0, (total, c["columns_proven"])
+assert total["matched_constant"] == c["columns_constant"], (total, c["columns_constant"])
+assert total["stored"] == 0 and total["constant"] == 0 and total["matched"] > 0 and total["matched_constant"] > 0, total
+assert sum(total.values()) == c["columns"], (total, c["columns"])
+PY
 }
 
 test_heatmap_and_histogram_of_sample_fractions() {
