@@ -242,24 +242,44 @@ HeatmapBuilder::HeatmapBuilder(const ReceiverFile& r, const VisibilityInfo& vis)
     count_.assign(sum_.size(), 0);
 }
 
+void HeatmapBuilder::addReceiver(uint32_t i, double value) {
+    if (i >= r_.receivers.size())
+        throw IoError(r_.info.name, "holds " + std::to_string(r_.receivers.size()) + " receivers; the visibility file names receiver " +
+                                        std::to_string(i));
+    const uint32_t p = r_.receivers[i].pixel;
+    if (p >= sum_.size())
+        throw IoError(r_.info.name, "receiver " + std::to_string(i) + " names pixel " + std::to_string(p) + " outside the image");
+    sum_[p] += value;
+    count_[p]++;
+}
+
 void HeatmapBuilder::add(const SliceVisibility& s) {
     uint64_t entries = uint64_t(s.rows) * s.cols;
     double f = entries ? double(s.stats.rays()) / double(entries) : 0.0;
     largest_ = std::max(largest_, f);
-    for (uint32_t i : s.receivers) {
-        uint32_t p = r_.receivers[i].pixel;
-        if (p >= sum_.size())
-            throw IoError(r_.info.name, "receiver " + std::to_string(i) + " names pixel " + std::to_string(p) + " outside the image");
-        sum_[p] += f;
-        count_[p]++;
-    }
+    for (uint32_t i : s.receivers) addReceiver(i, f);
+}
+
+void HeatmapBuilder::addRows(const SliceVisibility& s, const std::vector<double>& rows) {
+    perRow_ = true;
+    for (uint32_t k = 0; k < s.rows && k < rows.size(); ++k) addReceiver(s.receivers[k], rows[k]);
+}
+
+size_t HeatmapBuilder::pixelsAboveZero() const {
+    size_t n = 0;
+    for (size_t p = 0; p < sum_.size(); ++p) n += count_[p] && sum_[p] > 0;
+    return n;
 }
 
 Heatmap HeatmapBuilder::finish(double scaleMax) const {
     Heatmap h;
     h.width = r_.width;
     h.height = r_.height;
-    h.scaleMax = scaleMax > 0 ? scaleMax : (largest_ > 0 ? largest_ : 1.0);
+    double largest = largest_;
+    if (perRow_)
+        for (size_t p = 0; p < sum_.size(); ++p)
+            if (count_[p]) largest = std::max(largest, sum_[p] / count_[p]);
+    h.scaleMax = scaleMax > 0 ? scaleMax : (largest > 0 ? largest : 1.0);
     h.rgb.assign(sum_.size() * 3, 40);
     for (size_t p = 0; p < sum_.size(); ++p)
         if (count_[p]) colormap(sum_[p] / count_[p] / h.scaleMax, &h.rgb[p * 3]);

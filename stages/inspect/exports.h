@@ -48,7 +48,8 @@ MatrixImage visibilityMatrixImage(const SliceVisibility& v, bool storedAreTraced
 
 // The per-slice sample fraction over the image: each pixel shows the mean sample fraction of
 // the slices its receivers belong to (background pixels dark grey), on a perceptual colour
-// map from 0 to scaleMax (0: the largest slice fraction). Returns the scale used.
+// map from 0 to scaleMax (0: the largest slice fraction). Returns the scale used. Or any value
+// per receiver (addRows: inspect --diff's fraction of each receiver's entries that differ).
 struct Heatmap {
     uint32_t width = 0, height = 0;
     std::vector<uint8_t> rgb;
@@ -59,12 +60,18 @@ public:
     // The visibility file must come from these receivers.
     HeatmapBuilder(const ReceiverFile& receivers, const VisibilityInfo& vis);
     void add(const SliceVisibility& slice);
+    // Per row instead of per slice: rows[i], the value of row i (its receiver's); scaleMax 0 in
+    // finish is then the largest pixel's mean. Not mixed with add.
+    void addRows(const SliceVisibility& slice, const std::vector<double>& rows);
     Heatmap finish(double scaleMax) const;
+    size_t pixelsAboveZero() const;  // pixels whose mean is above 0
 private:
+    void addReceiver(uint32_t receiver, double value);
     const ReceiverFile& r_;
     std::vector<double> sum_;
     std::vector<uint32_t> count_;
     double largest_ = 0;
+    bool perRow_ = false;
 };
 
 // Colour map for values in [0, 1] (dark blue through green to yellow).

@@ -76,14 +76,15 @@ std::string inspectText(const Json& r) {
     return o.str();
 }
 
-Json diffVisibility(const std::string& pa, const std::string& pb) {
+Json diffVisibility(const std::string& pa, const std::string& pb,
+                    const std::function<void(const SliceVisibility&, const std::vector<uint32_t>&)>& perSlice) {
     VisibilityReader a(pa), b(pb);
     if (a.info().cutsId != b.info().cutsId)
         throw IoError(pb, "made from other cuts than " + pa + " (cuts " + idHex(b.info().cutsId) + ", expected " + idHex(a.info().cutsId) + ")");
     if (a.info().receiversId != b.info().receiversId) throw IoError(pb, "made from other receivers than " + pa);
     if (a.info().sliceCount != b.info().sliceCount) throw IoError(pb, "holds another number of slices than " + pa);
     SliceVisibility sa, sb;
-    uint64_t entries = 0, diff = 0;
+    uint64_t entries = 0, diff = 0, rowsDiffering = 0;
     Json slices = Json::array();
     while (a.next(sa)) {
         if (!b.next(sb)) throw IoError(pb, "ends before " + pa);
@@ -91,13 +92,19 @@ Json diffVisibility(const std::string& pa, const std::string& pb) {
             throw IoError(pb, "slice " + std::to_string(sa.slice) + " has another shape than in " + pa);
         uint64_t d = 0;
         for (size_t k = 0; k < sa.bits.size(); ++k) d += uint64_t(__builtin_popcountll(sa.bits[k] ^ sb.bits[k]));
+        std::vector<uint32_t> rows(sa.rows, 0);  // per row, its entries that differ
+        const uint32_t W = sa.wordsPerColumn();
+        for (size_t k = 0; k < sa.bits.size(); ++k)
+            for (uint64_t x = sa.bits[k] ^ sb.bits[k]; x; x &= x - 1) rows[(k % W) * 64 + uint32_t(__builtin_ctzll(x))]++;
+        for (uint32_t r : rows) rowsDiffering += r != 0;
+        if (perSlice) perSlice(sa, rows);
         uint64_t e = uint64_t(sa.rows) * sa.cols;
         entries += e;
         diff += d;
         slices.push_back({{"slice", sa.slice}, {"mismatch_fraction", double(d) / double(e)}, {"mismatches", d}});
     }
     if (b.next(sb)) throw IoError(pb, "holds more slices than " + pa);
-    return {{"a", pa}, {"b", pb}, {"entries", entries}, {"mismatches", diff},
+    return {{"a", pa}, {"b", pb}, {"entries", entries}, {"mismatches", diff}, {"rows_differing", rowsDiffering},
             {"mismatch_fraction", entries ? double(diff) / double(entries) : 0.0}, {"slices", slices}};
 }
 

@@ -1,6 +1,8 @@
 #pragma once
 
+#include <functional>
 #include <string>
+#include <vector>
 
 #include "../../formats/files.h"
 
@@ -12,7 +14,10 @@ Json inspectFile(const std::string& path);
 std::string inspectText(const Json& report);
 
 // Fraction of entries that differ between two visibility files of the same slices and cuts:
-// {"mismatch_fraction": f, "entries": n, "mismatches": m, "slices": [{"slice", "mismatch_fraction"}...]}.
-Json diffVisibility(const std::string& a, const std::string& b);
+// {"mismatch_fraction": f, "entries": n, "mismatches": m, "rows_differing": rows (receivers of a
+// slice) with some entry that differs, "slices": [{"slice", "mismatch_fraction", "mismatches"}...]}.
+// perSlice (when given): each slice of a, and per row its entries that differ.
+Json diffVisibility(const std::string& a, const std::string& b,
+                    const std::function<void(const SliceVisibility&, const std::vector<uint32_t>&)>& perSlice = {});
 
 }  // namespace amc

@@ -59,20 +59,21 @@ int main(int argc, char** argv) {
     cli.app.add_option("FILE", files, "Intermediate files ('-' reads stdin), or two images with --compare")->required();
     // optional
     cli.app.add_flag("--json", json, "Print JSON (one object per file, a JSON array when several)");
-    cli.app.add_flag("--diff", diff, "Compare two visibility files of the same slices and cuts: fraction of entries that differ");
+    cli.app.add_flag("--diff", diff, "Compare two visibility files of the same slices and cuts: fraction of entries that differ "
+                                     "(with their receiver file and --heatmap, also where: each pixel's fraction)");
     cli.app.add_option("--ply", ply, "Write a PLY point cloud: of the VPL file (colour: power), or of the receiver file (colour: "
                                      "its slice when a slice file is also given, else albedo)");
     cli.app.add_option("--slice", slice, "The slice --png draws")->check(CLI::Range(int64_t(0), int64_t(UINT32_MAX)));
     cli.app.add_option("--png", png, "Write slice --slice's visibility matrix as an image: raw, sorted (paper Fig. 3) and, when "
                                      "kept, the sample mask in red");
     cli.app.add_option("--heatmap", heatmap, "Write the per-slice sample fraction over the image (needs the visibility file and "
-                                             "its receiver file)");
+                                             "its receiver file); with --diff, each pixel's fraction of entries that differ");
     cli.app.add_option("--heatmap-max", heatmapMax, "Sample fraction drawn brightest, above 0 and at most 1 (default: the largest slice's)");
     cli.app.add_flag("--compare", compare, "Compare IMAGE against REFERENCE: RMSE of both raised to 1/2.2 (as the paper), "
                                            "relMSE, maximum and mean error");
     cli.app.add_option("--diff-image", diffImage, "With --compare: write |a^(1/2.2) - b^(1/2.2)| per channel (EXR, PNG, ...)");
     return cli.run(argc, argv, [&] {
-        int modes = int(diff) + int(compare) + int(!ply.empty() || !png.empty() || !heatmap.empty());
+        int modes = int(diff) + int(compare) + int(!ply.empty() || !png.empty() || (!heatmap.empty() && !diff));
         if (modes > 1) throw amc::UsageError("--diff, --compare and the exports (--ply, --png, --heatmap) are used one at a time");
         if (!diffImage.empty() && !compare) throw amc::UsageError("--diff-image goes with --compare");
         if (slice >= 0 && png.empty()) throw amc::UsageError("--slice goes with --png");
@@ -108,7 +109,7 @@ int main(int argc, char** argv) {
                         files[1].c_str(), e.rmse, e.relMse, e.maxError, e.meanError);
             return;
         }
-        if (!ply.empty() || !png.empty() || !heatmap.empty()) {
+        if (!diff && (!ply.empty() || !png.empty() || !heatmap.empty())) {
             for (const auto& out : {ply, png, heatmap})
                 if (!out.empty()) amc::requireWritableOutput(out);
             Inputs in = readInputs(files);
@@ -164,8 +165,33 @@ int main(int argc, char** argv) {
             return;
         }
         if (diff) {
-            if (files.size() != 2) throw amc::UsageError("--diff takes two visibility files");
-            amc::Json d = amc::diffVisibility(files[0], files[1]);
+            // With --heatmap, the receiver file after the two visibility files: each pixel shows
+            // the fraction of its receivers' entries that differ.
+            std::unique_ptr<amc::ReceiverFile> receivers;
+            std::unique_ptr<amc::HeatmapBuilder> hb;
+            if (!heatmap.empty()) {
+                if (files.size() != 3) throw amc::UsageError("--diff --heatmap takes two visibility files and their receiver file");
+                amc::requireWritableOutput(heatmap);
+                receivers = std::make_unique<amc::ReceiverFile>(amc::readReceivers(files[2]));
+                hb = std::make_unique<amc::HeatmapBuilder>(*receivers, amc::VisibilityReader(files[0]).info());
+            } else if (files.size() != 2) {
+                throw amc::UsageError("--diff takes two visibility files (and their receiver file with --heatmap)");
+            }
+            amc::Json d = amc::diffVisibility(files[0], files[1], [&](const amc::SliceVisibility& s, const std::vector<uint32_t>& rows) {
+                if (!hb) return;
+                std::vector<double> f(rows.size());
+                for (size_t i = 0; i < rows.size(); ++i) f[i] = s.cols ? double(rows[i]) / s.cols : 0.0;
+                hb->addRows(s, f);
+            });
+            if (hb) {
+                amc::Heatmap h = hb->finish(heatmapMax);
+                amc::writeRgb8(heatmap, h.width, h.height, h.rgb);
+                d["heatmap"] = {{"width", h.width}, {"height", h.height}, {"scale_max", h.scaleMax}, {"pixels_differing", hb->pixelsAboveZero()}};
+                char buf[64];
+                snprintf(buf, sizeof buf, "%.4g", 100 * h.scaleMax);
+                amc::note("wrote " + heatmap + " (each pixel: the fraction of its receivers' entries that differ, 0 to " + buf + " %; " +
+                          (hb->pixelsAboveZero() ? std::to_string(hb->pixelsAboveZero()) + " pixels with some)" : "none differ)"));
+            }
             if (json) {
                 puts(d.dump(2).c_str());
                 return;

@@ -120,6 +120,34 @@ assert sum(total.values()) == c["columns"], (total, c["columns"])
 PY
 }
 
+# inspect --diff A B RECEIVERS --heatmap: each pixel, the fraction of its receivers' entries that
+# differ. One receiver a pixel here (1 spp): the pixels with some are the rows with some, and
+# none against the file itself, every receiver's pixel then the colour map's 0.
+test_diff_heatmap_shows_where_entries_differ() {
+    small_pipeline 300
+    "$BIN/complete-vis" "$SCENE" r.rcv s.slc c.cut -o full.vis --method full -q
+    "$BIN/inspect" --diff full.vis vis.vis r.rcv --heatmap d.png --json > d.json
+    oiiotool --info d.png | grep -q "48 x  *36"
+    python3 - d.json <<'PY'
+import json, sys
+d = json.load(open(sys.argv[1]))
+h = d["heatmap"]
+assert d["mismatches"] > 0 and 0 < d["rows_differing"] <= d["mismatches"], d
+assert h["pixels_differing"] == d["rows_differing"], (h, d["rows_differing"])
+assert 0 < h["scale_max"] <= 1 and (h["width"], h["height"]) == (48, 36), h
+PY
+    "$BIN/inspect" --diff vis.vis vis.vis r.rcv --heatmap self.png --json > self.json
+    [ "$(json_get self.json heatmap.pixels_differing)" = 0 ] && [ "$(json_get self.json rows_differing)" = 0 ]
+    read -r zero grey < <(oiiotool self.png --colorcount "0.266667,0.003922,0.329412:0.156863,0.156863,0.156863" 2>/dev/null | awk '{ printf "%s ", $1 } END { print "" }')
+    [ $((zero + grey)) = $((48 * 36)) ] && [ "$zero" -gt 1000 ] || { echo "self diff: $zero pixels at 0, $grey background"; return 1; }
+    # refused: no receiver file, another kind of file, receivers of another image; no image left
+    expect_error 2 "--diff --heatmap takes two visibility files and their receiver file" "$BIN/inspect" --diff full.vis vis.vis --heatmap x.png
+    expect_error 1 "s.slc: offset 8: wrong kind: this is a slices file, expected receivers" "$BIN/inspect" --diff full.vis vis.vis s.slc --heatmap x.png
+    "$BIN/receivergen" "$SCENE" -o other.rcv --width 20 --height 10 -q
+    expect_error 1 "full.vis: was made from other receivers than other.rcv" "$BIN/inspect" --diff full.vis vis.vis other.rcv --heatmap x.png
+    [ ! -e x.png ]
+}
+
 test_heatmap_and_histogram_of_sample_fractions() {
     small_pipeline 300
     "$BIN/inspect" vis.vis --json > vis.json
