@@ -65,10 +65,10 @@ int main(int argc, char** argv) {
                                      "its slice when a slice file is also given, else albedo)");
     cli.app.add_option("--slice", slice, "The slice --png draws")->check(CLI::Range(int64_t(0), int64_t(UINT32_MAX)));
     cli.app.add_option("--png", png, "Write slice --slice's visibility matrix as an image: raw, sorted (paper Fig. 3) and, when "
-                                     "kept, the sample mask in red");
+                                     "kept, the sample mask in red, each over a band of how its columns were completed");
     cli.app.add_option("--heatmap", heatmap, "Write the per-slice sample fraction over the image (needs the visibility file and "
                                              "its receiver file); with --diff, each pixel's fraction of entries that differ");
-    cli.app.add_option("--heatmap-max", heatmapMax, "Sample fraction drawn brightest, above 0 and at most 1 (default: the largest slice's)");
+    cli.app.add_option("--heatmap-max", heatmapMax, "The fraction --heatmap draws brightest, above 0 and at most 1 (default: the largest slice's, or with --diff the largest pixel's)");
     cli.app.add_flag("--compare", compare, "Compare IMAGE against REFERENCE: RMSE of both raised to 1/2.2 (as the paper), "
                                            "relMSE, maximum and mean error");
     cli.app.add_option("--diff-image", diffImage, "With --compare: write |a^(1/2.2) - b^(1/2.2)| per channel (EXR, PNG, ...)");
