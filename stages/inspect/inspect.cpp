@@ -1,8 +1,8 @@
 #include "inspect.h"
 
-#include "exports.h"
-
 #include <sstream>
+
+#include "exports.h"
 
 namespace amc {
 
@@ -72,6 +72,50 @@ std::string inspectText(const Json& r) {
     for (auto it = r["metadata"].begin(); it != r["metadata"].end(); ++it) {
         if (it.key() == "parameters" || it.key() == "inputs" || it.key() == "program" || it.key() == "program_version") continue;
         o << "    " << it.key() << " = " << scalar(it.value()) << "\n";
+    }
+    return o.str();
+}
+
+Json visibilitySlices(const std::string& path) {
+    VisibilityReader r(path);
+    SliceVisibility v;
+    Json out = Json::array();
+    while (r.next(v)) {
+        const SliceStats& st = v.stats;
+        const uint64_t entries = uint64_t(v.rows) * v.cols;
+        out.push_back({{"slice", v.slice},
+                       {"rows", v.rows},
+                       {"cols", v.cols},
+                       {"rays_sampled", st.raysSampled},
+                       {"rays_verification", st.raysVerification},
+                       {"rays_full", st.raysFull},
+                       {"rays_traced", st.rays()},
+                       {"sample_fraction", entries ? double(st.rays()) / double(entries) : 0.0},
+                       {"columns_full", st.columnsFull},
+                       {"matches", st.matches},
+                       {"verification_failures", st.verificationFailures},
+                       {"columns_proven", st.columnsProven},
+                       {"final_alpha", st.finalAlpha}});
+    }
+    return out;
+}
+
+std::string visibilitySlicesText(const Json& slices) {
+    std::ostringstream o;
+    char line[256];
+    snprintf(line, sizeof line, "%6s %6s %6s %9s %9s %9s %8s %6s %7s %6s %6s %7s\n", "slice", "rows", "cols", "sampled", "verified", "full",
+             "fraction", "full", "matched", "failed", "proven", "alpha");
+    o << line;
+    snprintf(line, sizeof line, "%6s %6s %6s %9s %9s %9s %8s %6s %7s %6s %6s %7s\n", "", "", "", "(rays)", "(rays)", "(rays)", "", "(cols)",
+             "(cols)", "", "(cols)", "final");
+    o << line;
+    for (const Json& s : slices) {
+        snprintf(line, sizeof line, "%6u %6u %6u %9llu %9llu %9llu %7.2f%% %6u %7u %6u %6u %7.4f\n", s["slice"].get<unsigned>(),
+                 s["rows"].get<unsigned>(), s["cols"].get<unsigned>(), (unsigned long long)s["rays_sampled"].get<uint64_t>(),
+                 (unsigned long long)s["rays_verification"].get<uint64_t>(), (unsigned long long)s["rays_full"].get<uint64_t>(),
+                 100 * s["sample_fraction"].get<double>(), s["columns_full"].get<unsigned>(), s["matches"].get<unsigned>(),
+                 s["verification_failures"].get<unsigned>(), s["columns_proven"].get<unsigned>(), s["final_alpha"].get<double>());
+        o << line;
     }
     return o.str();
 }

@@ -13,6 +13,12 @@ namespace amc {
 Json inspectFile(const std::string& path);
 std::string inspectText(const Json& report);
 
+// Each slice's statistics of a visibility file, in slice order: [{"slice", "rows", "cols",
+// "rays_sampled", "rays_verification", "rays_full", "rays_traced", "sample_fraction",
+// "columns_full", "matches", "verification_failures", "columns_proven", "final_alpha"}...].
+Json visibilitySlices(const std::string& path);
+std::string visibilitySlicesText(const Json& slices);
+
 // Fraction of entries that differ between two visibility files of the same slices and cuts:
 // {"mismatch_fraction": f, "entries": n, "mismatches": m, "rows_differing": rows (receivers of a
 // slice) with some entry that differs, "slices": [{"slice", "mismatch_fraction", "mismatches"}...]}.

@@ -51,7 +51,7 @@ int main(int argc, char** argv) {
                       "Print an intermediate file's kind, version, lineage, parameters, counts and metadata; export files for "
                       "viewing (--ply, --png, --heatmap); compare two visibility files (--diff) or two images (--compare).");
     std::vector<std::string> files;
-    bool json = false, diff = false, compare = false;
+    bool json = false, diff = false, compare = false, perSlice = false;
     std::string ply, png, heatmap, diffImage;
     int64_t slice = -1;
     double heatmapMax = 0;
@@ -59,6 +59,9 @@ int main(int argc, char** argv) {
     cli.app.add_option("FILE", files, "Intermediate files ('-' reads stdin), or two images with --compare")->required();
     // optional
     cli.app.add_flag("--json", json, "Print JSON (one object per file, a JSON array when several)");
+    cli.app.add_flag("--slices", perSlice, "A visibility file's statistics slice by slice: rays sampled, verified and in full "
+                                           "columns, the sample fraction, columns traced fully, matched and proven, verification "
+                                           "failures, the final alpha");
     cli.app.add_flag("--diff", diff, "Compare two visibility files of the same slices and cuts: fraction of entries that differ "
                                      "(with their receiver file and --heatmap, also where: each pixel's fraction)");
     cli.app.add_option("--ply", ply, "Write a PLY point cloud: of the VPL file (colour: power), or of the receiver file (colour: "
@@ -73,8 +76,15 @@ int main(int argc, char** argv) {
                                            "relMSE, maximum and mean error");
     cli.app.add_option("--diff-image", diffImage, "With --compare: write |a^(1/2.2) - b^(1/2.2)| per channel (EXR, PNG, ...)");
     return cli.run(argc, argv, [&] {
-        int modes = int(diff) + int(compare) + int(!ply.empty() || !png.empty() || (!heatmap.empty() && !diff));
-        if (modes > 1) throw amc::UsageError("--diff, --compare and the exports (--ply, --png, --heatmap) are used one at a time");
+        int modes = int(diff) + int(compare) + int(perSlice) + int(!ply.empty() || !png.empty() || (!heatmap.empty() && !diff));
+        if (modes > 1) throw amc::UsageError("--diff, --compare, --slices and the exports (--ply, --png, --heatmap) are used one at a time");
+        if (perSlice) {
+            if (files.size() != 1) throw amc::UsageError("--slices takes one visibility file");
+            amc::Json slices = amc::visibilitySlices(files[0]);
+            if (json) puts(amc::Json{{"file", files[0]}, {"slices", slices}}.dump(2).c_str());
+            else fputs(amc::visibilitySlicesText(slices).c_str(), stdout);
+            return;
+        }
         if (!diffImage.empty() && !compare) throw amc::UsageError("--diff-image goes with --compare");
         if (slice >= 0 && png.empty()) throw amc::UsageError("--slice goes with --png");
         if (!png.empty() && slice < 0) throw amc::UsageError("--png needs --slice K");

@@ -148,6 +148,34 @@ PY
     [ ! -e x.png ]
 }
 
+# inspect --slices: each slice's statistics, adding up to the file's totals; bamc's columns each
+# traced fully, matched or proven; the text a line a slice under two header lines.
+test_slices_statistics_add_up_to_the_totals() {
+    small_pipeline 300
+    "$BIN/inspect" vis.vis --json > vis.json
+    "$BIN/inspect" vis.vis --slices --json > sl.json
+    python3 - vis.json sl.json <<'PY'
+import json, sys
+v, sl = json.load(open(sys.argv[1])), json.load(open(sys.argv[2]))["slices"]
+m, c = v["metadata"], v["counts"]
+assert len(sl) == c["slices"] > 1 and [s["slice"] for s in sl] == list(range(len(sl)))
+for key, total in (("rays_traced", m["rays_traced"]), ("rays_sampled", m["rays_sampled"]), ("rays_verification", m["rays_verification"]),
+                   ("rays_full", m["rays_full"]), ("columns_full", m["columns_full"]), ("matches", m["matches"]),
+                   ("verification_failures", m["verification_failures"]), ("columns_proven", c["columns_proven"])):
+    assert sum(s[key] for s in sl) == total, (key, sum(s[key] for s in sl), total)
+for s in sl:
+    assert s["rays_traced"] == s["rays_sampled"] + s["rays_verification"] + s["rays_full"], s
+    assert s["columns_full"] + s["matches"] + s["columns_proven"] == s["cols"], s
+    assert 0.025 <= s["final_alpha"] <= 0.4, s
+assert all(abs(a["sample_fraction"] - b) < 1e-12 for a, b in zip(sl, c["slice_sample_fraction"]))
+assert sum(s["rows"] * s["cols"] for s in sl) == c["entries"]
+PY
+    lines=$("$BIN/inspect" vis.vis --slices | wc -l)
+    [ "$lines" = $(( $(json_get vis.json counts.slices) + 2 )) ] || { echo "--slices printed $lines lines"; return 1; }
+    expect_error 1 "r.rcv: offset 8: wrong kind: this is a receivers file, expected visibility" "$BIN/inspect" r.rcv --slices
+    expect_error 2 "--slices takes one visibility file" "$BIN/inspect" vis.vis vis.vis --slices
+}
+
 test_heatmap_and_histogram_of_sample_fractions() {
     small_pipeline 300
     "$BIN/inspect" vis.vis --json > vis.json
