@@ -21,7 +21,8 @@ int main(int argc, char** argv) {
         ->capture_default_str()->check(CLI::IsMember({"bamc", "full", "amc", "gauss"}));
     cli.app.add_option("--alpha", o.bamc.alpha, "Initial row sample rate")->capture_default_str()->check(CLI::Range(1e-6, 1.0));
     cli.app.add_option("--beta", o.bamc.beta, "Verification rate and alpha's step on a failure")->capture_default_str()->check(CLI::Range(0.0, 1.0));
-    cli.app.add_option("--omega", o.bamc.omega, "Largest alpha")->capture_default_str()->check(CLI::Range(1e-6, 1.0));
+    auto* omegaOption = cli.app.add_option("--omega", o.bamc.omega, "Largest alpha (when not given and --alpha is above it: --alpha)")
+                            ->capture_default_str()->check(CLI::Range(1e-6, 1.0));
     cli.app.add_option("--min-rows", o.bamc.minRows,
                        "bamc: the fewest rows a column samples, and the fewest it verifies (every row left in a smaller slice; 0: "
                        "ceil(alpha x rows) and ceil(beta x rows) alone, the paper)")
@@ -52,7 +53,10 @@ int main(int argc, char** argv) {
         o.bamc.adaptive = rate != "static";
         o.bamc.decay = rate == "decay";
         o.bamc.nearestMatch = match == "nearest";
-        if (o.bamc.omega < o.bamc.alpha) throw amc::UsageError("--omega must be at least --alpha");
+        if (o.bamc.omega < o.bamc.alpha) {
+            if (omegaOption->count()) throw amc::UsageError("--omega must be at least --alpha");
+            o.bamc.omega = o.bamc.alpha;  // --alpha 1 alone samples every row
+        }
         int stdinCount = (rcvPath == "-") + (slcPath == "-") + (cutPath == "-");
         if (stdinCount > 1) throw amc::UsageError("only one input can be read from stdin");
         amc::detail("parameters " + amc::completeVisParameters(o).dump());

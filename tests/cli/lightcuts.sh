@@ -233,6 +233,21 @@ test_min_rows_option_reaches_the_file() {
     [ ! -e x.vis ]
 }
 
+# --alpha above the default --omega raises omega with it when --omega is not given (--alpha 1:
+# every row sampled, the file equal to full visibility's), and is refused below a given one.
+test_alpha_above_the_default_omega() {
+    make_inputs
+    "$BIN/cluster" v.vpl r.rcv s.slc -o c.cut --clusters 200 -q
+    "$BIN/complete-vis" "$SCENE" r.rcv s.slc c.cut -o a1.vis --alpha 1 -q
+    "$BIN/complete-vis" "$SCENE" r.rcv s.slc c.cut -o full.vis --method full -q
+    "$BIN/inspect" a1.vis --json > a1.json
+    [ "$(json_get a1.json parameters.omega)" = 1.0 ] && [ "$(json_get a1.json parameters.alpha)" = 1.0 ]
+    "$BIN/inspect" --diff full.vis a1.vis --json > d.json
+    [ "$(json_get d.json mismatches)" = 0 ]
+    expect_error 2 "^complete-vis: error: --omega must be at least --alpha" "$BIN/complete-vis" "$SCENE" r.rcv s.slc c.cut -o x.vis --alpha 0.5 --omega 0.3
+    [ ! -e x.vis ]
+}
+
 # --shaft on (the default) proves columns visible with no ray traced; off is the paper's bamc.
 test_shaft_option_reaches_the_file() {
     run_with_and_without shaft True False --shaft off
