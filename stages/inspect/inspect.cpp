@@ -81,21 +81,12 @@ Json visibilitySlices(const std::string& path) {
     SliceVisibility v;
     Json out = Json::array();
     while (r.next(v)) {
-        const SliceStats& st = v.stats;
-        const uint64_t entries = uint64_t(v.rows) * v.cols;
-        out.push_back({{"slice", v.slice},
-                       {"rows", v.rows},
-                       {"cols", v.cols},
-                       {"rays_sampled", st.raysSampled},
-                       {"rays_verification", st.raysVerification},
-                       {"rays_full", st.raysFull},
-                       {"rays_traced", st.rays()},
-                       {"sample_fraction", entries ? double(st.rays()) / double(entries) : 0.0},
-                       {"columns_full", st.columnsFull},
-                       {"matches", st.matches},
-                       {"verification_failures", st.verificationFailures},
-                       {"columns_proven", st.columnsProven},
-                       {"final_alpha", st.finalAlpha}});
+        // The file's totals' keys, for this slice alone.
+        Json j = visibilityTotals(v.stats, uint64_t(v.rows) * v.cols);
+        j["slice"] = v.slice, j["rows"] = v.rows, j["cols"] = v.cols;
+        j["columns_proven"] = v.stats.columnsProven;  // the totals leave it out where it is 0
+        j["final_alpha"] = v.stats.finalAlpha;
+        out.push_back(std::move(j));
     }
     return out;
 }
@@ -135,11 +126,13 @@ Json diffVisibility(const std::string& pa, const std::string& pb,
         if (sa.rows != sb.rows || sa.cols != sb.cols || sa.receivers != sb.receivers)
             throw IoError(pb, "slice " + std::to_string(sa.slice) + " has another shape than in " + pa);
         uint64_t d = 0;
-        for (size_t k = 0; k < sa.bits.size(); ++k) d += uint64_t(__builtin_popcountll(sa.bits[k] ^ sb.bits[k]));
         std::vector<uint32_t> rows(sa.rows, 0);  // per row, its entries that differ
         const uint32_t W = sa.wordsPerColumn();
-        for (size_t k = 0; k < sa.bits.size(); ++k)
-            for (uint64_t x = sa.bits[k] ^ sb.bits[k]; x; x &= x - 1) rows[(k % W) * 64 + uint32_t(__builtin_ctzll(x))]++;
+        for (size_t k = 0; k < sa.bits.size(); ++k) {
+            const uint64_t differ = sa.bits[k] ^ sb.bits[k];
+            d += uint64_t(__builtin_popcountll(differ));
+            for (uint64_t x = differ; x; x &= x - 1) rows[(k % W) * 64 + uint32_t(__builtin_ctzll(x))]++;
+        }
         for (uint32_t r : rows) rowsDiffering += r != 0;
         if (perSlice) perSlice(sa, rows);
         uint64_t e = uint64_t(sa.rows) * sa.cols;

@@ -13,9 +13,9 @@ namespace amc {
 Json inspectFile(const std::string& path);
 std::string inspectText(const Json& report);
 
-// Each slice's statistics of a visibility file, in slice order: [{"slice", "rows", "cols",
-// "rays_sampled", "rays_verification", "rays_full", "rays_traced", "sample_fraction",
-// "columns_full", "matches", "verification_failures", "columns_proven", "final_alpha"}...].
+// Each slice's statistics of a visibility file, in slice order: the keys of the file's totals
+// (visibilityTotals) for the slice alone, columns_proven always, and "slice", "rows", "cols",
+// "final_alpha".
 Json visibilitySlices(const std::string& path);
 std::string visibilitySlicesText(const Json& slices);
 
