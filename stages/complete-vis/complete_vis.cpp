@@ -2,10 +2,7 @@
 
 #include <algorithm>
 #include <chrono>
-#include <condition_variable>
 #include <cstring>
-#include <map>
-#include <mutex>
 #include <stdexcept>
 
 #if defined(__GNUC__) && defined(__x86_64__)
@@ -13,6 +10,7 @@
 #endif
 
 #include <tbb/parallel_for.h>
+#include <tbb/parallel_pipeline.h>
 
 #include "../lib/cli.h"
 #include "../lib/pair_rays.h"
@@ -452,29 +450,46 @@ void completeVisibility(const Scene& scene, const ReceiverPoints& rcv, const Sli
     std::atomic<uint64_t> shaftTicks{0}, setupTicks{0};
     std::unique_ptr<CutColumns> columns;  // what the slices' set-up reads of the cut file's nodes
     if (o.method != VisMethod::Full) columns = std::make_unique<CutColumns>(cuts);
-    size_t n = slices.slices.size();
-    std::mutex m;
-    std::map<size_t, SliceVisibility> ready;  // finished slices waiting for those before them
-    size_t next = 0;
+    const size_t n = slices.slices.size();
+    // Slices are taken in index order and written in index order, at most `inFlight` of them made
+    // and not yet written at any time: the output streams as it is made, and memory holds a few
+    // slices, whatever the slice count (a slice that takes long holds the others back, not
+    // their matrices in memory). A parallel_for here would split the slices into ranges, each
+    // thread its own: a second thread's slices, from the middle on, waited in memory for the
+    // first half to be written.
+    const size_t inFlight = 4 * size_t(std::max(1, tbb::this_task_arena::max_concurrency()));
     Progress progress("slices", n);
-    tbb::parallel_for(size_t(0), n, size_t(1), [&](size_t k) {
-        auto t0 = std::chrono::steady_clock::now();
-        uint64_t ticks = 0, setup = 0;
-        SliceVisibility v = o.method == VisMethod::Full
-                                ? fullSlice(tracer, slices.slices[k], cuts.cuts[k], uint32_t(k), o.keepMask)
-                                : bamcSlice(tracer, slices.slices[k], cuts.cuts[k], uint32_t(k), o, shaft, ticks, setup, *columns);
-        shaftTicks += ticks;
-        setupTicks += setup;
-        sliceNs += uint64_t(std::chrono::duration_cast<std::chrono::nanoseconds>(std::chrono::steady_clock::now() - t0).count());
-        std::lock_guard<std::mutex> lock(m);
-        ready.emplace(k, std::move(v));
-        while (!ready.empty() && ready.begin()->first == next) {
-            sink(ready.begin()->second);
-            ready.erase(ready.begin());
-            ++next;
-        }
-        progress.add(1);
-    });
+    size_t taken = 0, written = 0, mostWaiting = 0;
+    std::atomic<size_t> made{0};
+    tbb::parallel_pipeline(
+        inFlight,
+        tbb::make_filter<void, size_t>(tbb::filter_mode::serial_in_order,
+                                       [&](tbb::flow_control& fc) -> size_t {
+                                           if (taken == n) fc.stop();
+                                           return taken < n ? taken++ : 0;
+                                       }) &
+            tbb::make_filter<size_t, std::shared_ptr<SliceVisibility>>(
+                tbb::filter_mode::parallel,
+                [&](size_t k) {
+                    auto t0 = std::chrono::steady_clock::now();
+                    uint64_t ticks = 0, setup = 0;
+                    auto v = std::make_shared<SliceVisibility>(
+                        o.method == VisMethod::Full
+                            ? fullSlice(tracer, slices.slices[k], cuts.cuts[k], uint32_t(k), o.keepMask)
+                            : bamcSlice(tracer, slices.slices[k], cuts.cuts[k], uint32_t(k), o, shaft, ticks, setup, *columns));
+                    shaftTicks += ticks;
+                    setupTicks += setup;
+                    sliceNs += uint64_t(std::chrono::duration_cast<std::chrono::nanoseconds>(std::chrono::steady_clock::now() - t0).count());
+                    ++made;
+                    return v;
+                }) &
+            tbb::make_filter<std::shared_ptr<SliceVisibility>, void>(tbb::filter_mode::serial_in_order,
+                                                                     [&](const std::shared_ptr<SliceVisibility>& v) {
+                                                                         mostWaiting = std::max(mostWaiting, made.load() - written);
+                                                                         sink(*v);
+                                                                         ++written;
+                                                                         progress.add(1);
+                                                                     }));
     progress.done();
     if (timing) {
         timing->traceSeconds = tracer.traceSeconds();
@@ -482,6 +497,8 @@ void completeVisibility(const Scene& scene, const ReceiverPoints& rcv, const Sli
         timing->calls = tracer.calls();
         timing->shaftSeconds = tracer.clockSeconds(shaftTicks.load());
         timing->setupSeconds = tracer.clockSeconds(setupTicks.load());
+        timing->mostWaiting = mostWaiting;
+        timing->inFlightLimit = inFlight;
     }
 }
 

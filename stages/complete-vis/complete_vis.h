@@ -112,6 +112,8 @@ struct VisTiming {
     double shaftSeconds = 0;  // in bamc's shaft tests (part of the time outside ray tracing)
     double setupSeconds = 0;  // in the slices' set-up for bamc, amc and gauss (matrix, rays, column order; also outside)
     uint64_t calls = 0;  // Embree packet calls (up to 16 rays each): what sets the time in Embree here
+    size_t mostWaiting = 0;   // the most slices made and not yet written at one time
+    size_t inFlightLimit = 0;  // the most there may be (slices in flight at once)
 };
 
 // bamc's view of a slice's columns: each column's group (the octant of the direction from the

@@ -6,6 +6,8 @@
 #include <set>
 
 #include <gtest/gtest.h>
+#include <tbb/global_control.h>
+#include <tbb/task_arena.h>
 
 #include "stages/cluster/cluster.h"
 #include "stages/combine/combine.h"
@@ -814,6 +816,42 @@ TEST(Bamc, ColumnOrderIsBrightestFirstTiesByIndex) {
         uint8_t g = uint8_t((node.repPos[0] > 1.5f) | (node.repPos[1] > -2.5f) << 1 | (node.repPos[2] > 3.5f) << 2);
         ASSERT_EQ(c.groups[j], g) << "column " << j;
         ASSERT_EQ(c.positions[j][1], node.repPos[1]);
+    }
+}
+
+// Slices are written in index order as they are made, with at most a few made and waiting:
+// many small slices on 2 threads, every method. (Split into ranges, one a thread, the second
+// thread's slices waited for the first half: hundreds at once.)
+TEST(CompleteVis, SlicesStreamInOrderWithFewWaiting) {
+    gVerbosity = 0;
+    auto scene = loadScene("scenes/cornell-box.gltf");
+    VplgenOptions vo;
+    vo.count = 2000;
+    VplFile vpls = generateVpls(*scene, vo);
+    ReceivergenOptions ro;
+    ro.width = 64;
+    ro.height = 48;
+    ro.spp = 1;
+    ReceiverFile rcv = generateReceivers(*scene, ro);
+    SliceOptions so;
+    so.size = 8;
+    SliceFile slices = sliceReceivers(rcv, so);
+    ClusterOptions co;
+    co.clusters = 20;
+    CutFile cuts = clusterLights(vpls, rcv, slices, co);
+    ASSERT_GT(slices.slices.size(), 300u);
+    tbb::global_control two(tbb::global_control::max_allowed_parallelism, 2);
+    for (VisMethod m : {VisMethod::Bamc, VisMethod::Full}) {
+        CompleteVisOptions o;
+        o.method = m;
+        VisTiming timing;
+        size_t next = 0;
+        completeVisibility(*scene, rcv, slices, cuts, o, [&](const SliceVisibility& v) { EXPECT_EQ(v.slice, next++); }, &timing);
+        EXPECT_EQ(next, slices.slices.size()) << methodName(m);
+        EXPECT_GE(timing.mostWaiting, 1u);
+        EXPECT_LE(timing.mostWaiting, timing.inFlightLimit) << methodName(m);
+        EXPECT_LE(timing.inFlightLimit, 4u * size_t(tbb::this_task_arena::max_concurrency()));
+        EXPECT_LT(timing.mostWaiting, slices.slices.size() / 10) << methodName(m);
     }
 }
 
