@@ -90,11 +90,41 @@ void installSigbusGuard() {
     });
 }
 
+// SIGINT, SIGTERM, SIGHUP and SIGPIPE end the program with no cleanup of their own: each
+// temporary output is removed first, then the signal is delivered again to its previous action
+// (the default: the program ends as it would have, with the signal's status).
+constexpr int kEndSignals[] = {SIGINT, SIGTERM, SIGHUP, SIGPIPE};
+struct sigaction gPreviousEnd[sizeof kEndSignals / sizeof kEndSignals[0]];
+
+void onEndSignal(int sig) {
+    for (const GuardSlot& g : gSlots)
+        if (g.kind.load(std::memory_order_acquire) == kSlotTemporary) unlink(g.path);
+    for (size_t k = 0; k < sizeof kEndSignals / sizeof kEndSignals[0]; ++k)
+        if (kEndSignals[k] == sig) sigaction(sig, &gPreviousEnd[k], nullptr);
+    raise(sig);
+}
+
+void installEndGuard() {
+    static std::once_flag once;
+    std::call_once(once, [] {
+        for (size_t k = 0; k < sizeof kEndSignals / sizeof kEndSignals[0]; ++k) {
+            struct sigaction sa;
+            memset(&sa, 0, sizeof sa);
+            sigaction(kEndSignals[k], nullptr, &gPreviousEnd[k]);
+            if (gPreviousEnd[k].sa_handler == SIG_IGN) continue;  // ignored (nohup): left so
+            sa.sa_handler = onEndSignal;
+            sigemptyset(&sa.sa_mask);
+            sigaction(kEndSignals[k], &sa, nullptr);
+        }
+    });
+}
+
 // The slot now holding a mapping (start, size; path: the file's name) or a temporary output
 // (path), or -1 when none is free or the path does not fit: then it is not guarded.
 int guard(int kind, const std::string& path, const uint8_t* start = nullptr, size_t size = 0) {
     if (path.size() >= sizeof gSlots[0].path) return -1;
     if (kind == kSlotMapping) installSigbusGuard();
+    if (kind == kSlotTemporary) installEndGuard();
     std::lock_guard<std::mutex> lock(gGuardMutex);
     for (int k = 0; k < kGuardSlots; ++k) {
         GuardSlot& g = gSlots[k];
@@ -119,6 +149,9 @@ struct Hasher {
 };
 
 }  // namespace
+
+TemporaryOutput::TemporaryOutput(const std::string& path) : slot_(guard(kSlotTemporary, path)) {}
+TemporaryOutput::~TemporaryOutput() { unguard(slot_); }
 
 FormatError::FormatError(const std::string& file, uint64_t offset, const std::string& problem)
     : std::runtime_error(offsetMessage(file, offset, problem)) {}

@@ -32,6 +32,7 @@ namespace {
 void writeImage(const std::string& path, const OIIO::ImageSpec& spec, const void* data, OIIO::TypeDesc type) {
     std::string ext = path.substr(path.find_last_of('.') == std::string::npos ? path.size() : path.find_last_of('.'));
     std::string tmp = path + ".tmp." + std::to_string(getpid()) + ext;
+    const TemporaryOutput guard(tmp);
     auto out = OIIO::ImageOutput::create(path);
     if (!out) throw IoError(path, "cannot write this image format: " + OIIO::geterror());
     if (!out->open(tmp, spec)) throw IoError(path, "cannot create: " + out->geterror());

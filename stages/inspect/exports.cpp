@@ -19,6 +19,7 @@ struct PlyPoint {
 // Through a temporary file renamed at the end, so a failed export leaves nothing behind.
 void writePly(const std::string& path, const std::vector<PlyPoint>& pts, const std::string& comment) {
     std::string tmp = path + ".tmp." + std::to_string(getpid());
+    const TemporaryOutput guard(tmp);
     FILE* f = fopen(tmp.c_str(), "wb");
     if (!f) throw IoError(path, std::string("cannot create: ") + strerror(errno));
     std::string head = "ply\nformat binary_little_endian 1.0\ncomment " + comment + "\nelement vertex " + std::to_string(pts.size()) +

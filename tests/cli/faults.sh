@@ -16,6 +16,27 @@ test_sigkill_while_writing_leaves_no_output_and_a_rerun_completes() {
     "$BIN/inspect" big.vpl > /dev/null
 }
 
+# SIGTERM and SIGHUP (an interrupted shell, a closed terminal) end a stage with the signal's
+# status after removing its temporary output; SIGKILL cannot be caught, and leaves one behind.
+test_termination_signals_remove_the_temporary_output() {
+    "$BIN/vplgen" "$SCENE" -o v.vpl --count 20000 -q
+    "$BIN/receivergen" "$SCENE" -o r.rcv --width 320 --height 240 -q
+    "$BIN/slice" r.rcv -o s.slc -q
+    "$BIN/cluster" v.vpl r.rcv s.slc -o c.cut -q
+    for sig in TERM HUP; do
+        "$BIN/complete-vis" "$SCENE" r.rcv s.slc c.cut -o f.vis --method full -q &
+        pid=$!
+        # complete-vis writes each slice as it is made: wait for the temporary file to appear.
+        for _ in $(seq 100); do compgen -G 'f.vis.tmp.*' > /dev/null && break; sleep 0.05; done
+        compgen -G 'f.vis.tmp.*' > /dev/null || { echo "no temporary output appeared"; return 1; }
+        kill -$sig $pid
+        set +e; wait $pid; rc=$?; set -e
+        [ "$rc" -eq $((128 + $(kill -l $sig))) ] || { echo "SIG$sig: exit $rc, not the signal's (the run ended first? make it longer)"; return 1; }
+        [ ! -e f.vis ] || { echo "SIG$sig left f.vis"; return 1; }
+        ! compgen -G 'f.vis.tmp.*' > /dev/null || { echo "SIG$sig left $(compgen -G 'f.vis.tmp.*')"; return 1; }
+    done
+}
+
 test_full_disk_gives_a_clear_error() {
     expect_error 1 "^vplgen: error: <stdout>: write failed: No space left on device$" sh -c "'$BIN/vplgen' '$SCENE' -o - --count 100000 -q > /dev/full"
 }
