@@ -11,7 +11,7 @@ namespace amc {
 inline void requireSameId(uint64_t expected, const std::string& expectedFrom, uint64_t actual, const std::string& file,
                           const std::string& what, const std::string& rerun) {
     if (expected == actual) return;
-    throw IoError(file, what + " does not match " + expectedFrom + " (id " + idHex(actual) + ", expected " + idHex(expected) +
+    throw IoError(file, "not made from " + expectedFrom + " (" + what + ": id " + idHex(actual) + ", expected " + idHex(expected) +
                             "); rerun " + rerun);
 }
 

@@ -57,7 +57,7 @@ test_cuts_made_from_other_slices_are_refused() {
     make_inputs
     "$BIN/slice" r.rcv -o other.slc --size 200 -q
     "$BIN/cluster" v.vpl r.rcv other.slc -o c.cut --clusters 50 -q
-    expect_error 1 "^complete-vis: error: c.cut: its slices does not match s.slc .*rerun cluster" \
+    expect_error 1 "^complete-vis: error: c.cut: not made from s.slc \(its slices: .*rerun cluster" \
         "$BIN/complete-vis" "$SCENE" r.rcv s.slc c.cut -o x.vis
     [ ! -e x.vis ]
 }
@@ -67,7 +67,7 @@ test_visibility_made_from_other_cuts_is_refused() {
     "$BIN/cluster" v.vpl r.rcv s.slc -o a.cut --clusters 50 -q
     "$BIN/cluster" v.vpl r.rcv s.slc -o b.cut --clusters 60 -q
     "$BIN/complete-vis" "$SCENE" r.rcv s.slc a.cut -o a.vis -q
-    expect_error 1 "^shade: error: a.vis: its cuts does not match b.cut .*rerun complete-vis" \
+    expect_error 1 "^shade: error: a.vis: not made from b.cut \(its cuts: .*rerun complete-vis" \
         "$BIN/shade" r.rcv v.vpl b.cut --vis a.vis -o x.rad
     [ ! -e x.rad ]
 }
@@ -75,7 +75,7 @@ test_visibility_made_from_other_cuts_is_refused() {
 test_slices_of_other_receivers_are_refused() {
     make_inputs
     "$BIN/receivergen" "$SCENE" -o r2.rcv --width 40 --height 30 -q
-    expect_error 1 "^cluster: error: s.slc: its receivers does not match r2.rcv" "$BIN/cluster" v.vpl r2.rcv s.slc -o x.cut
+    expect_error 1 "^cluster: error: s.slc: not made from r2.rcv \(its receivers: " "$BIN/cluster" v.vpl r2.rcv s.slc -o x.cut
     [ ! -e x.cut ]
 }
 

@@ -69,13 +69,13 @@ test_wrong_kind_given_to_a_stage() {
 test_inputs_of_another_scene_are_refused() {
     "$BIN/vplgen" "$SCENE" -o v.vpl --count 100 -q
     "$BIN/receivergen" "$ROOT/scenes/modern-hall/modern-hall.gltf" -o hall.rcv --width 8 --height 8 -q
-    expect_error 1 "^reference: error: hall.rcv: its scene does not match .*cornell-box.gltf .*rerun receivergen" \
+    expect_error 1 "^reference: error: hall.rcv: not made from .*cornell-box.gltf \(its scene: .*rerun receivergen" \
         "$BIN/reference" "$SCENE" v.vpl hall.rcv -o x.rad
     [ ! -e x.rad ]
     "$BIN/receivergen" "$SCENE" -o r.rcv --width 8 --height 6 -q
     "$BIN/receivergen" "$SCENE" -o r2.rcv --width 8 --height 6 --spp 1 -q
     "$BIN/reference" "$SCENE" v.vpl r.rcv -o rad.rad -q
-    expect_error 1 "^combine: error: rad.rad: its receivers does not match r2.rcv" "$BIN/combine" r2.rcv rad.rad -o x.exr
+    expect_error 1 "^combine: error: rad.rad: not made from r2.rcv \(its receivers: " "$BIN/combine" r2.rcv rad.rad -o x.exr
     [ ! -e x.exr ]
 }
 
