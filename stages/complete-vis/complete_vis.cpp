@@ -430,15 +430,21 @@ void completeVisibility(const Scene& scene, const ReceiverPoints& rcv, const Sli
                         const CutFile& cuts, const CompleteVisOptions& o, const std::function<void(const SliceVisibility&)>& sink,
                         VisTiming* timing, const ShaftCuller* shaftIn) {
     std::atomic<uint64_t> sliceNs{0};
-    // Memory: each slice in flight holds its matrix (and mask), and bamc its basis; finished slices
-    // wait in order for the writer. Refused up front when the largest slices cannot fit.
+    // Slices are taken in index order and written in index order, at most `inFlight` of them made
+    // and not yet written at any time: the output streams as it is made, and memory holds a few
+    // slices, whatever the slice count (a slice that takes long holds the others back, not
+    // their matrices in memory). A parallel_for here would split the slices into ranges, each
+    // thread its own: a second thread's slices, from the middle on, waited in memory for the
+    // first half to be written.
+    const size_t inFlight = 4 * size_t(std::max(1, tbb::this_task_arena::max_concurrency()));
+    // Memory: each slice in flight holds its matrix (and mask), and bamc its basis. Refused up
+    // front when the largest slices cannot fit.
     {
         double largest = 0;
         for (size_t k = 0; k < slices.slices.size(); ++k)
             largest = std::max(largest, double(slices.slices[k].receivers.size()) * double(cuts.cuts[k].size()));
         double perSlice = largest / 8 * (o.keepMask ? 2 : 1) * 2 + largest * 0.25;  // bits, mask, basis copies, ray buffers
-        double threads = std::max(1, tbb::this_task_arena::max_concurrency());
-        requireMemory(perSlice * threads * 4, "the largest slice's visibility matrix (rows x clusters, per thread)");
+        requireMemory(perSlice * double(inFlight), "the largest slice's visibility matrix (rows x clusters, per slice in flight)");
     }
     ColumnTracer tracer(scene, rcv, cuts);
     std::unique_ptr<ShaftCuller> built;
@@ -451,13 +457,6 @@ void completeVisibility(const Scene& scene, const ReceiverPoints& rcv, const Sli
     std::unique_ptr<CutColumns> columns;  // what the slices' set-up reads of the cut file's nodes
     if (o.method != VisMethod::Full) columns = std::make_unique<CutColumns>(cuts);
     const size_t n = slices.slices.size();
-    // Slices are taken in index order and written in index order, at most `inFlight` of them made
-    // and not yet written at any time: the output streams as it is made, and memory holds a few
-    // slices, whatever the slice count (a slice that takes long holds the others back, not
-    // their matrices in memory). A parallel_for here would split the slices into ranges, each
-    // thread its own: a second thread's slices, from the middle on, waited in memory for the
-    // first half to be written.
-    const size_t inFlight = 4 * size_t(std::max(1, tbb::this_task_arena::max_concurrency()));
     Progress progress("slices", n);
     size_t taken = 0, written = 0, mostWaiting = 0;
     std::atomic<size_t> made{0};
@@ -465,8 +464,9 @@ void completeVisibility(const Scene& scene, const ReceiverPoints& rcv, const Sli
         inFlight,
         tbb::make_filter<void, size_t>(tbb::filter_mode::serial_in_order,
                                        [&](tbb::flow_control& fc) -> size_t {
-                                           if (taken == n) fc.stop();
-                                           return taken < n ? taken++ : 0;
+                                           if (taken < n) return taken++;
+                                           fc.stop();
+                                           return 0;
                                        }) &
             tbb::make_filter<size_t, std::shared_ptr<SliceVisibility>>(
                 tbb::filter_mode::parallel,
