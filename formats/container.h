@@ -78,12 +78,10 @@ struct InputRef {
 Json makeMeta(const std::string& program, const Json& parameters, const std::vector<InputRef>& inputs);
 std::vector<uint64_t> inputIds(const std::vector<InputRef>& inputs);
 
-// Writes a container. Path "-" is stdout; otherwise the bytes go to a temporary file beside
-// the target that finish() renames into place. Destroyed without finish(), it removes the
-// temporary, so a failed stage never leaves a file that looks complete.
 // A temporary output file (written, then renamed to its target) that is removed if the program
 // is ended by SIGBUS on a mapped input, SIGINT, SIGTERM, SIGHUP or SIGPIPE while this object
-// lives. ContainerWriter keeps one; other writers of a temporary file make their own.
+// lives. ContainerWriter guards its temporary the same way; other writers of a temporary file
+// make their own.
 class TemporaryOutput {
 public:
     explicit TemporaryOutput(const std::string& path);
@@ -95,6 +93,9 @@ private:
     int slot_;
 };
 
+// Writes a container. Path "-" is stdout; otherwise the bytes go to a temporary file beside
+// the target that finish() renames into place. Destroyed without finish(), it removes the
+// temporary, so a failed stage never leaves a file that looks complete.
 class ContainerWriter {
 public:
     ContainerWriter(const std::string& path, const Header& header);
