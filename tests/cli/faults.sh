@@ -16,15 +16,19 @@ test_sigkill_while_writing_leaves_no_output_and_a_rerun_completes() {
     "$BIN/inspect" big.vpl > /dev/null
 }
 
-# SIGTERM and SIGHUP (an interrupted shell, a closed terminal) end a stage with the signal's
+# SIGTERM, SIGHUP and SIGINT (kill, a closed terminal, Ctrl-C) end a stage with the signal's
 # status after removing its temporary output; SIGKILL cannot be caught, and leaves one behind.
 test_termination_signals_remove_the_temporary_output() {
     "$BIN/vplgen" "$SCENE" -o v.vpl --count 20000 -q
     "$BIN/receivergen" "$SCENE" -o r.rcv --width 320 --height 240 -q
     "$BIN/slice" r.rcv -o s.slc -q
     "$BIN/cluster" v.vpl r.rcv s.slc -o c.cut -q
-    for sig in TERM HUP; do
-        "$BIN/complete-vis" "$SCENE" r.rcv s.slc c.cut -o f.vis --method full -q &
+    for sig in TERM HUP INT; do
+        # Started with the signals at their default actions: a shell's background job ignores
+        # SIGINT, and one run under nohup SIGHUP (a signal ignored from the start stays ignored).
+        python3 -c 'import os, signal, sys
+for s in (signal.SIGINT, signal.SIGTERM, signal.SIGHUP): signal.signal(s, signal.SIG_DFL)
+os.execv(sys.argv[1], sys.argv[1:])' "$BIN/complete-vis" "$SCENE" r.rcv s.slc c.cut -o f.vis --method full -q &
         pid=$!
         # complete-vis writes each slice as it is made: wait for the temporary file to appear.
         for _ in $(seq 100); do compgen -G 'f.vis.tmp.*' > /dev/null && break; sleep 0.05; done
