@@ -9,6 +9,7 @@
 #include <immintrin.h>
 #endif
 
+#include <tbb/global_control.h>
 #include <tbb/parallel_for.h>
 #include <tbb/parallel_pipeline.h>
 
@@ -436,7 +437,9 @@ void completeVisibility(const Scene& scene, const ReceiverPoints& rcv, const Sli
     // their matrices in memory). A parallel_for here would split the slices into ranges, each
     // thread its own: a second thread's slices, from the middle on, waited in memory for the
     // first half to be written.
-    const size_t inFlight = 4 * size_t(std::max(1, tbb::this_task_arena::max_concurrency()));
+    const size_t threads = std::min(size_t(std::max(1, tbb::this_task_arena::max_concurrency())),
+                                    std::max<size_t>(1, tbb::global_control::active_value(tbb::global_control::max_allowed_parallelism)));
+    const size_t inFlight = 4 * threads;
     // Memory: each slice in flight holds its matrix (and mask), and bamc its basis. Refused up
     // front when the largest slices cannot fit.
     {

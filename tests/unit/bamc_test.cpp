@@ -850,7 +850,7 @@ TEST(CompleteVis, SlicesStreamInOrderWithFewWaiting) {
         EXPECT_EQ(next, slices.slices.size()) << methodName(m);
         EXPECT_GE(timing.mostWaiting, 1u);
         EXPECT_LE(timing.mostWaiting, timing.inFlightLimit) << methodName(m);
-        EXPECT_LE(timing.inFlightLimit, 4u * size_t(tbb::this_task_arena::max_concurrency()));
+        EXPECT_EQ(timing.inFlightLimit, 4u * std::min<size_t>(2, size_t(tbb::this_task_arena::max_concurrency())));
         EXPECT_LT(timing.mostWaiting, slices.slices.size() / 10) << methodName(m);
     }
 }
