@@ -7,6 +7,7 @@
 #include <atomic>
 #include <csignal>
 #include <fcntl.h>
+#include <iterator>
 #include <mutex>
 #include <sys/mman.h>
 #include <sys/stat.h>
@@ -94,12 +95,12 @@ void installSigbusGuard() {
 // temporary output is removed first, then the signal is delivered again to its previous action
 // (the default: the program ends as it would have, with the signal's status).
 constexpr int kEndSignals[] = {SIGINT, SIGTERM, SIGHUP, SIGPIPE};
-struct sigaction gPreviousEnd[sizeof kEndSignals / sizeof kEndSignals[0]];
+struct sigaction gPreviousEnd[std::size(kEndSignals)];
 
 void onEndSignal(int sig) {
     for (const GuardSlot& g : gSlots)
         if (g.kind.load(std::memory_order_acquire) == kSlotTemporary) unlink(g.path);
-    for (size_t k = 0; k < sizeof kEndSignals / sizeof kEndSignals[0]; ++k)
+    for (size_t k = 0; k < std::size(kEndSignals); ++k)
         if (kEndSignals[k] == sig) sigaction(sig, &gPreviousEnd[k], nullptr);
     raise(sig);
 }
@@ -107,7 +108,7 @@ void onEndSignal(int sig) {
 void installEndGuard() {
     static std::once_flag once;
     std::call_once(once, [] {
-        for (size_t k = 0; k < sizeof kEndSignals / sizeof kEndSignals[0]; ++k) {
+        for (size_t k = 0; k < std::size(kEndSignals); ++k) {
             struct sigaction sa;
             memset(&sa, 0, sizeof sa);
             sigaction(kEndSignals[k], nullptr, &gPreviousEnd[k]);
@@ -246,7 +247,7 @@ ContainerWriter::ContainerWriter(const std::string& path, const Header& header) 
         f_ = fopen(tmpPath_.c_str(), "wb");
         if (!f_) throw IoError(path, std::string("cannot create: ") + strerror(errno));
         owned_ = true;
-        guard_ = guard(kSlotTemporary, tmpPath_);
+        temporary_.emplace(tmpPath_);
     }
     try {
         begin(header);
@@ -272,8 +273,7 @@ void ContainerWriter::release() {
     if (owned_ && f_) fclose(f_);
     f_ = nullptr;
     if (!finished_ && !tmpPath_.empty()) unlink(tmpPath_.c_str());
-    unguard(guard_);
-    guard_ = -1;
+    temporary_.reset();
     tmpPath_.clear();
     if (state_) XXH64_freeState(static_cast<XXH64_state_t*>(state_));
     state_ = nullptr;
@@ -356,8 +356,7 @@ void ContainerWriter::finish() {
         if (rc != 0) throw IoError(path_, std::string("write failed: ") + strerror(errno));
         if (rename(tmpPath_.c_str(), path_.c_str()) != 0)
             throw IoError(path_, std::string("cannot rename temporary file: ") + strerror(errno));
-        unguard(guard_);  // renamed: no longer a partial output
-        guard_ = -1;
+        temporary_.reset();  // renamed: no longer a partial output
     }
     finished_ = true;
 }

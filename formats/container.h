@@ -80,8 +80,8 @@ std::vector<uint64_t> inputIds(const std::vector<InputRef>& inputs);
 
 // A temporary output file (written, then renamed to its target) that is removed if the program
 // is ended by SIGBUS on a mapped input, SIGINT, SIGTERM, SIGHUP or SIGPIPE while this object
-// lives. ContainerWriter guards its temporary the same way; other writers of a temporary file
-// make their own.
+// lives. ContainerWriter holds one for its temporary; other writers of a temporary file make
+// their own.
 class TemporaryOutput {
 public:
     explicit TemporaryOutput(const std::string& path);
@@ -115,7 +115,7 @@ private:
     void release();
     void put(const void* data, size_t size);
     std::string path_, tmpPath_, name_;
-    int guard_ = -1;  // the temporary file's slot in the SIGBUS guard (container.cpp)
+    std::optional<TemporaryOutput> temporary_;  // removed on SIGBUS and the ending signals until renamed
     FILE* f_ = nullptr;
     bool owned_ = false, finished_ = false;
     uint64_t chunks_ = 0;
