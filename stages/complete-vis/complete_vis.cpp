@@ -12,11 +12,12 @@
 #include <tbb/global_control.h>
 #include <tbb/parallel_for.h>
 #include <tbb/parallel_pipeline.h>
+#include <tbb/task_arena.h>
+#include <thread>
 
 #include "../lib/cli.h"
 #include "../lib/pair_rays.h"
 #include "../lib/resources.h"
-#include <tbb/task_arena.h>
 #include "baselines.h"
 #include "shaft.h"
 
@@ -249,9 +250,7 @@ SliceRays ColumnTracer::prepare(const Slice& slice, const std::vector<uint32_t>&
     return s;
 }
 
-void ColumnTracer::trace(const SliceRays& sr, uint32_t column, const uint32_t* rows, size_t n, uint8_t* out) const {
-    const uint64_t t0 = TraceClock::now();
-    const SliceRays::Light& light = sr.lights[column];
+void ColumnTracer::traceRows(const SliceRays& sr, const SliceRays::Light& light, const uint32_t* rows, size_t n, uint8_t* out) const {
     alignas(64) Scene::RayPacket16 p;
     alignas(64) int valid[16];
     initPacket(p);
@@ -273,26 +272,60 @@ void ColumnTracer::trace(const SliceRays& sr, uint32_t column, const uint32_t* r
         if (base + 16 < n) gather(base + 16);
         tracePacket(s_, m, valid, p, out + base);
     }
-    sr.calls += (n + 15) / 16;
-    sr.ticks += TraceClock::now() - t0;
 }
 
-void ColumnTracer::traceColumn(const SliceRays& sr, uint32_t column, uint8_t* out) const {
-    const uint64_t t0 = TraceClock::now();
-    const SliceRays::Light& light = sr.lights[column];
-    const size_t n = sr.rows.size(), S = sr.stride;
-    if (n && S < n) throw std::logic_error("ColumnTracer::traceColumn: the slice was prepared without allRows");
+void ColumnTracer::traceAll(const SliceRays& sr, const SliceRays::Light& light, size_t first, size_t n, uint8_t* out) const {
+    const size_t S = sr.stride;
     const float* c = sr.coords.data();
     alignas(64) Scene::RayPacket16 p;
     alignas(64) int valid[16];
     initPacket(p);
-    for (size_t base = 0; base < n; base += 16) {
-        const size_t m = std::min<size_t>(16, n - base);
+    for (size_t base = first; base < first + n; base += 16) {
+        const size_t m = std::min<size_t>(16, first + n - base);
         setupPacket(c + base, c + S + base, c + 2 * S + base, c + 3 * S + base, c + 4 * S + base, c + 5 * S + base, light, m, p, valid);
-        tracePacket(s_, m, valid, p, out + base);
+        tracePacket(s_, m, valid, p, out + base - first);
     }
+}
+
+template <typename Part>
+void ColumnTracer::split(const SliceRays& sr, size_t n, Part part) const {
+    const uint64_t t0 = TraceClock::now();
     sr.calls += (n + 15) / 16;
-    sr.ticks += TraceClock::now() - t0;
+    if (n < 2 * kSplitRows) {
+        part(size_t(0), n);
+        sr.ticks += TraceClock::now() - t0;
+        return;
+    }
+    // Parts of kSplitRows rows (whole packets: the packets, and so every result, are the ones
+    // a single call makes), run by this thread and any other that is idle. Isolated: while this
+    // thread waits for the last parts it takes no other work (another slice), whose time would
+    // count as this slice's. The parts run elsewhere are this slice's thread time too.
+    const std::thread::id caller = std::this_thread::get_id();
+    std::atomic<uint64_t> elsewhere{0};
+    const size_t parts = (n + kSplitRows - 1) / kSplitRows;
+    tbb::this_task_arena::isolate([&] {
+        tbb::parallel_for(size_t(0), parts, size_t(1), [&](size_t q) {
+            const uint64_t p0 = TraceClock::now();
+            part(q * kSplitRows, std::min(kSplitRows, n - q * kSplitRows));
+            const uint64_t dt = TraceClock::now() - p0;
+            if (std::this_thread::get_id() != caller) elsewhere += dt;
+        });
+    });
+    sr.ticks += TraceClock::now() - t0 + elsewhere.load();
+    sr.helperTicks += elsewhere.load();
+    sr.splitCalls += 1;
+}
+
+void ColumnTracer::trace(const SliceRays& sr, uint32_t column, const uint32_t* rows, size_t n, uint8_t* out) const {
+    const SliceRays::Light& light = sr.lights[column];
+    split(sr, n, [&](size_t first, size_t count) { traceRows(sr, light, rows + first, count, out + first); });
+}
+
+void ColumnTracer::traceColumn(const SliceRays& sr, uint32_t column, uint8_t* out) const {
+    const SliceRays::Light& light = sr.lights[column];
+    const size_t n = sr.rows.size();
+    if (n && sr.stride < n) throw std::logic_error("ColumnTracer::traceColumn: the slice was prepared without allRows");
+    split(sr, n, [&](size_t first, size_t count) { traceAll(sr, light, first, count, out + first); });
 }
 
 namespace {
@@ -496,7 +529,9 @@ void completeVisibility(const Scene& scene, const ReceiverPoints& rcv, const Sli
     progress.done();
     if (timing) {
         timing->traceSeconds = tracer.traceSeconds();
-        timing->sliceSeconds = double(sliceNs.load()) * 1e-9;
+        // Each slice's time on its own thread, and the parts of its rays other threads traced.
+        timing->sliceSeconds = double(sliceNs.load()) * 1e-9 + tracer.helperSeconds();
+        timing->splitCalls = tracer.splitCalls();
         timing->calls = tracer.calls();
         timing->shaftSeconds = tracer.clockSeconds(shaftTicks.load());
         timing->setupSeconds = tracer.clockSeconds(setupTicks.load());

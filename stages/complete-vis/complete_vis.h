@@ -41,6 +41,10 @@ struct SliceRays {
     std::vector<Light> lights;
     mutable uint64_t ticks = 0;  // time in ColumnTracer::trace for this slice (TraceClock ticks)
     mutable uint64_t calls = 0;  // Embree packet calls for this slice
+    // A trace call of many rows is split over the threads that are idle (ColumnTracer): the
+    // time other threads spent on this slice's parts (TraceClock ticks, also in ticks), and the
+    // calls split.
+    mutable uint64_t helperTicks = 0, splitCalls = 0;
 };
 
 // What a slice's set-up reads of each node of the cut file, 32 bytes a node (one cache line
@@ -84,16 +88,31 @@ public:
     // Every row of the column, in order (the packets trace's would be for rows 0, 1, ...), read
     // straight from the coordinate arrays: out[i] for row i. The slice prepared with allRows.
     void traceColumn(const SliceRays& slice, uint32_t column, uint8_t* out) const;
+    // A call of at least 2 kSplitRows rows is split into parts of kSplitRows rows (whole packets,
+    // so the same packets and results), which idle threads take: a slice far larger than the
+    // others, or a single slice, is traced on every thread.
+    static constexpr size_t kSplitRows = 1024;
     // Adds a finished slice's trace time to the total (once per slice: no shared counter per call).
     void finish(const SliceRays& slice) const {
         ticks_ += slice.ticks;
         calls_ += slice.calls;
+        helperTicks_ += slice.helperTicks;
+        splitCalls_ += slice.splitCalls;
     }
     double traceSeconds() const { return clock_.seconds(ticks_.load()); }  // summed over threads
     double clockSeconds(uint64_t ticks) const { return clock_.seconds(ticks); }  // other ticks of its clock
     uint64_t calls() const { return calls_.load(); }  // Embree packet calls, all slices
+    // The time threads spent tracing parts of other threads' slices (summed), and the calls split.
+    double helperSeconds() const { return clock_.seconds(helperTicks_.load()); }
+    uint64_t splitCalls() const { return splitCalls_.load(); }
 private:
-    mutable std::atomic<uint64_t> ticks_{0}, calls_{0};
+    // The rays of rows[0..n) (gathered), and of rows first..first + n of the coordinate arrays.
+    void traceRows(const SliceRays& slice, const SliceRays::Light& light, const uint32_t* rows, size_t n, uint8_t* out) const;
+    void traceAll(const SliceRays& slice, const SliceRays::Light& light, size_t first, size_t n, uint8_t* out) const;
+    // Runs part(first, count) over rows 0..n, split when there are many, and counts the calls and time.
+    template <typename Part>
+    void split(const SliceRays& slice, size_t n, Part part) const;
+    mutable std::atomic<uint64_t> ticks_{0}, calls_{0}, helperTicks_{0}, splitCalls_{0};
     TraceClock clock_;
     const Scene& s_;
     const ReceiverPoints& r_;
@@ -112,6 +131,7 @@ struct VisTiming {
     double shaftSeconds = 0;  // in bamc's shaft tests (part of the time outside ray tracing)
     double setupSeconds = 0;  // in the slices' set-up for bamc, amc and gauss (matrix, rays, column order; also outside)
     uint64_t calls = 0;  // Embree packet calls (up to 16 rays each): what sets the time in Embree here
+    uint64_t splitCalls = 0;  // trace calls of many rows split over the threads (ColumnTracer::kSplitRows)
     size_t mostWaiting = 0;   // the most slices made and not yet written at one time
     size_t inFlightLimit = 0;  // the most there may be (slices in flight at once)
 };

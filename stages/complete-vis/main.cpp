@@ -100,6 +100,8 @@ int main(int argc, char** argv) {
         amc::note(std::to_string(rays) + " rays for " + std::to_string(entries) + " entries (" +
                   std::to_string(entries ? 100.0 * double(rays) / double(entries) : 0.0) + " %)");
         amc::detail(std::to_string(timing.calls) + " Embree calls (packets of up to 16 rays)");
+        amc::detail(std::to_string(timing.splitCalls) + " trace calls of " + std::to_string(2 * amc::ColumnTracer::kSplitRows) +
+                    " rays or more split over the threads (parts of " + std::to_string(amc::ColumnTracer::kSplitRows) + ")");
         amc::detail("at most " + std::to_string(timing.mostWaiting) + " slices made and not yet written at once (up to " +
                     std::to_string(timing.inFlightLimit) + " in flight)");
         amc::detail(std::to_string(columns) + " columns: " + std::to_string(full) + " traced fully, " + std::to_string(matches) +

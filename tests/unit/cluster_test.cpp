@@ -6,6 +6,7 @@
 #include <set>
 
 #include <gtest/gtest.h>
+#include <tbb/global_control.h>
 
 #include "stages/cluster/cluster.h"
 #include "stages/combine/combine.h"
@@ -246,6 +247,58 @@ TEST(CompleteVis, PacketRaysMatchTheSingleRayPath) {
     EXPECT_GT(visible, entries / 4);  // both outcomes occur: the comparison is not vacuous
     EXPECT_LT(visible, entries);
     EXPECT_EQ(timing.calls, packets) << "Embree calls counted";
+}
+
+// A trace call of many rows is split into parts the idle threads take (ColumnTracer::kSplitRows):
+// one slice of over 3000 rows, full and bamc (with its mask), on 1 and 2 threads. The parts must give
+// every entry pairVisible gives, the same packets (Embree calls), the same file on any thread
+// count, and thread time in slices no less than the time in trace calls.
+TEST(CompleteVis, LargeSliceSplitsItsRaysOverThreads) {
+    Cornell c(5000, 80, 60, 1);
+    SliceFile slices = c.slices(8192);
+    ASSERT_EQ(slices.slices.size(), 1u);
+    CutFile cuts = c.cuts(slices, 60);
+    const uint32_t rows = uint32_t(slices.slices[0].receivers.size());
+    ASSERT_GE(rows, 3 * ColumnTracer::kSplitRows);
+    for (VisMethod m : {VisMethod::Full, VisMethod::Bamc}) {
+        CompleteVisOptions o;
+        o.method = m;
+        o.keepMask = true;
+        o.bamc.shaft = false;  // (bamc's proofs would leave few columns to trace fully)
+        std::vector<SliceVisibility> out[2];
+        VisTiming timing[2];
+        for (int t = 0; t < 2; ++t) {
+            tbb::global_control threads(tbb::global_control::max_allowed_parallelism, size_t(t + 1));
+            completeVisibility(*c.scene, c.rcv, slices, cuts, o, [&](const SliceVisibility& v) { out[t].push_back(v); }, &timing[t]);
+            ASSERT_EQ(out[t].size(), 1u);
+            EXPECT_GT(timing[t].splitCalls, 0u) << methodName(m);
+            EXPECT_GE(timing[t].sliceSeconds, timing[t].traceSeconds * (1 - 1e-6)) << methodName(m);
+        }
+        const SliceVisibility& a = out[0][0];
+        const SliceVisibility& b = out[1][0];
+        EXPECT_EQ(a.bits, b.bits) << methodName(m);
+        EXPECT_EQ(a.mask, b.mask) << methodName(m);
+        EXPECT_EQ(a.refs, b.refs) << methodName(m);
+        EXPECT_EQ(a.stats.rays(), b.stats.rays()) << methodName(m);
+        EXPECT_EQ(timing[0].calls, timing[1].calls) << methodName(m);
+        if (m == VisMethod::Full) {
+            EXPECT_EQ(timing[1].splitCalls, uint64_t(b.cols));  // every column's call
+            EXPECT_EQ(timing[1].calls, uint64_t(b.cols) * ((rows + 15) / 16));
+        }
+        // Every traced entry (every entry, for full) is what the one-ray path gives.
+        const std::vector<uint32_t>& cut = cuts.cuts[0];
+        uint64_t checked = 0;
+        for (uint32_t j = 0; j < b.cols; ++j) {
+            const AmcVpl& rep = c.vpls.vpls[cuts.nodes[cut[j]].representative];
+            for (uint32_t i = 0; i < rows; ++i) {
+                if (!((b.mask[size_t(j) * b.wordsPerColumn() + i / 64] >> (i % 64)) & 1u)) continue;
+                ASSERT_EQ(b.get(i, j), pairVisible(*c.scene, c.rcv.receivers[b.receivers[i]], rep))
+                    << methodName(m) << " row " << i << " column " << j;
+                ++checked;
+            }
+        }
+        EXPECT_GT(checked, uint64_t(2 * ColumnTracer::kSplitRows)) << methodName(m);
+    }
 }
 
 // bamc's packets gather their rows (AVX-512 where the CPU has it): both paths must give every
