@@ -1,5 +1,6 @@
 // cluster: a light tree over the VPLs and one lightcut per slice.
 #include <chrono>
+#include <cstdio>
 
 #include "../lib/cli.h"
 #include "../lib/lineage.h"
@@ -37,7 +38,9 @@ int main(int argc, char** argv) {
         amc::writeCuts(output, f);
         double mean = 0;
         for (const auto& c : f.cuts) mean += double(c.size());
-        amc::note(std::to_string(f.nodes.size()) + " tree nodes, " + std::to_string(f.cuts.size()) + " cuts of " +
-                  std::to_string(f.cuts.empty() ? 0.0 : mean / f.cuts.size()) + " clusters on average");
+        char average[32];
+        snprintf(average, sizeof average, "%.1f", f.cuts.empty() ? 0.0 : mean / double(f.cuts.size()));
+        amc::note(std::to_string(f.nodes.size()) + " tree nodes, " + std::to_string(f.cuts.size()) + " cuts of " + average +
+                  " clusters on average");
     });
 }
