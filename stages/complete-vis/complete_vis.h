@@ -39,12 +39,11 @@ struct SliceRays {
     std::vector<float> coords;
     size_t stride = 0;
     std::vector<Light> lights;
-    mutable uint64_t ticks = 0;  // time in ColumnTracer::trace for this slice (TraceClock ticks)
+    // Time in ColumnTracer's trace calls for this slice (TraceClock ticks): the calling thread's,
+    // plus the parts of split calls that other threads traced (helperTicks, counted in both).
+    mutable uint64_t ticks = 0;
     mutable uint64_t calls = 0;  // Embree packet calls for this slice
-    // A trace call of many rows is split over the threads that are idle (ColumnTracer): the
-    // time other threads spent on this slice's parts (TraceClock ticks, also in ticks), and the
-    // calls split.
-    mutable uint64_t helperTicks = 0, splitCalls = 0;
+    mutable uint64_t helperTicks = 0, splitCalls = 0;  // (split calls: ColumnTracer::kSplitRows)
 };
 
 // What a slice's set-up reads of each node of the cut file, 32 bytes a node (one cache line
