@@ -330,7 +330,40 @@ void ColumnTracer::traceColumn(const SliceRays& sr, uint32_t column, uint8_t* ou
 
 namespace {
 
-SliceVisibility fullSlice(const ColumnTracer& tracer, const Slice& slice, const std::vector<uint32_t>& cut, uint32_t index, bool keepMask) {
+// A slice's share of the run's progress, counted in visibility entries: its columns count as
+// they are traced (full) or begun (bamc; the proven ones at once), handed to the shared Progress
+// a step at a time (a 200th of the run's entries), so that one large slice, or one slice of every
+// receiver, shows its progress too; what is left counts when the slice is done.
+class SliceProgress {
+public:
+    SliceProgress(Progress& p, uint64_t step, uint32_t rows, uint32_t cols) : p_(p), step_(step), rows_(rows), begun_(cols, 0) {}
+    void column(uint32_t j) {
+        if (begun_[j]) return;
+        begun_[j] = 1;
+        pending_ += rows_;
+        if (pending_ >= step_) flush();
+    }
+    void proven(uint32_t count) {  // columns that reach no ray (never begun)
+        pending_ += uint64_t(rows_) * count;
+        if (pending_ >= step_) flush();
+    }
+    void done() {
+        pending_ = 0;
+        p_.add(uint64_t(rows_) * begun_.size() - counted_);
+    }
+private:
+    void flush() {
+        p_.add(pending_);
+        counted_ += pending_;
+        pending_ = 0;
+    }
+    Progress& p_;
+    uint64_t step_, rows_, pending_ = 0, counted_ = 0;
+    std::vector<uint8_t> begun_;
+};
+
+SliceVisibility fullSlice(const ColumnTracer& tracer, const Slice& slice, const std::vector<uint32_t>& cut, uint32_t index, bool keepMask,
+                          SliceProgress& progress) {
     SliceVisibility v;
     v.slice = index;
     v.resize(uint32_t(slice.receivers.size()), uint32_t(cut.size()), keepMask);
@@ -340,6 +373,7 @@ SliceVisibility fullSlice(const ColumnTracer& tracer, const Slice& slice, const 
     for (uint32_t j = 0; j < v.cols; ++j) {
         tracer.traceColumn(rays, j, bits.data());
         v.setColumn(j, bits.data());
+        progress.column(j);
     }
     tracer.finish(rays);
     for (uint32_t j = 0; j < v.cols; ++j) v.maskColumn(j);
@@ -418,20 +452,24 @@ namespace {
 // time taken by the slice's set-up (its matrix, rays and column order).
 SliceVisibility bamcSlice(const ColumnTracer& tracer, const Slice& slice, const std::vector<uint32_t>& cut,
                           uint32_t index, const CompleteVisOptions& o, const ShaftCuller* shaft, uint64_t& shaftTicks,
-                          uint64_t& setupTicks, const CutColumns& columns) {
+                          uint64_t& setupTicks, const CutColumns& columns, SliceProgress& progress) {
     const uint64_t start = TraceClock::now();
     SliceVisibility v;
     v.slice = index;
     v.resize(uint32_t(slice.receivers.size()), uint32_t(cut.size()), o.keepMask);
     v.receivers = slice.receivers;
     const SliceRays rays = tracer.prepare(slice, cut, false, &columns);
-    ColumnOracle oracle = [&](uint32_t j, const uint32_t* rows, size_t n, uint8_t* out) { tracer.trace(rays, j, rows, n, out); };
+    ColumnOracle oracle = [&](uint32_t j, const uint32_t* rows, size_t n, uint8_t* out) {
+        progress.column(j);
+        tracer.trace(rays, j, rows, n, out);
+    };
     setupTicks = TraceClock::now() - start;
     std::vector<uint8_t> proven;  // bamc's shaft test's proofs (shaft: bamc only)
     if (shaft) {
         const uint64_t t0 = TraceClock::now();
         shaft->prove(rays.rows.data(), rays.rows.size(), rays.lights.data(), v.cols, proven);
         shaftTicks = TraceClock::now() - t0;
+        progress.proven(uint32_t(v.cols - std::count(proven.begin(), proven.end(), uint8_t(kNotProven))));
     }
     // Only the columns left unproven are ordered: bamc sets the proven ones as they are.
     const uint64_t t0 = TraceClock::now();
@@ -493,7 +531,10 @@ void completeVisibility(const Scene& scene, const ReceiverPoints& rcv, const Sli
     std::unique_ptr<CutColumns> columns;  // what the slices' set-up reads of the cut file's nodes
     if (o.method != VisMethod::Full) columns = std::make_unique<CutColumns>(cuts);
     const size_t n = slices.slices.size();
-    Progress progress("slices", n);
+    uint64_t entries = 0;
+    for (size_t k = 0; k < n; ++k) entries += uint64_t(slices.slices[k].receivers.size()) * cuts.cuts[k].size();
+    Progress progress("entries", entries);
+    const uint64_t step = std::max<uint64_t>(1, entries / 200);
     size_t taken = 0, written = 0, mostWaiting = 0;
     std::atomic<size_t> made{0};
     tbb::parallel_pipeline(
@@ -509,10 +550,12 @@ void completeVisibility(const Scene& scene, const ReceiverPoints& rcv, const Sli
                 [&](size_t k) {
                     auto t0 = std::chrono::steady_clock::now();
                     uint64_t ticks = 0, setup = 0;
+                    SliceProgress sp(progress, step, uint32_t(slices.slices[k].receivers.size()), uint32_t(cuts.cuts[k].size()));
                     auto v = std::make_shared<SliceVisibility>(
                         o.method == VisMethod::Full
-                            ? fullSlice(tracer, slices.slices[k], cuts.cuts[k], uint32_t(k), o.keepMask)
-                            : bamcSlice(tracer, slices.slices[k], cuts.cuts[k], uint32_t(k), o, shaft, ticks, setup, *columns));
+                            ? fullSlice(tracer, slices.slices[k], cuts.cuts[k], uint32_t(k), o.keepMask, sp)
+                            : bamcSlice(tracer, slices.slices[k], cuts.cuts[k], uint32_t(k), o, shaft, ticks, setup, *columns, sp));
+                    sp.done();
                     shaftTicks += ticks;
                     setupTicks += setup;
                     sliceNs += uint64_t(std::chrono::duration_cast<std::chrono::nanoseconds>(std::chrono::steady_clock::now() - t0).count());
@@ -524,7 +567,6 @@ void completeVisibility(const Scene& scene, const ReceiverPoints& rcv, const Sli
                                                                          mostWaiting = std::max(mostWaiting, made.load() - written);
                                                                          sink(*v);
                                                                          ++written;
-                                                                         progress.add(1);
                                                                      }));
     progress.done();
     if (timing) {

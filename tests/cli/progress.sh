@@ -17,7 +17,7 @@ vplgen|light paths|$BIN/vplgen $SCENE -o out.vpl --count 4000
 receivergen|camera rays|$BIN/receivergen $SCENE -o out.rcv --width 64 --height 48
 reference|receivers|$BIN/reference $SCENE v.vpl r.rcv -o out.rad
 cluster|slice cuts|$BIN/cluster v.vpl r.rcv s.slc -o out.cut --clusters 100
-complete-vis|slices|$BIN/complete-vis $SCENE r.rcv s.slc c.cut -o out.vis
+complete-vis|entries|$BIN/complete-vis $SCENE r.rcv s.slc c.cut -o out.vis
 shade|slices|$BIN/shade r.rcv v.vpl c.cut --vis vis.vis -o out.rad
 CMDS
 }
@@ -31,6 +31,22 @@ test_one_line_per_ten_percent_when_not_a_terminal() {
         grep -q "^$prog: $what 100 % in [0-9.]* s$" err.txt || { echo "$prog: no closing line"; cat err.txt; return 1; }
         if grep -q $'\r' err.txt; then echo "$prog: carriage returns on a file"; return 1; fi
     done < cmds
+}
+
+# complete-vis counts visibility entries, not slices: one slice of every receiver shows its
+# progress as its columns are traced (full) or begun (bamc), where a count of slices shows
+# nothing below 100 % until the slice is done. On a terminal the first step shows at once.
+test_one_large_slice_shows_its_progress() {
+    "$BIN/receivergen" "$SCENE" -o r.rcv --width 64 --height 48 -q
+    "$BIN/vplgen" "$SCENE" -o v.vpl --count 2000 -q
+    "$BIN/slice" r.rcv -o one.slc --size 1000000 -q
+    "$BIN/cluster" v.vpl r.rcv one.slc -o one.cut --clusters 100 -q
+    [ "$("$BIN/inspect" one.slc --json | python3 -c 'import json,sys; print(json.load(sys.stdin)["counts"]["slices"])')" = 1 ]
+    for method in bamc full; do
+        script -qec "$BIN/complete-vis $SCENE r.rcv one.slc one.cut -o one.vis --method $method" /dev/null > tty.txt
+        grep -qE $'\r'"complete-vis: entries +([0-9]|[1-9][0-9])\.[0-9] % " tty.txt || { echo "$method:"; cat -v tty.txt; return 1; }
+        grep -qE "entries 100.0 % in [0-9.]+ s" tty.txt
+    done
 }
 
 test_quiet_prints_nothing() {
