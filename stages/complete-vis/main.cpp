@@ -4,6 +4,9 @@
 #include "complete_vis.h"
 #include "shaft.h"
 
+// The share of the entries traced above which complete-vis warns that completion does not pay.
+constexpr double kWarnFraction = 2.0 / 3.0;
+
 int main(int argc, char** argv) {
     amc::StageCli cli("complete-vis", "Compute each slice's boolean visibility matrix (receivers x clusters of its cut).");
     amc::CompleteVisOptions o;
@@ -99,6 +102,19 @@ int main(int argc, char** argv) {
         amc::detail("output finished in " + std::to_string(amc::secondsSince(t1)) + " s");
         amc::note(std::to_string(rays) + " rays for " + std::to_string(entries) + " entries (" +
                   std::to_string(entries ? 100.0 * double(rays) / double(entries) : 0.0) + " %)");
+        // Past about two thirds of the entries traced, completion costs more than it saves: its
+        // rays are scattered and each dearer than full's (the Cornell box at 200 x 150 with ever
+        // larger slices: 45 % traced, 1.3x faster than full; 73 %, as fast; 89 %, 0.6x).
+        if (o.method != amc::VisMethod::Full && entries && double(rays) > kWarnFraction * double(entries)) {
+            double sliced = 0;
+            for (const auto& sl : slices.slices) sliced += double(sl.receivers.size());
+            char msg[320];
+            snprintf(msg, sizeof msg,
+                     "%s traced %.1f %% of the entries, where --method full is about as fast or faster; smaller slices "
+                     "(these hold %.0f receivers on average: slice --size) make more of a slice's columns alike",
+                     amc::methodName(o.method), 100.0 * double(rays) / double(entries), sliced / double(std::max<size_t>(1, slices.slices.size())));
+            amc::warn(msg);
+        }
         amc::detail(std::to_string(timing.calls) + " Embree calls (packets of up to 16 rays)");
         amc::detail(std::to_string(timing.splitCalls) + " trace calls of " + std::to_string(2 * amc::ColumnTracer::kSplitRows) +
                     " rays or more split over the threads (parts of " + std::to_string(amc::ColumnTracer::kSplitRows) + ")");

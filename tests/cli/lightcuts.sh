@@ -248,6 +248,28 @@ test_alpha_above_the_default_omega() {
     [ ! -e x.vis ]
 }
 
+# Completion that traces over two thirds of the entries (here one slice of every receiver) is
+# told to the user with the slice size and the alternative; a run of slices of 400 is not.
+test_warns_when_completion_traces_most_entries() {
+    make_inputs
+    "$BIN/slice" r.rcv -o one.slc --size 1000000 -q
+    "$BIN/cluster" v.vpl r.rcv one.slc -o one.cut --clusters 200 -q
+    "$BIN/complete-vis" "$SCENE" r.rcv one.slc one.cut -o one.vis 2> one.log
+    "$BIN/inspect" one.vis --json > one.json
+    local n pct
+    n=$("$BIN/inspect" one.slc --json | python3 -c 'import json,sys; print(json.load(sys.stdin)["counts"]["receivers"])')
+    pct=$(python3 -c "import json; print('%.1f' % (100 * json.load(open('one.json'))['counts']['sample_fraction']))")
+    python3 -c "import sys; sys.exit(0 if float('$pct') > 200 / 3 else 1)"
+    grep -q "^complete-vis: warning: bamc traced $pct % of the entries, where --method full is about as fast or faster; smaller slices (these hold $n receivers on average: slice --size)" one.log || { cat one.log; return 1; }
+    "$BIN/complete-vis" "$SCENE" r.rcv one.slc one.cut -o one.vis -q 2> q.log
+    [ ! -s q.log ]
+    "$BIN/complete-vis" "$SCENE" r.rcv one.slc one.cut -o f.vis --method full 2> f.log
+    ! grep -q "warning" f.log
+    "$BIN/cluster" v.vpl r.rcv s.slc -o c.cut --clusters 200 -q
+    "$BIN/complete-vis" "$SCENE" r.rcv s.slc c.cut -o s.vis 2> s.log
+    ! grep -q "warning" s.log
+}
+
 # --shaft on (the default) proves columns visible with no ray traced; off is the paper's bamc.
 test_shaft_option_reaches_the_file() {
     run_with_and_without shaft True False --shaft off
