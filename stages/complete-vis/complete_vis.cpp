@@ -347,10 +347,7 @@ public:
         pending_ += uint64_t(rows_) * count;
         if (pending_ >= step_) flush();
     }
-    void done() {
-        pending_ = 0;
-        p_.add(uint64_t(rows_) * begun_.size() - counted_);
-    }
+    void done() { p_.add(uint64_t(rows_) * begun_.size() - counted_); }  // what no flush counted yet
 private:
     void flush() {
         p_.add(pending_);

@@ -84,12 +84,13 @@ int main(int argc, char** argv) {
         amc::detail("scene and inputs read in " + std::to_string(amc::secondsSince(t0)) + " s");
         amc::VisibilityInfo info = amc::visibilityInfo(rcv, cuts, *s, o);
         amc::VisibilityWriter w(output, info);
-        uint64_t rays = 0, entries = 0, columns = 0, full = 0, matches = 0, constant = 0, failures = 0, proven = 0;
+        uint64_t rays = 0, entries = 0, sliced = 0, columns = 0, full = 0, matches = 0, constant = 0, failures = 0, proven = 0;
         amc::VisTiming timing;
         amc::completeVisibility(*s, rcv, slices, cuts, o, [&](const amc::SliceVisibility& v) {
             w.write(v);
             rays += v.stats.rays();
             entries += uint64_t(v.rows) * v.cols;
+            sliced += v.rows;
             columns += v.cols;
             full += v.stats.columnsFull;
             matches += v.stats.matches;
@@ -106,13 +107,11 @@ int main(int argc, char** argv) {
         // rays are scattered and each dearer than full's (the Cornell box at 200 x 150 with ever
         // larger slices: 45 % traced, 1.3x faster than full; 73 %, as fast; 89 %, 0.6x).
         if (o.method != amc::VisMethod::Full && entries && double(rays) > kWarnFraction * double(entries)) {
-            double sliced = 0;
-            for (const auto& sl : slices.slices) sliced += double(sl.receivers.size());
             char msg[320];
             snprintf(msg, sizeof msg,
                      "%s traced %.1f %% of the entries, where --method full is about as fast or faster; smaller slices "
                      "(these hold %.0f receivers on average: slice --size) make more of a slice's columns alike",
-                     amc::methodName(o.method), 100.0 * double(rays) / double(entries), sliced / double(std::max<size_t>(1, slices.slices.size())));
+                     amc::methodName(o.method), 100.0 * double(rays) / double(entries), double(sliced) / double(std::max<size_t>(1, slices.slices.size())));
             amc::warn(msg);
         }
         amc::detail(std::to_string(timing.calls) + " Embree calls (packets of up to 16 rays)");
