@@ -13,6 +13,7 @@ int main(int argc, char** argv) {
     std::string rcvPath, vplPath, cutPath, visPath, output, device, kernel = "auto";
     bool listDevices = false, stats = false, vsl = false;
     uint32_t batchSlices = 32;
+    uint64_t launchPairs = uint64_t(1) << 27;
     // required
     auto* rcvOpt = cli.app.add_option("RECEIVERS", rcvPath, "Receiver file (receivergen)");
     auto* vplOpt = cli.app.add_option("VPLS", vplPath, "VPL file (vplgen)");
@@ -33,6 +34,10 @@ int main(int argc, char** argv) {
                                    "distance to its 10th nearest VPL, the BSDF integrated over the sphere's cone");
     cli.app.add_flag("--stats", stats, "Print kernel launches, kernel time and pair evaluations per second");
     cli.app.add_option("--batch", batchSlices, "Slices per kernel launch")->capture_default_str()->check(CLI::Range(1u, 100000u));
+    cli.app.add_option("--launch-pairs", launchPairs,
+                       "Most receiver-cluster pairs per kernel launch (fewer slices then, and a larger slice shaded in parts of "
+                       "whole 64-row blocks): shorter launches, for a GPU that also drives a display; the radiance is the same")
+        ->capture_default_str()->check(CLI::Range(uint64_t(1), uint64_t(1) << 40));
     cli.addThreads();
     return cli.run(argc, argv, [&] {
         if (listDevices) {
@@ -86,31 +91,51 @@ int main(int argc, char** argv) {
         }
         amc::SliceVisibility sv;
         std::vector<amc::SliceVisibility> batch;
-        uint64_t rays = 0, entries = 0;
+        uint64_t rays = 0, entries = 0, batchPairs = 0;
         double hostSeconds = 0;
-        amc::Progress progress("slices", vis.info().sliceCount);
+        // Progress in receivers shaded: a launch's once it is done (the next submit waits for it).
+        uint64_t shadedTotal = 0, launched = 0, pending = 0;
+        for (const AmcReceiver& r : rcv.receivers) shadedTotal += !(r.flags & AMC_RCV_BACKGROUND);
+        amc::Progress progress("receivers", shadedTotal);
         auto flush = [&] {
             // The device shades this batch while the next one is read.
             if (cl) cl->submit(rcv, vpls, cuts, batch, out.radiance, radius);
-            progress.add(batch.size());
+            progress.add(launched);
+            launched = pending;
+            pending = batchPairs = 0;
             batch.clear();
+        };
+        auto shade = [&](amc::SliceVisibility&& part) {
+            if (host) {
+                auto t0 = std::chrono::steady_clock::now();
+                amc::shadeSliceHost(rcv, vpls, cuts, part, out.radiance, radius);
+                hostSeconds += amc::secondsSince(t0);
+                progress.add(part.rows);
+                return;
+            }
+            const uint64_t pairs = uint64_t(part.rows) * part.cols;
+            if (!batch.empty() && batchPairs + pairs > launchPairs) flush();
+            batchPairs += pairs;
+            pending += part.rows;
+            batch.push_back(std::move(part));
+            if (batch.size() >= batchSlices || batchPairs >= launchPairs) flush();
         };
         while (vis.next(sv)) {
             amc::checkSliceShape(vis.info(), cuts, sv);
             rays += sv.stats.rays();
             entries += uint64_t(sv.rows) * sv.cols;
-            if (host) {
-                auto t0 = std::chrono::steady_clock::now();
-                amc::shadeSliceHost(rcv, vpls, cuts, sv, out.radiance, radius);
-                hostSeconds += amc::secondsSince(t0);
-                progress.add(1);
+            // A slice of more pairs than a launch takes: parts of whole 64-row blocks.
+            const uint64_t partRows = std::max<uint64_t>(64, launchPairs / std::max<uint32_t>(1, sv.cols) / 64 * 64);
+            if (sv.rows <= partRows) {
+                shade(std::move(sv));
                 continue;
             }
-            batch.push_back(std::move(sv));
-            if (batch.size() >= batchSlices) flush();
+            for (uint32_t first = 0; first < sv.rows; first += uint32_t(partRows))
+                shade(amc::sliceRows(sv, first, uint32_t(std::min<uint64_t>(partRows, sv.rows - first))));
         }
         if (!batch.empty()) flush();
         if (cl) cl->wait();
+        progress.add(launched);
         progress.done();
         if (stats) {
             if (cl) {

@@ -20,6 +20,24 @@ void checkSliceShape(const VisibilityInfo& info, const CutFile& cuts, const Slic
                                               " columns, its cut " + std::to_string(cuts.cuts[vis.slice].size()) + " clusters");
 }
 
+SliceVisibility sliceRows(const SliceVisibility& v, uint32_t first, uint32_t count) {
+    if (first % 64 || count == 0 || first > v.rows || count > v.rows - first)
+        throw std::logic_error("sliceRows: rows " + std::to_string(first) + " + " + std::to_string(count) + " of " + std::to_string(v.rows));
+    SliceVisibility part;
+    part.slice = v.slice;
+    part.resize(count, v.cols, false);
+    std::copy(v.receivers.begin() + first, v.receivers.begin() + first + count, part.receivers.begin());
+    const uint32_t W = v.wordsPerColumn(), Wp = part.wordsPerColumn();
+    const uint64_t last = count % 64 ? (uint64_t(1) << (count % 64)) - 1 : ~uint64_t(0);  // no bit past the part's last row
+    for (uint32_t j = 0; j < v.cols; ++j) {
+        const uint64_t* from = v.bits.data() + size_t(j) * W + first / 64;
+        uint64_t* to = part.bits.data() + size_t(j) * Wp;
+        std::copy(from, from + Wp, to);
+        to[Wp - 1] &= last;
+    }
+    return part;
+}
+
 namespace {
 
 // a[r] bit c -> a[c] bit r (the recursive block swap of Hacker's Delight, 7-3).

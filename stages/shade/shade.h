@@ -22,6 +22,11 @@ void shadeSliceHost(const ReceiverFile& rcv, const VplFile& vpls, const CutFile&
 // (the file stores it column by column), 64 x 64 bits at a time.
 void appendRowMajorBits(const SliceVisibility& v, std::vector<uint64_t>& out);
 
+// Rows [first, first + count) of a slice (first a multiple of 64, count > 0, within its rows) as
+// a slice of their own: the same slice index and cut, their receivers and bits. Shading it gives
+// those receivers the sums the whole slice gives them (each receiver's sum is its own).
+SliceVisibility sliceRows(const SliceVisibility& v, uint32_t first, uint32_t count);
+
 // Checks that a visibility slice belongs to these cuts (sizes, slice index); throws naming the file.
 void checkSliceShape(const VisibilityInfo& info, const CutFile& cuts, const SliceVisibility& vis);
 

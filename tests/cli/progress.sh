@@ -18,7 +18,7 @@ receivergen|camera rays|$BIN/receivergen $SCENE -o out.rcv --width 64 --height 4
 reference|receivers|$BIN/reference $SCENE v.vpl r.rcv -o out.rad
 cluster|slice cuts|$BIN/cluster v.vpl r.rcv s.slc -o out.cut --clusters 100
 complete-vis|entries|$BIN/complete-vis $SCENE r.rcv s.slc c.cut -o out.vis
-shade|slices|$BIN/shade r.rcv v.vpl c.cut --vis vis.vis -o out.rad
+shade|receivers|$BIN/shade r.rcv v.vpl c.cut --vis vis.vis -o out.rad
 CMDS
 }
 
@@ -47,6 +47,46 @@ test_one_large_slice_shows_its_progress() {
         grep -qE $'\r'"complete-vis: entries +([0-9]|[1-9][0-9])\.[0-9] % " tty.txt || { echo "$method:"; cat -v tty.txt; return 1; }
         grep -qE "entries 100.0 % in [0-9.]+ s" tty.txt
     done
+}
+
+# shade counts receivers once their launch is done, and a slice of more pairs than
+# --launch-pairs is shaded in parts of whole 64-row blocks: one slice of every receiver shows
+# its progress between its launches, and the radiance is the same to the byte, on OpenCL and
+# on the host, and for many small slices batched under the limit.
+test_shade_splits_a_large_slice_into_launches_with_the_same_radiance() {
+    "$BIN/receivergen" "$SCENE" -o r.rcv --width 64 --height 48 -q
+    "$BIN/vplgen" "$SCENE" -o v.vpl --count 2000 -q
+    "$BIN/slice" r.rcv -o one.slc --size 1000000 -q
+    "$BIN/cluster" v.vpl r.rcv one.slc -o one.cut --clusters 100 -q
+    "$BIN/complete-vis" "$SCENE" r.rcv one.slc one.cut -o one.vis -q
+    rows=$("$BIN/inspect" one.slc --json | python3 -c 'import json,sys; print(json.load(sys.stdin)["counts"]["receivers"])')
+    "$BIN/shade" r.rcv v.vpl one.cut --vis one.vis -o whole.rad -v 2> whole.txt
+    [ "$(grep -c 'launch [0-9]*:' whole.txt)" = 1 ]
+    # parts of 192 rows (20000 pairs / 100 clusters, down to whole 64-row blocks)
+    "$BIN/shade" r.rcv v.vpl one.cut --vis one.vis -o parts.rad -v --launch-pairs 20000 2> parts.txt
+    launches=$(grep -c 'launch [0-9]*:' parts.txt)
+    [ "$launches" = $(( (rows + 191) / 192 )) ] || { echo "$launches launches for $rows rows"; cat parts.txt; return 1; }
+    grep 'launch [0-9]*:' parts.txt | awk '{ if ($5 != 1 || $7 > 192) bad = 1 } END { exit bad }'
+    [ "$(grep 'launch [0-9]*:' parts.txt | awk '{ s += $7 } END { print s }')" = "$rows" ]
+    cmp whole.rad parts.rad
+    # 50 % is reported after the first launch is done and before the last one is
+    first=$(grep -n 'launch 1:' parts.txt | cut -d: -f1)
+    half=$(grep -n 'receivers 50 %' parts.txt | cut -d: -f1)
+    last=$(grep -n "launch $launches:" parts.txt | cut -d: -f1)
+    [ "$first" -lt "$half" ] && [ "$half" -lt "$last" ] || { cat parts.txt; return 1; }
+    grep -q 'receivers 100 % in' parts.txt
+    "$BIN/shade" r.rcv v.vpl one.cut --vis one.vis -o host-whole.rad --device host -q
+    "$BIN/shade" r.rcv v.vpl one.cut --vis one.vis -o host-parts.rad --device host -q --launch-pairs 20000
+    cmp host-whole.rad host-parts.rad
+    # many slices: batched while under the limit
+    "$BIN/slice" r.rcv -o s.slc --size 300 -q
+    "$BIN/cluster" v.vpl r.rcv s.slc -o c.cut --clusters 100 -q
+    "$BIN/complete-vis" "$SCENE" r.rcv s.slc c.cut -o s.vis -q
+    "$BIN/shade" r.rcv v.vpl c.cut --vis s.vis -o a.rad -q
+    "$BIN/shade" r.rcv v.vpl c.cut --vis s.vis -o b.rad -v --launch-pairs 40000 2> b.txt
+    cmp a.rad b.rad
+    grep 'launch [0-9]*:' b.txt | awk '{ if ($9 > 40000) bad = 1; if ($5 > 1) batched = 1; n += $7 }
+                                        END { exit bad || !batched || n != '"$rows"' }' || { cat b.txt; return 1; }
 }
 
 test_quiet_prints_nothing() {
