@@ -278,7 +278,14 @@ void ClShader::submit(const ReceiverFile& rcv, const VplFile& vpls, const CutFil
         p_->receiversId != rcv.info.id) {
         if (p_->receivers) clReleaseMemObject(p_->receivers);
         p_->receivers = nullptr;
-        p_->receivers = buffer(rcv.receivers.data(), rcv.receivers.size() * sizeof(AmcReceiver));
+        // A CPU device reads the receivers where they are (no second copy of the largest input:
+        // 234 MiB at 800 x 600 x 4); another device gets its own copy, uploaded once.
+        if (info_.type == "CPU" && !rcv.receivers.empty()) {
+            p_->receivers = clCreateBuffer(p_->ctx, CL_MEM_READ_ONLY | CL_MEM_USE_HOST_PTR, rcv.receivers.size() * sizeof(AmcReceiver),
+                                           const_cast<AmcReceiver*>(rcv.receivers.data()), &e);
+            check(e, "clCreateBuffer");
+        } else
+            p_->receivers = buffer(rcv.receivers.data(), rcv.receivers.size() * sizeof(AmcReceiver));
         p_->receiversSource = rcv.receivers.data();
         p_->receiversCount = rcv.receivers.size();
         p_->receiversId = rcv.info.id;
