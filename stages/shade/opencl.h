@@ -39,8 +39,9 @@ public:
     const char* kernelName(bool vsl) const { return lanes_ && !vsl ? "shadeLanes" : "shadeRows"; }
     // Shades a batch of slices into radiance (indexed by receiver).
     // vslRadius non-empty: virtual spherical lights (as shadeSliceHost). The receivers are
-    // uploaded once and reused while rcv is the same ReceiverFile (address, count, id): one whose
-    // contents change in place between calls needs a new ClShader.
+    // uploaded once (a CPU device reads them in place) and reused while rcv is the same
+    // ReceiverFile (address, count, id): one whose contents change in place between calls needs
+    // a new ClShader, and rcv must not change while a launch runs.
     void shade(const ReceiverFile& rcv, const VplFile& vpls, const CutFile& cuts, const std::vector<SliceVisibility>& batch,
                std::vector<std::array<float, 3>>& radiance, const std::vector<float>& vslRadius = {}) {
         submit(rcv, vpls, cuts, batch, radiance, vslRadius);
