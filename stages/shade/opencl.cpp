@@ -269,8 +269,9 @@ void ClShader::submit(const ReceiverFile& rcv, const VplFile& vpls, const CutFil
     // The batch before is waited for only now: its kernel ran while this one was gathered.
     wait();
     cl_int e;
-    auto buffer = [&](const void* data, size_t bytes) {
-        cl_mem m = clCreateBuffer(p_->ctx, CL_MEM_READ_ONLY | CL_MEM_COPY_HOST_PTR, std::max<size_t>(bytes, 4), const_cast<void*>(data), &e);
+    // A read-only buffer of the host's data: a copy, or with CL_MEM_USE_HOST_PTR the data where it is.
+    auto buffer = [&](const void* data, size_t bytes, cl_mem_flags host = CL_MEM_COPY_HOST_PTR) {
+        cl_mem m = clCreateBuffer(p_->ctx, CL_MEM_READ_ONLY | host, std::max<size_t>(bytes, 4), const_cast<void*>(data), &e);
         check(e, "clCreateBuffer");
         return m;
     };
@@ -280,12 +281,9 @@ void ClShader::submit(const ReceiverFile& rcv, const VplFile& vpls, const CutFil
         p_->receivers = nullptr;
         // A CPU device reads the receivers where they are (no second copy of the largest input:
         // 234 MiB at 800 x 600 x 4); another device gets its own copy, uploaded once.
-        if (info_.type == "CPU" && !rcv.receivers.empty()) {
-            p_->receivers = clCreateBuffer(p_->ctx, CL_MEM_READ_ONLY | CL_MEM_USE_HOST_PTR, rcv.receivers.size() * sizeof(AmcReceiver),
-                                           const_cast<AmcReceiver*>(rcv.receivers.data()), &e);
-            check(e, "clCreateBuffer");
-        } else
-            p_->receivers = buffer(rcv.receivers.data(), rcv.receivers.size() * sizeof(AmcReceiver));
+        const bool inPlace = info_.type == "CPU" && !rcv.receivers.empty();  // (an empty one: 4 bytes of its own)
+        p_->receivers = buffer(rcv.receivers.data(), rcv.receivers.size() * sizeof(AmcReceiver),
+                               inPlace ? CL_MEM_USE_HOST_PTR : CL_MEM_COPY_HOST_PTR);
         p_->receiversSource = rcv.receivers.data();
         p_->receiversCount = rcv.receivers.size();
         p_->receiversId = rcv.info.id;
