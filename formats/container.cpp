@@ -234,6 +234,18 @@ bool allFinite(const float* v, size_t n) {
     return true;
 }
 
+void adviseHugePages(const void* p, size_t bytes) {
+#ifdef MADV_HUGEPAGE
+    constexpr uintptr_t kHuge = uintptr_t(1) << 21, kLeast = uintptr_t(4) << 20;
+    if (!p || bytes < kLeast) return;
+    const uintptr_t first = (reinterpret_cast<uintptr_t>(p) + kHuge - 1) & ~(kHuge - 1);
+    const uintptr_t end = (reinterpret_cast<uintptr_t>(p) + bytes) & ~(kHuge - 1);
+    if (end > first) madvise(reinterpret_cast<void*>(first), end - first, MADV_HUGEPAGE);  // refused advice changes nothing
+#else
+    (void)p, (void)bytes;
+#endif
+}
+
 // ---------------------------------------------------------------------------------------------
 // Writer
 
@@ -562,6 +574,11 @@ bool ContainerReader::nextChunk(Chunk& c, const std::function<void*(uint32_t tag
         c.data.clear();
         get(dst, size, "chunk payload");
     } else if (fileSize_ >= 0) {
+        if (size > c.data.capacity()) {
+            std::vector<uint8_t>().swap(c.data);  // a new buffer: nothing to copy over
+            c.data.reserve(size_t(size));
+            adviseHugePages(c.data);
+        }
         c.data.resize(size);
         get(c.data.data(), size, "chunk payload");
     } else {

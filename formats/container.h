@@ -237,4 +237,13 @@ private:
 
 bool allFinite(const float* v, size_t n);
 
+// Asks the kernel to back the whole 2 MiB pages of [p, p + bytes) with transparent huge pages,
+// where it takes such advice (Linux, THP in "madvise" mode or "always"): a large buffer reserved
+// but not yet written then takes a 512th of the page faults when it is filled. Advice only: the
+// contents and every result are the same whether or not it is taken. Buffers under 4 MiB are
+// left alone (a huge page there would mostly hold nothing).
+void adviseHugePages(const void* p, size_t bytes);
+// The same for a vector's reserved storage.
+template <class T> void adviseHugePages(const std::vector<T>& v) { adviseHugePages(v.data(), v.capacity() * sizeof(T)); }
+
 }  // namespace amc

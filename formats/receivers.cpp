@@ -117,6 +117,7 @@ ReceiverPoints readReceiverPoints(ContainerReader& r) {
     p.sceneId = header.sceneId;
     const ReceiverCheck check(r, header);
     p.points.reserve(recordRoom<AmcReceiver>(r, n));
+    adviseHugePages(p.points);
     visitRecords<AmcReceiver>(
         r, kReceiverChunk, n, "receivers", check, [&](uint64_t upTo) { p.points.resize(size_t(upTo)); },
         [out = &p.points](const AmcReceiver& v, uint64_t i) {

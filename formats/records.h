@@ -52,6 +52,7 @@ template <class T, class Check>
 std::vector<T> readRecords(ContainerReader& r, uint32_t tag, uint64_t count, const char* what, Check check) {
     std::vector<T> v;
     v.reserve(recordRoom<T>(r, count));
+    adviseHugePages(v);
     Chunk c;
     uint64_t placed = 0;  // records of the current chunk read in place
     auto place = [&](uint32_t t, uint64_t size) -> void* {

@@ -76,6 +76,8 @@ int main(int argc, char** argv) {
         }
         amc::RadianceFile out;
         out.receiversId = rcv.info.id;
+        out.radiance.reserve(rcv.receivers.size());
+        amc::adviseHugePages(out.radiance);
         out.radiance.assign(rcv.receivers.size(), {0.0f, 0.0f, 0.0f});
         const bool host = device == "host";
         std::unique_ptr<amc::ClShader> cl;

@@ -375,6 +375,58 @@ TEST(Formats, ReceiversRoundTripFileAndPipe) {
                                          [](FILE* r) { return readReceivers(r, "<pipe>"); }));
 }
 
+namespace {
+
+// The transparent huge pages mode (/sys/kernel/mm/transparent_hugepage/enabled: the word in
+// brackets), "" where the kernel does not say.
+std::string hugePageMode() {
+    std::ifstream in("/sys/kernel/mm/transparent_hugepage/enabled");
+    std::string line;
+    std::getline(in, line);
+    const size_t a = line.find('['), b = line.find(']');
+    return a != std::string::npos && b > a ? line.substr(a + 1, b - a - 1) : "";
+}
+
+// The kB of huge pages (AnonHugePages in /proc/self/smaps) of the mapping that holds the first
+// whole 2 MiB page at or after p (the advice splits a buffer's mapping there).
+long hugePageKb(const void* p) {
+    std::ifstream in("/proc/self/smaps");
+    const uintptr_t huge = uintptr_t(1) << 21, at = (reinterpret_cast<uintptr_t>(p) + huge - 1) & ~(huge - 1);
+    bool inside = false;
+    for (std::string line; std::getline(in, line);) {
+        unsigned long lo, hi;
+        if (sscanf(line.c_str(), "%lx-%lx ", &lo, &hi) == 2 && line.find(':') > line.find(' ')) inside = at >= lo && at < hi;
+        else if (inside && line.rfind("AnonHugePages:", 0) == 0) return std::stol(line.substr(14));
+    }
+    return -1;
+}
+
+}  // namespace
+
+// A large buffer the readers reserve is advised onto huge pages (formats/container.h), which the
+// kernel takes in "madvise" mode; the records read into it are the ones written.
+TEST(Formats, LargeReadBuffersAreBackedByHugePages) {
+    adviseHugePages(nullptr, size_t(64) << 20);  // nothing to advise: no effect
+    std::vector<uint32_t> small(1000, 7);
+    adviseHugePages(small);  // under 4 MiB: left alone
+    EXPECT_EQ(small, std::vector<uint32_t>(1000, 7));
+    TempDir d;
+    const ReceiverFile big = bigReceivers(11);  // 23 MB of records, 4.3 MB of points
+    writeReceivers(d.path("big.rcv"), big);
+    const ReceiverFile f = readReceivers(d.path("big.rcv"));
+    ASSERT_EQ(f.receivers.size(), big.receivers.size());
+    EXPECT_EQ(0, memcmp(f.receivers.data(), big.receivers.data(), big.receivers.size() * sizeof(AmcReceiver)));
+    const ReceiverPoints p = readReceiverPoints(d.path("big.rcv"));
+    ASSERT_EQ(p.points.size(), big.receivers.size());
+    for (size_t i = 0; i < p.points.size(); i += 997)
+        EXPECT_EQ(0, memcmp(p.points[i].pos, big.receivers[i].pos, sizeof p.points[i].pos)) << i;
+    const std::string mode = hugePageMode();
+    if (mode != "madvise" && mode != "always") GTEST_SKIP() << "transparent huge pages are '" << mode << "' here";
+    // The kernel may fall back to small pages when no huge page is free: the 23 MB buffer needs one
+    // of its ten whole huge pages taken.
+    EXPECT_GT(hugePageKb(f.receivers.data()), 0) << "mode " << mode;
+}
+
 TEST(Formats, SlicesRoundTripFileAndPipe) {
     TempDir d;
     SliceFile a = sampleSlices();
