@@ -438,6 +438,20 @@ void ContainerReader::fail(uint64_t offset, const std::string& problem) const { 
 size_t ContainerReader::readSome(void* data, size_t size) {
     if (!map_) return size ? fread(data, 1, size, f_) : 0;
     const size_t got = offset_ < mapSize_ ? std::min<size_t>(size, mapSize_ - size_t(offset_)) : 0;
+    if (got >= kPreadBytes) {
+        // Through the kernel's copy, not the mapping: the first touch of each 4 KiB page of a
+        // mapping costs more than copying it (on the test machine about 2.5 us a page: XXH64 of
+        // a 246 MB file took 0.16 s through a fresh mapping, 0.065 s read into a reused buffer).
+        // A short read (the file cut short meanwhile) falls back to the mapping, whose SIGBUS
+        // guard reports it.
+        size_t done = 0;
+        while (done < got) {
+            const ssize_t r = pread(fileno(f_), static_cast<uint8_t*>(data) + done, got - done, off_t(offset_ + done));
+            if (r <= 0) break;
+            done += size_t(r);
+        }
+        if (done == got) return got;
+    }
     if (got) memcpy(data, map_ + offset_, got);
     return got;
 }
@@ -566,20 +580,32 @@ bool ContainerReader::nextChunk(Chunk& c, const std::function<void*(uint32_t tag
     c.index = chunks_;
     c.offset = offset_;
     void* dst = place ? (*place)(tag, size) : nullptr;
-    if (view && map_) {
+    // The chunk's own buffer made room for the payload: a new one (advised onto huge pages) only
+    // when the one kept from the last call is too small.
+    auto room = [&c, size] {
+        if (size > c.data.capacity()) {
+            std::vector<uint8_t>().swap(c.data);  // nothing to copy over
+            c.data.reserve(size_t(size));
+            adviseHugePages(c.data);
+        }
+        c.data.resize(size_t(size));
+    };
+    bool deferrable = false;  // the checksum may be left to the caller (nextViewDeferred)
+    if (view && map_ && size >= kPreadBytes) {
+        // A large payload is read (readSome) into the chunk's buffer, not viewed in the mapping.
+        room();
+        get(c.data.data(), size_t(size), "chunk payload");
+        deferrable = true;
+    } else if (view && map_) {
         c.data.clear();
         c.view = map_ + offset_, c.viewSize = size;  // within the file, checked above
         offset_ += size;
+        deferrable = true;
     } else if (dst) {
         c.data.clear();
         get(dst, size, "chunk payload");
     } else if (fileSize_ >= 0) {
-        if (size > c.data.capacity()) {
-            std::vector<uint8_t>().swap(c.data);  // a new buffer: nothing to copy over
-            c.data.reserve(size_t(size));
-            adviseHugePages(c.data);
-        }
-        c.data.resize(size);
+        room();
         get(c.data.data(), size, "chunk payload");
     } else {
         // A stream's size is unknown: grow the buffer as bytes arrive (doubling from 1 MiB), so a
@@ -595,7 +621,7 @@ bool ContainerReader::nextChunk(Chunk& c, const std::function<void*(uint32_t tag
     }
     uint64_t stored;
     get(&stored, 8, "chunk checksum");
-    if (defer && c.view) {  // the caller checks it (acceptChecksum)
+    if (defer && deferrable) {  // the caller checks it (acceptChecksum)
         pending_ = true, pendingStored_ = stored;
         ++chunks_;
         return true;

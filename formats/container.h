@@ -128,8 +128,8 @@ struct Chunk {
     uint64_t index = 0;   // position in the file, from 0
     uint64_t offset = 0;  // byte offset of the payload in the file
     std::vector<uint8_t> data;
-    // Set by ContainerReader::nextView on a mapped file: the payload in the mapping (data is
-    // then empty). bytes() and size() give the payload either way.
+    // Set by ContainerReader::nextView on a mapped file, for a payload under ContainerReader::kPreadBytes: the
+    // payload in the mapping (data is then empty). bytes() and size() give the payload either way.
     const uint8_t* view = nullptr;
     uint64_t viewSize = 0;
     const uint8_t* bytes() const { return view ? view : data.data(); }
@@ -155,11 +155,12 @@ public:
     // reader fill its records in place, with no copy.
     bool next(Chunk& chunk, const std::function<void*(uint32_t tag, uint64_t size)>& place);
     // The same as next(chunk), but where the file is mapped in memory (a regular file of 1 MiB or
-    // more) the payload is not copied: chunk.view points into the mapping, valid until the next
-    // call (which lets the kernel drop the pages read, so that a large file does not stay
-    // resident). Elsewhere chunk.data holds it, as next gives it.
+    // more) a payload under kPreadBytes is not copied: chunk.view points into the mapping, valid
+    // until the next call. A larger one is read into chunk.data, whose buffer is kept from call to
+    // call (a chunk passed again reuses it). Elsewhere chunk.data holds it, as next gives it.
     bool nextView(Chunk& chunk);
-    // The same, but a payload viewed in the mapping is not checksummed here (elsewhere it is, as
+    static constexpr size_t kPreadBytes = size_t(64) << 10;
+    // The same, but a payload from a mapped file is not checksummed here (from a stream it is, as
     // nextView does): the caller computes checksumOf(chunk), on any thread, and hands it to
     // acceptChecksum before it reads on, so that the check runs beside the payload's other uses.
     // Until the checksum is accepted the payload is unverified.
@@ -178,14 +179,16 @@ private:
     void begin(std::optional<Kind> expected);
     void release();
     void get(void* data, size_t size, const char* what);
-    size_t readSome(void* data, size_t size);  // up to size bytes at the current offset; the count read
+    // Up to size bytes at the current offset; the count read. From a mapped file, kPreadBytes or
+    // more are read with pread (the kernel's copy), fewer copied from the mapping.
+    size_t readSome(void* data, size_t size);
     bool nextChunk(Chunk& chunk, const std::function<void*(uint32_t tag, uint64_t size)>* place, bool view, bool defer = false);
     bool viewChunk(Chunk& chunk, bool defer);  // nextView, its checksum deferred or not
     // h, the payload's checksum, against the stored one (chunk: its index, offset_ just past it).
     void verifyChecksum(uint64_t h, uint64_t stored, uint64_t chunk);
     std::string name_;
-    // A regular file is read through a read-only mapping of it: no copy through the kernel, and
-    // chunk payloads can be used in place. The stages replace their outputs by renaming, so a
+    // A regular file is mapped read-only: small payloads are used in place, large ones copied out
+    // by pread (readSome). The stages replace their outputs by renaming, so a
     // rerun does not change a file being read; a file cut short in place by another program
     // meanwhile gets a one-line error from the SIGBUS guard (container.cpp), which removes the
     // partial outputs and exits 1.
