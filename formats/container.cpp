@@ -609,9 +609,12 @@ bool ContainerReader::nextChunk(Chunk& c, const std::function<void*(uint32_t tag
         get(c.data.data(), size, "chunk payload");
     } else {
         // A stream's size is unknown: grow the buffer as bytes arrive (doubling from 1 MiB), so a
-        // corrupt size runs into the end of the data instead of allocating what it claims.
-        c.data.clear();
-        uint64_t got = 0;
+        // corrupt size runs into the end of the data instead of allocating what it claims. The
+        // room the buffer kept from the last call is used at once (resized from its last size,
+        // so not cleared first): only what no earlier chunk needed is allocated.
+        uint64_t got = std::min<uint64_t>(size, c.data.capacity());
+        c.data.resize(size_t(got));
+        get(c.data.data(), size_t(got), "chunk payload");
         while (got < size) {
             uint64_t step = std::min<uint64_t>(size - got, std::max<uint64_t>(uint64_t(1) << 20, got));
             c.data.resize(got + step);
