@@ -120,18 +120,7 @@ ReceiverPoints readReceiverPoints(ContainerReader& r) {
     adviseHugePages(p.points);
     visitRecords<AmcReceiver>(
         r, kReceiverChunk, n, "receivers", check,
-        [&](uint64_t upTo) {
-            // Past the room reserved (a stream, whose size is unknown): twice as much, advised onto
-            // huge pages like the first.
-            if (upTo > p.points.capacity()) {
-                std::vector<ReceiverPoint> grown;
-                grown.reserve(std::max<size_t>(size_t(upTo), 2 * p.points.capacity()));
-                adviseHugePages(grown);
-                grown.assign(p.points.begin(), p.points.end());
-                p.points.swap(grown);
-            }
-            p.points.resize(size_t(upTo));
-        },
+        [&](uint64_t upTo) { resizeRecords(p.points, size_t(upTo)); },
         [out = &p.points](const AmcReceiver& v, uint64_t i) {
             // Straight into place (a ReceiverPoint built on the stack and copied would be stored
             // in pieces and loaded whole, which stalls).

@@ -1,6 +1,7 @@
 // Internals shared by the per-kind readers and writers.
 #pragma once
 
+#include <algorithm>
 #include <cmath>
 #include <cstring>
 #include <future>
@@ -21,6 +22,19 @@ constexpr size_t kRecordsPerChunk = 65536;
 template <class T> size_t recordRoom(const ContainerReader& r, uint64_t count) {
     const int64_t left = r.bytesLeft();
     return size_t(std::min<uint64_t>(count, left >= 0 ? uint64_t(left) / sizeof(T) : uint64_t(kRecordsPerChunk) * 16));
+}
+
+// v resized to n; past its room (a stream, whose size bounds no reservation), into a buffer of
+// twice the room, advised onto huge pages like the first (adviseHugePages).
+template <class T> void resizeRecords(std::vector<T>& v, size_t n) {
+    if (n > v.capacity()) {
+        std::vector<T> grown;
+        grown.reserve(std::max(n, 2 * v.capacity()));
+        adviseHugePages(grown);
+        grown.assign(v.begin(), v.end());
+        v.swap(grown);
+    }
+    v.resize(n);
 }
 
 // The records in chunk c, of which `seen` came before: throws unless c is a chunk of them
@@ -61,7 +75,7 @@ std::vector<T> readRecords(ContainerReader& r, uint32_t tag, uint64_t count, con
         uint64_t n = size / sizeof(T);
         if (n > kRecordsPerChunk || v.size() + n > count) return nullptr;
         placed = n;
-        v.resize(v.size() + size_t(n));
+        resizeRecords(v, v.size() + size_t(n));
         return v.data() + (v.size() - n);
     };
     while (v.size() < count) {
@@ -71,7 +85,7 @@ std::vector<T> readRecords(ContainerReader& r, uint32_t tag, uint64_t count, con
             r.fail(at, "file holds " + std::to_string(v.size()) + " " + what + ", metadata says " + std::to_string(count));
         if (placed == 0) {
             const size_t n = recordsIn<T>(r, c, tag, v.size(), count, what);
-            v.resize(base + n);
+            resizeRecords(v, base + n);
             memcpy(v.data() + base, c.data.data(), n * sizeof(T));
         }
         for (size_t i = base; i < v.size(); ++i) check(v[i], c.offset + (i - base) * sizeof(T));
