@@ -580,23 +580,8 @@ bool ContainerReader::nextChunk(Chunk& c, const std::function<void*(uint32_t tag
     c.index = chunks_;
     c.offset = offset_;
     void* dst = place ? (*place)(tag, size) : nullptr;
-    // The chunk's own buffer made room for the payload: a new one (advised onto huge pages) only
-    // when the one kept from the last call is too small.
-    auto room = [&c, size] {
-        if (size > c.data.capacity()) {
-            std::vector<uint8_t>().swap(c.data);  // nothing to copy over
-            c.data.reserve(size_t(size));
-            adviseHugePages(c.data);
-        }
-        c.data.resize(size_t(size));
-    };
     bool deferrable = false;  // the checksum may be left to the caller (nextViewDeferred)
-    if (view && map_ && size >= kPreadBytes) {
-        // A large payload is read (readSome) into the chunk's buffer, not viewed in the mapping.
-        room();
-        get(c.data.data(), size_t(size), "chunk payload");
-        deferrable = true;
-    } else if (view && map_) {
+    if (view && map_ && size < kPreadBytes) {
         c.data.clear();
         c.view = map_ + offset_, c.viewSize = size;  // within the file, checked above
         offset_ += size;
@@ -605,8 +590,13 @@ bool ContainerReader::nextChunk(Chunk& c, const std::function<void*(uint32_t tag
         c.data.clear();
         get(dst, size, "chunk payload");
     } else if (fileSize_ >= 0) {
-        room();
-        get(c.data.data(), size, "chunk payload");
+        // Into the chunk's own buffer, kept from the last call (a larger payload of a mapped file
+        // too: readSome reads it with pread). A new buffer only when that one is too small.
+        if (size > c.data.capacity()) c.data.clear();  // nothing to move over
+        reserveOnHugePages(c.data, size_t(size));
+        c.data.resize(size_t(size));
+        get(c.data.data(), size_t(size), "chunk payload");
+        deferrable = view && map_;
     } else {
         // A stream's size is unknown: grow the buffer as bytes arrive (doubling from 1 MiB), so a
         // corrupt size runs into the end of the data instead of allocating what it claims. The

@@ -9,6 +9,7 @@
 #include <optional>
 #include <stdexcept>
 #include <string>
+#include <iterator>
 #include <vector>
 
 #include <nlohmann/json.hpp>
@@ -128,8 +129,9 @@ struct Chunk {
     uint64_t index = 0;   // position in the file, from 0
     uint64_t offset = 0;  // byte offset of the payload in the file
     std::vector<uint8_t> data;
-    // Set by ContainerReader::nextView on a mapped file, for a payload under ContainerReader::kPreadBytes: the
-    // payload in the mapping (data is then empty). bytes() and size() give the payload either way.
+    // Set by ContainerReader::nextView on a mapped file, for a payload under
+    // ContainerReader::kPreadBytes: the payload in the mapping (data is then empty). bytes() and
+    // size() give the payload either way.
     const uint8_t* view = nullptr;
     uint64_t viewSize = 0;
     const uint8_t* bytes() const { return view ? view : data.data(); }
@@ -246,7 +248,15 @@ bool allFinite(const float* v, size_t n);
 // contents and every result are the same whether or not it is taken. Buffers under 4 MiB are
 // left alone (a huge page there would mostly hold nothing).
 void adviseHugePages(const void* p, size_t bytes);
-// The same for a vector's reserved storage.
-template <class T> void adviseHugePages(const std::vector<T>& v) { adviseHugePages(v.data(), v.capacity() * sizeof(T)); }
+// Room for n elements in v, as reserve gives it, but a new buffer is advised onto huge pages
+// before anything is written to it (v's elements moved over).
+template <class T> void reserveOnHugePages(std::vector<T>& v, size_t n) {
+    if (n <= v.capacity()) return;
+    std::vector<T> grown;
+    grown.reserve(n);
+    adviseHugePages(grown.data(), n * sizeof(T));
+    grown.insert(grown.end(), std::make_move_iterator(v.begin()), std::make_move_iterator(v.end()));
+    v.swap(grown);
+}
 
 }  // namespace amc

@@ -44,8 +44,7 @@ CutFile readCuts(ContainerReader& r) {
     Chunk t = expectChunk(r, kTreeChunk, "light tree");
     if (t.data.size() != nodes * sizeof(AmcLightNode))
         r.fail(t.offset - 8, "light tree chunk size does not match " + std::to_string(nodes) + " nodes");
-    f.nodes.reserve(nodes);
-    adviseHugePages(f.nodes);
+    reserveOnHugePages(f.nodes, nodes);
     f.nodes.resize(nodes);
     memcpy(f.nodes.data(), t.data.data(), t.data.size());
     for (uint64_t i = 0; i < nodes; ++i) {

@@ -116,8 +116,7 @@ ReceiverPoints readReceiverPoints(ContainerReader& r) {
     p.info = header.info;
     p.sceneId = header.sceneId;
     const ReceiverCheck check(r, header);
-    p.points.reserve(recordRoom<AmcReceiver>(r, n));
-    adviseHugePages(p.points);
+    reserveOnHugePages(p.points, recordRoom<AmcReceiver>(r, n));
     visitRecords<AmcReceiver>(
         r, kReceiverChunk, n, "receivers", check,
         [&](uint64_t upTo) { resizeRecords(p.points, size_t(upTo)); },

@@ -25,15 +25,9 @@ template <class T> size_t recordRoom(const ContainerReader& r, uint64_t count) {
 }
 
 // v resized to n; past its room (a stream, whose size bounds no reservation), into a buffer of
-// twice the room, advised onto huge pages like the first (adviseHugePages).
+// twice the room, on huge pages like the first (reserveOnHugePages).
 template <class T> void resizeRecords(std::vector<T>& v, size_t n) {
-    if (n > v.capacity()) {
-        std::vector<T> grown;
-        grown.reserve(std::max(n, 2 * v.capacity()));
-        adviseHugePages(grown);
-        grown.assign(v.begin(), v.end());
-        v.swap(grown);
-    }
+    if (n > v.capacity()) reserveOnHugePages(v, std::max(n, 2 * v.capacity()));
     v.resize(n);
 }
 
@@ -65,8 +59,7 @@ template <class T> void writeRecords(ContainerWriter& w, uint32_t tag, const std
 template <class T, class Check>
 std::vector<T> readRecords(ContainerReader& r, uint32_t tag, uint64_t count, const char* what, Check check) {
     std::vector<T> v;
-    v.reserve(recordRoom<T>(r, count));
-    adviseHugePages(v);
+    reserveOnHugePages(v, recordRoom<T>(r, count));
     Chunk c;
     uint64_t placed = 0;  // records of the current chunk read in place
     auto place = [&](uint32_t t, uint64_t size) -> void* {

@@ -95,8 +95,7 @@ ReceiverFile generateReceivers(const Scene& s, const ReceivergenOptions& opt) {
     f.sceneId = s.id;
     f.sceneCenter = {s.sphereCenter.x, s.sphereCenter.y, s.sphereCenter.z};
     f.sceneRadius = s.sphereRadius;
-    f.receivers.reserve(size_t(o.width) * o.height * o.spp);
-    adviseHugePages(f.receivers);
+    reserveOnHugePages(f.receivers, size_t(o.width) * o.height * o.spp);
     f.receivers.resize(size_t(o.width) * o.height * o.spp);
     Progress progress("camera rays", o.height);
     tbb::parallel_for(uint32_t(0), o.height, [&](uint32_t y) {

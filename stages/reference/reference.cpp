@@ -20,8 +20,7 @@ RadianceFile renderReference(const Scene& s, const VplFile& vpls, const Receiver
     requireMemory(double(rcv.receivers.size()) * 12 + double(vpls.vpls.size()) * 48 * 4, "the reference's radiance and ray buffers");
     RadianceFile out;
     out.receiversId = rcv.info.id;
-    out.radiance.reserve(rcv.receivers.size());
-    adviseHugePages(out.radiance);
+    reserveOnHugePages(out.radiance, rcv.receivers.size());
     out.radiance.assign(rcv.receivers.size(), {0.0f, 0.0f, 0.0f});
     const float dmin = vpls.clampDistance;
     std::atomic<uint64_t> rays{0};

@@ -76,8 +76,7 @@ int main(int argc, char** argv) {
         }
         amc::RadianceFile out;
         out.receiversId = rcv.info.id;
-        out.radiance.reserve(rcv.receivers.size());
-        amc::adviseHugePages(out.radiance);
+        amc::reserveOnHugePages(out.radiance, rcv.receivers.size());
         out.radiance.assign(rcv.receivers.size(), {0.0f, 0.0f, 0.0f});
         const bool host = device == "host";
         std::unique_ptr<amc::ClShader> cl;

@@ -408,8 +408,9 @@ long hugePageKb(const void* p) {
 TEST(Formats, LargeReadBuffersAreBackedByHugePages) {
     adviseHugePages(nullptr, size_t(64) << 20);  // nothing to advise: no effect
     std::vector<uint32_t> small(1000, 7);
-    adviseHugePages(small);  // under 4 MiB: left alone
+    reserveOnHugePages(small, 2000);  // under 4 MiB: a plain reserve, the elements kept
     EXPECT_EQ(small, std::vector<uint32_t>(1000, 7));
+    EXPECT_GE(small.capacity(), 2000u);
     TempDir d;
     const ReceiverFile big = bigReceivers(11);  // 23 MB of records, 4.3 MB of points
     writeReceivers(d.path("big.rcv"), big);
