@@ -10,7 +10,7 @@ constexpr double kWarnFraction = 2.0 / 3.0;
 int main(int argc, char** argv) {
     amc::StageCli cli("complete-vis", "Compute each slice's boolean visibility matrix (receivers x clusters of its cut).");
     amc::CompleteVisOptions o;
-    std::string scene, rcvPath, slcPath, cutPath, output, method = "bamc", sampling = "importance", rate = "decay", match = "nearest", basis = "constant", shaft = "on", groups = "all";
+    std::string scene, rcvPath, slcPath, cutPath, output, method = "bamc", sampling = "importance", rate = "decay", match = "nearest", basis = "constant", shaft = "auto", groups = "all";
     // required
     cli.app.add_option("SCENE", scene, "glTF 2.0 scene")->required();
     cli.app.add_option("RECEIVERS", rcvPath, "Receiver file (receivergen)")->required();
@@ -40,8 +40,8 @@ int main(int argc, char** argv) {
         ->capture_default_str()->check(CLI::IsMember({"constant", "empty"}));
     cli.app.add_option("--groups", groups, "Where a column's match is looked for: all (its own group's basis columns; when none matches and its sampled entries are not all equal, the slice's other groups') or own (its own group's only: the paper)")
         ->capture_default_str()->check(CLI::IsMember({"all", "own"}));
-    cli.app.add_option("--shaft", shaft, "bamc: prove columns visible (no triangle meets the hull of the slice's ray origins and the cluster's representative) or hidden (one triangle crosses every ray) with no ray traced (on), or trace every column's samples (off: the paper)")
-        ->capture_default_str()->check(CLI::IsMember({"on", "off"}));
+    cli.app.add_option("--shaft", shaft, "bamc: prove columns visible (no triangle meets the hull of the slice's ray origins and the cluster's representative) or hidden (one triangle crosses every ray) with no ray traced (on), or trace every column's samples (off: the paper); auto: on in a scene of at most " + std::to_string(amc::ShaftCuller::kAutoTriangles) + " triangles, off in a larger one, where the tests cost about what they save")
+        ->capture_default_str()->check(CLI::IsMember({"auto", "on", "off"}));
     cli.app.add_flag("--keep-mask", o.keepMask, "Also store which entries were traced");
     cli.addSeed();
     cli.addThreads();
@@ -52,7 +52,7 @@ int main(int argc, char** argv) {
         o.bamc.importance = sampling == "importance";
         o.bamc.constantColumn = basis == "constant";
         o.bamc.otherGroups = groups == "all";
-        o.bamc.shaft = shaft == "on";
+        o.bamc.shaft = shaft != "off";  // auto: decided below, from the scene
         o.bamc.adaptive = rate != "static";
         o.bamc.decay = rate == "decay";
         o.bamc.nearestMatch = match == "nearest";
@@ -62,7 +62,6 @@ int main(int argc, char** argv) {
         }
         int stdinCount = (rcvPath == "-") + (slcPath == "-") + (cutPath == "-");
         if (stdinCount > 1) throw amc::UsageError("only one input can be read from stdin");
-        amc::detail("parameters " + amc::completeVisParameters(o).dump());
         amc::SceneOptions so;
         so.requireCamera = false;
         const auto t0 = std::chrono::steady_clock::now();
@@ -70,6 +69,13 @@ int main(int argc, char** argv) {
         auto slcF = amc::inBackground([&] { return amc::readSlices(slcPath); });
         auto cutF = amc::inBackground([&] { return amc::readCuts(cutPath); });
         auto s = amc::loadScene(scene, so);
+        if (shaft == "auto" && o.method == amc::VisMethod::Bamc) {
+            // Recorded as decided (the parameters, and so the lineage, are those of on or off).
+            o.bamc.shaft = s->triangleCount() <= amc::ShaftCuller::kAutoTriangles;
+            amc::detail("--shaft auto: " + std::string(o.bamc.shaft ? "on" : "off") + " (" + std::to_string(s->triangleCount()) + " triangles, " +
+                        (o.bamc.shaft ? "at most " : "more than ") + std::to_string(amc::ShaftCuller::kAutoTriangles) + ")");
+        }
+        amc::detail("parameters " + amc::completeVisParameters(o).dump());
         // bamc's shaft culler, built while the inputs are still being read.
         std::unique_ptr<amc::ShaftCuller> shaftCuller;
         if (o.method == amc::VisMethod::Bamc && o.bamc.shaft) shaftCuller = std::make_unique<amc::ShaftCuller>(*s);

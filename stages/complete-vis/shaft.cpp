@@ -128,6 +128,9 @@ ShaftCuller::ShaftCuller(const Scene& s) {
         corners(s, uint32_t(t), v);
         for (int c = 0; c < 3; ++c) box[t][c] = std::min({v[0][c], v[1][c], v[2][c]}), box[t][3 + c] = std::max({v[0][c], v[1][c], v[2][c]});
     }
+    // Every leaf but the last is full (build splits off whole leaves): ceil(n / kLeaf) leaves.
+    const size_t leaves = (n + kLeaf - 1) / kLeaf;
+    leaves_.reserve(leaves), nodes_.reserve(2 * leaves), sceneTriangle_.reserve(leaves * kLeaf);
     if (n) build(idx, 0, uint32_t(n), s, box);  // else no node: every hull is clear (hullClear)
     findPartners(s);
 }

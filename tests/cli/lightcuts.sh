@@ -264,10 +264,10 @@ test_warns_when_completion_traces_most_entries() {
     "$BIN/complete-vis" "$SCENE" r.rcv one.slc one.cut -o one.vis -q 2> q.log
     [ ! -s q.log ]
     "$BIN/complete-vis" "$SCENE" r.rcv one.slc one.cut -o f.vis --method full 2> f.log
-    ! grep -q "warning" f.log
+    ! grep -q "warning" f.log || return 1
     "$BIN/cluster" v.vpl r.rcv s.slc -o c.cut --clusters 200 -q
     "$BIN/complete-vis" "$SCENE" r.rcv s.slc c.cut -o s.vis 2> s.log
-    ! grep -q "warning" s.log
+    ! grep -q "warning" s.log || return 1
 }
 
 # --shaft on (the default) proves columns visible with no ray traced; off is the paper's bamc.
@@ -288,6 +288,38 @@ test_shaft_option_reaches_the_file() {
     python3 -c "import json,sys; a=json.load(open('d_on.json'))['mismatch_fraction']; b=json.load(open('d_off.json'))['mismatch_fraction']; sys.exit(0 if a <= b * 1.5 + 1e-6 else 1)"
     expect_error 2 "shaft" "$BIN/complete-vis" "$SCENE" r.rcv s.slc c.cut -o x.vis --shaft maybe
     [ ! -e x.vis ]
+}
+
+# --shaft auto (the default) is on in a scene of at most 8192 triangles (the Cornell box's 38) and
+# off in a larger one (the modern hall's 31 247): the same file as the explicit choice, byte for
+# byte, with the parameter and lineage recorded as decided, and -v saying which and why.
+test_shaft_auto_follows_the_scene_size() {
+    make_inputs
+    "$BIN/cluster" v.vpl r.rcv s.slc -o c.cut --clusters 200 -q
+    "$BIN/complete-vis" "$SCENE" r.rcv s.slc c.cut -o auto.vis -v 2> auto.log
+    "$BIN/complete-vis" "$SCENE" r.rcv s.slc c.cut -o on.vis --shaft on -q
+    cmp auto.vis on.vis
+    grep -q "^complete-vis: --shaft auto: on (38 triangles, at most 8192)$" auto.log || { cat auto.log; return 1; }
+    "$BIN/inspect" auto.vis --json > auto.json
+    [ "$(json_get auto.json parameters.shaft)" = True ] && [ "$(json_get auto.json counts.columns_proven)" -gt 0 ]
+    local hall="$ROOT/scenes/modern-hall/modern-hall.gltf"
+    "$BIN/vplgen" "$hall" -o h.vpl --count 1500 -q
+    "$BIN/receivergen" "$hall" -o h.rcv --width 32 --height 24 -q
+    "$BIN/slice" h.rcv -o h.slc --size 400 -q
+    "$BIN/cluster" h.vpl h.rcv h.slc -o h.cut --clusters 200 -q
+    "$BIN/complete-vis" "$hall" h.rcv h.slc h.cut -o hauto.vis -v 2> hauto.log
+    "$BIN/complete-vis" "$hall" h.rcv h.slc h.cut -o hoff.vis --shaft off -q
+    "$BIN/complete-vis" "$hall" h.rcv h.slc h.cut -o hon.vis --shaft on -q
+    cmp hauto.vis hoff.vis
+    ! cmp -s hauto.vis hon.vis || return 1
+    grep -q "^complete-vis: --shaft auto: off (31247 triangles, more than 8192)$" hauto.log || { cat hauto.log; return 1; }
+    "$BIN/inspect" hauto.vis --json > hauto.json
+    "$BIN/inspect" hon.vis --json > hon.json
+    [ "$(json_get hauto.json parameters.shaft)" = False ] && [ "$(json_get hauto.json counts.columns_proven)" = 0 ]
+    [ "$(json_get hon.json counts.columns_proven)" -gt 0 ]
+    # other methods have no shaft test to decide
+    "$BIN/complete-vis" "$hall" h.rcv h.slc h.cut -o hfull.vis --method full -v 2> hfull.log
+    ! grep -q "shaft auto" hfull.log || return 1
 }
 
 test_shade_vsl_on_opencl_and_host() {
