@@ -140,8 +140,8 @@ public:
 
     // complete-vis --shaft auto (the default) tests scenes of at most this many triangles. In
     // larger ones the tests cost about what they save (make bench-vis, 320 x 240 x 4, 100k VPLs:
-    // the modern hall, 31 000 triangles, ran 5-12 % slower with them in ten runs, the classroom,
-    // 104 000, 1 % faster to 11 % slower, with 50 MiB more memory), while the Cornell box's
+    // the modern hall, 31 247 triangles, ran 5-12 % slower with them in each of twelve runs, the classroom,
+    // 103 848, 1 % faster to 11 % slower, with 50 MiB more memory), while the Cornell box's
     // triangles each split into 16 (608 triangles) and 64 (2432) still ran 8 % and 3 % faster with them.
     static constexpr size_t kAutoTriangles = 8192;
 

@@ -98,15 +98,23 @@ int main(int argc, char** argv) {
         uint64_t shadedTotal = 0, launched = 0, pending = 0;
         for (const AmcReceiver& r : rcv.receivers) shadedTotal += !(r.flags & AMC_RCV_BACKGROUND);
         amc::Progress progress("receivers", shadedTotal);
+        // What the batch holds, for -v's launch lines: whole slices, and the parts of a slice too
+        // large for one launch ("part 2 of 5 of slice 0").
+        uint64_t batchWhole = 0;
+        std::string batchParts;
         auto flush = [&] {
             // The device shades this batch while the next one is read.
-            if (cl) cl->submit(rcv, vpls, cuts, batch, out.radiance, radius);
+            std::string what = batchWhole || batchParts.empty() ? std::to_string(batchWhole) + (batchWhole == 1 ? " slice" : " slices") : "";
+            if (!batchParts.empty()) what += (what.empty() ? "" : " and ") + batchParts;
+            if (cl) cl->submit(rcv, vpls, cuts, batch, out.radiance, radius, what);
             progress.add(launched);
             launched = pending;
-            pending = batchPairs = 0;
+            pending = batchPairs = batchWhole = 0;
+            batchParts.clear();
             batch.clear();
         };
-        auto shade = [&](amc::SliceVisibility&& part) {
+        // partNumber, parts: the part's number and the slice's count of parts (parts 0: a whole slice).
+        auto shade = [&](amc::SliceVisibility&& part, uint32_t partNumber = 0, uint32_t parts = 0) {
             if (host) {
                 auto t0 = std::chrono::steady_clock::now();
                 amc::shadeSliceHost(rcv, vpls, cuts, part, out.radiance, radius);
@@ -118,6 +126,9 @@ int main(int argc, char** argv) {
             if (!batch.empty() && batchPairs + pairs > launchPairs) flush();
             batchPairs += pairs;
             pending += part.rows;
+            if (parts == 0) ++batchWhole;
+            else batchParts += (batchParts.empty() ? "" : ", ") + std::string("part ") + std::to_string(partNumber) + " of " + std::to_string(parts) +
+                               " of slice " + std::to_string(part.slice);
             batch.push_back(std::move(part));
             if (batch.size() >= batchSlices || batchPairs >= launchPairs) flush();
         };
@@ -131,8 +142,9 @@ int main(int argc, char** argv) {
                 shade(std::move(sv));
                 continue;
             }
-            for (uint32_t first = 0; first < sv.rows; first += uint32_t(partRows))
-                shade(amc::sliceRows(sv, first, uint32_t(std::min<uint64_t>(partRows, sv.rows - first))));
+            const uint32_t parts = uint32_t((sv.rows + partRows - 1) / partRows);
+            for (uint32_t k = 0, first = 0; k < parts; ++k, first += uint32_t(partRows))
+                shade(amc::sliceRows(sv, first, uint32_t(std::min<uint64_t>(partRows, sv.rows - first))), k + 1, parts);
         }
         if (!batch.empty()) flush();
         if (cl) cl->wait();

@@ -109,7 +109,7 @@ struct ClShader::Impl {
         const ReceiverFile* rcv = nullptr;
         uint64_t pairs = 0;
         const char* name = "";
-        size_t slices = 0;
+        std::string what;  // the batch, as the launch line names it
         void release() {
             if (kernel) clReleaseEvent(kernel);
             if (read) clReleaseEvent(read);
@@ -218,7 +218,7 @@ void writeLaneLights(const VplFile& vpls, const CutFile& cuts, const std::vector
 ClShader::~ClShader() = default;
 
 void ClShader::submit(const ReceiverFile& rcv, const VplFile& vpls, const CutFile& cuts, const std::vector<SliceVisibility>& batch,
-                      std::vector<std::array<float, 3>>& radiance, const std::vector<float>& vslRadius) {
+                      std::vector<std::array<float, 3>>& radiance, const std::vector<float>& vslRadius, const std::string& what) {
     if (batch.empty()) return wait();
     const bool lanes = lanes_ && vslRadius.empty();
     // lanes: every slice's lights in one field-major table, each slice from a multiple of AMC_LANES
@@ -355,7 +355,7 @@ void ClShader::submit(const ReceiverFile& rcv, const VplFile& vpls, const CutFil
     L.rcv = &rcv;
     L.pairs = pairs;
     L.name = kernelName(!vslRadius.empty());
-    L.slices = batch.size();
+    L.what = what.empty() ? std::to_string(batch.size()) + (batch.size() == 1 ? " slice" : " slices") : what;
     L.active = true;
 }
 
@@ -375,9 +375,9 @@ void ClShader::wait() {
     stats_.pairs += L.pairs;
     stats_.seconds += seconds;
     stats_.launchSeconds.push_back(seconds);
-    char line[200];
-    snprintf(line, sizeof line, "%s launch %llu: %zu slices, %zu receivers, %llu pairs, %.2f ms", L.name,
-             (unsigned long long)stats_.launches, L.slices, L.receivers.size(), (unsigned long long)L.pairs, seconds * 1e3);
+    char line[320];
+    snprintf(line, sizeof line, "%s launch %llu: %s, %zu receivers, %llu pairs, %.2f ms", L.name, (unsigned long long)stats_.launches,
+             L.what.c_str(), L.receivers.size(), (unsigned long long)L.pairs, seconds * 1e3);
     detail(line);
     const std::vector<float>& out = L.out;
     for (size_t k = 0; k < L.receivers.size(); ++k) {

@@ -52,8 +52,10 @@ public:
     // kernel before, then uploads the batch and starts its kernel;
     // wait blocks until it is done and writes its radiance. rcv and radiance must stay alive
     // until then; the batch itself may go.
+    // what: the batch as -v's launch line names it ("3 slices", "part 2 of 5 of slice 0"; empty:
+    // its count of slices).
     void submit(const ReceiverFile& rcv, const VplFile& vpls, const CutFile& cuts, const std::vector<SliceVisibility>& batch,
-                std::vector<std::array<float, 3>>& radiance, const std::vector<float>& vslRadius = {});
+                std::vector<std::array<float, 3>>& radiance, const std::vector<float>& vslRadius = {}, const std::string& what = "");
     void wait();
     const KernelStats& stats() const { return stats_; }
 

@@ -140,7 +140,7 @@ test_shade_devices() {
     grep -q "kernel shadeLanes on .*pair evaluations/s" stats.txt  # a CPU device: the lanes kernel
     grep -qE "launch time: min [0-9.]+ ms, median [0-9.]+ ms, max [0-9.]+ ms" stats.txt
     "$BIN/shade" r.rcv v.vpl c.cut --vis v.vis -o v.rad -v 2> v.txt  # -v: each launch named and timed
-    grep -qE "^shade: shadeLanes launch 1: [0-9]+ slices, [0-9]+ receivers, [0-9]+ pairs, [0-9.]+ ms$" v.txt
+    grep -qE "^shade: shadeLanes launch 1: [0-9]+ slices?, [0-9]+ receivers, [0-9]+ pairs, [0-9.]+ ms$" v.txt
     "$BIN/shade" r.rcv v.vpl c.cut --vis v.vis -o r.rad --kernel rows --stats -q 2> rows.txt
     grep -q "kernel shadeRows on .*pair evaluations/s" rows.txt
     "$BIN/shade" r.rcv v.vpl c.cut --vis v.vis -o b.rad --device host -q

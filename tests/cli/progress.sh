@@ -66,8 +66,11 @@ test_shade_splits_a_large_slice_into_launches_with_the_same_radiance() {
     "$BIN/shade" r.rcv v.vpl one.cut --vis one.vis -o parts.rad -v --launch-pairs 20000 2> parts.txt
     launches=$(grep -c 'launch [0-9]*:' parts.txt)
     [ "$launches" = $(( (rows + 191) / 192 )) ] || { echo "$launches launches for $rows rows"; cat parts.txt; return 1; }
-    grep 'launch [0-9]*:' parts.txt | awk '{ if ($5 != 1 || $7 > 192) bad = 1 } END { exit bad }'
-    [ "$(grep 'launch [0-9]*:' parts.txt | awk '{ s += $7 } END { print s }')" = "$rows" ]
+    # each launch names its part: "part K of N of slice 0, R receivers", K counting up, R at most 192
+    grep 'launch [0-9]*:' parts.txt | awk -v n="$launches" '{ if ($5 != "part" || $6 != NR || $8 != n || $11 != "0," || $12 > 192) bad = 1 } END { exit bad }' ||
+        { cat parts.txt; return 1; }
+    [ "$(grep 'launch [0-9]*:' parts.txt | awk '{ s += $12 } END { print s }')" = "$rows" ]
+    grep -q "^shade: shadeLanes launch 1: 1 slice, $rows receivers, " whole.txt || { cat whole.txt; return 1; }
     cmp whole.rad parts.rad
     # 50 % is reported after the first launch is done and before the last one is
     first=$(grep -n 'launch 1:' parts.txt | cut -d: -f1)
