@@ -139,10 +139,11 @@ public:
     double tolerance() const { return tol_; }
 
     // complete-vis --shaft auto (the default) tests scenes of at most this many triangles. In
-    // larger ones the tests cost about what they save (make bench-vis, 320 x 240 x 4, 100k VPLs:
-    // the modern hall, 31 247 triangles, ran 5-12 % slower with them in each of twelve runs, the classroom,
-    // 103 848, 1 % faster to 11 % slower, with 50 MiB more memory), while the Cornell box's
-    // triangles each split into 16 (608 triangles) and 64 (2432) still ran 8 % and 3 % faster with them.
+    // larger ones the tests cost about what they save (320 x 240 x 4, 100k VPLs, bench-vis and
+    // runs side by side: the modern hall, 31 247 triangles, ran 5-12 % slower with them in each of
+    // twelve runs, the classroom, 103 848, 1 % faster to 11 % slower, with 50 MiB more memory),
+    // while the Cornell box with each triangle split into 16 and 64 (608 and 2432 triangles, 400 x
+    // 300 x 4) still ran 8 % and 3 % faster with them (stages/complete-vis/README.md).
     static constexpr size_t kAutoTriangles = 8192;
 
     // The small-scene test. A scene of at most kSmallScene leaves (kLeaf triangles each) gets,
