@@ -30,9 +30,10 @@ test_termination_signals_remove_the_temporary_output() {
 for s in (signal.SIGINT, signal.SIGTERM, signal.SIGHUP): signal.signal(s, signal.SIG_DFL)
 os.execv(sys.argv[1], sys.argv[1:])' "$BIN/complete-vis" "$SCENE" r.rcv s.slc c.cut -o f.vis --method full -q &
         pid=$!
-        # complete-vis writes each slice as it is made: wait for the temporary file to appear.
-        for _ in $(seq 100); do compgen -G 'f.vis.tmp.*' > /dev/null && break; sleep 0.05; done
-        compgen -G 'f.vis.tmp.*' > /dev/null || { echo "no temporary output appeared"; return 1; }
+        # complete-vis writes each slice as it is made: wait for the temporary file to appear
+        # (about 0.6 s after the start on the sanitizer build; up to 30 s on a machine this busy).
+        for _ in $(seq 600); do compgen -G 'f.vis.tmp.*' > /dev/null && break; sleep 0.05; done
+        compgen -G 'f.vis.tmp.*' > /dev/null || { echo "SIG$sig: no temporary output appeared in 30 s"; return 1; }
         kill -$sig $pid
         set +e; wait $pid; rc=$?; set -e
         [ "$rc" -eq $((128 + $(kill -l $sig))) ] || { echo "SIG$sig: exit $rc, not the signal's (the run ended first? make it longer)"; return 1; }
