@@ -5,11 +5,11 @@
 #include <cstdint>
 #include <cstdio>
 #include <functional>
+#include <iterator>
 #include <memory>
 #include <optional>
 #include <stdexcept>
 #include <string>
-#include <iterator>
 #include <vector>
 
 #include <nlohmann/json.hpp>

@@ -104,7 +104,7 @@ int main(int argc, char** argv) {
         std::string batchParts;
         auto flush = [&] {
             // The device shades this batch while the next one is read.
-            std::string what = batchWhole || batchParts.empty() ? std::to_string(batchWhole) + (batchWhole == 1 ? " slice" : " slices") : "";
+            std::string what = batchWhole || batchParts.empty() ? amc::sliceCount(batchWhole) : "";
             if (!batchParts.empty()) what += (what.empty() ? "" : " and ") + batchParts;
             if (cl) cl->submit(rcv, vpls, cuts, batch, out.radiance, radius, what);
             progress.add(launched);

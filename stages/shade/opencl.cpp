@@ -355,7 +355,7 @@ void ClShader::submit(const ReceiverFile& rcv, const VplFile& vpls, const CutFil
     L.rcv = &rcv;
     L.pairs = pairs;
     L.name = kernelName(!vslRadius.empty());
-    L.what = what.empty() ? std::to_string(batch.size()) + (batch.size() == 1 ? " slice" : " slices") : what;
+    L.what = what.empty() ? sliceCount(batch.size()) : what;
     L.active = true;
 }
 

@@ -10,6 +10,9 @@
 
 namespace amc {
 
+// "1 slice", "3 slices": a launch's whole slices, as -v's launch lines count them.
+inline std::string sliceCount(size_t n) { return std::to_string(n) + (n == 1 ? " slice" : " slices"); }
+
 struct ClDeviceInfo {
     int platform, device;
     std::string platformName, deviceName, type, version;
