@@ -246,6 +246,20 @@ void adviseHugePages(const void* p, size_t bytes) {
 #endif
 }
 
+// A pipe's buffer raised to 1 MiB (Linux's default limit for any user; 64 KiB otherwise), so
+// that a stage reading or writing a stream of hundreds of megabytes wakes the other end a
+// sixteenth as often. Anything else (a file, a terminal), or a refusal, is left as it is.
+namespace {
+void widenPipe(int fd) {
+#if defined(F_SETPIPE_SZ)
+    struct stat st;
+    if (fstat(fd, &st) == 0 && S_ISFIFO(st.st_mode) && fcntl(fd, F_GETPIPE_SZ) < (1 << 20)) (void)fcntl(fd, F_SETPIPE_SZ, 1 << 20);
+#else
+    (void)fd;
+#endif
+}
+}  // namespace
+
 // ---------------------------------------------------------------------------------------------
 // Writer
 
@@ -298,6 +312,7 @@ void ContainerWriter::put(const void* data, size_t size) {
 }
 
 void ContainerWriter::begin(const Header& h) {
+    widenPipe(fileno(f_));
     state_ = XXH64_createState();
     XXH64_reset(static_cast<XXH64_state_t*>(state_), kHashSeed);
     std::string meta = h.meta.dump();
@@ -466,6 +481,7 @@ void ContainerReader::get(void* data, size_t size, const char* what) {
 }
 
 void ContainerReader::begin(std::optional<Kind> expected) {
+    if (!map_) widenPipe(fileno(f_));
     state_ = XXH64_createState();
     XXH64_reset(static_cast<XXH64_state_t*>(state_), kHashSeed);
     uint8_t b[kHeaderBytes];

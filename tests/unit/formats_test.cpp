@@ -1,6 +1,7 @@
 // The data contract: every kind round-trips through a file and a pipe with every field
 // compared; truncation at every byte and a flipped bit in each region are rejected.
 #include <cstring>
+#include <fcntl.h>
 #include <fstream>
 #include <functional>
 #include <random>
@@ -364,6 +365,39 @@ TEST(Formats, VplsRoundTripFileAndPipe) {
     compare(a, readVpls(d.path("a.vpl")));
     VplFile b = throughPipe<VplFile>([&](FILE* w) { writeVpls(w, "<pipe>", a); }, [](FILE* r) { return readVpls(r, "<pipe>"); });
     compare(a, b);
+}
+
+// A stage writing or reading a pipe raises its buffer to 1 MiB (fewer wake-ups of the other end
+// for streams of hundreds of megabytes); the bytes are those of the round trip above.
+TEST(Formats, StreamsRaiseAPipesBufferTo1MiB) {
+    long most = 0;
+    if (FILE* f = fopen("/proc/sys/fs/pipe-max-size", "r")) {
+        if (fscanf(f, "%ld", &most) != 1) most = 0;
+        fclose(f);
+    }
+    if (most < (1 << 20) && geteuid() != 0) GTEST_SKIP() << "pipes are limited to " << most << " bytes here";
+    const VplFile a = sampleVpls(3);  // a file smaller than any pipe's buffer: written with no reader
+    int w[2], r[2];
+    ASSERT_EQ(0, pipe(w));
+    ASSERT_EQ(0, pipe(r));
+    ASSERT_LT(fcntl(w[1], F_GETPIPE_SZ), 1 << 20);
+    ASSERT_LT(fcntl(r[0], F_GETPIPE_SZ), 1 << 20);
+    FILE* out = fdopen(w[1], "wb");
+    writeVpls(out, "<pipe>", a);
+    EXPECT_EQ(1 << 20, fcntl(w[1], F_GETPIPE_SZ));
+    fclose(out);
+    // The bytes written, passed on into the second pipe by hand, which the reader then widens.
+    std::vector<uint8_t> bytes(1 << 16);
+    ssize_t n = 0;
+    for (ssize_t got; (got = read(w[0], bytes.data() + n, bytes.size() - size_t(n))) > 0;) n += got;
+    close(w[0]);
+    ASSERT_GT(n, 0);
+    ASSERT_EQ(n, write(r[1], bytes.data(), size_t(n)));
+    close(r[1]);
+    FILE* in = fdopen(r[0], "rb");
+    compare(a, readVpls(in, "<pipe>"));
+    EXPECT_EQ(1 << 20, fcntl(r[0], F_GETPIPE_SZ));
+    fclose(in);
 }
 
 TEST(Formats, ReceiversRoundTripFileAndPipe) {
