@@ -143,7 +143,9 @@ public:
     // runs side by side: the modern hall, 31 247 triangles, ran 5-12 % slower with them in each of
     // twelve runs, the classroom, 103 848, 1 % faster to 11 % slower, with 50 MiB more memory),
     // while the Cornell box with each triangle split into 16 and 64 (608 and 2432 triangles, 400 x
-    // 300 x 4) still ran 8 % and 3 % faster with them (stages/complete-vis/README.md).
+    // 300 x 4) still ran 8 % and 3 % faster with them, and split into 256 and 1024 (9728 and
+    // 38 912) 2-5 % and 5-6 % slower: the crossover lies between 2432 and 9728
+    // (stages/complete-vis/README.md).
     static constexpr size_t kAutoTriangles = 8192;
 
     // The small-scene test. A scene of at most kSmallScene leaves (kLeaf triangles each) gets,
