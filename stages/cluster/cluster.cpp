@@ -6,7 +6,9 @@
 #include <cstring>
 #include <queue>
 
+#include <tbb/blocked_range.h>
 #include <tbb/parallel_for.h>
+#include <tbb/parallel_invoke.h>
 
 #include "../lib/cli.h"
 #include "../lib/sampling.h"
@@ -90,98 +92,138 @@ struct Builder {
         return b + left;
     }
 
-    void build(uint64_t seed) {
-        size_t n = vpls.size();
-        tree.order.resize(n);
-        for (uint32_t i = 0; i < n; ++i) tree.order[i] = i;
-        tree.nodes.reserve(2 * n);
+    // Top-down: ranges are split in place. Node `node` holds order[b, e), and its descendants take
+    // the indices [next, next + 2 (e - b) - 2): its children next and next + 1, then the first
+    // child's descendants, then the second's. That is the numbering of a depth-first build, so a
+    // subtree's indices are known before it is built: large ranges are built in parallel (their
+    // splits, each a function of its range alone, are the same on any thread count), smaller ones
+    // and deep chains of lopsided splits one after the other with an explicit stack.
+    static constexpr size_t kParallelVpls = 4096;
+    static constexpr int kParallelDepth = 48;
+    void setRange(uint32_t node, size_t b, size_t e) {
+        AmcLightNode& nd = tree.nodes[node];
+        nd.firstVpl = uint32_t(b);
+        nd.vplCount = uint32_t(e - b);
+        nd.child0 = nd.child1 = AMC_NO_CHILD;
+    }
+    void splitDown(uint32_t node, size_t b, size_t e, uint32_t next, int depth) {
+        if (e - b < kParallelVpls || depth >= kParallelDepth) return splitSerial(node, b, e, next);
+        setRange(node, b, e);
+        const size_t m = split(b, e);
+        tree.nodes[node].child0 = next;
+        tree.nodes[node].child1 = next + 1;
+        tbb::parallel_invoke([&] { splitDown(next, b, m, next + 2, depth + 1); },
+                             [&] { splitDown(next + 1, m, e, next + 2 * uint32_t(m - b), depth + 1); });
+    }
+    void splitSerial(uint32_t node, size_t b, size_t e, uint32_t next) {
         struct Task { uint32_t node; size_t b, e; };
         std::vector<Task> stack;
-        tree.nodes.emplace_back();
-        stack.push_back({0, 0, n});
-        // Top-down: ranges are split in place; children get indices after their parent.
+        stack.push_back({node, b, e});
         while (!stack.empty()) {
             Task t = stack.back();
             stack.pop_back();
-            AmcLightNode& nd = tree.nodes[t.node];
-            nd.firstVpl = uint32_t(t.b);
-            nd.vplCount = uint32_t(t.e - t.b);
-            nd.child0 = nd.child1 = AMC_NO_CHILD;
+            setRange(t.node, t.b, t.e);
             if (t.e - t.b == 1) continue;
             size_t m = split(t.b, t.e);
-            uint32_t c0 = uint32_t(tree.nodes.size()), c1 = c0 + 1;
-            tree.nodes.emplace_back();
-            tree.nodes.emplace_back();
+            const uint32_t c0 = next, c1 = next + 1;
+            next += 2;
             tree.nodes[t.node].child0 = c0;
             tree.nodes[t.node].child1 = c1;
             stack.push_back({c1, m, t.e});
             stack.push_back({c0, t.b, m});
         }
-        // Bottom-up (children have larger indices): bounds, intensity, cone, representative.
-        for (size_t k = tree.nodes.size(); k-- > 0;) {
-            AmcLightNode& nd = tree.nodes[k];
-            nd.pad0 = 0;
-            nd.pad1 = nd.pad2 = 0;
-            if (nd.child0 == AMC_NO_CHILD) {
-                uint32_t vi = tree.order[nd.firstVpl];
-                const AmcVpl& v = vpls[vi];
-                for (int c = 0; c < 3; ++c) {
-                    nd.bmin[c] = nd.bmax[c] = v.pos[c];
-                    nd.intensity[c] = v.power[c];
-                    nd.coneAxis[c] = isOmni(v) ? 0.0f : v.normal[c];
-                }
-                nd.coneCos = isOmni(v) ? -1.0f : 1.0f;
-                nd.representative = vi;
-                continue;
-            }
-            const AmcLightNode& a = tree.nodes[nd.child0];
-            const AmcLightNode& b = tree.nodes[nd.child1];
+    }
+
+    // Node k's bounds, intensity, cone and representative, from its children's (or its VPL's).
+    void finishNode(size_t k, uint64_t seed) {
+        AmcLightNode& nd = tree.nodes[k];
+        nd.pad0 = 0;
+        nd.pad1 = nd.pad2 = 0;
+        if (nd.child0 == AMC_NO_CHILD) {
+            uint32_t vi = tree.order[nd.firstVpl];
+            const AmcVpl& v = vpls[vi];
             for (int c = 0; c < 3; ++c) {
-                nd.bmin[c] = std::min(a.bmin[c], b.bmin[c]);
-                nd.bmax[c] = std::max(a.bmax[c], b.bmax[c]);
-                nd.intensity[c] = a.intensity[c] + b.intensity[c];
+                nd.bmin[c] = nd.bmax[c] = v.pos[c];
+                nd.intensity[c] = v.power[c];
+                nd.coneAxis[c] = isOmni(v) ? 0.0f : v.normal[c];
             }
-            // Normal cone: the children's axes averaged, half-angle covering both cones.
-            if (a.coneCos < -0.5f || b.coneCos < -0.5f) {
+            nd.coneCos = isOmni(v) ? -1.0f : 1.0f;
+            nd.representative = vi;
+            return;
+        }
+        const AmcLightNode& a = tree.nodes[nd.child0];
+        const AmcLightNode& b = tree.nodes[nd.child1];
+        for (int c = 0; c < 3; ++c) {
+            nd.bmin[c] = std::min(a.bmin[c], b.bmin[c]);
+            nd.bmax[c] = std::max(a.bmax[c], b.bmax[c]);
+            nd.intensity[c] = a.intensity[c] + b.intensity[c];
+        }
+        // Normal cone: the children's axes averaged, half-angle covering both cones.
+        if (a.coneCos < -0.5f || b.coneCos < -0.5f) {
+            nd.coneCos = -1.0f;
+            nd.coneAxis[0] = nd.coneAxis[1] = nd.coneAxis[2] = 0.0f;
+        } else {
+            double ax[3], len = 0;
+            for (int c = 0; c < 3; ++c) {
+                ax[c] = double(a.coneAxis[c]) + b.coneAxis[c];
+                len += ax[c] * ax[c];
+            }
+            len = std::sqrt(len);
+            if (len < 1e-6) {
                 nd.coneCos = -1.0f;
                 nd.coneAxis[0] = nd.coneAxis[1] = nd.coneAxis[2] = 0.0f;
             } else {
-                double ax[3], len = 0;
+                double half = 0;
+                for (const AmcLightNode* ch : {&a, &b}) {
+                    double d = 0;
+                    for (int c = 0; c < 3; ++c) d += ax[c] / len * ch->coneAxis[c];
+                    double ang = std::acos(std::max(-1.0, std::min(1.0, d))) + std::acos(std::max(-1.0f, std::min(1.0f, ch->coneCos)));
+                    half = std::max(half, ang);
+                }
+                for (int c = 0; c < 3; ++c) nd.coneAxis[c] = float(ax[c] / len);
+                nd.coneCos = half >= 3.14159265 ? -1.0f : float(std::cos(half));
+            }
+        }
+        // Representative: a child's, with probability proportional to its intensity; the
+        // root's is thus a VPL drawn in proportion to its intensity.
+        float wa = weight(a.intensity), wb = weight(b.intensity);
+        Rng rng(seed, k);
+        float u = rng.uniform();
+        nd.representative = (wa + wb > 0 ? u * (wa + wb) < wa : u < 0.5f) ? a.representative : b.representative;
+    }
+    // Bottom-up (children before their parent) over a subtree of `count` VPLs whose descendants
+    // take the indices [next, next + 2 count - 2): each node depends on its children alone (and its
+    // index), so subtrees are finished in parallel, as splitDown built them.
+    void finishUp(uint32_t node, uint32_t next, size_t count, int depth, uint64_t seed) {
+        if (count < kParallelVpls || depth >= kParallelDepth) {
+            for (size_t k = next + 2 * count - 2; k-- > next;) finishNode(k, seed);
+        } else {
+            const uint32_t c0 = tree.nodes[node].child0, c1 = tree.nodes[node].child1;
+            const uint32_t m = tree.nodes[c0].vplCount;
+            tbb::parallel_invoke([&] { finishUp(c0, next + 2, m, depth + 1, seed); },
+                                 [&] { finishUp(c1, next + 2 * m, count - m, depth + 1, seed); });
+        }
+        finishNode(node, seed);
+    }
+
+    void build(uint64_t seed) {
+        size_t n = vpls.size();
+        tree.order.resize(n);
+        for (uint32_t i = 0; i < n; ++i) tree.order[i] = i;
+        tree.nodes.assign(2 * n - 1, AmcLightNode{});
+        splitDown(0, 0, n, 1, 0);
+        finishUp(0, 1, n, 0, seed);
+        tbb::parallel_for(tbb::blocked_range<size_t>(0, tree.nodes.size(), 4096), [&](const tbb::blocked_range<size_t>& range) {
+            for (size_t k = range.begin(); k < range.end(); ++k) {
+                AmcLightNode& nd = tree.nodes[k];
+                const AmcVpl& r = vpls[nd.representative];
+                nd.repKind = r.kind;
                 for (int c = 0; c < 3; ++c) {
-                    ax[c] = double(a.coneAxis[c]) + b.coneAxis[c];
-                    len += ax[c] * ax[c];
-                }
-                len = std::sqrt(len);
-                if (len < 1e-6) {
-                    nd.coneCos = -1.0f;
-                    nd.coneAxis[0] = nd.coneAxis[1] = nd.coneAxis[2] = 0.0f;
-                } else {
-                    double half = 0;
-                    for (const AmcLightNode* ch : {&a, &b}) {
-                        double d = 0;
-                        for (int c = 0; c < 3; ++c) d += ax[c] / len * ch->coneAxis[c];
-                        double ang = std::acos(std::max(-1.0, std::min(1.0, d))) + std::acos(std::max(-1.0f, std::min(1.0f, ch->coneCos)));
-                        half = std::max(half, ang);
-                    }
-                    for (int c = 0; c < 3; ++c) nd.coneAxis[c] = float(ax[c] / len);
-                    nd.coneCos = half >= 3.14159265 ? -1.0f : float(std::cos(half));
+                    nd.repPos[c] = r.pos[c];
+                    nd.repNormal[c] = r.normal[c];
                 }
             }
-            // Representative: a child's, with probability proportional to its intensity; the
-            // root's is thus a VPL drawn in proportion to its intensity.
-            float wa = weight(a.intensity), wb = weight(b.intensity);
-            Rng rng(seed, k);
-            float u = rng.uniform();
-            nd.representative = (wa + wb > 0 ? u * (wa + wb) < wa : u < 0.5f) ? a.representative : b.representative;
-        }
-        for (auto& nd : tree.nodes) {
-            const AmcVpl& r = vpls[nd.representative];
-            nd.repKind = r.kind;
-            for (int c = 0; c < 3; ++c) {
-                nd.repPos[c] = r.pos[c];
-                nd.repNormal[c] = r.normal[c];
-            }
-        }
+        });
     }
 };
 

@@ -16,7 +16,7 @@ struct ClusterOptions {
 Json clusterParameters(const ClusterOptions& o);
 
 struct LightTree {
-    std::vector<AmcLightNode> nodes;  // root first; children after their parent
+    std::vector<AmcLightNode> nodes;  // root first; depth first, a node's two children side by side
     std::vector<uint32_t> order;      // VPL indices; node ranges index it
 };
 LightTree buildLightTree(const std::vector<AmcVpl>& vpls, float normalScale, uint64_t seed);

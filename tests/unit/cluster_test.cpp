@@ -1,6 +1,7 @@
 // slice and cluster: partition properties, light tree invariants, representatives drawn by
 // intensity, and lightcut images converging to the brute-force reference.
 #include <cmath>
+#include <cstring>
 #include <map>
 #include <random>
 #include <set>
@@ -143,6 +144,38 @@ TEST(Cluster, TreeInvariantsAndCutsCoverEveryVpl) {
             for (uint32_t i = f.nodes[id].firstVpl; i < f.nodes[id].firstVpl + f.nodes[id].vplCount; ++i) cover[f.vplOrder[i]]++;
         for (int x : cover) ASSERT_EQ(x, 1);
     }
+}
+
+// The tree's nodes are numbered depth first in pairs (a node's children next to each other, the
+// first child's subtree before the second's children), which lets large subtrees be built in
+// parallel; the tree is byte for byte the same on one thread and on four.
+namespace {
+void expectDepthFirstPairs(const LightTree& t, uint32_t node, uint32_t next) {
+    const AmcLightNode& n = t.nodes[node];
+    if (n.child0 == AMC_NO_CHILD) return;
+    ASSERT_EQ(n.child0, next) << "node " << node;
+    ASSERT_EQ(n.child1, next + 1) << "node " << node;
+    expectDepthFirstPairs(t, n.child0, next + 2);
+    expectDepthFirstPairs(t, n.child1, next + 2 * t.nodes[n.child0].vplCount);
+}
+}  // namespace
+
+TEST(Cluster, TreeNumberedDepthFirstAndTheSameOnAnyThreadCount) {
+    Cornell c(40000, 8, 6, 1);  // ten times the VPLs above which subtrees are built in parallel
+    LightTree one, four;
+    {
+        tbb::global_control g(tbb::global_control::max_allowed_parallelism, 1);
+        one = buildLightTree(c.vpls.vpls, 0.1f * c.rcv.sceneRadius, 7);
+    }
+    {
+        tbb::global_control g(tbb::global_control::max_allowed_parallelism, 4);
+        four = buildLightTree(c.vpls.vpls, 0.1f * c.rcv.sceneRadius, 7);
+    }
+    ASSERT_EQ(one.nodes.size(), 2 * c.vpls.vpls.size() - 1);
+    expectDepthFirstPairs(one, 0, 1);
+    ASSERT_EQ(one.nodes.size(), four.nodes.size());
+    EXPECT_EQ(0, memcmp(one.nodes.data(), four.nodes.data(), one.nodes.size() * sizeof(AmcLightNode)));
+    EXPECT_EQ(one.order, four.order);
 }
 
 // The root's representative is VPL j with probability intensity_j / total.
