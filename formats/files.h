@@ -70,6 +70,21 @@ struct ReceiverPoints {
 ReceiverPoints readReceiverPoints(const std::string& path);
 ReceiverPoints readReceiverPoints(FILE* stream, const std::string& name);
 ReceiverPoints receiverPoints(const ReceiverFile& f);  // the points of a file read in full
+// What slicing and clustering read of a receiver: its position, shading normal and flags (28 of
+// its 128 bytes), read the same way (every check, a chunk at a time).
+struct ReceiverShape {
+    float pos[3], normal[3];
+    uint32_t flags;
+};
+struct ReceiverShapes {
+    FileInfo info;
+    uint64_t sceneId = 0;
+    float sceneRadius = 0;
+    std::vector<ReceiverShape> shapes;  // in the file's order
+};
+ReceiverShapes readReceiverShapes(const std::string& path);
+ReceiverShapes readReceiverShapes(FILE* stream, const std::string& name);
+ReceiverShapes receiverShapes(const ReceiverFile& f);  // the shapes of a file read in full
 
 // ---- Slices ('SLCS'): one chunk 'SLCE' per slice.
 struct Slice {

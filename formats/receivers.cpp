@@ -109,24 +109,49 @@ ReceiverPoint pointOf(const AmcReceiver& v) {
     return q;
 }
 
+// A receiver file read for what take(receiver, out) keeps of each receiver (T), with every check
+// readReceivers makes, a chunk at a time: the whole records are never held. header: everything
+// but the receivers.
+template <class T, class Take>
+std::vector<T> readReceiverParts(ContainerReader& r, ReceiverFile& header, Take take) {
+    const uint64_t n = readReceiverHeader(r, header);
+    const ReceiverCheck check(r, header);
+    std::vector<T> out;
+    reserveOnHugePages(out, recordRoom<AmcReceiver>(r, n));
+    visitRecords<AmcReceiver>(
+        r, kReceiverChunk, n, "receivers", check, [&](uint64_t upTo) { resizeRecords(out, size_t(upTo)); },
+        [o = &out, &take](const AmcReceiver& v, uint64_t i) { take(v, (*o)[size_t(i)]); });
+    return out;
+}
+
+// Straight into place (a part built on the stack and copied would be stored in pieces and loaded
+// whole, which stalls).
+void takePoint(const AmcReceiver& v, ReceiverPoint& q) {
+    memcpy(q.pos, v.pos, sizeof q.pos);
+    memcpy(q.geomNormal, v.geomNormal, sizeof q.geomNormal);
+}
+void takeShape(const AmcReceiver& v, ReceiverShape& q) {
+    memcpy(q.pos, v.pos, sizeof q.pos);
+    memcpy(q.normal, v.normal, sizeof q.normal);
+    q.flags = v.flags;
+}
+
 ReceiverPoints readReceiverPoints(ContainerReader& r) {
     ReceiverFile header;
-    const uint64_t n = readReceiverHeader(r, header);
     ReceiverPoints p;
+    p.points = readReceiverParts<ReceiverPoint>(r, header, takePoint);
     p.info = header.info;
     p.sceneId = header.sceneId;
-    const ReceiverCheck check(r, header);
-    reserveOnHugePages(p.points, recordRoom<AmcReceiver>(r, n));
-    visitRecords<AmcReceiver>(
-        r, kReceiverChunk, n, "receivers", check,
-        [&](uint64_t upTo) { resizeRecords(p.points, size_t(upTo)); },
-        [out = &p.points](const AmcReceiver& v, uint64_t i) {
-            // Straight into place (a ReceiverPoint built on the stack and copied would be stored
-            // in pieces and loaded whole, which stalls).
-            ReceiverPoint& q = (*out)[size_t(i)];
-            memcpy(q.pos, v.pos, sizeof q.pos);
-            memcpy(q.geomNormal, v.geomNormal, sizeof q.geomNormal);
-        });
+    return p;
+}
+
+ReceiverShapes readReceiverShapes(ContainerReader& r) {
+    ReceiverFile header;
+    ReceiverShapes p;
+    p.shapes = readReceiverParts<ReceiverShape>(r, header, takeShape);
+    p.info = header.info;
+    p.sceneId = header.sceneId;
+    p.sceneRadius = header.sceneRadius;
     return p;
 }
 
@@ -147,6 +172,26 @@ ReceiverPoints readReceiverPoints(FILE* stream, const std::string& name) {
 ReceiverPoints readReceiverPoints(const std::string& path) {
     ContainerReader r(path, Kind::Receivers);
     return readReceiverPoints(r);
+}
+
+ReceiverShapes receiverShapes(const ReceiverFile& f) {
+    ReceiverShapes p;
+    p.info = f.info;
+    p.sceneId = f.sceneId;
+    p.sceneRadius = f.sceneRadius;
+    p.shapes.resize(f.receivers.size());
+    for (size_t i = 0; i < f.receivers.size(); ++i) takeShape(f.receivers[i], p.shapes[i]);
+    return p;
+}
+
+ReceiverShapes readReceiverShapes(FILE* stream, const std::string& name) {
+    ContainerReader r(stream, name, Kind::Receivers);
+    return readReceiverShapes(r);
+}
+
+ReceiverShapes readReceiverShapes(const std::string& path) {
+    ContainerReader r(path, Kind::Receivers);
+    return readReceiverShapes(r);
 }
 
 ReceiverPoints receiverPoints(const ReceiverFile& f) {

@@ -286,10 +286,10 @@ double nodeErrorBound(const AmcLightNode& n, const Slice& s, float sliceConeCos,
     return I * cl * cr / std::max(d2, floor2);
 }
 
-float sliceNormalCone(const ReceiverFile& rcv, const Slice& s) {
+float sliceNormalCone(const ReceiverShapes& rcv, const Slice& s) {
     float coneCos = 1.0f;
     for (uint32_t i : s.receivers) {
-        const float* n = rcv.receivers[i].normal;
+        const float* n = rcv.shapes[i].normal;
         coneCos = std::min(coneCos, n[0] * s.meanNormal[0] + n[1] * s.meanNormal[1] + n[2] * s.meanNormal[2]);
     }
     return coneCos;
@@ -342,6 +342,10 @@ std::vector<uint32_t> sliceCut(const LightTree& t, const Slice& s, float sliceCo
 }
 
 CutFile clusterLights(const VplFile& vpls, const ReceiverFile& rcv, const SliceFile& slices, const ClusterOptions& o) {
+    return clusterLights(vpls, receiverShapes(rcv), slices, o);
+}
+
+CutFile clusterLights(const VplFile& vpls, const ReceiverShapes& rcv, const SliceFile& slices, const ClusterOptions& o) {
     if (o.clusters == 0) throw UsageError("--clusters must be at least 1");
     LightTree tree = buildLightTree(vpls.vpls, o.normalScale * rcv.sceneRadius, o.seed);
     CutFile f;

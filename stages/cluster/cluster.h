@@ -23,7 +23,7 @@ LightTree buildLightTree(const std::vector<AmcVpl>& vpls, float normalScale, uin
 
 // Cosine of the slice's normal cone: the smallest dot product of a receiver's normal with the
 // slice's mean normal.
-float sliceNormalCone(const ReceiverFile& receivers, const Slice& slice);
+float sliceNormalCone(const ReceiverShapes& receivers, const Slice& slice);
 
 // The slice's estimated illumination from one node, for --error: its intensity over its squared
 // distance to the slice centroid (clamped by d_min).
@@ -35,6 +35,8 @@ double nodeErrorBound(const AmcLightNode& node, const Slice& slice, float sliceC
 // One cut per slice.
 std::vector<uint32_t> sliceCut(const LightTree& tree, const Slice& slice, float sliceConeCos, float dmin, const ClusterOptions& o);
 
+CutFile clusterLights(const VplFile& vpls, const ReceiverShapes& receivers, const SliceFile& slices, const ClusterOptions& o);
+// The same, of a receiver file read in full.
 CutFile clusterLights(const VplFile& vpls, const ReceiverFile& receivers, const SliceFile& slices, const ClusterOptions& o);
 
 }  // namespace amc

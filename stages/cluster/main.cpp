@@ -30,7 +30,7 @@ int main(int argc, char** argv) {
         if (stdinCount > 1) throw amc::UsageError("only one input can be read from stdin");
         amc::detail("parameters " + amc::clusterParameters(o).dump());
         amc::VplFile vpls = amc::readVpls(vplPath);
-        amc::ReceiverFile rcv = amc::readReceivers(rcvPath);
+        amc::ReceiverShapes rcv = amc::readReceiverShapes(rcvPath);
         amc::SliceFile slices = amc::readSlices(slcPath);
         amc::requireSameId(rcv.info.id, rcvPath, slices.receiversId, slcPath, "its receivers", "slice on these receivers");
         amc::requireSameId(rcv.sceneId, rcvPath, vpls.sceneId, vplPath, "its scene", "vplgen on the receivers' scene");

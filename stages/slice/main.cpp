@@ -16,7 +16,7 @@ int main(int argc, char** argv) {
     return cli.run(argc, argv, [&] {
         amc::requireWritableOutput(output);
         amc::detail("parameters " + amc::sliceParameters(o).dump());
-        amc::ReceiverFile rcv = amc::readReceivers(input);
+        amc::ReceiverShapes rcv = amc::readReceiverShapes(input);
         amc::SliceFile f = amc::sliceReceivers(rcv, o);
         amc::writeSlices(output, f);
         size_t n = 0;

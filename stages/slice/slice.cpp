@@ -66,14 +66,16 @@ void buildSlices(const std::vector<Point6>& pts, std::vector<uint32_t>& idx, siz
 
 Json sliceParameters(const SliceOptions& o) { return {{"size", o.size}, {"normal_weight", o.normalWeight}}; }
 
-SliceFile sliceReceivers(const ReceiverFile& rcv, const SliceOptions& o) {
+SliceFile sliceReceivers(const ReceiverFile& rcv, const SliceOptions& o) { return sliceReceivers(receiverShapes(rcv), o); }
+
+SliceFile sliceReceivers(const ReceiverShapes& rcv, const SliceOptions& o) {
     if (o.size == 0) throw UsageError("--size must be at least 1");
     if (!(o.normalWeight >= 0) || !std::isfinite(o.normalWeight)) throw UsageError("--normal-weight must be a non-negative number");
     float w = o.normalWeight * rcv.sceneRadius;
-    std::vector<Point6> pts(rcv.receivers.size());
+    std::vector<Point6> pts(rcv.shapes.size());
     std::vector<uint32_t> idx;
-    for (uint32_t i = 0; i < rcv.receivers.size(); ++i) {
-        const AmcReceiver& r = rcv.receivers[i];
+    for (uint32_t i = 0; i < rcv.shapes.size(); ++i) {
+        const ReceiverShape& r = rcv.shapes[i];
         if (r.flags & AMC_RCV_BACKGROUND) continue;
         pts[i] = {r.pos[0], r.pos[1], r.pos[2], r.normal[0] * w, r.normal[1] * w, r.normal[2] * w};
         idx.push_back(i);
@@ -82,7 +84,7 @@ SliceFile sliceReceivers(const ReceiverFile& rcv, const SliceOptions& o) {
     if (!idx.empty()) buildSlices(pts, idx, 0, idx.size(), o.size, ranges);
     SliceFile f;
     f.receiversId = rcv.info.id;
-    f.receiverCount = rcv.receivers.size();
+    f.receiverCount = rcv.shapes.size();
     f.slices.resize(ranges.size());
     for (size_t s = 0; s < ranges.size(); ++s) {
         Slice& sl = f.slices[s];
@@ -91,7 +93,7 @@ SliceFile sliceReceivers(const ReceiverFile& rcv, const SliceOptions& o) {
         sl.bmin = {INFINITY, INFINITY, INFINITY};
         sl.bmax = {-INFINITY, -INFINITY, -INFINITY};
         for (uint32_t i : sl.receivers) {
-            const AmcReceiver& r = rcv.receivers[i];
+            const ReceiverShape& r = rcv.shapes[i];
             for (int k = 0; k < 3; ++k) {
                 c[k] += r.pos[k];
                 n[k] += r.normal[k];

@@ -11,6 +11,7 @@ struct SliceOptions {
 };
 
 Json sliceParameters(const SliceOptions& o);
-SliceFile sliceReceivers(const ReceiverFile& receivers, const SliceOptions& o);
+SliceFile sliceReceivers(const ReceiverShapes& receivers, const SliceOptions& o);
+SliceFile sliceReceivers(const ReceiverFile& receivers, const SliceOptions& o);  // the same, of a file read in full
 
 }  // namespace amc

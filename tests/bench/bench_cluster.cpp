@@ -27,6 +27,7 @@ int main(int argc, char** argv) {
     ro.width = 200;
     ro.height = 150;
     ReceiverFile rcv = generateReceivers(*scene, ro);
+    const ReceiverShapes shapes = receiverShapes(rcv);
     SliceFile slices = sliceReceivers(rcv, SliceOptions{});
     FILE* f = fopen(out.c_str(), "w");
     if (!f) {
@@ -64,7 +65,7 @@ int main(int argc, char** argv) {
         auto t1 = Clock::now();
         tbb::parallel_for(size_t(0), slices.slices.size(), [&](size_t k) {
             const Slice& s = slices.slices[k];
-            (void)sliceCut(tree, s, sliceNormalCone(rcv, s), vpls.clampDistance, co);
+            (void)sliceCut(tree, s, sliceNormalCone(shapes, s), vpls.clampDistance, co);
         });
         double cuts = std::chrono::duration<double>(Clock::now() - t1).count();
         double perNlogN = build / (double(n) * std::log2(double(n))) * 1e9;

@@ -233,9 +233,10 @@ TEST(Cluster, ErrorThresholdCuts) {
     Cornell c(3000, 48, 36, 1);
     SliceFile slices = c.slices(300);
     LightTree tree = buildLightTree(c.vpls.vpls, 0.1f * c.rcv.sceneRadius, 1);
+    const ReceiverShapes shapes = receiverShapes(c.rcv);
     for (size_t k = 0; k < slices.slices.size(); ++k) {
         const Slice& s = slices.slices[k];
-        float cone = sliceNormalCone(c.rcv, s);
+        float cone = sliceNormalCone(shapes, s);
         ClusterOptions coarse, fine;
         coarse.error = 0.02f;
         fine.error = 0.002f;

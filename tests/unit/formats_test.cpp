@@ -311,6 +311,8 @@ std::vector<KindCase> allKinds() {
          [](FILE* f) { readReceivers(f, "<mem>"); }},
         {"receiver points", [](const std::string& p) { writeReceivers(p, sampleReceivers()); },
          [](FILE* f) { readReceiverPoints(f, "<mem>"); }},
+        {"receiver shapes", [](const std::string& p) { writeReceivers(p, sampleReceivers()); },
+         [](FILE* f) { readReceiverShapes(f, "<mem>"); }},
         {"slices", [](const std::string& p) { writeSlices(p, sampleSlices()); }, [](FILE* f) { readSlices(f, "<mem>"); }},
         {"cuts", [](const std::string& p) { writeCuts(p, sampleCuts()); }, [](FILE* f) { readCuts(f, "<mem>"); }},
         {"visibility",
@@ -407,6 +409,33 @@ TEST(Formats, ReceiversRoundTripFileAndPipe) {
     compare(a, readReceivers(d.path("a.rcv")));
     compare(a, throughPipe<ReceiverFile>([&](FILE* w) { writeReceivers(w, "<pipe>", a); },
                                          [](FILE* r) { return readReceivers(r, "<pipe>"); }));
+}
+
+// The shapes reader (slice's and cluster's) keeps each receiver's position, shading normal and
+// flags, and the header's ids and scene radius, from a file (mapped, several chunks), a pipe, or
+// a file read in full.
+TEST(Formats, ReceiverShapesAreTheReceiversPositionsNormalsAndFlags) {
+    TempDir d;
+    ReceiverFile big = bigReceivers(3);
+    for (size_t i = 0; i < big.receivers.size(); i += 7) big.receivers[i].flags = AMC_RCV_BACKGROUND;
+    writeReceivers(d.path("big.rcv"), big);
+    auto expectShapes = [&](const ReceiverShapes& s, const char* how) {
+        EXPECT_EQ(s.info.id, big.info.id) << how;
+        EXPECT_EQ(s.sceneId, big.sceneId) << how;
+        EXPECT_EQ(s.sceneRadius, big.sceneRadius) << how;
+        ASSERT_EQ(s.shapes.size(), big.receivers.size()) << how;
+        for (size_t i = 0; i < big.receivers.size(); ++i) {
+            const AmcReceiver& r = big.receivers[i];
+            ASSERT_EQ(0, memcmp(s.shapes[i].pos, r.pos, sizeof r.pos)) << how << " " << i;
+            ASSERT_EQ(0, memcmp(s.shapes[i].normal, r.normal, sizeof r.normal)) << how << " " << i;
+            ASSERT_EQ(s.shapes[i].flags, r.flags) << how << " " << i;
+        }
+    };
+    expectShapes(readReceiverShapes(d.path("big.rcv")), "file");
+    expectShapes(throughPipe<ReceiverShapes>([&](FILE* w) { writeReceivers(w, "<pipe>", big); },
+                                             [](FILE* r) { return readReceiverShapes(r, "<pipe>"); }),
+                 "pipe");
+    expectShapes(receiverShapes(big), "in memory");
 }
 
 namespace {
@@ -742,10 +771,13 @@ TEST(Formats, MappedFilesCutOrDamagedAreRefused) {
         };
         byPath = catchIt([&] { readReceivers(path); });
         pointsByPath = catchIt([&] { readReceiverPoints(path); });
+        EXPECT_EQ(byPath, catchIt([&] { readReceiverShapes(path); })) << path;
         FILE* f = fopen(path.c_str(), "rb");
         byStream = catchIt([&] { readReceivers(f, path); });
         rewind(f);
         pointsByStream = catchIt([&] { readReceiverPoints(f, path); });
+        rewind(f);
+        EXPECT_EQ(byStream, catchIt([&] { readReceiverShapes(f, path); })) << path;
         fclose(f);
         EXPECT_EQ(byPath, pointsByPath) << path;
         EXPECT_EQ(byStream, pointsByStream) << path;
