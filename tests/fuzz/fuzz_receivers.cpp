@@ -1,4 +1,4 @@
-// libFuzzer target: the receivers readers (in full, and the points alone) on arbitrary bytes must
+// libFuzzer target: the receivers readers (in full, the points alone, the shapes alone) on arbitrary bytes must
 // throw a clean error or succeed, never crash.
 #include <cstdio>
 #include <exception>
@@ -6,11 +6,12 @@
 #include "formats/files.h"
 
 extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
-    for (int points = 0; points < 2; ++points) {
+    for (int part = 0; part < 3; ++part) {
         FILE* f = size ? fmemopen(const_cast<uint8_t*>(data), size, "rb") : fopen("/dev/null", "rb");
         if (!f) return 0;
         try {
-            if (points) amc::readReceiverPoints(f, "<fuzz>");
+            if (part == 1) amc::readReceiverPoints(f, "<fuzz>");
+            else if (part == 2) amc::readReceiverShapes(f, "<fuzz>");
             else amc::readReceivers(f, "<fuzz>");
         } catch (const std::exception&) {
         }

@@ -23,11 +23,12 @@ TEST(FuzzRegressions, KeptInputsNeverCrash) {
                 std::string k = kind;
                 if (k == "vpls") readVpls(p);
                 else if (k == "receivers") {
-                    try {
-                        readReceiverPoints(p);
-                    } catch (const std::exception& e) {
-                        EXPECT_NE(std::string(e.what()).find(p), std::string::npos) << "error does not name the file: " << e.what();
-                    }
+                    for (int part = 0; part < 2; ++part) try {
+                            if (part) readReceiverShapes(p);
+                            else readReceiverPoints(p);
+                        } catch (const std::exception& e) {
+                            EXPECT_NE(std::string(e.what()).find(p), std::string::npos) << "error does not name the file: " << e.what();
+                        }
                     readReceivers(p);
                 }
                 else if (k == "slices") readSlices(p);
