@@ -85,6 +85,20 @@ struct ReceiverShapes {
 ReceiverShapes readReceiverShapes(const std::string& path);
 ReceiverShapes readReceiverShapes(FILE* stream, const std::string& name);
 ReceiverShapes receiverShapes(const ReceiverFile& f);  // the shapes of a file read in full
+// What combine reads of a receiver: its pixel, path throughput and emission seen (28 of its 128
+// bytes), read the same way.
+struct ReceiverPixel {
+    uint32_t pixel;
+    float throughput[3], emission[3];
+};
+struct ReceiverPixels {
+    FileInfo info;
+    uint32_t width = 0, height = 0, spp = 0;
+    std::vector<ReceiverPixel> pixels;  // in the file's order
+};
+ReceiverPixels readReceiverPixels(const std::string& path);
+ReceiverPixels readReceiverPixels(FILE* stream, const std::string& name);
+ReceiverPixels receiverPixels(const ReceiverFile& f);  // the pixels of a file read in full
 
 // ---- Slices ('SLCS'): one chunk 'SLCE' per slice.
 struct Slice {

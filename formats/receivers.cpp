@@ -136,6 +136,12 @@ void takeShape(const AmcReceiver& v, ReceiverShape& q) {
     q.flags = v.flags;
 }
 
+void takePixel(const AmcReceiver& v, ReceiverPixel& q) {
+    q.pixel = v.pixel;
+    memcpy(q.throughput, v.throughput, sizeof q.throughput);
+    memcpy(q.emission, v.emission, sizeof q.emission);
+}
+
 ReceiverPoints readReceiverPoints(ContainerReader& r) {
     ReceiverFile header;
     ReceiverPoints p;
@@ -152,6 +158,15 @@ ReceiverShapes readReceiverShapes(ContainerReader& r) {
     p.info = header.info;
     p.sceneId = header.sceneId;
     p.sceneRadius = header.sceneRadius;
+    return p;
+}
+
+ReceiverPixels readReceiverPixels(ContainerReader& r) {
+    ReceiverFile header;
+    ReceiverPixels p;
+    p.pixels = readReceiverParts<ReceiverPixel>(r, header, takePixel);
+    p.info = header.info;
+    p.width = header.width, p.height = header.height, p.spp = header.spp;
     return p;
 }
 
@@ -182,6 +197,25 @@ ReceiverShapes receiverShapes(const ReceiverFile& f) {
     p.shapes.resize(f.receivers.size());
     for (size_t i = 0; i < f.receivers.size(); ++i) takeShape(f.receivers[i], p.shapes[i]);
     return p;
+}
+
+ReceiverPixels receiverPixels(const ReceiverFile& f) {
+    ReceiverPixels p;
+    p.info = f.info;
+    p.width = f.width, p.height = f.height, p.spp = f.spp;
+    p.pixels.resize(f.receivers.size());
+    for (size_t i = 0; i < f.receivers.size(); ++i) takePixel(f.receivers[i], p.pixels[i]);
+    return p;
+}
+
+ReceiverPixels readReceiverPixels(FILE* stream, const std::string& name) {
+    ContainerReader r(stream, name, Kind::Receivers);
+    return readReceiverPixels(r);
+}
+
+ReceiverPixels readReceiverPixels(const std::string& path) {
+    ContainerReader r(path, Kind::Receivers);
+    return readReceiverPixels(r);
 }
 
 ReceiverShapes readReceiverShapes(FILE* stream, const std::string& name) {

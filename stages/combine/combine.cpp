@@ -8,17 +8,19 @@
 
 namespace amc {
 
-Image combineImage(const ReceiverFile& rcv, const RadianceFile& rad) {
-    if (rad.radiance.size() != rcv.receivers.size())
+Image combineImage(const ReceiverFile& rcv, const RadianceFile& rad) { return combineImage(receiverPixels(rcv), rad); }
+
+Image combineImage(const ReceiverPixels& rcv, const RadianceFile& rad) {
+    if (rad.radiance.size() != rcv.pixels.size())
         throw IoError(rad.info.name, "holds " + std::to_string(rad.radiance.size()) + " radiance values for " +
-                                         std::to_string(rcv.receivers.size()) + " receivers");
+                                         std::to_string(rcv.pixels.size()) + " receivers");
     Image img;
     img.width = rcv.width;
     img.height = rcv.height;
     img.rgb.assign(size_t(img.width) * img.height * 3, 0.0f);
     std::vector<double> acc(img.rgb.size(), 0.0);
-    for (size_t i = 0; i < rcv.receivers.size(); ++i) {
-        const AmcReceiver& r = rcv.receivers[i];
+    for (size_t i = 0; i < rcv.pixels.size(); ++i) {
+        const ReceiverPixel& r = rcv.pixels[i];
         size_t p = size_t(r.pixel) * 3;
         for (int c = 0; c < 3; ++c) acc[p + c] += double(r.throughput[c]) * rad.radiance[i][c] + r.emission[c];
     }

@@ -14,7 +14,8 @@ struct Image {
 };
 
 // Pixel = mean over its samples of (throughput x radiance + emission seen).
-Image combineImage(const ReceiverFile& receivers, const RadianceFile& radiance);
+Image combineImage(const ReceiverPixels& receivers, const RadianceFile& radiance);
+Image combineImage(const ReceiverFile& receivers, const RadianceFile& radiance);  // the same, of a file read in full
 
 // Linear float RGB EXR; attributes become header attributes "amc:<key>".
 void writeExr(const std::string& path, const Image& img, const Json& attributes);

@@ -23,7 +23,7 @@ int main(int argc, char** argv) {
         if (!png.empty()) amc::requireWritableOutput(png);
         if (rcvPath == "-" && radPath == "-") throw amc::UsageError("only one input can be read from stdin");
         if (!std::isfinite(exposure)) throw amc::UsageError("--exposure must be finite");
-        amc::ReceiverFile rcv = amc::readReceivers(rcvPath);
+        amc::ReceiverPixels rcv = amc::readReceiverPixels(rcvPath);
         amc::RadianceFile rad = amc::readRadiance(radPath);
         amc::requireSameId(rcv.info.id, rcvPath, rad.receiversId, radPath, "its receivers", "the stage that made it on these receivers");
         amc::Image img = amc::combineImage(rcv, rad);

@@ -313,6 +313,8 @@ std::vector<KindCase> allKinds() {
          [](FILE* f) { readReceiverPoints(f, "<mem>"); }},
         {"receiver shapes", [](const std::string& p) { writeReceivers(p, sampleReceivers()); },
          [](FILE* f) { readReceiverShapes(f, "<mem>"); }},
+        {"receiver pixels", [](const std::string& p) { writeReceivers(p, sampleReceivers()); },
+         [](FILE* f) { readReceiverPixels(f, "<mem>"); }},
         {"slices", [](const std::string& p) { writeSlices(p, sampleSlices()); }, [](FILE* f) { readSlices(f, "<mem>"); }},
         {"cuts", [](const std::string& p) { writeCuts(p, sampleCuts()); }, [](FILE* f) { readCuts(f, "<mem>"); }},
         {"visibility",
@@ -436,6 +438,32 @@ TEST(Formats, ReceiverShapesAreTheReceiversPositionsNormalsAndFlags) {
                                              [](FILE* r) { return readReceiverShapes(r, "<pipe>"); }),
                  "pipe");
     expectShapes(receiverShapes(big), "in memory");
+}
+
+// The pixels reader (combine's) keeps each receiver's pixel, throughput and emission, and the
+// header's id and image size, the same three ways.
+TEST(Formats, ReceiverPixelsAreTheReceiversPixelsThroughputsAndEmission) {
+    TempDir d;
+    const ReceiverFile big = bigReceivers(4);
+    writeReceivers(d.path("big.rcv"), big);
+    auto expectPixels = [&](const ReceiverPixels& p, const char* how) {
+        EXPECT_EQ(p.info.id, big.info.id) << how;
+        EXPECT_EQ(p.width, big.width) << how;
+        EXPECT_EQ(p.height, big.height) << how;
+        EXPECT_EQ(p.spp, big.spp) << how;
+        ASSERT_EQ(p.pixels.size(), big.receivers.size()) << how;
+        for (size_t i = 0; i < big.receivers.size(); ++i) {
+            const AmcReceiver& r = big.receivers[i];
+            ASSERT_EQ(p.pixels[i].pixel, r.pixel) << how << " " << i;
+            ASSERT_EQ(0, memcmp(p.pixels[i].throughput, r.throughput, sizeof r.throughput)) << how << " " << i;
+            ASSERT_EQ(0, memcmp(p.pixels[i].emission, r.emission, sizeof r.emission)) << how << " " << i;
+        }
+    };
+    expectPixels(readReceiverPixels(d.path("big.rcv")), "file");
+    expectPixels(throughPipe<ReceiverPixels>([&](FILE* w) { writeReceivers(w, "<pipe>", big); },
+                                             [](FILE* r) { return readReceiverPixels(r, "<pipe>"); }),
+                 "pipe");
+    expectPixels(receiverPixels(big), "in memory");
 }
 
 namespace {
@@ -772,12 +800,15 @@ TEST(Formats, MappedFilesCutOrDamagedAreRefused) {
         byPath = catchIt([&] { readReceivers(path); });
         pointsByPath = catchIt([&] { readReceiverPoints(path); });
         EXPECT_EQ(byPath, catchIt([&] { readReceiverShapes(path); })) << path;
+        EXPECT_EQ(byPath, catchIt([&] { readReceiverPixels(path); })) << path;
         FILE* f = fopen(path.c_str(), "rb");
         byStream = catchIt([&] { readReceivers(f, path); });
         rewind(f);
         pointsByStream = catchIt([&] { readReceiverPoints(f, path); });
         rewind(f);
         EXPECT_EQ(byStream, catchIt([&] { readReceiverShapes(f, path); })) << path;
+        rewind(f);
+        EXPECT_EQ(byStream, catchIt([&] { readReceiverPixels(f, path); })) << path;
         fclose(f);
         EXPECT_EQ(byPath, pointsByPath) << path;
         EXPECT_EQ(byStream, pointsByStream) << path;

@@ -23,8 +23,9 @@ TEST(FuzzRegressions, KeptInputsNeverCrash) {
                 std::string k = kind;
                 if (k == "vpls") readVpls(p);
                 else if (k == "receivers") {
-                    for (int part = 0; part < 2; ++part) try {
-                            if (part) readReceiverShapes(p);
+                    for (int part = 0; part < 3; ++part) try {
+                            if (part == 2) readReceiverPixels(p);
+                            else if (part == 1) readReceiverShapes(p);
                             else readReceiverPoints(p);
                         } catch (const std::exception& e) {
                             EXPECT_NE(std::string(e.what()).find(p), std::string::npos) << "error does not name the file: " << e.what();
