@@ -42,12 +42,14 @@ VplFile readVpls(FILE* stream, const std::string& name);
 VplFile readVpls(const std::string& path);
 
 // ---- Receivers ('RCVR'): chunks 'RCVA' of AmcReceiver records, pixel-major.
-struct ReceiverFile {
+struct ReceiverHeader {  // everything of a receiver file but its records
     FileInfo info;
     uint64_t sceneId = 0;
     uint32_t width = 0, height = 0, spp = 0;
     std::array<float, 3> sceneCenter{};  // bounding sphere of the scene
     float sceneRadius = 0;
+};
+struct ReceiverFile : ReceiverHeader {
     std::vector<AmcReceiver> receivers;  // width * height * spp
 };
 void writeReceivers(FILE* stream, const std::string& name, const ReceiverFile& f);  // a pipe or stdout
@@ -55,50 +57,43 @@ void writeReceivers(const std::string& path, const ReceiverFile& f);
 ReceiverFile readReceivers(ContainerReader& r);
 ReceiverFile readReceivers(FILE* stream, const std::string& name);
 ReceiverFile readReceivers(const std::string& path);
-// What tracing needs of a receiver: its position and geometric normal (24 of its 128 bytes).
+// A receiver file read for part of each record alone, with every check readReceivers makes, a
+// chunk at a time: the whole records are never held, and no pass is made over memory that only
+// the part would later read. Path "-" is stdin. Each has a second form: the part of a file read
+// in full.
+// What tracing needs of a receiver (complete-vis): its position and geometric normal (24 of its
+// 128 bytes).
 struct ReceiverPoint {
     float pos[3], geomNormal[3];
 };
-// A receiver file read for its points alone, with every check readReceivers makes, a chunk at a
-// time through one buffer: a fifth of the memory, and no pass over memory that only the points
-// would later read. Path "-" is stdin.
-struct ReceiverPoints {
-    FileInfo info;
-    uint64_t sceneId = 0;
+struct ReceiverPoints : ReceiverHeader {
     std::vector<ReceiverPoint> points;  // in the file's order
 };
 ReceiverPoints readReceiverPoints(const std::string& path);
 ReceiverPoints readReceiverPoints(FILE* stream, const std::string& name);
-ReceiverPoints receiverPoints(const ReceiverFile& f);  // the points of a file read in full
-// What slicing and clustering read of a receiver: its position, shading normal and flags (28 of
-// its 128 bytes), read the same way (every check, a chunk at a time).
+ReceiverPoints receiverPoints(const ReceiverFile& f);
+// What slicing and clustering read: the position, shading normal and flags (28 bytes).
 struct ReceiverShape {
     float pos[3], normal[3];
     uint32_t flags;
 };
-struct ReceiverShapes {
-    FileInfo info;
-    uint64_t sceneId = 0;
-    float sceneRadius = 0;
-    std::vector<ReceiverShape> shapes;  // in the file's order
+struct ReceiverShapes : ReceiverHeader {
+    std::vector<ReceiverShape> shapes;
 };
 ReceiverShapes readReceiverShapes(const std::string& path);
 ReceiverShapes readReceiverShapes(FILE* stream, const std::string& name);
-ReceiverShapes receiverShapes(const ReceiverFile& f);  // the shapes of a file read in full
-// What combine reads of a receiver: its pixel, path throughput and emission seen (28 of its 128
-// bytes), read the same way.
+ReceiverShapes receiverShapes(const ReceiverFile& f);
+// What combine reads: the pixel, path throughput and emission seen (28 bytes).
 struct ReceiverPixel {
     uint32_t pixel;
     float throughput[3], emission[3];
 };
-struct ReceiverPixels {
-    FileInfo info;
-    uint32_t width = 0, height = 0, spp = 0;
-    std::vector<ReceiverPixel> pixels;  // in the file's order
+struct ReceiverPixels : ReceiverHeader {
+    std::vector<ReceiverPixel> pixels;
 };
 ReceiverPixels readReceiverPixels(const std::string& path);
 ReceiverPixels readReceiverPixels(FILE* stream, const std::string& name);
-ReceiverPixels receiverPixels(const ReceiverFile& f);  // the pixels of a file read in full
+ReceiverPixels receiverPixels(const ReceiverFile& f);
 
 // ---- Slices ('SLCS'): one chunk 'SLCE' per slice.
 struct Slice {

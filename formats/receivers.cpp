@@ -40,7 +40,7 @@ void writeReceivers(FILE* stream, const std::string& name, const ReceiverFile& f
 namespace {
 
 // The header of a receiver file, checked (everything of f but the receivers); returns the count.
-uint64_t readReceiverHeader(ContainerReader& r, ReceiverFile& f) {
+uint64_t readReceiverHeader(ContainerReader& r, ReceiverHeader& f) {
     requireNoFlags(r);
     f.info = infoOf(r);
     f.sceneId = metaId(r, "scene_id");
@@ -77,7 +77,7 @@ constexpr FloatWords kIsFloat{};
 // Checks one receiver of f's file (given its file offset); throws through r.fail.
 class ReceiverCheck {
 public:
-    ReceiverCheck(const ContainerReader& r, const ReceiverFile& f) : r_(r), pixels_(uint64_t(f.width) * f.height), spp_(f.spp) {}
+    ReceiverCheck(const ContainerReader& r, const ReceiverHeader& f) : r_(r), pixels_(uint64_t(f.width) * f.height), spp_(f.spp) {}
     void operator()(const AmcReceiver& v, uint64_t at) const {
         // Every check at once, in a loop the compiler vectorizes; the ones below only for a bad record.
         uint32_t w[sizeof(AmcReceiver) / 4];
@@ -103,25 +103,33 @@ private:
     uint32_t spp_;
 };
 
-ReceiverPoint pointOf(const AmcReceiver& v) {
-    ReceiverPoint q;
-    for (int k = 0; k < 3; ++k) q.pos[k] = v.pos[k], q.geomNormal[k] = v.geomNormal[k];
-    return q;
-}
-
-// A receiver file read for what take(receiver, out) keeps of each receiver (T), with every check
-// readReceivers makes, a chunk at a time: the whole records are never held. header: everything
-// but the receivers.
-template <class T, class Take>
-std::vector<T> readReceiverParts(ContainerReader& r, ReceiverFile& header, Take take) {
-    const uint64_t n = readReceiverHeader(r, header);
-    const ReceiverCheck check(r, header);
-    std::vector<T> out;
+// A receiver file read for one part of each receiver (Parts::*field, of T, taken by take), with
+// every check readReceivers makes, a chunk at a time.
+template <class Parts, class T>
+Parts readParts(ContainerReader& r, std::vector<T> Parts::*field, void (*take)(const AmcReceiver&, T&)) {
+    Parts p;
+    const uint64_t n = readReceiverHeader(r, p);
+    const ReceiverCheck check(r, p);
+    std::vector<T>& out = p.*field;
     reserveOnHugePages(out, recordRoom<AmcReceiver>(r, n));
     visitRecords<AmcReceiver>(
         r, kReceiverChunk, n, "receivers", check, [&](uint64_t upTo) { resizeRecords(out, size_t(upTo)); },
-        [o = &out, &take](const AmcReceiver& v, uint64_t i) { take(v, (*o)[size_t(i)]); });
-    return out;
+        [&out, take](const AmcReceiver& v, uint64_t i) { take(v, out[size_t(i)]); });
+    return p;
+}
+template <class Parts, class T>
+Parts readParts(const std::string& path, FILE* stream, std::vector<T> Parts::*field, void (*take)(const AmcReceiver&, T&)) {
+    ContainerReader r = stream ? ContainerReader(stream, path, Kind::Receivers) : ContainerReader(path, Kind::Receivers);
+    return readParts(r, field, take);
+}
+// The same part of a file read in full.
+template <class Parts, class T>
+Parts partsOf(const ReceiverFile& f, std::vector<T> Parts::*field, void (*take)(const AmcReceiver&, T&)) {
+    Parts p;
+    static_cast<ReceiverHeader&>(p) = f;
+    (p.*field).resize(f.receivers.size());
+    for (size_t i = 0; i < f.receivers.size(); ++i) take(f.receivers[i], (p.*field)[i]);
+    return p;
 }
 
 // Straight into place (a part built on the stack and copied would be stored in pieces and loaded
@@ -135,39 +143,10 @@ void takeShape(const AmcReceiver& v, ReceiverShape& q) {
     memcpy(q.normal, v.normal, sizeof q.normal);
     q.flags = v.flags;
 }
-
 void takePixel(const AmcReceiver& v, ReceiverPixel& q) {
     q.pixel = v.pixel;
     memcpy(q.throughput, v.throughput, sizeof q.throughput);
     memcpy(q.emission, v.emission, sizeof q.emission);
-}
-
-ReceiverPoints readReceiverPoints(ContainerReader& r) {
-    ReceiverFile header;
-    ReceiverPoints p;
-    p.points = readReceiverParts<ReceiverPoint>(r, header, takePoint);
-    p.info = header.info;
-    p.sceneId = header.sceneId;
-    return p;
-}
-
-ReceiverShapes readReceiverShapes(ContainerReader& r) {
-    ReceiverFile header;
-    ReceiverShapes p;
-    p.shapes = readReceiverParts<ReceiverShape>(r, header, takeShape);
-    p.info = header.info;
-    p.sceneId = header.sceneId;
-    p.sceneRadius = header.sceneRadius;
-    return p;
-}
-
-ReceiverPixels readReceiverPixels(ContainerReader& r) {
-    ReceiverFile header;
-    ReceiverPixels p;
-    p.pixels = readReceiverParts<ReceiverPixel>(r, header, takePixel);
-    p.info = header.info;
-    p.width = header.width, p.height = header.height, p.spp = header.spp;
-    return p;
 }
 
 }  // namespace
@@ -179,63 +158,23 @@ ReceiverFile readReceivers(ContainerReader& r) {
     return f;
 }
 
+ReceiverPoints readReceiverPoints(const std::string& path) { return readParts(path, nullptr, &ReceiverPoints::points, takePoint); }
 ReceiverPoints readReceiverPoints(FILE* stream, const std::string& name) {
-    ContainerReader r(stream, name, Kind::Receivers);
-    return readReceiverPoints(r);
+    return readParts(name, stream, &ReceiverPoints::points, takePoint);
 }
+ReceiverPoints receiverPoints(const ReceiverFile& f) { return partsOf(f, &ReceiverPoints::points, takePoint); }
 
-ReceiverPoints readReceiverPoints(const std::string& path) {
-    ContainerReader r(path, Kind::Receivers);
-    return readReceiverPoints(r);
-}
-
-ReceiverShapes receiverShapes(const ReceiverFile& f) {
-    ReceiverShapes p;
-    p.info = f.info;
-    p.sceneId = f.sceneId;
-    p.sceneRadius = f.sceneRadius;
-    p.shapes.resize(f.receivers.size());
-    for (size_t i = 0; i < f.receivers.size(); ++i) takeShape(f.receivers[i], p.shapes[i]);
-    return p;
-}
-
-ReceiverPixels receiverPixels(const ReceiverFile& f) {
-    ReceiverPixels p;
-    p.info = f.info;
-    p.width = f.width, p.height = f.height, p.spp = f.spp;
-    p.pixels.resize(f.receivers.size());
-    for (size_t i = 0; i < f.receivers.size(); ++i) takePixel(f.receivers[i], p.pixels[i]);
-    return p;
-}
-
-ReceiverPixels readReceiverPixels(FILE* stream, const std::string& name) {
-    ContainerReader r(stream, name, Kind::Receivers);
-    return readReceiverPixels(r);
-}
-
-ReceiverPixels readReceiverPixels(const std::string& path) {
-    ContainerReader r(path, Kind::Receivers);
-    return readReceiverPixels(r);
-}
-
+ReceiverShapes readReceiverShapes(const std::string& path) { return readParts(path, nullptr, &ReceiverShapes::shapes, takeShape); }
 ReceiverShapes readReceiverShapes(FILE* stream, const std::string& name) {
-    ContainerReader r(stream, name, Kind::Receivers);
-    return readReceiverShapes(r);
+    return readParts(name, stream, &ReceiverShapes::shapes, takeShape);
 }
+ReceiverShapes receiverShapes(const ReceiverFile& f) { return partsOf(f, &ReceiverShapes::shapes, takeShape); }
 
-ReceiverShapes readReceiverShapes(const std::string& path) {
-    ContainerReader r(path, Kind::Receivers);
-    return readReceiverShapes(r);
+ReceiverPixels readReceiverPixels(const std::string& path) { return readParts(path, nullptr, &ReceiverPixels::pixels, takePixel); }
+ReceiverPixels readReceiverPixels(FILE* stream, const std::string& name) {
+    return readParts(name, stream, &ReceiverPixels::pixels, takePixel);
 }
-
-ReceiverPoints receiverPoints(const ReceiverFile& f) {
-    ReceiverPoints p;
-    p.info = f.info;
-    p.sceneId = f.sceneId;
-    p.points.reserve(f.receivers.size());
-    for (const AmcReceiver& v : f.receivers) p.points.push_back(pointOf(v));
-    return p;
-}
+ReceiverPixels receiverPixels(const ReceiverFile& f) { return partsOf(f, &ReceiverPixels::pixels, takePixel); }
 
 ReceiverFile readReceivers(FILE* stream, const std::string& name) {
     ContainerReader r(stream, name, Kind::Receivers);
