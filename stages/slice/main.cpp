@@ -13,6 +13,7 @@ int main(int argc, char** argv) {
     cli.app.add_option("--size", o.size, "Most receivers in a slice")->capture_default_str()->check(CLI::Range(1u, 1u << 24));
     cli.app.add_option("--normal-weight", o.normalWeight, "Normal weight, times the scene's bounding-sphere radius")
         ->capture_default_str()->check(CLI::Range(0.0, 1e6));
+    cli.addThreads();
     return cli.run(argc, argv, [&] {
         amc::requireWritableOutput(output);
         amc::detail("parameters " + amc::sliceParameters(o).dump());

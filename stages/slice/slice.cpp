@@ -4,6 +4,9 @@
 #include <array>
 #include <cmath>
 
+#include <tbb/parallel_for.h>
+#include <tbb/parallel_invoke.h>
+
 #include "../lib/cli.h"
 
 namespace amc {
@@ -50,6 +53,12 @@ void kdOrder(const std::vector<Point6>& pts, std::vector<uint32_t>& idx, size_t 
     kdOrder(pts, idx, m, end);
 }
 
+// Appends the slices of [begin, end) to out, in kd-tree order. A large range's two halves are
+// built in parallel, the second's slices gathered apart and appended after the first's: each
+// split is a function of its range alone, so the slices and their order are the same on any
+// thread count. (Every split leaves each child at least an eighth of its parent: the depth is
+// logarithmic.)
+constexpr size_t kParallelReceivers = 16384;
 void buildSlices(const std::vector<Point6>& pts, std::vector<uint32_t>& idx, size_t begin, size_t end, uint32_t size,
                  std::vector<std::pair<size_t, size_t>>& out) {
     if (end - begin <= size) {
@@ -58,8 +67,14 @@ void buildSlices(const std::vector<Point6>& pts, std::vector<uint32_t>& idx, siz
         return;
     }
     size_t m = splitNode(pts, idx, begin, end);
-    buildSlices(pts, idx, begin, m, size, out);
-    buildSlices(pts, idx, m, end, size, out);
+    if (end - begin < kParallelReceivers) {
+        buildSlices(pts, idx, begin, m, size, out);
+        buildSlices(pts, idx, m, end, size, out);
+        return;
+    }
+    std::vector<std::pair<size_t, size_t>> second;
+    tbb::parallel_invoke([&] { buildSlices(pts, idx, begin, m, size, out); }, [&] { buildSlices(pts, idx, m, end, size, second); });
+    out.insert(out.end(), second.begin(), second.end());
 }
 
 }  // namespace
@@ -86,7 +101,7 @@ SliceFile sliceReceivers(const ReceiverShapes& rcv, const SliceOptions& o) {
     f.receiversId = rcv.info.id;
     f.receiverCount = rcv.shapes.size();
     f.slices.resize(ranges.size());
-    for (size_t s = 0; s < ranges.size(); ++s) {
+    tbb::parallel_for(size_t(0), ranges.size(), [&](size_t s) {
         Slice& sl = f.slices[s];
         sl.receivers.assign(idx.begin() + ranges[s].first, idx.begin() + ranges[s].second);
         double c[3] = {0, 0, 0}, n[3] = {0, 0, 0};
@@ -106,7 +121,7 @@ SliceFile sliceReceivers(const ReceiverShapes& rcv, const SliceOptions& o) {
             sl.centroid[k] = float(c[k] / double(sl.receivers.size()));
             sl.meanNormal[k] = len > 0 ? float(n[k] / len) : 0.0f;
         }
-    }
+    });
     Json params = sliceParameters(o);
     std::vector<InputRef> inputs = {{"receivers", rcv.info.id}};
     f.info.id = lineageId(Kind::Slices, params, inputIds(inputs));

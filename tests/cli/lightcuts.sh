@@ -45,7 +45,7 @@ test_inspect_reports_visibility_totals() {
 test_stage_outputs_byte_identical_on_1_and_2_threads() {
     make_inputs
     for t in 1 2; do
-        "$BIN/slice" r.rcv -o s$t.slc --size 400 -q
+        "$BIN/slice" r.rcv -o s$t.slc --size 400 --threads $t -q
         "$BIN/cluster" v.vpl r.rcv s.slc -o c$t.cut --clusters 200 --threads $t -q
         "$BIN/complete-vis" "$SCENE" r.rcv s.slc c1.cut -o v$t.vis --threads $t -q
         "$BIN/shade" r.rcv v.vpl c1.cut --vis v1.vis -o r$t.rad --threads $t -q

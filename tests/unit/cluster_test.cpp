@@ -110,6 +110,32 @@ TEST(Slice, PartitionSizeAndCoherence) {
     EXPECT_LT(step / steps, 0.5 * meanSpread);
 }
 
+// Large ranges of receivers are split in parallel: the slices, their receivers' order and every
+// field are the same on one thread and on four.
+TEST(Slice, SameOnAnyThreadCount) {
+    Cornell c(100, 160, 120, 4);  // 76 800 receivers: ranges above the parallel threshold
+    SliceFile one, four;
+    {
+        tbb::global_control g(tbb::global_control::max_allowed_parallelism, 1);
+        one = c.slices(300);
+    }
+    {
+        tbb::global_control g(tbb::global_control::max_allowed_parallelism, 4);
+        four = c.slices(300);
+    }
+    ASSERT_GT(one.slices.size(), 100u);
+    ASSERT_EQ(one.slices.size(), four.slices.size());
+    for (size_t k = 0; k < one.slices.size(); ++k) {
+        const Slice &a = one.slices[k], &b = four.slices[k];
+        ASSERT_EQ(a.receivers, b.receivers) << "slice " << k;
+        EXPECT_EQ(0, memcmp(a.centroid.data(), b.centroid.data(), sizeof a.centroid)) << "slice " << k;
+        EXPECT_EQ(0, memcmp(a.meanNormal.data(), b.meanNormal.data(), sizeof a.meanNormal)) << "slice " << k;
+        EXPECT_EQ(0, memcmp(a.bmin.data(), b.bmin.data(), sizeof a.bmin)) << "slice " << k;
+        EXPECT_EQ(0, memcmp(a.bmax.data(), b.bmax.data(), sizeof a.bmax)) << "slice " << k;
+    }
+    EXPECT_EQ(one.info.id, four.info.id);
+}
+
 TEST(Cluster, TreeInvariantsAndCutsCoverEveryVpl) {
     Cornell c(5000, 48, 36, 1);
     SliceFile slices = c.slices(200);
