@@ -6,7 +6,6 @@
 #include <cstring>
 #include <queue>
 
-#include <tbb/blocked_range.h>
 #include <tbb/parallel_for.h>
 #include <tbb/parallel_invoke.h>
 
@@ -100,18 +99,22 @@ struct Builder {
     // and deep chains of lopsided splits one after the other with an explicit stack.
     static constexpr size_t kParallelVpls = 4096;
     static constexpr int kParallelDepth = 48;
-    void setRange(uint32_t node, size_t b, size_t e) {
+    // Sets node's range of order[b, e) and, unless it holds one VPL, splits it, its children at
+    // next and next + 1. Returns the split position (b for a leaf).
+    size_t splitNodeAt(uint32_t node, size_t b, size_t e, uint32_t next) {
         AmcLightNode& nd = tree.nodes[node];
         nd.firstVpl = uint32_t(b);
         nd.vplCount = uint32_t(e - b);
         nd.child0 = nd.child1 = AMC_NO_CHILD;
+        if (e - b == 1) return b;
+        const size_t m = split(b, e);
+        nd.child0 = next;
+        nd.child1 = next + 1;
+        return m;
     }
     void splitDown(uint32_t node, size_t b, size_t e, uint32_t next, int depth) {
         if (e - b < kParallelVpls || depth >= kParallelDepth) return splitSerial(node, b, e, next);
-        setRange(node, b, e);
-        const size_t m = split(b, e);
-        tree.nodes[node].child0 = next;
-        tree.nodes[node].child1 = next + 1;
+        const size_t m = splitNodeAt(node, b, e, next);
         tbb::parallel_invoke([&] { splitDown(next, b, m, next + 2, depth + 1); },
                              [&] { splitDown(next + 1, m, e, next + 2 * uint32_t(m - b), depth + 1); });
     }
@@ -122,15 +125,11 @@ struct Builder {
         while (!stack.empty()) {
             Task t = stack.back();
             stack.pop_back();
-            setRange(t.node, t.b, t.e);
-            if (t.e - t.b == 1) continue;
-            size_t m = split(t.b, t.e);
-            const uint32_t c0 = next, c1 = next + 1;
+            const size_t m = splitNodeAt(t.node, t.b, t.e, next);
+            if (m == t.b) continue;  // a leaf
+            stack.push_back({next + 1, m, t.e});
+            stack.push_back({next, t.b, m});
             next += 2;
-            tree.nodes[t.node].child0 = c0;
-            tree.nodes[t.node].child1 = c1;
-            stack.push_back({c1, m, t.e});
-            stack.push_back({c0, t.b, m});
         }
     }
 
@@ -148,7 +147,7 @@ struct Builder {
                 nd.coneAxis[c] = isOmni(v) ? 0.0f : v.normal[c];
             }
             nd.coneCos = isOmni(v) ? -1.0f : 1.0f;
-            nd.representative = vi;
+            setRepresentative(nd, vi);
             return;
         }
         const AmcLightNode& a = tree.nodes[nd.child0];
@@ -189,7 +188,16 @@ struct Builder {
         float wa = weight(a.intensity), wb = weight(b.intensity);
         Rng rng(seed, k);
         float u = rng.uniform();
-        nd.representative = (wa + wb > 0 ? u * (wa + wb) < wa : u < 0.5f) ? a.representative : b.representative;
+        setRepresentative(nd, (wa + wb > 0 ? u * (wa + wb) < wa : u < 0.5f) ? a.representative : b.representative);
+    }
+    void setRepresentative(AmcLightNode& nd, uint32_t vi) const {
+        const AmcVpl& r = vpls[vi];
+        nd.representative = vi;
+        nd.repKind = r.kind;
+        for (int c = 0; c < 3; ++c) {
+            nd.repPos[c] = r.pos[c];
+            nd.repNormal[c] = r.normal[c];
+        }
     }
     // Bottom-up (children before their parent) over a subtree of `count` VPLs whose descendants
     // take the indices [next, next + 2 count - 2): each node depends on its children alone (and its
@@ -213,17 +221,6 @@ struct Builder {
         tree.nodes.assign(2 * n - 1, AmcLightNode{});
         splitDown(0, 0, n, 1, 0);
         finishUp(0, 1, n, 0, seed);
-        tbb::parallel_for(tbb::blocked_range<size_t>(0, tree.nodes.size(), 4096), [&](const tbb::blocked_range<size_t>& range) {
-            for (size_t k = range.begin(); k < range.end(); ++k) {
-                AmcLightNode& nd = tree.nodes[k];
-                const AmcVpl& r = vpls[nd.representative];
-                nd.repKind = r.kind;
-                for (int c = 0; c < 3; ++c) {
-                    nd.repPos[c] = r.pos[c];
-                    nd.repNormal[c] = r.normal[c];
-                }
-            }
-        });
     }
 };
 
