@@ -566,6 +566,17 @@ std::unique_ptr<Scene> loadScene(const std::string& path, const SceneOptions& op
     }
     sc->skippedPrimitives = skipped;
     if (skipped) sc->warnings.push_back(std::to_string(skipped) + " primitive(s) not of mode TRIANGLES skipped");
+    // Environment lighting is not rendered: say so, since a scene lit mostly by its sky comes out
+    // dark (the image-based-lighting extension, and an environment in the scene's extras, as the
+    // shipped classroom's yocto_environments).
+    if (std::find(m.extensionsUsed.begin(), m.extensionsUsed.end(), "EXT_lights_image_based") != m.extensionsUsed.end())
+        sc->warnings.push_back("environment light (EXT_lights_image_based) not rendered: only emissive triangles and punctual lights light the scene");
+    const tinygltf::Value& extras = m.scenes[sceneIndex].extras;
+    if (extras.IsObject())
+        for (const std::string& key : extras.Keys())
+            if (key.find("environment") != std::string::npos)
+                sc->warnings.push_back("environment light (scene extras: " + key +
+                                       ") not rendered: only emissive triangles and punctual lights light the scene");
 
     if (sc->triangleCount() == 0) sceneError(path, "no geometry: the default scene holds no triangles");
     for (uint32_t t = 0; t < sc->triangleCount(); ++t) {

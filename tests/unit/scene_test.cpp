@@ -156,7 +156,11 @@ TEST(Scene, ShippedScenesLoadWithTheirFilesCounts) {
     EXPECT_EQ(c->emissiveTriangles.size(), 16u);
     EXPECT_TRUE(c->hasCamera);
     EXPECT_FALSE(c->textures.empty());
+    // Its sky is an environment in the scene's extras, which is not rendered: the loader says so.
+    ASSERT_EQ(c->warnings.size(), 1u);
+    EXPECT_CONTAINS(c->warnings[0], "environment light (scene extras: yocto_environments) not rendered");
     auto m = loadScene("scenes/modern-hall/modern-hall.gltf");
+    EXPECT_TRUE(m->warnings.empty());
     EXPECT_EQ(m->triangleCount(), 31247u);
     EXPECT_EQ(m->emissiveTriangles.size(), 336u);
     bool glass = false;
