@@ -48,7 +48,8 @@
 #define AMC_LF_CV 24u
 #define AMC_LF_COSIN 25u /* spot cone */
 #define AMC_LF_COSOUT 26u
-#define AMC_LF_COUNT 27u
+#define AMC_LF_RADIUS 27u /* the virtual spherical light's radius (shadeLanesVsl; 0: a point) */
+#define AMC_LF_COUNT 28u
 
 /* Emission modes (AMC_LF_MODE), from AmcVpl.kind. */
 #define AMC_LM_SURFACE 0.0f
@@ -107,10 +108,19 @@ AMC_FN AmcLane amcLaneSpotFalloff(AmcLane c, AmcLane cosInner, AmcLane cosOuter)
     return select(s, amcLaneZero, c <= cosOuter);
 }
 
+/* What a step's pairs give the VSL estimator besides the point estimate: the unit direction
+ * toward each light, the distance, the receiver cosine and the light's emission toward the
+ * receiver (amcVplEmission: before its power). */
+typedef struct AmcLanePair {
+    AmcLane wx, wy, wz, d, cosI, er, eg, eb;
+} AmcLanePair;
+
 /* amcEstimateSides for receiver r (rs = amcReceiverSide(r), rs.cv > 0) and the AMC_LANES lights
- * at k of the table; lanes outside vis give 0. Adds the result to (ar, ag, ab). */
-AMC_FN void amcLaneEstimate(const AmcReceiver* r, const AmcBsdfSide* rs, __global const float* t, uint stride, uint k,
-                            AmcMask vis, float dmin, AmcLane* ar, AmcLane* ag, AmcLane* ab) {
+ * at k of the table, into (cr, cg, cb), and the pair's terms into q. Returns the lanes in vis that
+ * exchange light (d > 0, the light in front of the receiver): when there are none, nothing is
+ * set. */
+AMC_FN AmcMask amcLanePoint(const AmcReceiver* r, const AmcBsdfSide* rs, __global const float* t, uint stride, uint k,
+                            AmcMask vis, float dmin, AmcLane* outR, AmcLane* outG, AmcLane* outB, AmcLanePair* q) {
     /* amcPairGeometry */
     AmcLane dx = amcLaneLoad(t, stride, AMC_LF_PX, k) - r->pos[0];
     AmcLane dy = amcLaneLoad(t, stride, AMC_LF_PY, k) - r->pos[1];
@@ -121,7 +131,7 @@ AMC_FN void amcLaneEstimate(const AmcReceiver* r, const AmcBsdfSide* rs, __globa
     AmcLane wx = dx * id, wy = dy * id, wz = dz * id;
     AmcLane cosI = r->normal[0] * wx + r->normal[1] * wy + r->normal[2] * wz;
     AmcMask ok = vis & (d2 > 0.0f) & (cosI > 0.0f);
-    if (!any(ok)) return; /* every light of the step behind the receiver or hidden */
+    if (!any(ok)) return ok; /* every light of the step behind the receiver or hidden */
     /* the receiver's BSDF toward w: rs.n is the receiver's normal, so n.w = cosI */
     AmcLane fir, fig, fib;
     amcLaneBsdf((AmcLane)(rs->n.x), (AmcLane)(rs->n.y), (AmcLane)(rs->n.z), (AmcLane)(rs->v.x), (AmcLane)(rs->v.y),
@@ -171,9 +181,187 @@ AMC_FN void amcLaneEstimate(const AmcReceiver* r, const AmcBsdfSide* rs, __globa
         cg = select(cg, pg * fig * gp, point);
         cb = select(cb, pb * fib * gp, point);
     }
+    *outR = cr;
+    *outG = cg;
+    *outB = cb;
+    q->wx = wx, q->wy = wy, q->wz = wz, q->d = d, q->cosI = cosI, q->er = er, q->eg = eg, q->eb = eb;
+    return ok;
+}
+
+/* amcEstimateSides for receiver r (rs = amcReceiverSide(r), rs.cv > 0) and the AMC_LANES lights
+ * at k of the table; lanes outside vis give 0. Adds the result to (ar, ag, ab). */
+AMC_FN void amcLaneEstimate(const AmcReceiver* r, const AmcBsdfSide* rs, __global const float* t, uint stride, uint k,
+                            AmcMask vis, float dmin, AmcLane* ar, AmcLane* ag, AmcLane* ab) {
+    AmcLane cr, cg, cb;
+    AmcLanePair q;
+    AmcMask ok = amcLanePoint(r, rs, t, stride, k, vis, dmin, &cr, &cg, &cb, &q);
+    if (!any(ok)) return;
     *ar += select(amcLaneZero, cr, ok);
     *ag += select(amcLaneZero, cg, ok);
     *ab += select(amcLaneZero, cb, ok);
+}
+
+/* ---- Virtual spherical lights in lanes (amcEstimateVsl, estimator.h), for shadeLanesVsl: the
+ * same directions, random numbers and sums lane by lane, every branch a select. */
+
+/* What amcEstimateVsl reads of the receiver, the same for every light: its material, shading
+ * normal n, wo, n's frame (tn, bn: amcToWorld's), n.wo and the lobe probability of amcBsdfSample. */
+typedef struct AmcLaneReceiver {
+    AmcMaterial m;
+    AmcV3 n, wo, tn, bn;
+    float co, ps, alpha;
+    uint pixelHash, sampleHash; /* amcVslSeed's terms of the receiver */
+} AmcLaneReceiver;
+
+AMC_FN AmcLaneReceiver amcLaneReceiver(const AmcReceiver* r) {
+    AmcLaneReceiver q;
+    q.m = amcReceiverMaterial(r);
+    q.n = amcLoad3(r->normal);
+    q.wo = amcLoad3(r->wo);
+    amcFrame(q.n, &q.tn, &q.bn);
+    q.co = amcDot(q.n, q.wo);
+    q.ps = q.co > 0.0f ? amcSpecularProbability(q.m, q.co) : 0.0f;
+    q.alpha = amcAlpha(q.m.roughness);
+    q.pixelHash = r->pixel * 0x9e3779b1u;
+    q.sampleHash = r->sample * 0x85ebca77u;
+    return q;
+}
+
+AMC_FN uint16 amcLaneHash(uint16 x) {
+    x ^= x >> 16;
+    x *= 0x7feb352du;
+    x ^= x >> 15;
+    x *= 0x846ca68bu;
+    x ^= x >> 16;
+    return x;
+}
+AMC_FN AmcLane amcLaneHashUniform(uint16* state) {
+    *state = amcLaneHash(*state + 0x9e3779b9u);
+    return convert_float16(*state >> 8) * (1.0f / 16777216.0f);
+}
+
+/* amcBsdfPdf of the receiver for wi (per lane), wo the receiver's. */
+AMC_FN AmcLane amcLanePdf(const AmcLaneReceiver* q, AmcLane wx, AmcLane wy, AmcLane wz) {
+    AmcLane ci = q->n.x * wx + q->n.y * wy + q->n.z * wz;
+    AmcLane hx = wx + q->wo.x, hy = wy + q->wo.y, hz = wz + q->wo.z;
+    AmcLane hl = sqrt(hx * hx + hy * hy + hz * hz);
+    AmcMask hok = hl > 0.0f;
+    AmcLane hi = 1.0f / hl;
+    hx = select(hx, hx * hi, hok);
+    hy = select(hy, hy * hi, hok);
+    hz = select(hz, hz * hi, hok);
+    AmcLane ch = fmax(q->n.x * hx + q->n.y * hy + q->n.z * hz, 0.0f);
+    AmcLane oh = q->wo.x * hx + q->wo.y * hy + q->wo.z * hz;
+    float a2 = q->alpha * q->alpha;
+    AmcLane dd = ch * ch * (a2 - 1.0f) + 1.0f;
+    AmcLane pSpec = select(amcLaneZero, a2 / (AMC_PI * dd * dd) * ch / (4.0f * oh), oh > 0.0f);
+    AmcLane p = q->ps * pSpec + (1.0f - q->ps) * ci * AMC_INV_PI;
+    return select(amcLaneZero, p, (ci > 0.0f) & (AmcMask)(q->co > 0.0f ? -1 : 0));
+}
+
+/* The receiver's BSDF f(u, wo) for unit u (per lane), rs = amcReceiverSide(r). */
+AMC_FN void amcLaneReceiverBsdf(const AmcBsdfSide* rs, AmcLane ux, AmcLane uy, AmcLane uz, AmcLane* fr, AmcLane* fg, AmcLane* fb) {
+    AmcLane cu = rs->n.x * ux + rs->n.y * uy + rs->n.z * uz;
+    amcLaneBsdf((AmcLane)(rs->n.x), (AmcLane)(rs->n.y), (AmcLane)(rs->n.z), (AmcLane)(rs->v.x), (AmcLane)(rs->v.y),
+                (AmcLane)(rs->v.z), (AmcLane)(rs->baseColor.x), (AmcLane)(rs->baseColor.y), (AmcLane)(rs->baseColor.z),
+                (AmcLane)(rs->f0.x), (AmcLane)(rs->f0.y), (AmcLane)(rs->f0.z), (AmcLane)(rs->f90), (AmcLane)(rs->fs),
+                (AmcLane)(rs->alpha), (AmcLane)(rs->kdv), (AmcLane)(rs->g1v), (AmcLane)(rs->cv), ux, uy, uz, cu, fr, fg, fb);
+}
+
+/* amcEstimateVsl for receiver r (rs = amcReceiverSide(r), rs.cv > 0; rq = amcLaneReceiver(r))
+ * and the AMC_LANES lights at k of the table, the first of them column j0 of the slice's cut;
+ * lanes outside vis give 0. Adds the result to (ar, ag, ab). */
+AMC_FN void amcLaneEstimateVsl(const AmcReceiver* r, const AmcBsdfSide* rs, const AmcLaneReceiver* rq, __global const float* t,
+                               uint stride, uint k, uint j0, AmcMask vis, float dmin, AmcLane* ar, AmcLane* ag, AmcLane* ab) {
+    AmcLane pr, pg, pb;
+    AmcLanePair q;
+    AmcMask ok = amcLanePoint(r, rs, t, stride, k, vis, dmin, &pr, &pg, &pb, &q);
+    if (!any(ok)) return;
+    AmcLane radius = amcLaneLoad(t, stride, AMC_LF_RADIUS, k);
+    AmcLane mode = amcLaneLoad(t, stride, AMC_LF_MODE, k);
+    AmcLane sinC = fmin(radius / q.d, 1.0f);
+    AmcLane oneMinusCos = sinC * sinC / (1.0f + sqrt(fmax(0.0f, 1.0f - sinC * sinC)));
+    AmcLane omega = 2.0f * AMC_PI * oneMinusCos;
+    /* the point estimate: points and spots, no sphere, or a vanishing cone */
+    AmcMask point = (radius <= 0.0f) | (mode >= AMC_LM_POINT) | (omega < 1e-7f);
+    AmcMask dark = (q.er <= 0.0f) & (q.eg <= 0.0f) & (q.eb <= 0.0f);
+    AmcMask sphere = ok & ~point & ~dark;
+    AmcLane cr = amcLaneZero, cg = amcLaneZero, cb = amcLaneZero;
+    if (any(sphere)) {
+        AmcLane cosC = 1.0f - oneMinusCos;
+        /* amcFrame(w) */
+        AmcLane wx = q.wx, wy = q.wy, wz = q.wz;
+        AmcLane sg = select((AmcLane)(-1.0f), (AmcLane)(1.0f), wz >= 0.0f);
+        AmcLane fa = -1.0f / (sg + wz);
+        AmcLane fc = wx * wy * fa;
+        AmcLane tx = 1.0f + sg * wx * wx * fa, ty = sg * fc, tz = -sg * wx;
+        AmcLane bx = fc, by = sg + wy * wy * fa, bz = -wy;
+        const uint16 lane = (uint16)(0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 12, 13, 14, 15);
+        uint16 state = amcLaneHash((uint16)(rq->pixelHash) ^
+                                   amcLaneHash((uint16)(rq->sampleHash) ^ amcLaneHash((uint16)(j0) + lane + 0x27d4eb2fu)));
+        AmcLane rot = 2.0f * AMC_PI * amcLaneHashUniform(&state);
+        const float n = (float)AMC_VSL_SAMPLES;
+        AmcLane pc = 1.0f / omega;
+        AmcLane sr = amcLaneZero, sgr = amcLaneZero, sb = amcLaneZero;
+        for (int s = 0; s < AMC_VSL_SAMPLES; ++s) {
+            /* uniform in the cone, stratified in cos(theta), spread in phi by the golden angle */
+            AmcLane u = ((float)s + amcLaneHashUniform(&state)) / n;
+            AmcLane cosT = 1.0f - u * oneMinusCos;
+            AmcLane sinT = sqrt(fmax(0.0f, 1.0f - cosT * cosT));
+            AmcLane phi = rot + 2.39996323f * (float)s;
+            AmcLane cp = cos(phi), sp = sin(phi);
+            AmcLane kx = tx * (sinT * cp) + bx * (sinT * sp) + wx * cosT;
+            AmcLane ky = ty * (sinT * cp) + by * (sinT * sp) + wy * cosT;
+            AmcLane kz = tz * (sinT * cp) + bz * (sinT * sp) + wz * cosT;
+            AmcLane pdf = amcLanePdf(rq, kx, ky, kz);
+            AmcLane fr, fg, fb;
+            amcLaneReceiverBsdf(rs, kx, ky, kz, &fr, &fg, &fb);
+            AmcLane wgt = 1.0f / (n * (pc + pdf));
+            sr += fr * wgt;
+            sgr += fg * wgt;
+            sb += fb * wgt;
+        }
+        if (rq->co > 0.0f) { /* amcBsdfSample gives 0 for every sample otherwise */
+            float a2 = rq->alpha * rq->alpha;
+            for (int s = 0; s < AMC_VSL_SAMPLES; ++s) {
+                AmcLane u0 = amcLaneHashUniform(&state), u1 = amcLaneHashUniform(&state), u2 = amcLaneHashUniform(&state);
+                AmcLane phi = 2.0f * AMC_PI * u2;
+                AmcLane cp = cos(phi), sp = sin(phi);
+                /* the specular lobe: a half vector, reflected */
+                AmcLane cosT = sqrt((1.0f - u1) / (1.0f + (a2 - 1.0f) * u1));
+                AmcLane sinT = sqrt(fmax(0.0f, 1.0f - cosT * cosT));
+                AmcLane hx = rq->tn.x * (sinT * cp) + rq->bn.x * (sinT * sp) + rq->n.x * cosT;
+                AmcLane hy = rq->tn.y * (sinT * cp) + rq->bn.y * (sinT * sp) + rq->n.y * cosT;
+                AmcLane hz = rq->tn.z * (sinT * cp) + rq->bn.z * (sinT * sp) + rq->n.z * cosT;
+                AmcLane oh = rq->wo.x * hx + rq->wo.y * hy + rq->wo.z * hz;
+                AmcLane sx = hx * (2.0f * oh) - rq->wo.x, sy = hy * (2.0f * oh) - rq->wo.y, sz = hz * (2.0f * oh) - rq->wo.z;
+                /* the diffuse lobe: cosine-weighted */
+                AmcLane rr = sqrt(u1), cz = sqrt(fmax(0.0f, 1.0f - u1));
+                AmcLane dx = rq->tn.x * (rr * cp) + rq->bn.x * (rr * sp) + rq->n.x * cz;
+                AmcLane dy = rq->tn.y * (rr * cp) + rq->bn.y * (rr * sp) + rq->n.y * cz;
+                AmcLane dz = rq->tn.z * (rr * cp) + rq->bn.z * (rr * sp) + rq->n.z * cz;
+                AmcMask spec = u0 < rq->ps;
+                AmcLane kx = select(dx, sx, spec), ky = select(dy, sy, spec), kz = select(dz, sz, spec);
+                AmcLane above = rq->n.x * kx + rq->n.y * ky + rq->n.z * kz;
+                AmcLane pdf = select(amcLaneZero, amcLanePdf(rq, kx, ky, kz), above > 0.0f);
+                AmcMask keep = ~((pdf <= 0.0f) | (kx * wx + ky * wy + kz * wz < cosC));
+                AmcLane fr, fg, fb;
+                amcLaneReceiverBsdf(rs, kx, ky, kz, &fr, &fg, &fb);
+                AmcLane wgt = 1.0f / (n * (pc + pdf));
+                sr += select(amcLaneZero, fr * wgt, keep);
+                sgr += select(amcLaneZero, fg * wgt, keep);
+                sb += select(amcLaneZero, fb * wgt, keep);
+            }
+        }
+        AmcLane dc = fmax(q.d, dmin);
+        AmcLane g = q.cosI * pc / (dc * dc);
+        cr = amcLaneLoad(t, stride, AMC_LF_PR, k) * q.er * sr * g;
+        cg = amcLaneLoad(t, stride, AMC_LF_PG, k) * q.eg * sgr * g;
+        cb = amcLaneLoad(t, stride, AMC_LF_PB, k) * q.eb * sb * g;
+    }
+    *ar += select(select(amcLaneZero, cr, sphere), pr, ok & point);
+    *ag += select(select(amcLaneZero, cg, sphere), pg, ok & point);
+    *ab += select(select(amcLaneZero, cb, sphere), pb, ok & point);
 }
 
 /* The sum of the lanes, pairwise in a fixed order. */

@@ -25,8 +25,8 @@ int main(int argc, char** argv) {
                        "OpenCL device: an index from --list-devices ('D' or 'P:D'), part of a device or platform name, "
                        "or 'host' for the C++ path (default: the first CPU device, PoCL's)");
     cli.app.add_option("--kernel", kernel,
-                       "OpenCL kernel for point lights: 'lanes' (16 clusters per step in vector types, for CPU devices), "
-                       "'rows' (one cluster per step, for GPUs) or 'auto' (by the device type); --vsl always uses 'rows'")
+                       "OpenCL kernel: 'lanes' (16 clusters per step in vector types, for CPU devices: shadeLanes, or "
+                       "shadeLanesVsl with --vsl), 'rows' (one cluster per step, for GPUs: shadeRows) or 'auto' (by the device type)")
         ->capture_default_str()
         ->check(CLI::IsMember({"auto", "rows", "lanes"}));
     cli.app.add_flag("--list-devices", listDevices, "List the OpenCL platforms and devices, then exit");

@@ -91,7 +91,7 @@ struct ClShader::Impl {
     cl_context ctx = nullptr;
     cl_command_queue queue = nullptr;
     cl_program program = nullptr;
-    cl_kernel kernel = nullptr, lanes = nullptr;
+    cl_kernel kernel = nullptr, lanes = nullptr, lanesVsl = nullptr;
     // Every receiver of the file, uploaded with the first batch and kept for the next ones while
     // the batches come from the same ReceiverFile (its address, count and id).
     cl_mem receivers = nullptr;
@@ -125,6 +125,7 @@ struct ClShader::Impl {
         if (receivers) clReleaseMemObject(receivers);
         if (kernel) clReleaseKernel(kernel);
         if (lanes) clReleaseKernel(lanes);
+        if (lanesVsl) clReleaseKernel(lanesVsl);
         if (program) clReleaseProgram(program);
         if (queue) clReleaseCommandQueue(queue);
         if (ctx) clReleaseContext(ctx);
@@ -184,6 +185,8 @@ ClShader::ClShader(const std::string& spec, ClKernel kernel) : p_(new Impl) {
     check(e, "clCreateKernel(shadeRows)");
     p_->lanes = clCreateKernel(p_->program, "shadeLanes", &e);
     check(e, "clCreateKernel(shadeLanes)");
+    p_->lanesVsl = clCreateKernel(p_->program, "shadeLanesVsl", &e);
+    check(e, "clCreateKernel(shadeLanesVsl)");
     lanes_ = kernel == ClKernel::Lanes || (kernel == ClKernel::Auto && info_.type == "CPU");
 }
 
@@ -193,22 +196,24 @@ namespace {
 size_t lanePadded(size_t clusters) { return (clusters + AMC_LANES - 1) / AMC_LANES * AMC_LANES; }
 
 // The cluster lights of one slice's cut written into the field-major table of the lanes kernel
-// (kernels/lanes.h) from light `first` on, padded with zero lights to a multiple of AMC_LANES.
-void writeLaneLights(const VplFile& vpls, const CutFile& cuts, const std::vector<uint32_t>& cut, std::vector<cl_float>& table,
-                     size_t stride, size_t first) {
+// (kernels/lanes.h) from light `first` on, padded with zero lights to a multiple of AMC_LANES;
+// with each one's sphere radius when vslRadius is not empty (as shadeSliceHost), else 0.
+void writeLaneLights(const VplFile& vpls, const CutFile& cuts, const std::vector<uint32_t>& cut, const std::vector<float>& vslRadius,
+                     std::vector<cl_float>& table, size_t stride, size_t first) {
     const size_t n = lanePadded(cut.size());
     for (size_t k = 0; k < n; ++k) {
         AmcVpl v{};
         AmcBsdfSide s{};
-        float mode = AMC_LM_SURFACE;
+        float mode = AMC_LM_SURFACE, radius = 0.0f;
         if (k < cut.size()) {
+            if (!vslRadius.empty()) radius = clusterVslRadius(vslRadius, cuts.nodes[cut[k]]);
             v = clusterLight(vpls, cuts.nodes[cut[k]]);
             s = amcVplSide(&v);
             mode = v.kind == AMC_VPL_AREA ? AMC_LM_AREA : v.kind == AMC_VPL_POINT ? AMC_LM_POINT : v.kind == AMC_VPL_SPOT ? AMC_LM_SPOT : AMC_LM_SURFACE;
         }
         const float f[AMC_LF_COUNT] = {v.pos[0], v.pos[1], v.pos[2], v.normal[0], v.normal[1], v.normal[2], v.power[0], v.power[1],
                                        v.power[2], mode, s.v.x, s.v.y, s.v.z, s.baseColor.x, s.baseColor.y, s.baseColor.z,
-                                       s.f0.x, s.f0.y, s.f0.z, s.f90, s.fs, s.alpha, s.kdv, s.g1v, s.cv, v.cosInner, v.cosOuter};
+                                       s.f0.x, s.f0.y, s.f0.z, s.f90, s.fs, s.alpha, s.kdv, s.g1v, s.cv, v.cosInner, v.cosOuter, radius};
         for (uint32_t i = 0; i < AMC_LF_COUNT; ++i) table[i * stride + first + k] = f[i];
     }
 }
@@ -220,7 +225,7 @@ ClShader::~ClShader() = default;
 void ClShader::submit(const ReceiverFile& rcv, const VplFile& vpls, const CutFile& cuts, const std::vector<SliceVisibility>& batch,
                       std::vector<std::array<float, 3>>& radiance, const std::vector<float>& vslRadius, const std::string& what) {
     if (batch.empty()) return wait();
-    const bool lanes = lanes_ && vslRadius.empty();
+    const bool lanes = lanes_;
     // lanes: every slice's lights in one field-major table, each slice from a multiple of AMC_LANES
     size_t tableLights = 0;
     std::vector<cl_float> table;
@@ -245,7 +250,7 @@ void ClShader::submit(const ReceiverFile& rcv, const VplFile& vpls, const CutFil
         if (lanes) {
             sliceLights.push_back(cl_uint(laneFirst));
             sliceWords.push_back((v.cols + 63) / 64);  // row-major bits
-            writeLaneLights(vpls, cuts, cut, table, tableLights, laneFirst);
+            writeLaneLights(vpls, cuts, cut, vslRadius, table, tableLights, laneFirst);
             laneFirst += lanePadded(cut.size());
             appendRowMajorBits(v, bits);
         } else {
@@ -312,7 +317,7 @@ void ClShader::submit(const ReceiverFile& rcv, const VplFile& vpls, const CutFil
     cl_mem* mems = L.mems.data() + 1;
     cl_float dmin = vpls.clampDistance;
     cl_uint n = cl_uint(rows.size());
-    cl_kernel kern = lanes ? p_->lanes : p_->kernel;
+    cl_kernel kern = !lanes ? p_->kernel : vslRadius.empty() ? p_->lanes : p_->lanesVsl;
     auto arg = [&](cl_uint a, size_t size, const void* value) { check(clSetKernelArg(kern, a, size, value), "clSetKernelArg"); };
     arg(0, sizeof(cl_mem), &p_->receivers);
     for (cl_uint a = 1; a < 7; ++a) arg(a, sizeof(cl_mem), &mems[a]);

@@ -25,9 +25,9 @@ struct KernelStats {
     std::vector<double> launchSeconds;  // each launch's
 };
 
-// Which kernel of kernels/shade.cl shades point lights: shadeRows (one cluster at a time per
-// work-item, for GPUs) or shadeLanes (AMC_LANES clusters at a time in vector types, for CPU
-// devices); Auto picks by the device type. Virtual spherical lights always use shadeRows.
+// Which kernels of kernels/shade.cl shade: shadeRows (one cluster at a time per work-item, for
+// GPUs; point and virtual spherical lights) or shadeLanes and shadeLanesVsl (AMC_LANES clusters
+// at a time in vector types, for CPU devices); Auto picks by the device type.
 enum class ClKernel { Auto, Rows, Lanes };
 ClKernel parseClKernel(const std::string& name);  // "auto" | "rows" | "lanes"; throws otherwise
 
@@ -38,8 +38,9 @@ public:
     explicit ClShader(const std::string& spec, ClKernel kernel = ClKernel::Auto);
     ~ClShader();
     const ClDeviceInfo& device() const { return info_; }
-    // The kernel that shades point lights (vsl false) or virtual spherical lights: "shadeRows" or "shadeLanes".
-    const char* kernelName(bool vsl) const { return lanes_ && !vsl ? "shadeLanes" : "shadeRows"; }
+    // The kernel that shades point lights (vsl false) or virtual spherical lights: "shadeRows",
+    // "shadeLanes" or "shadeLanesVsl".
+    const char* kernelName(bool vsl) const { return !lanes_ ? "shadeRows" : vsl ? "shadeLanesVsl" : "shadeLanes"; }
     // Shades a batch of slices into radiance (indexed by receiver).
     // vslRadius non-empty: virtual spherical lights (as shadeSliceHost). The receivers are
     // uploaded once (a CPU device reads them in place) and reused while rcv is the same

@@ -328,14 +328,17 @@ test_shade_vsl_on_opencl_and_host() {
     "$BIN/complete-vis" "$SCENE" r.rcv s.slc c.cut -o v.vis -q
     "$BIN/shade" r.rcv v.vpl c.cut --vis v.vis -o cl.rad --vsl -v 2> log.txt
     grep -q "VSL radius: median" log.txt
+    grep -q "kernel shadeLanesVsl" log.txt  # a CPU device: the lanes kernel
+    "$BIN/shade" r.rcv v.vpl c.cut --vis v.vis -o rows.rad --vsl --kernel rows -q
     "$BIN/shade" r.rcv v.vpl c.cut --vis v.vis -o host.rad --vsl --device host -q
     "$BIN/shade" r.rcv v.vpl c.cut --vis v.vis -o point.rad -q
     "$BIN/inspect" cl.rad --json > cl.json
     "$BIN/inspect" point.rad --json > point.json
     [ "$(json_get cl.json parameters.vsl)" = True ] && [ "$(json_get point.json parameters.vsl)" = False ]
     [ "$(json_get cl.json id)" != "$(json_get point.json id)" ]  # another estimator, another lineage
-    for f in cl host point; do "$BIN/combine" r.rcv $f.rad -o $f.exr -q; done
+    for f in cl rows host point; do "$BIN/combine" r.rcv $f.rad -o $f.exr -q; done
     idiff -q -fail 1e-4 -failrelative 1e-4 host.exr cl.exr || { idiff host.exr cl.exr; return 1; }
+    idiff -q -fail 1e-4 -failrelative 1e-4 host.exr rows.exr || { idiff host.exr rows.exr; return 1; }
     # the Cornell box is diffuse: VSL changes it little (only cones reaching below the horizon)
     idiff -q -fail 0.05 -failrelative 0.05 -failpercent 1 point.exr cl.exr || { idiff point.exr cl.exr; return 1; }
 }

@@ -18,6 +18,7 @@
 #include "stages/reference/reference.h"
 #include "stages/shade/opencl.h"
 #include "stages/shade/shade.h"
+#include "stages/shade/vsl.h"
 #include "stages/slice/slice.h"
 #include "stages/vplgen/vplgen.h"
 
@@ -413,7 +414,8 @@ TEST(Shade, RowMajorBitsAreTheTranspose) {
 }
 
 // Both OpenCL kernels (on PoCL's CPU device here) and the C++ path agree on every receiver:
-// shadeRows, one cluster per step, and shadeLanes, 16 clusters per step in vector types. 500
+// shadeRows, one cluster per step, and shadeLanes (shadeLanesVsl with virtual spherical
+// lights), 16 clusters per step in vector types. 500
 // clusters per slice leave a partial last step of lanes; some VPLs are turned into point and
 // spot lights so that every emission mode of the lanes kernel is exercised.
 TEST(Shade, OpenClKernelsAgreeWithHost) {
@@ -438,34 +440,40 @@ TEST(Shade, OpenClKernelsAgreeWithHost) {
     CutFile cuts = c.cuts(slices, 500);
     std::vector<SliceVisibility> all;
     completeVisibility(*c.scene, c.rcv, slices, cuts, CompleteVisOptions{}, [&](const SliceVisibility& v) { all.push_back(v); });
-    std::vector<std::array<float, 3>> host(c.rcv.receivers.size(), {0, 0, 0});
-    for (const auto& v : all) shadeSliceHost(c.rcv, c.vpls, cuts, v, host);
-    size_t lit = 0;
-    for (const auto& h : host)
-        for (int ch = 0; ch < 3; ++ch) lit += h[ch] > 0;
-    EXPECT_GT(lit, host.size());  // most receivers are lit: the comparison is not vacuous
-    for (ClKernel kernel : {ClKernel::Rows, ClKernel::Lanes}) {
-        ClShader cl("", kernel);
-        EXPECT_STREQ(cl.kernelName(false), kernel == ClKernel::Rows ? "shadeRows" : "shadeLanes");
-        // Two launches of several slices each, as shade batches them: one after the other, or
-        // the second submitted while the first runs (and the batches gone before the wait).
-        std::vector<std::array<float, 3>> dev(c.rcv.receivers.size(), {0, 0, 0});
-        std::vector<SliceVisibility> first(all.begin(), all.begin() + all.size() / 2), second(all.begin() + all.size() / 2, all.end());
-        if (kernel == ClKernel::Rows) {
-            cl.shade(c.rcv, c.vpls, cuts, first, dev);
-            cl.shade(c.rcv, c.vpls, cuts, second, dev);
-        } else {
-            cl.submit(c.rcv, c.vpls, cuts, first, dev);
-            first.clear();
-            cl.submit(c.rcv, c.vpls, cuts, second, dev);
-            second.clear();
-            cl.wait();
+    // Point VPLs, then virtual spherical lights (shadeRows and shadeLanesVsl; the point and spot
+    // lights stay points).
+    const std::vector<float> radii = vslRadii(c.vpls);
+    for (const std::vector<float>& radius : {std::vector<float>{}, radii}) {
+        const bool vsl = !radius.empty();
+        std::vector<std::array<float, 3>> host(c.rcv.receivers.size(), {0, 0, 0});
+        for (const auto& v : all) shadeSliceHost(c.rcv, c.vpls, cuts, v, host, radius);
+        size_t lit = 0;
+        for (const auto& h : host)
+            for (int ch = 0; ch < 3; ++ch) lit += h[ch] > 0;
+        EXPECT_GT(lit, host.size());  // most receivers are lit: the comparison is not vacuous
+        for (ClKernel kernel : {ClKernel::Rows, ClKernel::Lanes}) {
+            ClShader cl("", kernel);
+            EXPECT_STREQ(cl.kernelName(vsl), kernel == ClKernel::Rows ? "shadeRows" : vsl ? "shadeLanesVsl" : "shadeLanes");
+            // Two launches of several slices each, as shade batches them: one after the other, or
+            // the second submitted while the first runs (and the batches gone before the wait).
+            std::vector<std::array<float, 3>> dev(c.rcv.receivers.size(), {0, 0, 0});
+            std::vector<SliceVisibility> first(all.begin(), all.begin() + all.size() / 2), second(all.begin() + all.size() / 2, all.end());
+            if (kernel == ClKernel::Rows) {
+                cl.shade(c.rcv, c.vpls, cuts, first, dev, radius);
+                cl.shade(c.rcv, c.vpls, cuts, second, dev, radius);
+            } else {
+                cl.submit(c.rcv, c.vpls, cuts, first, dev, radius);
+                first.clear();
+                cl.submit(c.rcv, c.vpls, cuts, second, dev, radius);
+                second.clear();
+                cl.wait();
+            }
+            EXPECT_EQ(cl.stats().launches, 2u);
+            for (size_t i = 0; i < host.size(); ++i)
+                for (int ch = 0; ch < 3; ++ch)
+                    ASSERT_NEAR(dev[i][ch], host[i][ch], 1e-4 * std::max(host[i][ch], 1e-3f))
+                        << cl.kernelName(vsl) << ", receiver " << i << " channel " << ch;
         }
-        EXPECT_EQ(cl.stats().launches, 2u);
-        for (size_t i = 0; i < host.size(); ++i)
-            for (int ch = 0; ch < 3; ++ch)
-                ASSERT_NEAR(dev[i][ch], host[i][ch], 1e-4 * std::max(host[i][ch], 1e-3f))
-                    << cl.kernelName(false) << ", receiver " << i << " channel " << ch;
     }
     // The PoCL device is a CPU: the automatic choice is the lanes kernel.
     EXPECT_STREQ(ClShader("").kernelName(false), "shadeLanes");

@@ -170,7 +170,8 @@ struct GlossyBox {
         rcv = generateReceivers(*scene, ro);
     }
     // Every VPL its own cluster, full visibility: only the estimator differs from the reference.
-    std::vector<std::array<float, 3>> shade(bool vsl, bool opencl, CutFile* cutsOut = nullptr) const {
+    std::vector<std::array<float, 3>> shade(bool vsl, bool opencl, CutFile* cutsOut = nullptr, ClKernel kernel = ClKernel::Auto,
+                                            std::string* kernelName = nullptr) const {
         SliceOptions so;
         so.size = 400;
         SliceFile slices = sliceReceivers(rcv, so);
@@ -184,8 +185,9 @@ struct GlossyBox {
         std::vector<float> radius = vsl ? vslRadii(vpls) : std::vector<float>{};
         std::vector<std::array<float, 3>> out(rcv.receivers.size(), {0, 0, 0});
         if (opencl) {
-            ClShader cl("");
+            ClShader cl("", kernel);
             cl.shade(rcv, vpls, cuts, all, out, radius);
+            if (kernelName) *kernelName = cl.kernelName(vsl);
         } else {
             for (const auto& v : all) shadeSliceHost(rcv, vpls, cuts, v, out, radius);
         }
@@ -230,14 +232,23 @@ TEST(Vsl, GlossyFloorLosesItsSpikesAndKeepsTheReferenceEnergy) {
     EXPECT_NEAR(eVsl / eConverged, 1.0, 0.05) << "VSL keeps the total energy within 5 % of the reference";
 }
 
+// Both kernels that shade virtual spherical lights: shadeRows (one light at a time) and
+// shadeLanesVsl (16 side by side, every branch a select), each against the host.
 TEST(Vsl, OpenClAgreesWithHost) {
     GlossyBox g(800);
-    std::vector<std::array<float, 3>> host = g.shade(true, false), dev = g.shade(true, true);
-    size_t lit = 0;
-    for (size_t i = 0; i < host.size(); ++i)
-        for (int c = 0; c < 3; ++c) {
-            EXPECT_NEAR(dev[i][c], host[i][c], 1e-4 * std::max(host[i][c], 1e-3f)) << "receiver " << i;
-            lit += host[i][c] > 0;
-        }
-    EXPECT_GT(lit, host.size());
+    std::vector<std::array<float, 3>> host = g.shade(true, false);
+    for (ClKernel kernel : {ClKernel::Rows, ClKernel::Lanes}) {
+        std::string name;
+        std::vector<std::array<float, 3>> dev = g.shade(true, true, nullptr, kernel, &name);
+        EXPECT_EQ(name, kernel == ClKernel::Rows ? "shadeRows" : "shadeLanesVsl");
+        size_t lit = 0, off = 0;
+        for (size_t i = 0; i < host.size(); ++i)
+            for (int c = 0; c < 3; ++c) {
+                const bool near = std::fabs(dev[i][c] - host[i][c]) <= 1e-4 * std::max(host[i][c], 1e-3f);
+                if (!near && off++ < 10) ADD_FAILURE() << name << ", receiver " << i << ": " << dev[i][c] << " against the host's " << host[i][c];
+                lit += host[i][c] > 0;
+            }
+        EXPECT_EQ(off, 0u) << name << ": receivers' channels off by more than 1e-4";
+        EXPECT_GT(lit, host.size());
+    }
 }
