@@ -54,6 +54,23 @@ struct ReceiverFile : ReceiverHeader {
 };
 void writeReceivers(FILE* stream, const std::string& name, const ReceiverFile& f);  // a pipe or stdout
 void writeReceivers(const std::string& path, const ReceiverFile& f);
+// Streaming writer (receivergen): the header, for `count` receivers in all, is written at
+// construction; write() takes the receivers in file order, any number at a time, and each full
+// chunk goes out as it fills; finish() once all `count` are written. The bytes are those
+// writeReceivers writes for the same receivers. More than `count`, or finish() before, is a
+// logic error.
+class ReceiverWriter {
+public:
+    ReceiverWriter(const std::string& path, const ReceiverHeader& h, uint64_t count);
+    ReceiverWriter(FILE* stream, const std::string& name, const ReceiverHeader& h, uint64_t count);
+    ~ReceiverWriter();
+    void write(const AmcReceiver* r, size_t n);
+    void finish();
+private:
+    std::unique_ptr<ContainerWriter> w_;
+    std::vector<AmcReceiver> pending_;  // the start of a chunk not full yet
+    uint64_t count_, written_ = 0;
+};
 ReceiverFile readReceivers(ContainerReader& r);
 ReceiverFile readReceivers(FILE* stream, const std::string& name);
 ReceiverFile readReceivers(const std::string& path);

@@ -4,13 +4,11 @@
 
 namespace amc {
 
-static Header receiverHeader(const ReceiverFile& f);
-
 constexpr uint32_t kReceiverChunk = fourcc("RCVA");
 
-static Header receiverHeader(const ReceiverFile& f) {
+static Header receiverHeader(const ReceiverHeader& f, uint64_t count) {
     Header h = makeHeader(Kind::Receivers, f.info);
-    h.meta["counts"] = {{"receivers", f.receivers.size()}};
+    h.meta["counts"] = {{"receivers", count}};
     h.meta["scene_id"] = idHex(f.sceneId);
     h.meta["width"] = f.width;
     h.meta["height"] = f.height;
@@ -20,21 +18,58 @@ static Header receiverHeader(const ReceiverFile& f) {
     return h;
 }
 
-static void writeBody(ContainerWriter& w, const ReceiverFile& f) {
-    writeRecords(w, kReceiverChunk, f.receivers);
-    w.finish();
+static void requireImageCount(const ReceiverHeader& f, uint64_t count) {
+    if (uint64_t(f.width) * f.height * f.spp != count) throw std::logic_error("receiver count does not match width x height x spp");
+}
+
+ReceiverWriter::ReceiverWriter(const std::string& path, const ReceiverHeader& h, uint64_t count) : count_(count) {
+    requireImageCount(h, count);
+    w_.reset(new ContainerWriter(path, receiverHeader(h, count)));
+}
+ReceiverWriter::ReceiverWriter(FILE* stream, const std::string& name, const ReceiverHeader& h, uint64_t count) : count_(count) {
+    requireImageCount(h, count);
+    w_.reset(new ContainerWriter(stream, name, receiverHeader(h, count)));
+}
+ReceiverWriter::~ReceiverWriter() = default;
+
+// Chunks of kRecordsPerChunk receivers, the last one shorter (as writeRecords cuts them): whole
+// chunks straight from r, the rest held until the chunk fills.
+void ReceiverWriter::write(const AmcReceiver* r, size_t n) {
+    if (n > count_ - written_) throw std::logic_error("more receivers written than the header counts");
+    written_ += n;
+    while (n > 0) {
+        if (pending_.empty() && n >= kRecordsPerChunk) {
+            w_->writeChunk(kReceiverChunk, r, kRecordsPerChunk * sizeof(AmcReceiver));
+            r += kRecordsPerChunk, n -= kRecordsPerChunk;
+            continue;
+        }
+        const size_t take = std::min(n, kRecordsPerChunk - pending_.size());
+        pending_.insert(pending_.end(), r, r + take);
+        r += take, n -= take;
+        if (pending_.size() == kRecordsPerChunk) {
+            w_->writeChunk(kReceiverChunk, pending_.data(), pending_.size() * sizeof(AmcReceiver));
+            pending_.clear();
+        }
+    }
+}
+
+void ReceiverWriter::finish() {
+    if (written_ != count_) throw std::logic_error("receiver file finished before every receiver was written");
+    if (!pending_.empty()) w_->writeChunk(kReceiverChunk, pending_.data(), pending_.size() * sizeof(AmcReceiver));
+    pending_.clear();
+    w_->finish();
 }
 
 void writeReceivers(const std::string& path, const ReceiverFile& f) {
-    if (uint64_t(f.width) * f.height * f.spp != f.receivers.size())
-        throw std::logic_error("receiver count does not match width x height x spp");
-    ContainerWriter w(path, receiverHeader(f));
-    writeBody(w, f);
+    ReceiverWriter w(path, f, f.receivers.size());
+    w.write(f.receivers.data(), f.receivers.size());
+    w.finish();
 }
 
 void writeReceivers(FILE* stream, const std::string& name, const ReceiverFile& f) {
-    ContainerWriter w(stream, name, receiverHeader(f));
-    writeBody(w, f);
+    ReceiverWriter w(stream, name, f, f.receivers.size());
+    w.write(f.receivers.data(), f.receivers.size());
+    w.finish();
 }
 
 namespace {

@@ -26,9 +26,10 @@ int main(int argc, char** argv) {
         auto s = amc::loadScene(scene, so);
         for (const auto& w : s->warnings) amc::warn(scene + ": " + w);
         amc::detail("parameters " + amc::receivergenParameters(o).dump());
-        amc::ReceiverFile f = amc::generateReceivers(*s, o);
-        amc::writeReceivers(output, f);
-        amc::note(std::to_string(f.receivers.size()) + " receivers (" + std::to_string(f.width) + " x " +
-                  std::to_string(f.height) + ", " + std::to_string(f.spp) + " spp)");
+        amc::writeGeneratedReceivers(*s, o, output);
+        amc::ReceivergenOptions r = o;
+        amc::resolveImageSize(*s, r);
+        amc::note(std::to_string(uint64_t(r.width) * r.height * r.spp) + " receivers (" + std::to_string(r.width) + " x " +
+                  std::to_string(r.height) + ", " + std::to_string(r.spp) + " spp)");
     });
 }

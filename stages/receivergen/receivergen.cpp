@@ -3,7 +3,12 @@
 #include <cmath>
 #include <cstring>
 
+#include <tbb/blocked_range.h>
 #include <tbb/parallel_for.h>
+#include <tbb/parallel_pipeline.h>
+
+#include <functional>
+#include <memory>
 
 #include "../lib/bsdf_host.h"
 #include "../lib/cli.h"
@@ -80,37 +85,90 @@ AmcReceiver tracePixelSample(const Scene& s, const ReceivergenOptions& o, uint32
 
 }  // namespace
 
-ReceiverFile generateReceivers(const Scene& s, const ReceivergenOptions& opt) {
-    ReceivergenOptions o = opt;
+ReceiverHeader receiverHeader(const Scene& s, ReceivergenOptions& o) {
     resolveImageSize(s, o);
     uint32_t k = uint32_t(std::lround(std::sqrt(double(o.spp))));
     if (o.spp == 0 || k * k != o.spp) throw UsageError("--spp must be a perfect square (1, 4, 9, 16, ...)");
     if (!s.hasCamera) throw IoError(s.path, "no camera");
     if (uint64_t(o.width) * o.height * o.spp > (uint64_t(1) << 31)) throw UsageError("too many receivers (width x height x spp above 2^31)");
-    requireMemory(double(o.width) * o.height * o.spp * sizeof(AmcReceiver) * 2, "--width x --height x --spp receivers");
-    ReceiverFile f;
+    ReceiverHeader f;
     f.width = o.width;
     f.height = o.height;
     f.spp = o.spp;
     f.sceneId = s.id;
     f.sceneCenter = {s.sphereCenter.x, s.sphereCenter.y, s.sphereCenter.z};
     f.sceneRadius = s.sphereRadius;
-    reserveOnHugePages(f.receivers, size_t(o.width) * o.height * o.spp);
-    f.receivers.resize(size_t(o.width) * o.height * o.spp);
-    Progress progress("camera rays", o.height);
-    tbb::parallel_for(uint32_t(0), o.height, [&](uint32_t y) {
-        for (uint32_t x = 0; x < o.width; ++x)
-            for (uint32_t sm = 0; sm < o.spp; ++sm)
-                f.receivers[(size_t(y) * o.width + x) * o.spp + sm] = tracePixelSample(s, o, k, x, y, sm);
-        progress.add(1);
-    });
-    progress.done();
     Json params = receivergenParameters(o);
     params["camera"] = s.camera.name;
     std::vector<InputRef> inputs = {{"scene", s.id}};
     f.info.id = lineageId(Kind::Receivers, params, inputIds(inputs));
     f.info.meta = makeMeta("receivergen", params, inputs);
     return f;
+}
+
+void traceReceivers(const Scene& s, const ReceiverHeader& h, const ReceivergenOptions& o,
+                    const std::function<void(const AmcReceiver*, size_t)>& sink) {
+    const uint32_t k = uint32_t(std::lround(std::sqrt(double(h.spp))));
+    const uint64_t total = uint64_t(h.width) * h.height * h.spp, perRow = uint64_t(h.width) * h.spp;
+    const uint64_t blocks = (total + kReceiverBlock - 1) / kReceiverBlock;
+    Progress progress("camera rays", total);
+    // Blocks in file order: each traced by every thread, handed to sink in order while the next
+    // ones are traced. A receiver depends on its pixel and sample alone, so the blocks, and their
+    // order, change nothing but the memory held.
+    uint64_t next = 0;
+    // At most kInFlight blocks are in the pipeline at once, so that block b may reuse the buffer
+    // of block b - kInFlight, done by then: the buffers' pages are touched once.
+    constexpr size_t kInFlight = 3;
+    std::vector<AmcReceiver> buffers[kInFlight];
+    tbb::parallel_pipeline(
+        kInFlight,
+        tbb::make_filter<void, uint64_t>(tbb::filter_mode::serial_in_order,
+                                         [&](tbb::flow_control& fc) -> uint64_t {
+                                             if (next < blocks) return next++;
+                                             fc.stop();
+                                             return 0;
+                                         }) &
+            tbb::make_filter<uint64_t, uint64_t>(
+                tbb::filter_mode::parallel,
+                [&](uint64_t b) {
+                    const uint64_t first = b * kReceiverBlock, n = std::min<uint64_t>(kReceiverBlock, total - first);
+                    std::vector<AmcReceiver>& block = buffers[b % kInFlight];
+                    block.resize(n);
+                    tbb::parallel_for(tbb::blocked_range<uint64_t>(0, n, 256), [&](const tbb::blocked_range<uint64_t>& range) {
+                        for (uint64_t q = range.begin(); q < range.end(); ++q) {
+                            const uint64_t i = first + q;
+                            block[q] = tracePixelSample(s, o, k, uint32_t(i % perRow / h.spp), uint32_t(i / perRow), uint32_t(i % h.spp));
+                        }
+                    });
+                    return b;
+                }) &
+            tbb::make_filter<uint64_t, void>(tbb::filter_mode::serial_in_order, [&](uint64_t b) {
+                const std::vector<AmcReceiver>& block = buffers[b % kInFlight];
+                sink(block.data(), block.size());
+                progress.add(block.size());
+            }));
+    progress.done();
+}
+
+ReceiverFile generateReceivers(const Scene& s, const ReceivergenOptions& opt) {
+    ReceivergenOptions o = opt;
+    ReceiverFile f;
+    static_cast<ReceiverHeader&>(f) = receiverHeader(s, o);
+    const size_t total = size_t(o.width) * o.height * o.spp;
+    requireMemory(double(total) * sizeof(AmcReceiver), "--width x --height x --spp receivers");
+    reserveOnHugePages(f.receivers, total);
+    traceReceivers(s, f, o, [&](const AmcReceiver* r, size_t n) { f.receivers.insert(f.receivers.end(), r, r + n); });
+    return f;
+}
+
+void writeGeneratedReceivers(const Scene& s, const ReceivergenOptions& opt, const std::string& path) {
+    ReceivergenOptions o = opt;
+    const ReceiverHeader h = receiverHeader(s, o);
+    const uint64_t count = uint64_t(h.width) * h.height * h.spp;
+    requireDisk(double(count) * sizeof(AmcReceiver), path, "--width x --height x --spp receivers");
+    ReceiverWriter w(path, h, count);
+    traceReceivers(s, h, o, [&](const AmcReceiver* r, size_t n) { w.write(r, n); });
+    w.finish();
 }
 
 }  // namespace amc

@@ -1,6 +1,8 @@
 // receivergen: camera rays to the first non-specular hit of each pixel sample.
 #pragma once
 
+#include <functional>
+
 #include "../../formats/files.h"
 #include "../lib/scene.h"
 
@@ -16,6 +18,19 @@ struct ReceivergenOptions {
 Json receivergenParameters(const ReceivergenOptions& o);
 // Fills in width and height from the scene when they are 0.
 void resolveImageSize(const Scene& scene, ReceivergenOptions& o);
+// The header of the receivers below (o's image size resolved, and checked: spp a perfect square,
+// a camera, at most 2^31 receivers).
+ReceiverHeader receiverHeader(const Scene& scene, ReceivergenOptions& o);
+// Traces h's receivers (from receiverHeader(scene, o)) and hands them to sink in file order
+// (pixel-major, then sample), kReceiverBlock at a time (the last block shorter), the next blocks
+// traced while sink takes one. The same receivers on any thread count.
+constexpr size_t kReceiverBlock = 65536;
+void traceReceivers(const Scene& scene, const ReceiverHeader& h, const ReceivergenOptions& o,
+                    const std::function<void(const AmcReceiver*, size_t)>& sink);
+// Every receiver, in memory.
 ReceiverFile generateReceivers(const Scene& scene, const ReceivergenOptions& o);
+// The same receivers written to path ("-": stdout) as they are traced, with a few blocks in
+// memory: the file writeReceivers(path, generateReceivers(scene, o)) writes, byte for byte.
+void writeGeneratedReceivers(const Scene& scene, const ReceivergenOptions& o, const std::string& path);
 
 }  // namespace amc

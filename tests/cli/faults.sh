@@ -58,9 +58,15 @@ test_parameters_beyond_memory_are_refused_up_front() {
     expect_error 2 "^vplgen: error: --count VPLs needs about [0-9.]+ GiB of memory, [0-9.]+ GiB is available" \
         "$BIN/vplgen" "$SCENE" -o v.vpl --count 1000000000000
     [ ! -e v.vpl ]
-    expect_error 2 "^receivergen: error: --width x --height x --spp receivers needs about [0-9.]+ GiB" \
-        "$BIN/receivergen" "$SCENE" -o r.rcv --width 40000 --height 40000 --spp 1
-    [ ! -e r.rcv ]
+    # receivergen holds a few blocks of receivers, but its file must fit on the disk: 46000 x
+    # 46000 receivers make 252 GiB (checked where the disk has less free).
+    local free_kib
+    free_kib=$(df -Pk . | awk 'NR == 2 { print $4 }')
+    if [ "$free_kib" -lt $((252 * 1024 * 1024)) ]; then
+        expect_error 2 "^receivergen: error: --width x --height x --spp receivers need about 252.[0-9]+ GiB of disk for r.rcv, [0-9.]+ GiB is free" \
+            "$BIN/receivergen" "$SCENE" -o r.rcv --width 46000 --height 46000 --spp 1
+        [ ! -e r.rcv ]
+    fi
 }
 
 test_output_directory_missing_gives_a_clear_error() {

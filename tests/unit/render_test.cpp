@@ -145,3 +145,48 @@ TEST(Render, CornellBoxWallsAndThreadIndependence) {
         EXPECT_GT(at(54, y, 1), 1.5f * at(54, y, 2));
     }
 }
+
+// receivergen writes its receivers as it traces them, a block at a time: the file is the one the
+// whole in-memory file gives, byte for byte, on 1 and 2 threads. 200 x 150 x 4 = 120 000
+// receivers: a full block and chunk, then a shorter one.
+TEST(Receivergen, StreamedFileIsTheWholeFileOnAnyThreadCount) {
+    auto s = loadScene("scenes/cornell-box.gltf");
+    gVerbosity = 0;
+    TempDir d;
+    ReceivergenOptions o;
+    o.width = 200;
+    o.height = 150;
+    o.spp = 4;
+    const ReceiverFile whole = generateReceivers(*s, o);
+    ASSERT_EQ(whole.receivers.size(), 120000u);
+    ASSERT_GT(whole.receivers.size(), kReceiverBlock);
+    writeReceivers(d.path("whole.rcv"), whole);
+    const std::vector<uint8_t> expected = readFileBytes(d.path("whole.rcv"));
+    for (int threads : {1, 2}) {
+        tbb::global_control limit(tbb::global_control::max_allowed_parallelism, size_t(threads));
+        writeGeneratedReceivers(*s, o, d.path("streamed.rcv"));
+        EXPECT_EQ(readFileBytes(d.path("streamed.rcv")), expected) << threads << " thread(s)";
+    }
+    // The writer takes the receivers in pieces of any size, across its chunks.
+    {
+        ReceiverWriter w(d.path("pieces.rcv"), whole, whole.receivers.size());
+        size_t at = 0;
+        for (size_t n : {size_t(1), size_t(70000), size_t(65535), size_t(3)}) {
+            n = std::min(n, whole.receivers.size() - at);
+            w.write(whole.receivers.data() + at, n);
+            at += n;
+        }
+        w.write(whole.receivers.data() + at, whole.receivers.size() - at);
+        w.finish();
+    }
+    EXPECT_EQ(readFileBytes(d.path("pieces.rcv")), expected);
+    // Too many receivers, or too few, are the caller's error, and leave no file.
+    {
+        ReceiverWriter w(d.path("short.rcv"), whole, whole.receivers.size());
+        w.write(whole.receivers.data(), 10);
+        EXPECT_THROW(w.finish(), std::logic_error);
+        EXPECT_THROW(w.write(whole.receivers.data(), whole.receivers.size()), std::logic_error);
+    }
+    EXPECT_FALSE(fileExists(d.path("short.rcv")));
+    EXPECT_THROW(ReceiverWriter(d.path("bad.rcv"), whole, whole.receivers.size() + 1), std::logic_error);
+}
