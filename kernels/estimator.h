@@ -111,12 +111,17 @@ AMC_FN AmcV3 amcEstimate(const AmcReceiver* r, const AmcVpl* v, float dmin) {
  * horizon. */
 #define AMC_VSL_SAMPLES 4
 
+/* The hash's steps on x, an unsigned integer or (lanes.h) a vector of them. */
+#define AMC_HASH_STEPS(x) \
+    do {                  \
+        x ^= x >> 16;     \
+        x *= 0x7feb352du; \
+        x ^= x >> 15;     \
+        x *= 0x846ca68bu; \
+        x ^= x >> 16;     \
+    } while (0)
 AMC_FN amc_u32 amcHash(amc_u32 x) {
-    x ^= x >> 16;
-    x *= 0x7feb352du;
-    x ^= x >> 15;
-    x *= 0x846ca68bu;
-    x ^= x >> 16;
+    AMC_HASH_STEPS(x);
     return x;
 }
 /* A uniform number in [0, 1) from the state, which it advances. */

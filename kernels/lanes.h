@@ -71,6 +71,16 @@ AMC_FN AmcLane amcLaneSchlick1(AmcLane f0, AmcLane f90, AmcLane c) {
     return f0 + (f90 - f0) * t2 * t2 * t;
 }
 
+/* amcNormalize in lanes: (x, y, z) over its length, left as it is where that is 0. */
+AMC_FN void amcLaneNormalize(AmcLane* x, AmcLane* y, AmcLane* z) {
+    AmcLane l = sqrt(*x * *x + *y * *y + *z * *z);
+    AmcMask ok = l > 0.0f;
+    AmcLane il = 1.0f / l;
+    *x = select(*x, *x * il, ok);
+    *y = select(*y, *y * il, ok);
+    *z = select(*z, *z * il, ok);
+}
+
 /* amcBsdfEvalFixed in lanes: the side's n, v and terms per lane (n, v, f0: x y z), u per lane,
  * cu = n.u given. Lanes where cu <= 0 or cv <= 0 give 0. */
 AMC_FN void amcLaneBsdf(AmcLane nx, AmcLane ny, AmcLane nz, AmcLane vx, AmcLane vy, AmcLane vz, AmcLane br, AmcLane bg,
@@ -79,12 +89,7 @@ AMC_FN void amcLaneBsdf(AmcLane nx, AmcLane ny, AmcLane nz, AmcLane vx, AmcLane 
                         AmcLane* fg, AmcLane* fb) {
     AmcLane kd = kdv * (1.0f - amcLaneSchlick1(fs, f90, cu));
     AmcLane hx = ux + vx, hy = uy + vy, hz = uz + vz;
-    AmcLane hl = sqrt(hx * hx + hy * hy + hz * hz);
-    AmcMask hok = hl > 0.0f;
-    AmcLane hi = 1.0f / hl;
-    hx = select(hx, hx * hi, hok);
-    hy = select(hy, hy * hi, hok);
-    hz = select(hz, hz * hi, hok);
+    amcLaneNormalize(&hx, &hy, &hz);
     AmcLane ch = fmax(nx * hx + ny * hy + nz * hz, 0.0f);
     AmcLane oh = fmax(vx * hx + vy * hy + vz * hz, 0.0f);
     /* D(ch) G1(cu) g1v / (4 cu cv) with one division: D = a2 / (pi q^2), G1(cu) = 2 cu / (cu + r) */
@@ -228,11 +233,7 @@ AMC_FN AmcLaneReceiver amcLaneReceiver(const AmcReceiver* r) {
 }
 
 AMC_FN uint16 amcLaneHash(uint16 x) {
-    x ^= x >> 16;
-    x *= 0x7feb352du;
-    x ^= x >> 15;
-    x *= 0x846ca68bu;
-    x ^= x >> 16;
+    AMC_HASH_STEPS(x);
     return x;
 }
 AMC_FN AmcLane amcLaneHashUniform(uint16* state) {
@@ -244,12 +245,7 @@ AMC_FN AmcLane amcLaneHashUniform(uint16* state) {
 AMC_FN AmcLane amcLanePdf(const AmcLaneReceiver* q, AmcLane wx, AmcLane wy, AmcLane wz) {
     AmcLane ci = q->n.x * wx + q->n.y * wy + q->n.z * wz;
     AmcLane hx = wx + q->wo.x, hy = wy + q->wo.y, hz = wz + q->wo.z;
-    AmcLane hl = sqrt(hx * hx + hy * hy + hz * hz);
-    AmcMask hok = hl > 0.0f;
-    AmcLane hi = 1.0f / hl;
-    hx = select(hx, hx * hi, hok);
-    hy = select(hy, hy * hi, hok);
-    hz = select(hz, hz * hi, hok);
+    amcLaneNormalize(&hx, &hy, &hz);
     AmcLane ch = fmax(q->n.x * hx + q->n.y * hy + q->n.z * hz, 0.0f);
     AmcLane oh = q->wo.x * hx + q->wo.y * hy + q->wo.z * hz;
     float a2 = q->alpha * q->alpha;
