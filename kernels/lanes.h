@@ -59,6 +59,13 @@
 
 #ifdef __OPENCL_C_VERSION__
 
+/* Inlined whatever the compiler's heuristics say, where the compiler is Clang (PoCL's is). */
+#ifdef __clang__
+#define AMC_ALWAYS_INLINE __attribute__((always_inline))
+#else
+#define AMC_ALWAYS_INLINE
+#endif
+
 typedef float16 AmcLane;
 typedef int16 AmcMask;
 
@@ -123,9 +130,11 @@ typedef struct AmcLanePair {
 /* amcEstimateSides for receiver r (rs = amcReceiverSide(r), rs.cv > 0) and the AMC_LANES lights
  * at k of the table, into (cr, cg, cb), and the pair's terms into q. Returns the lanes in vis that
  * exchange light (d > 0, the light in front of the receiver): when there are none, nothing is
- * set. */
-AMC_FN AmcMask amcLanePoint(const AmcReceiver* r, const AmcBsdfSide* rs, __global const float* t, uint stride, uint k,
-                            AmcMask vis, float dmin, AmcLane* outR, AmcLane* outG, AmcLane* outB, AmcLanePair* q) {
+ * set. Always inlined: called from both estimators, PoCL's compiler otherwise calls it, and
+ * shadeLanes ran 2-4 % slower on its CPU device. */
+AMC_FN AMC_ALWAYS_INLINE AmcMask amcLanePoint(const AmcReceiver* r, const AmcBsdfSide* rs, __global const float* t,
+                                                           uint stride, uint k, AmcMask vis, float dmin, AmcLane* outR,
+                                                           AmcLane* outG, AmcLane* outB, AmcLanePair* q) {
     /* amcPairGeometry */
     AmcLane dx = amcLaneLoad(t, stride, AMC_LF_PX, k) - r->pos[0];
     AmcLane dy = amcLaneLoad(t, stride, AMC_LF_PY, k) - r->pos[1];
