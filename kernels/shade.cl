@@ -85,24 +85,15 @@ AMC_FN void amcShadeLanesRow(uint gid, __global const AmcReceiver* receivers, __
     if ((r.flags & AMC_RCV_BACKGROUND) == 0 && rs.cv > 0.0f) {
         AmcLane ax = amcLaneZero, ay = amcLaneZero, az = amcLaneZero;
         const uint16 lane = (uint16)(0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 12, 13, 14, 15);
-        /* a step's 16 bits (columns past cols are 0), and the mask of those set */
-#define AMC_STEP_BITS                                               \
-    uint m = (uint)(b[j0 / 64] >> (j0 % 64)) & 0xffffu;             \
-    if (m == 0) continue;                                           \
-    AmcMask vis = -convert_int16(((uint16)(m) >> lane) & 1u)
-        if (vsl) {
-            AmcLaneReceiver rq = amcLaneReceiver(&r);
-            for (uint j0 = 0; j0 < cols; j0 += AMC_LANES) {
-                AMC_STEP_BITS;
-                amcLaneEstimateVsl(&r, &rs, &rq, table, stride, first + j0, j0, vis, dmin, &ax, &ay, &az);
-            }
-        } else {
-            for (uint j0 = 0; j0 < cols; j0 += AMC_LANES) {
-                AMC_STEP_BITS;
-                amcLaneEstimate(&r, &rs, table, stride, first + j0, vis, dmin, &ax, &ay, &az);
-            }
+        AmcLaneReceiver rq; /* vsl only (vsl is a constant in each kernel: the branches fold away) */
+        if (vsl) rq = amcLaneReceiver(&r);
+        for (uint j0 = 0; j0 < cols; j0 += AMC_LANES) {
+            uint m = (uint)(b[j0 / 64] >> (j0 % 64)) & 0xffffu; /* columns past cols are 0 */
+            if (m == 0) continue;
+            AmcMask vis = -convert_int16(((uint16)(m) >> lane) & 1u);
+            if (vsl) amcLaneEstimateVsl(&r, &rs, &rq, table, stride, first + j0, j0, vis, dmin, &ax, &ay, &az);
+            else amcLaneEstimate(&r, &rs, table, stride, first + j0, vis, dmin, &ax, &ay, &az);
         }
-#undef AMC_STEP_BITS
         sx = amcLaneSum(ax);
         sy = amcLaneSum(ay);
         sz = amcLaneSum(az);

@@ -26,10 +26,8 @@ int main(int argc, char** argv) {
         auto s = amc::loadScene(scene, so);
         for (const auto& w : s->warnings) amc::warn(scene + ": " + w);
         amc::detail("parameters " + amc::receivergenParameters(o).dump());
-        amc::writeGeneratedReceivers(*s, o, output);
-        amc::ReceivergenOptions r = o;
-        amc::resolveImageSize(*s, r);
-        amc::note(std::to_string(uint64_t(r.width) * r.height * r.spp) + " receivers (" + std::to_string(r.width) + " x " +
-                  std::to_string(r.height) + ", " + std::to_string(r.spp) + " spp)");
+        const amc::ReceiverHeader h = amc::writeGeneratedReceivers(*s, o, output);
+        amc::note(std::to_string(uint64_t(h.width) * h.height * h.spp) + " receivers (" + std::to_string(h.width) + " x " +
+                  std::to_string(h.height) + ", " + std::to_string(h.spp) + " spp)");
     });
 }

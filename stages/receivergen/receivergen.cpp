@@ -161,7 +161,7 @@ ReceiverFile generateReceivers(const Scene& s, const ReceivergenOptions& opt) {
     return f;
 }
 
-void writeGeneratedReceivers(const Scene& s, const ReceivergenOptions& opt, const std::string& path) {
+ReceiverHeader writeGeneratedReceivers(const Scene& s, const ReceivergenOptions& opt, const std::string& path) {
     ReceivergenOptions o = opt;
     const ReceiverHeader h = receiverHeader(s, o);
     const uint64_t count = uint64_t(h.width) * h.height * h.spp;
@@ -169,6 +169,7 @@ void writeGeneratedReceivers(const Scene& s, const ReceivergenOptions& opt, cons
     ReceiverWriter w(path, h, count);
     traceReceivers(s, h, o, [&](const AmcReceiver* r, size_t n) { w.write(r, n); });
     w.finish();
+    return h;
 }
 
 }  // namespace amc

@@ -31,6 +31,7 @@ void traceReceivers(const Scene& scene, const ReceiverHeader& h, const Receiverg
 ReceiverFile generateReceivers(const Scene& scene, const ReceivergenOptions& o);
 // The same receivers written to path ("-": stdout) as they are traced, with a few blocks in
 // memory: the file writeReceivers(path, generateReceivers(scene, o)) writes, byte for byte.
-void writeGeneratedReceivers(const Scene& scene, const ReceivergenOptions& o, const std::string& path);
+// Returns its header.
+ReceiverHeader writeGeneratedReceivers(const Scene& scene, const ReceivergenOptions& o, const std::string& path);
 
 }  // namespace amc

@@ -225,11 +225,10 @@ ClShader::~ClShader() = default;
 void ClShader::submit(const ReceiverFile& rcv, const VplFile& vpls, const CutFile& cuts, const std::vector<SliceVisibility>& batch,
                       std::vector<std::array<float, 3>>& radiance, const std::vector<float>& vslRadius, const std::string& what) {
     if (batch.empty()) return wait();
-    const bool lanes = lanes_;
     // lanes: every slice's lights in one field-major table, each slice from a multiple of AMC_LANES
     size_t tableLights = 0;
     std::vector<cl_float> table;
-    if (lanes) {
+    if (lanes_) {
         for (const SliceVisibility& v : batch) tableLights += lanePadded(cuts.cuts[v.slice].size());
         table.resize(AMC_LF_COUNT * tableLights);
     }
@@ -247,7 +246,7 @@ void ClShader::submit(const ReceiverFile& rcv, const VplFile& vpls, const CutFil
         const std::vector<uint32_t>& cut = cuts.cuts[v.slice];
         sliceCols.push_back(v.cols);
         sliceBits.push_back(cl_uint(bits.size()));
-        if (lanes) {
+        if (lanes_) {
             sliceLights.push_back(cl_uint(laneFirst));
             sliceWords.push_back((v.cols + 63) / 64);  // row-major bits
             writeLaneLights(vpls, cuts, cut, vslRadius, table, tableLights, laneFirst);
@@ -317,11 +316,11 @@ void ClShader::submit(const ReceiverFile& rcv, const VplFile& vpls, const CutFil
     cl_mem* mems = L.mems.data() + 1;
     cl_float dmin = vpls.clampDistance;
     cl_uint n = cl_uint(rows.size());
-    cl_kernel kern = !lanes ? p_->kernel : vslRadius.empty() ? p_->lanes : p_->lanesVsl;
+    cl_kernel kern = !lanes_ ? p_->kernel : vslRadius.empty() ? p_->lanes : p_->lanesVsl;
     auto arg = [&](cl_uint a, size_t size, const void* value) { check(clSetKernelArg(kern, a, size, value), "clSetKernelArg"); };
     arg(0, sizeof(cl_mem), &p_->receivers);
     for (cl_uint a = 1; a < 7; ++a) arg(a, sizeof(cl_mem), &mems[a]);
-    if (lanes) {
+    if (lanes_) {
         L.mems.push_back(buffer(table.data(), table.size() * 4));
         mems = L.mems.data() + 1;
         cl_uint stride = cl_uint(tableLights);
