@@ -10,17 +10,19 @@ Json summarize(const std::string& path, Header* header) {
     switch (r.header().kind) {
     case Kind::Vpls: {
         VplFile f = readVpls(r);
-        uint64_t byKind[4] = {};
+        uint64_t byKind[5] = {};
         uint32_t maxDepth = 0;
         double power[3] = {};
         for (const auto& v : f.vpls) {
             byKind[v.kind]++;
             maxDepth = std::max(maxDepth, v.depth);
-            for (int c = 0; c < 3; ++c) power[c] += v.power[c];
+            if (v.kind != AMC_VPL_SKY)  // a sky sample's "power" is an intensity scaled by its distance squared
+                for (int c = 0; c < 3; ++c) power[c] += v.power[c];
         }
         s["vpls"] = f.vpls.size();
         s["by_kind"] = {{"area", byKind[AMC_VPL_AREA]}, {"point", byKind[AMC_VPL_POINT]},
-                        {"spot", byKind[AMC_VPL_SPOT]}, {"surface", byKind[AMC_VPL_SURFACE]}};
+                        {"spot", byKind[AMC_VPL_SPOT]}, {"surface", byKind[AMC_VPL_SURFACE]},
+                        {"sky", byKind[AMC_VPL_SKY]}};
         s["max_depth"] = maxDepth;
         s["total_power"] = {power[0], power[1], power[2]};
         break;

@@ -5,7 +5,8 @@
  * w = (x_j - x_i)/|x_j - x_i|, d = |x_j - x_i|, d_min the clamping distance:
  *   surface VPL: P_j f_j(w_in, -w) f_i(w, wo) |n_j.w| |n_i.w| / max(d, d_min)^2
  *   area-emitter sample: (P_j / pi) max(0, -n_j.w) f_i(w, wo) |n_i.w| / max(d, d_min)^2
- *   point light: I_j f_i(w, wo) |n_i.w| / d^2 (spot: times the cone falloff)
+ *   point light: I_j f_i(w, wo) |n_i.w| / d^2 (spot: times the cone falloff; an environment
+ *   sample, a point light far away, the same)
  */
 #ifndef AMC_KERNELS_ESTIMATOR_H
 #define AMC_KERNELS_ESTIMATOR_H
@@ -77,7 +78,7 @@ AMC_FN AmcV3 amcEstimateSides(const AmcReceiver* r, const AmcBsdfSide* rs, const
     if (!amcPairGeometry(r, v, &w, &d, &cosI)) return amcV3(0.0f, 0.0f, 0.0f);
     AmcV3 fi = amcBsdfEvalFixed(rs, w);
     AmcV3 power = amcLoad3(v->power);
-    if (v->kind == AMC_VPL_POINT || v->kind == AMC_VPL_SPOT) {
+    if (AMC_VPL_OMNI(v->kind)) {
         float g = cosI / (d * d);
         if (v->kind == AMC_VPL_SPOT)
             g *= amcSpotFalloff(-amcDot(amcLoad3(v->normal), w), v->cosInner, v->cosOuter);
@@ -132,7 +133,7 @@ AMC_FN float amcHashUniform(amc_u32* state) {
 
 AMC_FN AmcV3 amcEstimateVsl(const AmcReceiver* r, const AmcBsdfSide* rs, const AmcVpl* v, const AmcBsdfSide* vs, float dmin,
                             float radius, amc_u32 seed) {
-    if (radius <= 0.0f || v->kind == AMC_VPL_POINT || v->kind == AMC_VPL_SPOT) return amcEstimateSides(r, rs, v, vs, dmin);
+    if (radius <= 0.0f || AMC_VPL_OMNI(v->kind)) return amcEstimateSides(r, rs, v, vs, dmin);
     AmcV3 zero = amcV3(0.0f, 0.0f, 0.0f), w;
     float d, cosI;
     if (!amcPairGeometry(r, v, &w, &d, &cosI)) return zero;

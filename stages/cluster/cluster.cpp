@@ -16,7 +16,7 @@ namespace amc {
 
 namespace {
 
-bool isOmni(const AmcVpl& v) { return v.kind == AMC_VPL_POINT || v.kind == AMC_VPL_SPOT; }
+bool isOmni(const AmcVpl& v) { return AMC_VPL_OMNI(v.kind); }
 float weight(const float* p) { return p[0] + p[1] + p[2]; }
 
 // The largest eigenvector of a symmetric 6x6 matrix, by power iteration from a fixed start.

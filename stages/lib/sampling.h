@@ -115,6 +115,12 @@ inline glm::vec3 sampleUniformSphere(float u1, float u2) {
     return glm::vec3(r * std::cos(phi), r * std::sin(phi), z);
 }
 
+// Uniform on the unit disc.
+inline glm::vec2 sampleUniformDisc(float u1, float u2) {
+    float r = std::sqrt(u1), phi = 6.28318530718f * u2;
+    return glm::vec2(r * std::cos(phi), r * std::sin(phi));
+}
+
 // Uniform within the cone of directions whose cosine to axis is at least cosMax.
 inline glm::vec3 sampleUniformCone(glm::vec3 axis, float cosMax, float u1, float u2) {
     float c = 1.0f - u1 * (1.0f - cosMax), s = std::sqrt(std::max(0.0f, 1.0f - c * c)), phi = 6.28318530718f * u2;

@@ -8,6 +8,7 @@
 #include <sstream>
 #include <sys/stat.h>
 
+#include <OpenImageIO/imageio.h>
 #include <embree3/rtcore.h>
 #include <glm/gtc/matrix_transform.hpp>
 #include <glm/gtc/quaternion.hpp>
@@ -179,6 +180,38 @@ void normalsToward(const SurfacePoint& sp, glm::vec3 w, glm::vec3& ng, glm::vec3
     ns = glm::dot(sp.normal, w) < 0 ? -sp.normal : sp.normal;
 }
 
+glm::vec2 Environment::uv(glm::vec3 w) const {
+    glm::vec3 l = glm::transpose(frame) * w;  // frame is a rotation (checked when loaded)
+    float u = std::atan2(l.z, l.x) * (0.5f / 3.14159265358979f);
+    if (u < 0) u += 1.0f;
+    return {u, std::acos(std::clamp(l.y, -1.0f, 1.0f)) * (1.0f / 3.14159265358979f)};
+}
+
+glm::vec3 Environment::direction(glm::vec2 t) const {
+    const float phi = 2.0f * 3.14159265358979f * t.x, theta = 3.14159265358979f * t.y;
+    const float st = std::sin(theta);
+    return glm::normalize(frame * glm::vec3(st * std::cos(phi), std::cos(theta), st * std::sin(phi)));
+}
+
+glm::vec3 Environment::radiance(glm::vec3 w) const {
+    if (texture.width == 0) return emission;
+    // Bilinear, around in u, clamped at the poles in v.
+    const glm::vec2 t = uv(w);
+    const float x = t.x * texture.width - 0.5f, y = t.y * texture.height - 0.5f;
+    const float fx = std::floor(x), fy = std::floor(y), ax = x - fx, ay = y - fy;
+    const int W = texture.width, H = texture.height;
+    const int x0 = ((int(fx) % W) + W) % W, x1 = (x0 + 1) % W;
+    const int y0 = std::clamp(int(fy), 0, H - 1), y1 = std::clamp(int(fy) + 1, 0, H - 1);
+    auto at = [&](int xx, int yy) { return glm::vec3(texture.texels[size_t(yy) * W + xx]); };
+    return emission * ((at(x0, y0) * (1 - ax) + at(x1, y0) * ax) * (1 - ay) + (at(x0, y1) * (1 - ax) + at(x1, y1) * ax) * ay);
+}
+
+glm::vec3 Scene::environmentRadiance(glm::vec3 w) const {
+    glm::vec3 sum(0.0f);
+    for (const Environment& e : environments) sum += e.radiance(w);
+    return sum;
+}
+
 glm::vec3 Scene::emitted(const SurfacePoint& sp, glm::vec3 w) const {
     if (sp.doubleSided || glm::dot(sp.geomNormal, w) > 0) return sp.emission;
     return glm::vec3(0.0f);
@@ -316,6 +349,87 @@ void Scene::buildEmbree() {
     rtcCommitScene(sc);
     if (rtcGetDeviceError(dev) != RTC_ERROR_NONE) sceneError(path, "Embree failed to build the scene");
 }
+
+namespace {
+
+// A 3-vector of finite numbers from a JSON array, or why not.
+bool readVec(const tinygltf::Value& v, size_t n, float* out) {
+    if (!v.IsArray() || v.ArrayLen() != n) return false;
+    for (size_t i = 0; i < n; ++i) {
+        if (!v.Get(int(i)).IsNumber()) return false;
+        out[i] = float(v.Get(int(i)).GetNumberAsDouble());
+        if (!std::isfinite(out[i])) return false;
+    }
+    return true;
+}
+
+// An environment's texture: any image OpenImageIO reads; 8- and 16-bit images are taken as
+// sRGB-encoded, float ones (.hdr, .exr) as linear.
+Texture readEnvironmentTexture(const std::string& scenePath, const std::string& file) {
+    auto in = OIIO::ImageInput::open(file);
+    if (!in) {
+        std::string e = OIIO::geterror();
+        std::replace(e.begin(), e.end(), '\n', ' ');
+        sceneError(scenePath, "environment texture '" + file + "' cannot be read: " + e);
+    }
+    const OIIO::ImageSpec& spec = in->spec();
+    if (spec.width <= 0 || spec.height <= 0 || spec.nchannels < 1)
+        sceneError(scenePath, "environment texture '" + file + "' has no pixels");
+    std::vector<float> all(size_t(spec.width) * spec.height * spec.nchannels);
+    if (!in->read_image(0, 0, 0, spec.nchannels, OIIO::TypeDesc::FLOAT, all.data()))
+        sceneError(scenePath, "environment texture '" + file + "' cannot be read: " + in->geterror());
+    const bool srgb = spec.format.basetype == OIIO::TypeDesc::UINT8 || spec.format.basetype == OIIO::TypeDesc::UINT16;
+    Texture t;
+    t.width = spec.width;
+    t.height = spec.height;
+    t.texels.resize(size_t(t.width) * t.height);
+    for (size_t p = 0; p < t.texels.size(); ++p) {
+        glm::vec4 c(0.0f, 0.0f, 0.0f, 1.0f);
+        for (int k = 0; k < 3; ++k) {
+            float x = all[p * spec.nchannels + std::min(k, spec.nchannels - 1)];
+            if (!std::isfinite(x) || x < 0)
+                sceneError(scenePath, "environment texture '" + file + "': pixel " + std::to_string(p) + " is negative or not finite");
+            c[k] = srgb ? srgbToLinear(x) : x;
+        }
+        t.texels[p] = c;
+    }
+    return t;
+}
+
+// The scene extras' yocto_environments: [{"emission": [r, g, b], "emission_tex_uri": FILE,
+// "frame": [x, y, z axes, origin]}, ...]; emission_tex_uri and frame optional.
+void loadEnvironments(const std::string& path, const tinygltf::Value& list, Scene& sc) {
+    const std::string dir = path.find('/') == std::string::npos ? "" : path.substr(0, path.rfind('/') + 1);
+    if (!list.IsArray()) sceneError(path, "yocto_environments is not an array");
+    for (size_t i = 0; i < list.ArrayLen(); ++i) {
+        const tinygltf::Value& e = list.Get(int(i));
+        const std::string what = "yocto_environments[" + std::to_string(i) + "]";
+        if (!e.IsObject()) sceneError(path, what + " is not an object");
+        Environment env;
+        if (e.Has("emission") && !readVec(e.Get("emission"), 3, &env.emission.x))
+            sceneError(path, what + ".emission is not three finite numbers");
+        if (std::min({env.emission.x, env.emission.y, env.emission.z}) < 0) sceneError(path, what + ".emission is negative");
+        if (e.Has("frame")) {
+            float f[12];
+            if (!readVec(e.Get("frame"), 12, f)) sceneError(path, what + ".frame is not twelve finite numbers");
+            env.frame = glm::mat3(f[0], f[1], f[2], f[3], f[4], f[5], f[6], f[7], f[8]);
+            const glm::mat3 g = glm::transpose(env.frame) * env.frame;
+            for (int a = 0; a < 3; ++a)
+                for (int b = 0; b < 3; ++b)
+                    if (std::fabs(g[a][b] - (a == b ? 1.0f : 0.0f)) > 1e-3f) sceneError(path, what + ".frame is not a rotation");
+        }
+        if (e.Has("emission_tex_uri")) {
+            if (!e.Get("emission_tex_uri").IsString()) sceneError(path, what + ".emission_tex_uri is not a string");
+            env.textureFile = dir + e.Get("emission_tex_uri").Get<std::string>();
+            env.texture = readEnvironmentTexture(path, env.textureFile);
+        } else if (e.Has("emission_tex")) {
+            sceneError(path, what + " has an emission_tex but no emission_tex_uri naming its file");
+        }
+        if (std::max({env.emission.x, env.emission.y, env.emission.z}) > 0) sc.environments.push_back(std::move(env));
+    }
+}
+
+}  // namespace
 
 std::unique_ptr<Scene> loadScene(const std::string& path, const SceneOptions& opt) {
     std::unique_ptr<Scene> sc(new Scene());
@@ -566,25 +680,34 @@ std::unique_ptr<Scene> loadScene(const std::string& path, const SceneOptions& op
     }
     sc->skippedPrimitives = skipped;
     if (skipped) sc->warnings.push_back(std::to_string(skipped) + " primitive(s) not of mode TRIANGLES skipped");
-    // Environment lighting is not rendered: say so, since a scene lit mostly by its sky comes out
-    // dark (the image-based-lighting extension, and an environment in the scene's extras, as the
-    // shipped classroom's yocto_environments).
+    // Environments: yocto's, in the scene's extras (the shipped classroom's sky). The
+    // image-based-lighting extension, and any other environment in the extras, are not rendered:
+    // say so, since a scene lit mostly by its sky comes out dark without it.
     if (std::find(m.extensionsUsed.begin(), m.extensionsUsed.end(), "EXT_lights_image_based") != m.extensionsUsed.end())
-        sc->warnings.push_back("environment light (EXT_lights_image_based) not rendered: only emissive triangles and punctual lights light the scene");
+        sc->warnings.push_back("environment light (EXT_lights_image_based) not rendered: only emissive triangles, punctual lights and "
+                               "yocto_environments light the scene");
     const tinygltf::Value& extras = m.scenes[sceneIndex].extras;
     if (extras.IsObject())
-        for (const std::string& key : extras.Keys())
+        for (const std::string& key : extras.Keys()) {
+            if (key == "yocto_environments") {
+                loadEnvironments(path, extras.Get(key), *sc);
+                continue;
+            }
             if (key.find("environment") != std::string::npos)
                 sc->warnings.push_back("environment light (scene extras: " + key +
-                                       ") not rendered: only emissive triangles and punctual lights light the scene");
+                                       ") not rendered: only emissive triangles, punctual lights and yocto_environments light the scene");
+        }
+    // The content id covers the environments' texture files too (their decoded texels).
+    for (const Environment& e : sc->environments)
+        if (!e.texture.texels.empty()) sc->id = XXH64(e.texture.texels.data(), e.texture.texels.size() * sizeof(glm::vec4), sc->id);
 
     if (sc->triangleCount() == 0) sceneError(path, "no geometry: the default scene holds no triangles");
     for (uint32_t t = 0; t < sc->triangleCount(); ++t) {
         const Material& mat = sc->materials[sc->triMaterial[t]];
         if (std::max({mat.emission.x, mat.emission.y, mat.emission.z}) > 0) sc->emissiveTriangles.push_back(t);
     }
-    if (opt.requireLight && sc->emissiveTriangles.empty() && sc->lights.empty())
-        sceneError(path, "no light source: no emissive material and no KHR_lights_punctual light");
+    if (opt.requireLight && sc->emissiveTriangles.empty() && sc->lights.empty() && sc->environments.empty())
+        sceneError(path, "no light source: no emissive material, no KHR_lights_punctual light and no environment");
     sc->hasCamera = cameraFound;
     if (!cameraFound && !opt.camera.empty()) {
         std::string list;

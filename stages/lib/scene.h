@@ -45,6 +45,21 @@ struct PunctualLight {
     float cosInner = 1.0f, cosOuter = 0.0f;
 };
 
+// Light arriving from infinitely far away (README "Environment light"): yocto's environments
+// (scene extras yocto_environments: emission, a latitude-longitude emission texture, a frame).
+// The radiance from world direction w (unit, pointing away from the scene) is emission x
+// texture(u, v), with w in the frame's axes l = (x.w, y.w, z.w), u = atan2(l.z, l.x) / 2 pi
+// (wrapped to [0, 1)), v = acos(l.y) / pi (v = 0, the top row, is the frame's +y).
+struct Environment {
+    glm::vec3 emission{1.0f};
+    Texture texture;  // linear RGB; empty (width 0): a constant sky of radiance emission
+    std::string textureFile;
+    glm::mat3 frame{1.0f};  // columns: the frame's x, y and z axes in world space
+    glm::vec3 radiance(glm::vec3 w) const;
+    glm::vec3 direction(glm::vec2 uv) const;  // the world direction of texture coordinates uv
+    glm::vec2 uv(glm::vec3 w) const;
+};
+
 struct Camera {
     std::string name;
     glm::vec3 position{0.0f}, forward{0.0f, 0.0f, -1.0f}, up{0.0f, 1.0f, 0.0f}, right{1.0f, 0.0f, 0.0f};
@@ -96,6 +111,7 @@ public:
     std::vector<Material> materials;
     std::vector<Texture> textures;
     std::vector<PunctualLight> lights;
+    std::vector<Environment> environments;  // their radiances add up
     std::vector<uint32_t> emissiveTriangles;
     Camera camera;
     bool hasCamera = false;
@@ -112,6 +128,9 @@ public:
     SurfacePoint surface(uint32_t tri, float u, float v) const;
     // Emitted radiance of a triangle's point toward direction w (unit, pointing away from the surface).
     glm::vec3 emitted(const SurfacePoint& sp, glm::vec3 w) const;
+    // Radiance arriving from the environments along direction -w (w unit, pointing away from the
+    // scene): what a ray leaving the scene toward w sees.
+    glm::vec3 environmentRadiance(glm::vec3 w) const;
 
     Hit intersect(glm::vec3 origin, glm::vec3 dir, float tmax = 1e30f) const;
     // True when the segment between two surface points is unoccluded. a and b are offset along

@@ -51,7 +51,10 @@ AmcReceiver tracePixelSample(const Scene& s, const ReceivergenOptions& o, uint32
     for (int bounce = 0; bounce <= o.maxSpecular; ++bounce) {
         glm::vec3 start = glm::dot(originNormal, originNormal) > 0 ? s.offset(origin, originNormal, dir) : origin;
         Hit h = s.intersect(start, dir);
-        if (!h.valid) break;
+        if (!h.valid) {  // leaves the scene: the environments' light
+            emission += throughput * s.environmentRadiance(dir);
+            break;
+        }
         SurfacePoint sp = s.surface(h.triangle, h.u, h.v);
         glm::vec3 wo = -dir;
         emission += throughput * s.emitted(sp, wo);
@@ -75,7 +78,7 @@ AmcReceiver tracePixelSample(const Scene& s, const ReceivergenOptions& o, uint32
         store3(r.emission, emission);
         return r;
     }
-    // Missed the scene, or too many specular bounces: a background receiver that keeps the emission seen.
+    // Missed the scene (the sky seen), or too many specular bounces: a background receiver that keeps the emission seen.
     r.flags = AMC_RCV_BACKGROUND;
     store3(r.pos, origin);
     store3(r.wo, -dir);

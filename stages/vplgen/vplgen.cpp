@@ -16,13 +16,62 @@ namespace amc {
 
 namespace {
 
-// Emitters: emissive triangles (one entry per emitting side) and punctual lights, picked in
-// proportion to their flux.
+// Emitters: emissive triangles (one entry per emitting side), punctual lights and
+// environments, picked in proportion to their flux.
+enum class EmitterType { Triangle, Punctual, Environment };
 struct Emitter {
-    bool punctual;
-    uint32_t index;  // triangle or light
+    EmitterType type;
+    uint32_t index;  // triangle, light or environment
     float side;      // +1 front face, -1 back face (double-sided emitters)
 };
+
+// Directions from an environment (README "Environments"): a texel in proportion to the largest
+// luminance its bilinear lookup reads (the texel and its eight neighbours, so that no direction
+// with light has no density) times its solid angle, then a point of the texel uniformly in
+// (u, v); a constant environment, uniformly over the sphere.
+struct EnvironmentSampler {
+    Distribution1D texels;
+    glm::dvec3 integral{0.0};  // the radiance's integral over the sphere (texel by texel)
+    // A direction toward the sky and its density (per steradian); 0 where there is none.
+    glm::vec3 sample(const Environment& e, float u0, float u1, float u2, float& pdf) const {
+        const Texture& t = e.texture;
+        if (t.width == 0) {
+            pdf = float(1.0 / (4 * 3.14159265358979));
+            return sampleUniformSphere(u1, u2);
+        }
+        const size_t k = texels.sample(u0);
+        const glm::vec2 uv((float(k % size_t(t.width)) + u1) / float(t.width), (float(k / size_t(t.width)) + u2) / float(t.height));
+        const double st = std::sin(3.14159265358979 * double(uv.y));
+        pdf = st > 1e-7 ? float(texels.pmf(k) * double(t.width) * t.height / (2 * 3.14159265358979 * 3.14159265358979 * st)) : 0.0f;
+        return e.direction(uv);
+    }
+};
+
+EnvironmentSampler environmentSampler(const Environment& e) {
+    EnvironmentSampler s;
+    const Texture& t = e.texture;
+    const double pi = 3.14159265358979;
+    if (t.width == 0) {
+        s.integral = glm::dvec3(e.emission) * (4 * pi);
+        return s;
+    }
+    const int W = t.width, H = t.height;
+    std::vector<double> lum(size_t(W) * H), w(size_t(W) * H);
+    for (size_t p = 0; p < lum.size(); ++p) lum[p] = luminance(e.emission * glm::vec3(t.texels[p]));
+    for (int y = 0; y < H; ++y) {
+        const double band = (std::cos(pi * y / H) - std::cos(pi * (y + 1) / H)) * 2 * pi / W;  // a texel's solid angle
+        for (int x = 0; x < W; ++x) {
+            double most = 0;
+            for (int dy = -1; dy <= 1; ++dy)
+                for (int dx = -1; dx <= 1; ++dx)
+                    most = std::max(most, lum[size_t(std::clamp(y + dy, 0, H - 1)) * W + size_t((x + dx + W) % W)]);
+            w[size_t(y) * W + x] = most * band;
+            s.integral += glm::dvec3(e.emission * glm::vec3(t.texels[size_t(y) * W + x])) * band;
+        }
+    }
+    s.texels = Distribution1D(w);
+    return s;
+}
 
 // Mean emitted radiance of a triangle: exact without a texture, 16 stratified samples with one.
 glm::vec3 meanEmission(const Scene& s, uint32_t tri) {
@@ -43,7 +92,13 @@ struct EmitterSet {
     std::vector<Emitter> list;
     std::vector<glm::dvec3> flux;
     Distribution1D dist;
+    std::vector<EnvironmentSampler> environments;  // one per scene environment
 };
+
+// How far out an environment sample's point light lies: this many scene radii from the scene's
+// centre, so that its direction varies by under 1e-4 radians over the scene and its 1/d^2 by
+// under 0.04 %.
+constexpr float kSkyDistance = 1e4f;
 
 EmitterSet buildEmitters(const Scene& s) {
     EmitterSet e;
@@ -54,7 +109,7 @@ EmitterSet buildEmitters(const Scene& s) {
         glm::dvec3 f = glm::dvec3(meanEmission(s, t)) * area * 3.14159265358979;
         int sides = s.materials[s.triMaterial[t]].doubleSided ? 2 : 1;
         for (int k = 0; k < sides; ++k) {
-            e.list.push_back({false, t, k == 0 ? 1.0f : -1.0f});
+            e.list.push_back({EmitterType::Triangle, t, k == 0 ? 1.0f : -1.0f});
             e.flux.push_back(f);
             w.push_back(luminance(glm::vec3(f)));
         }
@@ -63,7 +118,17 @@ EmitterSet buildEmitters(const Scene& s) {
         const PunctualLight& L = s.lights[i];
         double omega = L.type == PunctualType::Point ? 4 * 3.14159265358979 : coneSolidAngle(L.cosOuter);
         glm::dvec3 f = glm::dvec3(L.intensity) * omega;  // spots: an upper bound, the falloff is sampled
-        e.list.push_back({true, i, 1.0f});
+        e.list.push_back({EmitterType::Punctual, i, 1.0f});
+        e.flux.push_back(f);
+        w.push_back(luminance(glm::vec3(f)));
+    }
+    // An environment's flux into the scene: through the disc of the bounding sphere, pi R^2 times
+    // the radiance's integral over the sphere of directions.
+    const double disc = 3.14159265358979 * double(s.sphereRadius) * s.sphereRadius;
+    for (uint32_t i = 0; i < s.environments.size(); ++i) {
+        e.environments.push_back(environmentSampler(s.environments[i]));
+        glm::dvec3 f = e.environments.back().integral * disc;
+        e.list.push_back({EmitterType::Environment, i, 1.0f});
         e.flux.push_back(f);
         w.push_back(luminance(glm::vec3(f)));
     }
@@ -80,7 +145,28 @@ void tracePath(const Scene& s, const EmitterSet& em, const VplgenOptions& o, uin
     AmcVpl v;
     memset(&v, 0, sizeof v);
     glm::vec3 origin, dir, beta, originNormal;
-    if (!e.punctual) {
+    if (e.type == EmitterType::Environment) {
+        // A direction w toward the sky: its sample is a point light far out along w, whose
+        // irradiance over the scene, I / d^2, is L(w) / pdf(w) (README "Environments"); the path
+        // enters the scene along -w from a point of the bounding sphere's disc across w.
+        const Environment& env = s.environments[e.index];
+        float pdf = 0;
+        glm::vec3 w = em.environments[e.index].sample(env, rng.uniform(), rng.uniform(), rng.uniform(), pdf);
+        glm::vec3 L = env.radiance(w);
+        if (!(pdf > 0) || !(std::max({L.x, L.y, L.z}) > 0)) return;
+        const float R = s.sphereRadius, D = kSkyDistance * R;
+        glm::vec3 E = L / (pdf * pe);
+        v.kind = AMC_VPL_SKY;
+        store3(v.pos, s.sphereCenter + D * w);
+        store3(v.power, E * (D * D));
+        out.push_back(v);
+        glm::vec2 disc = sampleUniformDisc(rng.uniform(), rng.uniform());
+        glm::vec3 t = frameToWorld(glm::vec3(disc.x, disc.y, 0.0f), w);
+        origin = s.sphereCenter + R * (1.001f * w + t);
+        originNormal = glm::vec3(0.0f);
+        dir = -w;
+        beta = E * (3.14159265f * R * R);  // L cos / (pdf_A pdf_w p_e), pdf_A = 1 / (pi R^2)
+    } else if (e.type == EmitterType::Triangle) {
         glm::vec2 b = sampleTriangle(rng.uniform(), rng.uniform());
         SurfacePoint sp = s.surface(e.index, b.x, b.y);
         glm::vec3 n = sp.geomNormal * e.side;
@@ -179,6 +265,7 @@ float clampDistance(const Scene& s, const std::vector<AmcVpl>& vpls, const Vplge
         const AmcVpl& v = vpls[idx];
         Rng rng(o.seed ^ 0x636c616d70ull, idx);
         glm::vec3 p = load3(v.pos), nrm = load3(v.normal);
+        if (v.kind == AMC_VPL_SKY) return;  // far outside the scene: its distances are no VPL's
         bool oriented = v.kind == AMC_VPL_AREA || v.kind == AMC_VPL_SURFACE;
         float lo = 1e30f, hi = -1.0f;
         for (int r = 0; r < o.probeRays; ++r) {

@@ -22,6 +22,7 @@ struct GltfBuilder {
     float yfov = 1.2f;
     std::string lights;  // KHR_lights_punctual light objects, comma separated
     std::vector<glm::vec3> lightPos;
+    std::string sceneExtras;  // the default scene's extras object (JSON), e.g. yocto_environments
 
     int addMaterial(const Mat& m) {
         materials.push_back(m);
@@ -93,7 +94,7 @@ struct GltfBuilder {
         s << R"("scenes":[{"nodes":[)";
         size_t nodes = nm + 1 + lightPos.size();
         for (size_t i = 0; i < nodes; ++i) s << (i ? "," : "") << i;
-        s << "]}],\"nodes\":[";
+        s << "]" << (sceneExtras.empty() ? "" : ",\"extras\":" + sceneExtras) << "}],\"nodes\":[";
         for (size_t i = 0; i < nm; ++i) s << (i ? "," : "") << "{\"mesh\":" << i << "}";
         s << ",{\"camera\":0,\"translation\":[" << camPos.x << "," << camPos.y << "," << camPos.z << "],\"rotation\":[" << camRot.x
           << "," << camRot.y << "," << camRot.z << "," << camRot.w << "]}";

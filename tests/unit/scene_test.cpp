@@ -156,9 +156,15 @@ TEST(Scene, ShippedScenesLoadWithTheirFilesCounts) {
     EXPECT_EQ(c->emissiveTriangles.size(), 16u);
     EXPECT_TRUE(c->hasCamera);
     EXPECT_FALSE(c->textures.empty());
-    // Its sky is an environment in the scene's extras, which is not rendered: the loader says so.
-    ASSERT_EQ(c->warnings.size(), 1u);
-    EXPECT_CONTAINS(c->warnings[0], "environment light (scene extras: yocto_environments) not rendered");
+    // Its sky: an environment in the scene's extras, a 512 x 256 latitude-longitude HDR, turned
+    // half a turn about +y.
+    EXPECT_TRUE(c->warnings.empty());
+    ASSERT_EQ(c->environments.size(), 1u);
+    EXPECT_EQ(c->environments[0].texture.width, 512);
+    EXPECT_EQ(c->environments[0].texture.height, 256);
+    EXPECT_NEAR(c->environments[0].frame[0].x, -1.0f, 1e-6f);
+    EXPECT_NEAR(c->environments[0].frame[2].z, -1.0f, 1e-6f);
+    EXPECT_EQ(c->environmentRadiance(glm::vec3(0, -1, 0)), glm::vec3(0.0f)) << "the texture's lower half is black";
     auto m = loadScene("scenes/modern-hall/modern-hall.gltf");
     EXPECT_TRUE(m->warnings.empty());
     EXPECT_EQ(m->triangleCount(), 31247u);
