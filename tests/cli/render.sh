@@ -73,3 +73,31 @@ PY
     for f in reference full-50 bamc-50 full-200 bamc-200; do [ -s sw/images/$f.exr ]; done
     expect_exit 2 "$ROOT/pipelines/sweep" only-one-argument
 }
+
+# The classroom's sky (README "Environments"): vplgen leaves sky samples, and the image through
+# every stage (cluster, complete-vis, the OpenCL shade) agrees with the brute-force reference
+# over the same VPLs: RMSE 0.028 measured at 1000 clusters of 4000 VPLs, 0.079 when shade drops
+# the sky samples' own light. Without its sky the same scene's reference has under 60 % of the
+# light (about 40 % measured).
+test_classroom_sky_lights_the_room_through_every_stage() {
+    local scene=scenes/classroom/classroom.gltf
+    render SCENE=$scene VPLS=4000 CLUSTERS=1000 > log1 2>&1
+    ! grep -q "not rendered" log1 || { echo "the classroom's sky is not rendered:"; cat log1; return 1; }
+    "$BIN/inspect" out/vpls.vpl --json > v.json
+    python3 -c "import sys; assert int(sys.argv[1]) > 1000, sys.argv[1]" "$(json_get v.json counts.by_kind.sky)"
+    OUTDIR=ref render SCENE=$scene VPLS=4000 METHOD=reference > log2 2>&1
+    "$ROOT/pipelines/compare" out/image.exr ref/image.exr --json > c.json
+    python3 -c "import sys; assert float(sys.argv[1]) < 0.05, sys.argv[1]" "$(json_get c.json rmse)"
+    # The scene without its environment (the scene's extras dropped), textures beside it.
+    mkdir nosky
+    cp -r "$ROOT/scenes/classroom/." nosky/
+    python3 - nosky/classroom.gltf <<'PY'
+import json, sys
+g = json.load(open(sys.argv[1]))
+del g["scenes"][0]["extras"]
+json.dump(g, open(sys.argv[1], "w"))
+PY
+    OUTDIR=dark render SCENE="$PWD/nosky/classroom.gltf" VPLS=4000 METHOD=reference > log3 2>&1
+    mean() { oiiotool --stats "$1" | sed -n 's/.*Stats Avg: *//p' | awk '{ print ($1 + $2 + $3) / 3 }'; }
+    python3 -c "import sys; sky, dark = map(float, sys.argv[1:]); assert sky > 1.7 * dark, (sky, dark)" "$(mean ref/image.exr)" "$(mean dark/image.exr)"
+}

@@ -346,6 +346,40 @@ TEST(Shaft, ProofsAgreeWithShadowRays) {
     EXPECT_GT(wallInPlane, 30);
 }
 
+// Sky samples (point lights 1e4 scene radii out, README "Environments"): in the floor and wall
+// scene, every proof of a far light's column agrees with every receiver's own shadow ray, and
+// far lights are proven both visible and hidden (low behind the wall).
+TEST(Shaft, FarLightsProofsAgreeWithShadowRays) {
+    TempDir d;
+    GltfBuilder b;
+    addFloorAndWall(b);
+    auto scene = sceneFrom(d, b);
+    ShaftCuller sc(*scene);
+    std::vector<ReceiverPoint> rows;
+    for (int i = 0; i < 10; ++i)
+        for (int k = 0; k < 10; ++k) rows.push_back(ReceiverPoint{{-3.0f + 0.2f * float(i), 0.0f, -1.0f + 0.2f * float(k)}, {0, 1, 0}});
+    const ShaftCuller::Receivers r = sc.receivers(rows.data(), rows.size());
+    const float none[3] = {0, 0, 0};
+    const float D = 1e4f * scene->sphereRadius;
+    std::mt19937 rng(7);
+    std::uniform_real_distribution<float> u(0.0f, 1.0f);
+    int visible = 0, hidden = 0;
+    for (int t = 0; t < 400; ++t) {
+        // Half of them low toward the wall (+x), the rest anywhere.
+        glm::vec3 w = t % 2 ? glm::vec3(1.0f, 0.6f * u(rng), 0.8f * (u(rng) - 0.5f)) : glm::vec3(u(rng) - 0.5f, u(rng) - 0.5f, u(rng) - 0.5f);
+        w = glm::normalize(w);
+        const glm::vec3 p = scene->sphereCenter + D * w;
+        const float l[3] = {p.x, p.y, p.z};
+        const ShaftCuller::Proof proof = sc.classify(r, l, none, false);
+        if (proof == ShaftCuller::kUnknown) continue;
+        (proof == ShaftCuller::kVisible ? visible : hidden)++;
+        ASSERT_EQ(seenFrom(*scene, rows, l, none, false), proof == ShaftCuller::kVisible ? rows.size() : 0u)
+            << "light toward " << w.x << " " << w.y << " " << w.z;
+    }
+    EXPECT_GT(visible, 100);
+    EXPECT_GT(hidden, 20);
+}
+
 // The small-scene proofs (prove, every column at once) in the floor and wall scene, a block
 // standing on the floor too: receivers on the floor and on the wall's face (two groups), lights
 // in the room (a third on the floor or on the wall's plane). Every proof agrees with every
