@@ -97,7 +97,7 @@ struct EmitterSet {
 
 // How far out an environment sample's point light lies: this many scene radii from the scene's
 // centre, so that its direction varies by under 1e-4 radians over the scene and its 1/d^2 by
-// under 0.04 %.
+// under 0.02 % from its value at the centre.
 constexpr float kSkyDistance = 1e4f;
 
 EmitterSet buildEmitters(const Scene& s) {
