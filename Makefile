@@ -23,9 +23,9 @@ CXX ?= g++
 OPT ?= -O2
 CXXFLAGS ?=
 CXXFLAGS += -std=c++17 $(OPT) -g -Wall -Wextra -MMD -MP -pthread -DAMC_VERSION='"$(VERSION)"' \
-            -I. -I/usr/include/stb -I/usr/include/eigen3
+            -I. -I/usr/include/stb -I/usr/include/eigen3 -I/usr/include/OpenEXR -I/usr/include/Imath
 LDFLAGS ?=
-LDLIBS := -ltinygltf -lembree3 -lOpenImageIO -lOpenImageIO_Util -ltbb -lxxhash -lOpenCL -lpthread
+LDLIBS := -ltinygltf -lstb -lembree3 -lOpenImageIO -lOpenImageIO_Util -lOpenEXR-3_1 -lIex-3_1 -lImath-3_1 -ltbb -lxxhash -lOpenCL -lpthread
 FUZZ ?=
 ifneq ($(FUZZ),)
 CXXFLAGS += -fsanitize=fuzzer-no-link,address -fno-omit-frame-pointer

@@ -8,8 +8,12 @@
 #include <sstream>
 #include <sys/stat.h>
 
-#include <OpenImageIO/imageio.h>
+#include <ImfChannelList.h>
+#include <ImfFrameBuffer.h>
+#include <ImfHeader.h>
+#include <ImfInputFile.h>
 #include <embree3/rtcore.h>
+#include <stb_image.h>
 #include <glm/gtc/matrix_transform.hpp>
 #include <glm/gtc/quaternion.hpp>
 #include <glm/gtc/type_ptr.hpp>
@@ -363,30 +367,73 @@ bool readVec(const tinygltf::Value& v, size_t n, float* out) {
     return true;
 }
 
-// An environment's texture: any image OpenImageIO reads; 8- and 16-bit images are taken as
-// sRGB-encoded, float ones (.hdr, .exr) as linear.
+// An environment's texture: OpenEXR (.exr, linear), Radiance HDR (.hdr, linear) or an 8- or
+// 16-bit image stb_image reads (PNG, JPEG, ...: sRGB-encoded). Not through OpenImageIO: every
+// stage that loads a scene would load its hundreds of libraries (0.3 s and 130 MB at start).
 Texture readEnvironmentTexture(const std::string& scenePath, const std::string& file) {
-    auto in = OIIO::ImageInput::open(file);
-    if (!in) {
-        std::string e = OIIO::geterror();
+    auto fail = [&](const std::string& why) {
+        std::string e = why;
         std::replace(e.begin(), e.end(), '\n', ' ');
         sceneError(scenePath, "environment texture '" + file + "' cannot be read: " + e);
-    }
-    const OIIO::ImageSpec& spec = in->spec();
-    if (spec.width <= 0 || spec.height <= 0 || spec.nchannels < 1)
-        sceneError(scenePath, "environment texture '" + file + "' has no pixels");
-    std::vector<float> all(size_t(spec.width) * spec.height * spec.nchannels);
-    if (!in->read_image(0, 0, 0, spec.nchannels, OIIO::TypeDesc::FLOAT, all.data()))
-        sceneError(scenePath, "environment texture '" + file + "' cannot be read: " + in->geterror());
-    const bool srgb = spec.format.basetype == OIIO::TypeDesc::UINT8 || spec.format.basetype == OIIO::TypeDesc::UINT16;
+    };
     Texture t;
-    t.width = spec.width;
-    t.height = spec.height;
+    std::vector<float> rgb;  // 3 floats a texel, row 0 at the top
+    bool srgb = false;
+    const bool exr = file.size() > 4 && (file.compare(file.size() - 4, 4, ".exr") == 0 || file.compare(file.size() - 4, 4, ".EXR") == 0);
+    if (exr) {
+        try {
+            // Float R, G and B (a luminance-only image: Y in all three); a missing channel reads 0.
+            Imf::InputFile in(file.c_str(), 1);
+            const Imath::Box2i dw = in.header().dataWindow();
+            t.width = dw.max.x - dw.min.x + 1;
+            t.height = dw.max.y - dw.min.y + 1;
+            if (t.width <= 0 || t.height <= 0) fail("no pixels");
+            const Imf::ChannelList& ch = in.header().channels();
+            const bool grey = !ch.findChannel("R") && ch.findChannel("Y");
+            rgb.assign(size_t(t.width) * t.height * 3, 0.0f);
+            Imf::FrameBuffer fb;
+            const size_t xs = 3 * sizeof(float), ys = xs * size_t(t.width);
+            char* base = reinterpret_cast<char*>(rgb.data()) - ptrdiff_t(dw.min.x) * ptrdiff_t(xs) - ptrdiff_t(dw.min.y) * ptrdiff_t(ys);
+            const char* names[3] = {"R", "G", "B"};
+            for (int k = 0; k < (grey ? 1 : 3); ++k)
+                fb.insert(grey ? "Y" : names[k], Imf::Slice(Imf::FLOAT, base + k * sizeof(float), xs, ys, 1, 1, 0.0));
+            in.setFrameBuffer(fb);
+            in.readPixels(dw.min.y, dw.max.y);
+            if (grey)
+                for (size_t p = 0; p < rgb.size(); p += 3) rgb[p + 1] = rgb[p + 2] = rgb[p];
+        } catch (const IoError&) {
+            throw;
+        } catch (const std::exception& e) {
+            fail(e.what());
+        }
+    } else {
+        {
+            std::ifstream probe(file, std::ios::binary);
+            if (!probe) fail(strerror(errno));
+        }
+        int w = 0, h = 0, n = 0;
+        if (stbi_is_hdr(file.c_str())) {
+            float* p = stbi_loadf(file.c_str(), &w, &h, &n, 3);
+            if (!p) fail(stbi_failure_reason());
+            rgb.assign(p, p + size_t(w) * h * 3);
+            stbi_image_free(p);
+        } else {
+            stbi_us* p = stbi_load_16(file.c_str(), &w, &h, &n, 3);
+            if (!p) fail(stbi_failure_reason());
+            rgb.resize(size_t(w) * h * 3);
+            for (size_t k = 0; k < rgb.size(); ++k) rgb[k] = p[k] / 65535.0f;
+            stbi_image_free(p);
+            srgb = true;
+        }
+        t.width = w;
+        t.height = h;
+        if (w <= 0 || h <= 0) fail("no pixels");
+    }
     t.texels.resize(size_t(t.width) * t.height);
     for (size_t p = 0; p < t.texels.size(); ++p) {
         glm::vec4 c(0.0f, 0.0f, 0.0f, 1.0f);
         for (int k = 0; k < 3; ++k) {
-            float x = all[p * spec.nchannels + std::min(k, spec.nchannels - 1)];
+            const float x = rgb[p * 3 + k];
             if (!std::isfinite(x) || x < 0)
                 sceneError(scenePath, "environment texture '" + file + "': pixel " + std::to_string(p) + " is negative or not finite");
             c[k] = srgb ? srgbToLinear(x) : x;

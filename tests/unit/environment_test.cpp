@@ -19,7 +19,8 @@ namespace {
 
 constexpr double kPi = 3.14159265358979;
 
-// A W x H float RGB image at path (linear), texel (x, y) = f(x, y), row 0 at the top.
+// A W x H RGB image at path, texel (x, y) = f(x, y), row 0 at the top: float (.exr, .hdr) or
+// 8-bit (.png, the values written as they are, 0-255 mapped to 0-1).
 template <class F>
 void writeSky(const std::string& path, int W, int H, F f) {
     std::vector<float> px(size_t(W) * H * 3);
@@ -30,11 +31,14 @@ void writeSky(const std::string& path, int W, int H, F f) {
         }
     auto out = OIIO::ImageOutput::create(path);
     ASSERT_TRUE(out);
-    OIIO::ImageSpec spec(W, H, 3, OIIO::TypeDesc::FLOAT);
+    const bool png = path.size() > 4 && path.compare(path.size() - 4, 4, ".png") == 0;
+    OIIO::ImageSpec spec(W, H, 3, png ? OIIO::TypeDesc::UINT8 : OIIO::TypeDesc::FLOAT);
     ASSERT_TRUE(out->open(path, spec));
     ASSERT_TRUE(out->write_image(OIIO::TypeDesc::FLOAT, px.data()));
     out->close();
 }
+
+float srgbDecode(float c) { return c <= 0.04045f ? c / 12.92f : std::pow((c + 0.055f) / 1.055f, 2.4f); }
 
 // A 4 x 4 diffuse floor (albedo 0.5, Lambert) at y = 0, seen from 1 above, looking down.
 GltfBuilder floorScene() {
@@ -123,6 +127,25 @@ TEST(Environment, LookupFollowsTheLatitudeLongitudeAndTheFrame) {
     // Another texture file with the same scene file: another scene id.
     writeSky(d.path("sky.exr"), W, H, [&](int x, int y) { return texel(x, y) + 1.0f; });
     EXPECT_NE(load(d, b)->id, t->id);
+
+    // The same texture as Radiance HDR (linear, exact for these values), and as an 8-bit PNG
+    // (sRGB-encoded: decoded to linear).
+    writeSky(d.path("sky.hdr"), W, H, texel);
+    b.sceneExtras = environment("[2,2,2]", R"(,"emission_tex_uri":"sky.hdr")");
+    auto h = load(d, b);
+    EXPECT_EQ(h->environments[0].texture.texels, e.texture.texels);
+    writeSky(d.path("sky.png"), W, H, [](int x, int y) { return glm::vec3(x * 30 / 255.0f, y * 60 / 255.0f, 128 / 255.0f); });
+    b.sceneExtras = environment("[1,1,1]", R"(,"emission_tex_uri":"sky.png")");
+    auto g = load(d, b);
+    const Texture& gt = g->environments[0].texture;
+    ASSERT_EQ(gt.width, W);
+    for (int y = 0; y < H; ++y)
+        for (int x = 0; x < W; ++x) {
+            const glm::vec4 c = gt.texels[size_t(y) * W + x];
+            EXPECT_NEAR(c.r, srgbDecode(x * 30 / 255.0f), 1e-6f);
+            EXPECT_NEAR(c.g, srgbDecode(y * 60 / 255.0f), 1e-6f);
+            EXPECT_NEAR(c.b, srgbDecode(128 / 255.0f), 1e-6f);
+        }
 }
 
 TEST(Environment, BadEnvironmentsGetClearErrors) {
@@ -132,6 +155,13 @@ TEST(Environment, BadEnvironmentsGetClearErrors) {
     b.sceneExtras = environment("[1,1,1]", R"(,"emission_tex_uri":"none.hdr")");
     std::string e = loadError(d, b);
     EXPECT_NE(e.find(scene + ": environment texture '" + d.path("none.hdr") + "' cannot be read"), std::string::npos) << e;
+    for (const char* name : {"junk.exr", "junk.hdr", "junk.png"}) {  // not images: OpenEXR's and stb_image's refusals
+        writeFileText(d.path(name), "not an image at all");
+        b.sceneExtras = environment("[1,1,1]", std::string(R"(,"emission_tex_uri":")") + name + "\"");
+        e = loadError(d, b);
+        EXPECT_EQ(e.find(scene + ": environment texture '" + d.path(name) + "' cannot be read: "), 0u) << e;
+        EXPECT_EQ(e.find('\n'), std::string::npos) << e;
+    }
     b.sceneExtras = environment("[1,-1,1]");
     EXPECT_EQ(loadError(d, b), scene + ": yocto_environments[0].emission is negative");
     b.sceneExtras = environment("[1,1]");
