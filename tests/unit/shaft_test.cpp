@@ -325,6 +325,26 @@ TEST(Shaft, ProofsAgreeWithShadowRays) {
     EXPECT_GT(visible, 150);
     EXPECT_GT(hidden, 10);
     EXPECT_GT(inPlane, 50);
+    // Sky samples (point lights 1e4 scene radii out, README "Environments"), half of them low
+    // toward the wall (+x), the rest anywhere: every proof agrees with the rays, and far lights
+    // are proven both visible and hidden.
+    const float D = 1e4f * scene->sphereRadius;
+    std::mt19937 farRng(7);
+    std::uniform_real_distribution<float> uf(0.0f, 1.0f);
+    int farVisible = 0, farHidden = 0;
+    for (int t = 0; t < 400; ++t) {
+        glm::vec3 w = t % 2 ? glm::vec3(1.0f, 0.6f * uf(farRng), 0.8f * (uf(farRng) - 0.5f)) : glm::vec3(uf(farRng) - 0.5f, uf(farRng) - 0.5f, uf(farRng) - 0.5f);
+        w = glm::normalize(w);
+        const glm::vec3 p = scene->sphereCenter + D * w;
+        const float lf[3] = {p.x, p.y, p.z};
+        const ShaftCuller::Proof proof = sc.classify(r, lf, none, false);
+        if (proof == ShaftCuller::kUnknown) continue;
+        (proof == ShaftCuller::kVisible ? farVisible : farHidden)++;
+        ASSERT_EQ(seenFrom(*scene, rows, lf, none, false), proof == ShaftCuller::kVisible ? rows.size() : 0u)
+            << "light toward " << w.x << " " << w.y << " " << w.z;
+    }
+    EXPECT_GT(farVisible, 100);
+    EXPECT_GT(farHidden, 20);
     // Receivers on the wall's face toward -x (normal exactly -x), lights in the room and in the
     // wall's plane (on it, or past its ends).
     std::vector<ReceiverPoint> wall;
@@ -344,40 +364,6 @@ TEST(Shaft, ProofsAgreeWithShadowRays) {
     }
     EXPECT_GT(wallProofs, 100);
     EXPECT_GT(wallInPlane, 30);
-}
-
-// Sky samples (point lights 1e4 scene radii out, README "Environments"): in the floor and wall
-// scene, every proof of a far light's column agrees with every receiver's own shadow ray, and
-// far lights are proven both visible and hidden (low behind the wall).
-TEST(Shaft, FarLightsProofsAgreeWithShadowRays) {
-    TempDir d;
-    GltfBuilder b;
-    addFloorAndWall(b);
-    auto scene = sceneFrom(d, b);
-    ShaftCuller sc(*scene);
-    std::vector<ReceiverPoint> rows;
-    for (int i = 0; i < 10; ++i)
-        for (int k = 0; k < 10; ++k) rows.push_back(ReceiverPoint{{-3.0f + 0.2f * float(i), 0.0f, -1.0f + 0.2f * float(k)}, {0, 1, 0}});
-    const ShaftCuller::Receivers r = sc.receivers(rows.data(), rows.size());
-    const float none[3] = {0, 0, 0};
-    const float D = 1e4f * scene->sphereRadius;
-    std::mt19937 rng(7);
-    std::uniform_real_distribution<float> u(0.0f, 1.0f);
-    int visible = 0, hidden = 0;
-    for (int t = 0; t < 400; ++t) {
-        // Half of them low toward the wall (+x), the rest anywhere.
-        glm::vec3 w = t % 2 ? glm::vec3(1.0f, 0.6f * u(rng), 0.8f * (u(rng) - 0.5f)) : glm::vec3(u(rng) - 0.5f, u(rng) - 0.5f, u(rng) - 0.5f);
-        w = glm::normalize(w);
-        const glm::vec3 p = scene->sphereCenter + D * w;
-        const float l[3] = {p.x, p.y, p.z};
-        const ShaftCuller::Proof proof = sc.classify(r, l, none, false);
-        if (proof == ShaftCuller::kUnknown) continue;
-        (proof == ShaftCuller::kVisible ? visible : hidden)++;
-        ASSERT_EQ(seenFrom(*scene, rows, l, none, false), proof == ShaftCuller::kVisible ? rows.size() : 0u)
-            << "light toward " << w.x << " " << w.y << " " << w.z;
-    }
-    EXPECT_GT(visible, 100);
-    EXPECT_GT(hidden, 20);
 }
 
 // The small-scene proofs (prove, every column at once) in the floor and wall scene, a block
