@@ -58,7 +58,7 @@ CutFile readCuts(ContainerReader& r) {
             r.fail(at, "light tree node " + std::to_string(i) + " has a child index out of range");
         if (n.vplCount == 0 || uint64_t(n.firstVpl) + n.vplCount > f.vplCount || (leaf && n.vplCount != 1))
             r.fail(at, "light tree node " + std::to_string(i) + " has a VPL range out of range");
-        if (n.repKind > AMC_VPL_SKY) r.fail(at + offsetof(AmcLightNode, repKind), "representative kind is unknown");
+        if (n.repKind > AMC_VPL_DISTANT) r.fail(at + offsetof(AmcLightNode, repKind), "representative kind is unknown");
         if (n.representative >= f.vplCount)
             r.fail(at + offsetof(AmcLightNode, representative), "representative VPL index out of range");
     }

@@ -16,13 +16,13 @@ Json summarize(const std::string& path, Header* header) {
         for (const auto& v : f.vpls) {
             byKind[v.kind]++;
             maxDepth = std::max(maxDepth, v.depth);
-            if (v.kind != AMC_VPL_SKY)  // a sky sample's "power" is an intensity scaled by its distance squared
+            if (v.kind != AMC_VPL_DISTANT)  // a distant light's "power" is an intensity scaled by its distance squared
                 for (int c = 0; c < 3; ++c) power[c] += v.power[c];
         }
         s["vpls"] = f.vpls.size();
         s["by_kind"] = {{"area", byKind[AMC_VPL_AREA]}, {"point", byKind[AMC_VPL_POINT]},
                         {"spot", byKind[AMC_VPL_SPOT]}, {"surface", byKind[AMC_VPL_SURFACE]},
-                        {"sky", byKind[AMC_VPL_SKY]}};
+                        {"distant", byKind[AMC_VPL_DISTANT]}};
         s["max_depth"] = maxDepth;
         s["total_power"] = {power[0], power[1], power[2]};
         break;

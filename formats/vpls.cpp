@@ -39,7 +39,7 @@ VplFile readVpls(ContainerReader& r) {
     f.paths = metaCount(r, "paths");
     uint64_t n = metaCount(r, "vpls");
     f.vpls = readRecords<AmcVpl>(r, kVplChunk, n, "VPLs", [&](const AmcVpl& v, uint64_t at) {
-        if (v.kind > AMC_VPL_SKY) r.fail(at + offsetof(AmcVpl, kind), "VPL kind " + std::to_string(v.kind) + " is unknown");
+        if (v.kind > AMC_VPL_DISTANT) r.fail(at + offsetof(AmcVpl, kind), "VPL kind " + std::to_string(v.kind) + " is unknown");
         if (!allFinite(v.pos, 3) || !allFinite(v.normal, 3) || !allFinite(v.power, 3) || !allFinite(v.win, 3) ||
             !allFinite(v.albedo, 3) || !std::isfinite(v.roughness) || !std::isfinite(v.metallic) ||
             !std::isfinite(v.cosInner) || !std::isfinite(v.cosOuter))

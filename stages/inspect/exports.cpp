@@ -62,11 +62,12 @@ void sliceColour(uint32_t slice, uint8_t out[3]) {
 }  // namespace
 
 size_t writeVplPly(const std::string& path, const VplFile& f) {
-    // Environment samples lie 1e4 scene radii out: drawn instead on a sphere around the other
+    // Distant lights (environment samples, directional lights) lie 1e4 scene radii out: drawn
+    // instead on a sphere around the other
     // VPLs (1.5 x their bounds' half-diagonal out from the bounds' centre, in their direction),
     // coloured by their irradiance (power / d^2) against its own percentile.
     const size_t n = f.vpls.size();
-    // A sky sample's squared distance, |pos|^2: so far out, the scene's offset from the origin
+    // A distant light's squared distance, |pos|^2: so far out, the scene's offset from the origin
     // changes it by a few parts in 10^4 at most.
     auto distance2 = [](const AmcVpl& v) { return v.pos[0] * v.pos[0] + v.pos[1] * v.pos[1] + v.pos[2] * v.pos[2]; };
     std::vector<float> brightest(n);
@@ -74,7 +75,7 @@ size_t writeVplPly(const std::string& path, const VplFile& f) {
     for (size_t i = 0; i < n; ++i) {
         const AmcVpl& v = f.vpls[i];
         float b = std::max({v.power[0], v.power[1], v.power[2]});
-        if (v.kind == AMC_VPL_SKY) {
+        if (v.kind == AMC_VPL_DISTANT) {
             b /= distance2(v);  // irradiance
         } else {
             lo = glm::min(lo, glm::dvec3(v.pos[0], v.pos[1], v.pos[2]));
@@ -85,30 +86,30 @@ size_t writeVplPly(const std::string& path, const VplFile& f) {
     if (lo.x > hi.x) lo = hi = glm::dvec3(0.0);
     const glm::dvec3 centre = 0.5 * (lo + hi);
     const double radius = std::max(1.5 * 0.5 * glm::length(hi - lo), 1e-6);
-    // 1 / the 99th percentile of each group's brightness (sky samples, the others).
-    auto scaleOf = [&](bool sky) {
+    // 1 / the 99th percentile of each group's brightness (distant lights, the others).
+    auto scaleOf = [&](bool distant) {
         std::vector<float> sorted;
         for (size_t i = 0; i < n; ++i)
-            if ((f.vpls[i].kind == AMC_VPL_SKY) == sky) sorted.push_back(brightest[i]);
+            if ((f.vpls[i].kind == AMC_VPL_DISTANT) == distant) sorted.push_back(brightest[i]);
         if (sorted.empty()) return 1.0f;
         size_t k = std::min(sorted.size() - 1, size_t(0.99 * double(sorted.size())));
         std::nth_element(sorted.begin(), sorted.begin() + ptrdiff_t(k), sorted.end());
         return sorted[k] > 0 ? 1.0f / sorted[k] : 1.0f;
     };
-    const float scale = scaleOf(false), skyScale = scaleOf(true);
+    const float scale = scaleOf(false), distantScale = scaleOf(true);
     std::vector<PlyPoint> pts(n);
     for (size_t i = 0; i < n; ++i) {
         const AmcVpl& v = f.vpls[i];
-        const bool sky = v.kind == AMC_VPL_SKY;
+        const bool distant = v.kind == AMC_VPL_DISTANT;
         glm::dvec3 p(v.pos[0], v.pos[1], v.pos[2]);
-        if (sky) p = centre + radius * glm::normalize(p - centre);
+        if (distant) p = centre + radius * glm::normalize(p - centre);
         for (int c = 0; c < 3; ++c) {
             pts[i].pos[c] = float(p[c]);
             pts[i].normal[c] = v.normal[c];
-            pts[i].rgb[c] = srgbByte(sky ? v.power[c] / distance2(v) * skyScale : v.power[c] * scale);
+            pts[i].rgb[c] = srgbByte(distant ? v.power[c] / distance2(v) * distantScale : v.power[c] * scale);
         }
     }
-    writePly(path, pts, "amc VPLs, colour = power / 99th percentile (sky samples: on a sphere around the rest, irradiance / its 99th percentile), from " + f.info.name);
+    writePly(path, pts, "amc VPLs, colour = power / 99th percentile (distant lights: on a sphere around the rest, irradiance / its 99th percentile), from " + f.info.name);
     return pts.size();
 }
 

@@ -634,11 +634,10 @@ std::unique_ptr<Scene> loadScene(const std::string& path, const SceneOptions& op
             int li = le->second.Get("light").GetNumberAsInt();
             if (li < 0 || size_t(li) >= m.lights.size()) sceneError(path, "light index " + std::to_string(li) + " out of range");
             const tinygltf::Light& gl = m.lights[li];
-            if (gl.type == "directional")
-                sceneError(path, "directional light '" + gl.name + "' is not supported (VPLs need a position); use an emissive surface or a distant point light");
             PunctualLight L;
-            L.type = gl.type == "spot" ? PunctualType::Spot : PunctualType::Point;
-            if (gl.type != "spot" && gl.type != "point") sceneError(path, "light '" + gl.name + "' has unknown type '" + gl.type + "'");
+            L.type = gl.type == "spot" ? PunctualType::Spot : gl.type == "directional" ? PunctualType::Directional : PunctualType::Point;
+            if (gl.type != "spot" && gl.type != "point" && gl.type != "directional")
+                sceneError(path, "light '" + gl.name + "' has unknown type '" + gl.type + "'");
             glm::vec3 col(1.0f);
             if (gl.color.size() == 3) col = glm::vec3(float(gl.color[0]), float(gl.color[1]), float(gl.color[2]));
             L.intensity = col * float(gl.intensity);

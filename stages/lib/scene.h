@@ -37,11 +37,13 @@ struct Material {
     float ior = 1.5f;
 };
 
-enum class PunctualType { Point, Spot };
+enum class PunctualType { Point, Spot, Directional };
 struct PunctualLight {
     PunctualType type = PunctualType::Point;
-    glm::vec3 position{0.0f}, direction{0.0f, 0.0f, -1.0f};  // direction: spot axis, world space
-    glm::vec3 intensity{1.0f};                              // colour x intensity (W/sr)
+    // direction: a spot's axis, a directional light's direction of travel (world space);
+    // position: none for a directional light
+    glm::vec3 position{0.0f}, direction{0.0f, 0.0f, -1.0f};
+    glm::vec3 intensity{1.0f};  // colour x intensity (W/sr; directional: the irradiance it gives a surface facing it, W/m^2)
     float cosInner = 1.0f, cosOuter = 0.0f;
 };
 

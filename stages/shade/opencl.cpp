@@ -209,7 +209,7 @@ void writeLaneLights(const VplFile& vpls, const CutFile& cuts, const std::vector
             if (!vslRadius.empty()) radius = clusterVslRadius(vslRadius, cuts.nodes[cut[k]]);
             v = clusterLight(vpls, cuts.nodes[cut[k]]);
             s = amcVplSide(&v);
-            mode = v.kind == AMC_VPL_AREA ? AMC_LM_AREA : v.kind == AMC_VPL_POINT || v.kind == AMC_VPL_SKY ? AMC_LM_POINT : v.kind == AMC_VPL_SPOT ? AMC_LM_SPOT : AMC_LM_SURFACE;
+            mode = v.kind == AMC_VPL_AREA ? AMC_LM_AREA : v.kind == AMC_VPL_POINT || v.kind == AMC_VPL_DISTANT ? AMC_LM_POINT : v.kind == AMC_VPL_SPOT ? AMC_LM_SPOT : AMC_LM_SURFACE;
         }
         const float f[AMC_LF_COUNT] = {v.pos[0], v.pos[1], v.pos[2], v.normal[0], v.normal[1], v.normal[2], v.power[0], v.power[1],
                                        v.power[2], mode, s.v.x, s.v.y, s.v.z, s.baseColor.x, s.baseColor.y, s.baseColor.z,

@@ -13,7 +13,7 @@ std::vector<float> vslRadii(const VplFile& f, int k, float scale) {
     if (n < 2) return radius;
     // Environment samples lie far outside the scene and are never spheres: left out of the grid
     // (so out of its bounds) and of the neighbours.
-    auto inGrid = [&](const AmcVpl& v) { return v.kind != AMC_VPL_SKY; };
+    auto inGrid = [&](const AmcVpl& v) { return v.kind != AMC_VPL_DISTANT; };
     float lo[3] = {INFINITY, INFINITY, INFINITY}, hi[3] = {-INFINITY, -INFINITY, -INFINITY};
     size_t gridded = 0;
     for (const AmcVpl& v : f.vpls) {

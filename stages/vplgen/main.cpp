@@ -34,9 +34,9 @@ int main(int argc, char** argv) {
         amc::detail("parameters " + amc::vplgenParameters(o).dump());
         amc::VplFile f = amc::generateVpls(*s, o);
         amc::writeVpls(output, f);
-        size_t sky = 0;
-        for (const AmcVpl& v : f.vpls) sky += v.kind == AMC_VPL_SKY;
+        size_t distant = 0;
+        for (const AmcVpl& v : f.vpls) distant += v.kind == AMC_VPL_DISTANT;
         amc::note(std::to_string(f.vpls.size()) + " VPLs from " + std::to_string(f.paths) + " light paths" +
-                  (sky ? " (" + std::to_string(sky) + " sky samples)" : std::string()) + ", clamping distance " + std::to_string(f.clampDistance));
+                  (distant ? " (" + std::to_string(distant) + " distant lights)" : std::string()) + ", clamping distance " + std::to_string(f.clampDistance));
     });
 }

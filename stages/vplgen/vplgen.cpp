@@ -25,7 +25,7 @@ struct Emitter {
     float side;      // +1 front face, -1 back face (double-sided emitters)
 };
 
-// Directions from an environment (README "Environments"): a texel in proportion to the largest
+// Directions from an environment (README "Environments and directional lights"): a texel in proportion to the largest
 // luminance its bilinear lookup reads (the texel and its eight neighbours, so that no direction
 // with light has no density) times its solid angle, then a point of the texel uniformly in
 // (u, v); a constant environment, uniformly over the sphere.
@@ -95,10 +95,30 @@ struct EmitterSet {
     std::vector<EnvironmentSampler> environments;  // one per scene environment
 };
 
-// How far out an environment sample's point light lies: this many scene radii from the scene's
+// How far out a distant light's point light lies: this many scene radii from the scene's
 // centre, so that its direction varies by under 1e-4 radians over the scene and its 1/d^2 by
 // under 0.02 % from its value at the centre.
-constexpr float kSkyDistance = 1e4f;
+constexpr float kDistantLight = 1e4f;
+
+// Light from infinitely far away in direction w (unit, toward the light) of irradiance E across
+// the scene (divided by the emitter's probability already): its VPL, a point light far out along
+// w whose I / d^2 over the scene is E (README "Environments and directional lights"), and its path's start: along -w
+// from a uniform point of the bounding sphere's disc across w, just outside the sphere, carrying
+// E pi R^2 (L cos / (pdf_A pdf_w p_e), pdf_A = 1 / (pi R^2)).
+void distantLight(const Scene& s, glm::vec3 w, glm::vec3 E, Rng& rng, std::vector<AmcVpl>& out, glm::vec3& origin, glm::vec3& dir,
+                  glm::vec3& beta) {
+    const float R = s.sphereRadius, D = kDistantLight * R;
+    AmcVpl v;
+    memset(&v, 0, sizeof v);
+    v.kind = AMC_VPL_DISTANT;
+    store3(v.pos, s.sphereCenter + D * w);
+    store3(v.power, E * (D * D));
+    out.push_back(v);
+    const glm::vec2 disc = sampleUniformDisc(rng.uniform(), rng.uniform());
+    origin = s.sphereCenter + R * (1.001f * w + frameToWorld(glm::vec3(disc.x, disc.y, 0.0f), w));
+    dir = -w;
+    beta = E * (3.14159265f * R * R);
+}
 
 EmitterSet buildEmitters(const Scene& s) {
     EmitterSet e;
@@ -114,17 +134,19 @@ EmitterSet buildEmitters(const Scene& s) {
             w.push_back(luminance(glm::vec3(f)));
         }
     }
+    const double disc = 3.14159265358979 * double(s.sphereRadius) * s.sphereRadius;
     for (uint32_t i = 0; i < s.lights.size(); ++i) {
         const PunctualLight& L = s.lights[i];
         double omega = L.type == PunctualType::Point ? 4 * 3.14159265358979 : coneSolidAngle(L.cosOuter);
-        glm::dvec3 f = glm::dvec3(L.intensity) * omega;  // spots: an upper bound, the falloff is sampled
+        // spots: an upper bound, the falloff is sampled; directional lights: their irradiance
+        // through the disc of the bounding sphere
+        glm::dvec3 f = glm::dvec3(L.intensity) * (L.type == PunctualType::Directional ? disc : omega);
         e.list.push_back({EmitterType::Punctual, i, 1.0f});
         e.flux.push_back(f);
         w.push_back(luminance(glm::vec3(f)));
     }
     // An environment's flux into the scene: through the disc of the bounding sphere, pi R^2 times
     // the radiance's integral over the sphere of directions.
-    const double disc = 3.14159265358979 * double(s.sphereRadius) * s.sphereRadius;
     for (uint32_t i = 0; i < s.environments.size(); ++i) {
         e.environments.push_back(environmentSampler(s.environments[i]));
         glm::dvec3 f = e.environments.back().integral * disc;
@@ -146,26 +168,18 @@ void tracePath(const Scene& s, const EmitterSet& em, const VplgenOptions& o, uin
     memset(&v, 0, sizeof v);
     glm::vec3 origin, dir, beta, originNormal;
     if (e.type == EmitterType::Environment) {
-        // A direction w toward the sky: its sample is a point light far out along w, whose
-        // irradiance over the scene, I / d^2, is L(w) / pdf(w) (README "Environments"); the path
-        // enters the scene along -w from a point of the bounding sphere's disc across w.
+        // A direction w toward the sky, whose light L(w) / pdf(w) is a distant light's irradiance.
         const Environment& env = s.environments[e.index];
         float pdf = 0;
         glm::vec3 w = em.environments[e.index].sample(env, rng.uniform(), rng.uniform(), rng.uniform(), pdf);
         glm::vec3 L = env.radiance(w);
         if (!(pdf > 0) || !(std::max({L.x, L.y, L.z}) > 0)) return;
-        const float R = s.sphereRadius, D = kSkyDistance * R;
-        glm::vec3 E = L / (pdf * pe);
-        v.kind = AMC_VPL_SKY;
-        store3(v.pos, s.sphereCenter + D * w);
-        store3(v.power, E * (D * D));
-        out.push_back(v);
-        glm::vec2 disc = sampleUniformDisc(rng.uniform(), rng.uniform());
-        glm::vec3 t = frameToWorld(glm::vec3(disc.x, disc.y, 0.0f), w);
-        origin = s.sphereCenter + R * (1.001f * w + t);
+        distantLight(s, w, L / (pdf * pe), rng, out, origin, dir, beta);
         originNormal = glm::vec3(0.0f);
-        dir = -w;
-        beta = E * (3.14159265f * R * R);  // L cos / (pdf_A pdf_w p_e), pdf_A = 1 / (pi R^2)
+    } else if (e.type == EmitterType::Punctual && s.lights[e.index].type == PunctualType::Directional) {
+        const PunctualLight& L = s.lights[e.index];
+        distantLight(s, -L.direction, L.intensity / pe, rng, out, origin, dir, beta);
+        originNormal = glm::vec3(0.0f);
     } else if (e.type == EmitterType::Triangle) {
         glm::vec2 b = sampleTriangle(rng.uniform(), rng.uniform());
         SurfacePoint sp = s.surface(e.index, b.x, b.y);
@@ -265,7 +279,7 @@ float clampDistance(const Scene& s, const std::vector<AmcVpl>& vpls, const Vplge
         const AmcVpl& v = vpls[idx];
         Rng rng(o.seed ^ 0x636c616d70ull, idx);
         glm::vec3 p = load3(v.pos), nrm = load3(v.normal);
-        if (v.kind == AMC_VPL_SKY) return;  // far outside the scene: its distances are no VPL's
+        if (v.kind == AMC_VPL_DISTANT) return;  // far outside the scene: its distances are no VPL's
         bool oriented = v.kind == AMC_VPL_AREA || v.kind == AMC_VPL_SURFACE;
         float lo = 1e30f, hi = -1.0f;
         for (int r = 0; r < o.probeRays; ++r) {

@@ -74,17 +74,17 @@ PY
     expect_exit 2 "$ROOT/pipelines/sweep" only-one-argument
 }
 
-# The classroom's sky (README "Environments"): vplgen leaves sky samples, and the image through
-# every stage (cluster, complete-vis, the OpenCL shade) agrees with the brute-force reference
-# over the same VPLs: RMSE 0.028 measured at 1000 clusters of 4000 VPLs, 0.079 when shade drops
-# the sky samples' own light. Without its sky the same scene's reference has under 60 % of the
-# light (about 40 % measured).
+# The classroom's sky (README "Environments and directional lights"): vplgen leaves distant
+# lights (sky samples), and the image through every stage (cluster, complete-vis, the OpenCL
+# shade) agrees with the brute-force reference over the same VPLs: RMSE 0.028 measured at 1000
+# clusters of 4000 VPLs, 0.079 when shade drops the distant lights' own light. Without its sky the
+# same scene's reference has under 60 % of the light (about 40 % measured).
 test_classroom_sky_lights_the_room_through_every_stage() {
     local scene=scenes/classroom/classroom.gltf
     render SCENE=$scene VPLS=4000 CLUSTERS=1000 > log1 2>&1
     ! grep -q "not rendered" log1 || { echo "the classroom's sky is not rendered:"; cat log1; return 1; }
     "$BIN/inspect" out/vpls.vpl --json > v.json
-    python3 -c "import sys; assert int(sys.argv[1]) > 1000, sys.argv[1]" "$(json_get v.json counts.by_kind.sky)"
+    python3 -c "import sys; assert int(sys.argv[1]) > 1000, sys.argv[1]" "$(json_get v.json counts.by_kind.distant)"
     OUTDIR=ref render SCENE=$scene VPLS=4000 METHOD=reference > log2 2>&1
     "$ROOT/pipelines/compare" out/image.exr ref/image.exr --json > c.json
     python3 -c "import sys; assert float(sys.argv[1]) < 0.05, sys.argv[1]" "$(json_get c.json rmse)"

@@ -1,5 +1,6 @@
-// Environment lights (README "Environments"): the latitude-longitude lookup and its frame, the
-// sky samples vplgen makes, and renders with known answers.
+// Environments and directional lights (README "Environments and directional lights"): the
+// latitude-longitude lookup and its frame, the distant lights vplgen makes, and renders with
+// known answers.
 #include <cmath>
 
 #include <OpenImageIO/imageio.h>
@@ -182,8 +183,8 @@ TEST(Environment, BadEnvironmentsGetClearErrors) {
     EXPECT_NE(loadError(d, b).find("no light source"), std::string::npos);
 }
 
-// Each sky sample is a point light kSkyDistance scene radii out along its direction, whose
-// irradiance over the scene (its power / d^2) is L / pdf / paths: together they carry the
+// Each sky sample is a distant light, a point light 1e4 scene radii out along its direction,
+// whose irradiance over the scene (its power / d^2) is L / pdf / paths: together they carry the
 // radiance's integral over the sphere. Upper half 1, lower half 0 (the bilinear ramp at the
 // horizon is symmetric about it): 2 pi.
 TEST(Environment, SkySamplesCarryTheSkysIntegral) {
@@ -199,7 +200,7 @@ TEST(Environment, SkySamplesCarryTheSkysIntegral) {
     glm::dvec3 sum(0.0);
     size_t sky = 0;
     for (const AmcVpl& x : v.vpls) {
-        if (x.kind != AMC_VPL_SKY) continue;
+        if (x.kind != AMC_VPL_DISTANT) continue;
         ++sky;
         glm::dvec3 p(x.pos[0], x.pos[1], x.pos[2]);
         glm::dvec3 off = p - glm::dvec3(s->sphereCenter);
@@ -235,6 +236,30 @@ TEST(Environment, FloorUnderASkyReflectsHalfOfIt) {
     auto t = load(d, b);
     glm::dvec3 n = meanPixel(renderBruteForce(*t, 50000, 16));
     for (int k = 0; k < 3; ++k) EXPECT_NEAR(n[k], 1.0, 0.01);
+}
+
+// A directional light (KHR_lights_punctual) of intensity E = 2, 60 degrees from the vertical,
+// over the floor: irradiance E cos 60, radiance 0.5 / pi x 2 x 0.5 on every pixel. Its light
+// comes from one direction: no noise, one distant light a path.
+TEST(Environment, FloorUnderADirectionalLight) {
+    TempDir d;
+    gVerbosity = 0;
+    GltfBuilder b = floorScene();
+    b.lights = R"({"type":"directional","intensity":2})";
+    b.lightPos = {glm::vec3(0.0f, 5.0f, 0.0f)};
+    b.lightRot = {glm::vec4(-0.25881905f, 0.0f, 0.0f, 0.96592583f)};  // -z turned 30 degrees down about x: (0, -0.5, -0.866)
+    auto s = load(d, b);
+    ASSERT_EQ(s->lights.size(), 1u);
+    EXPECT_NEAR(s->lights[0].direction.y, -0.5f, 1e-6f);
+    VplgenOptions vo;
+    vo.count = 2000;
+    VplFile v = generateVpls(*s, vo);
+    size_t distant = 0;
+    for (const AmcVpl& x : v.vpls) distant += x.kind == AMC_VPL_DISTANT;
+    EXPECT_EQ(distant, v.paths);
+    glm::dvec3 m = meanPixel(renderBruteForce(*s, 2000, 16));
+    const double want = 0.5 / kPi * 2 * 0.5;
+    for (int k = 0; k < 3; ++k) EXPECT_NEAR(m[k], want, 0.002 * want);
 }
 
 // A camera ray that leaves the scene sees the sky: looking up from under nothing, every pixel is

@@ -22,6 +22,7 @@ struct GltfBuilder {
     float yfov = 1.2f;
     std::string lights;  // KHR_lights_punctual light objects, comma separated
     std::vector<glm::vec3> lightPos;
+    std::vector<glm::vec4> lightRot;  // quaternions x y z w, one per light node, or none
     std::string sceneExtras;  // the default scene's extras object (JSON), e.g. yocto_environments
 
     int addMaterial(const Mat& m) {
@@ -98,9 +99,12 @@ struct GltfBuilder {
         for (size_t i = 0; i < nm; ++i) s << (i ? "," : "") << "{\"mesh\":" << i << "}";
         s << ",{\"camera\":0,\"translation\":[" << camPos.x << "," << camPos.y << "," << camPos.z << "],\"rotation\":[" << camRot.x
           << "," << camRot.y << "," << camRot.z << "," << camRot.w << "]}";
-        for (size_t i = 0; i < lightPos.size(); ++i)
-            s << ",{\"translation\":[" << lightPos[i].x << "," << lightPos[i].y << "," << lightPos[i].z
-              << "],\"extensions\":{\"KHR_lights_punctual\":{\"light\":" << i << "}}}";
+        for (size_t i = 0; i < lightPos.size(); ++i) {
+            s << ",{\"translation\":[" << lightPos[i].x << "," << lightPos[i].y << "," << lightPos[i].z << "],";
+            if (i < lightRot.size())
+                s << "\"rotation\":[" << lightRot[i].x << "," << lightRot[i].y << "," << lightRot[i].z << "," << lightRot[i].w << "],";
+            s << "\"extensions\":{\"KHR_lights_punctual\":{\"light\":" << i << "}}}";
+        }
         s << "],\"cameras\":[{\"type\":\"perspective\",\"perspective\":{\"yfov\":" << yfov << ",\"aspectRatio\":1,\"znear\":0.01}}],";
         s << "\"meshes\":[";
         for (size_t i = 0; i < nm; ++i)

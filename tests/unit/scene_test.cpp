@@ -243,7 +243,7 @@ TEST(Scene, BadScenesGetClearErrors) {
     EXPECT_CONTAINS(loadError(write("good2.gltf", good.json()), named), "no perspective camera named 'overview'");
 }
 
-TEST(Scene, PunctualLightsAndDirectionalRefusal) {
+TEST(Scene, PunctualLights) {
     TempDir d;
     MiniScene base;
     base.emissive = false;
@@ -264,10 +264,21 @@ TEST(Scene, PunctualLightsAndDirectionalRefusal) {
     // Rotated +90 degrees about x: the spot's -z axis points along +y.
     EXPECT_NEAR(spot->direction.y, 1.0f, 1e-5f);
 
+    // A directional light: its direction of travel is the node's -z, its intensity the
+    // irradiance it gives (README "Environments and directional lights").
     MiniScene dir = base;
-    dir.lights = R"([{"type":"directional","name":"sun"},{"type":"point"}])";
+    dir.lights = R"([{"type":"directional","name":"sun","color":[1,1,0.5],"intensity":3},{"type":"point"}])";
     writeFileText(d.path("dir.gltf"), dir.json());
-    EXPECT_CONTAINS(loadError(d.path("dir.gltf")), "directional light 'sun' is not supported");
+    auto ds = loadScene(d.path("dir.gltf"));
+    ASSERT_EQ(ds->lights.size(), 2u);
+    const PunctualLight& sun = ds->lights[0].type == PunctualType::Directional ? ds->lights[0] : ds->lights[1];
+    ASSERT_EQ(sun.type, PunctualType::Directional);
+    EXPECT_NEAR(sun.intensity.z, 1.5f, 1e-6f);
+    EXPECT_NEAR(sun.direction.z, -1.0f, 1e-6f);
+    MiniScene bad = base;
+    bad.lights = R"([{"type":"area","name":"panel"},{"type":"point"}])";
+    writeFileText(d.path("bad.gltf"), bad.json());
+    EXPECT_CONTAINS(loadError(d.path("bad.gltf")), "light 'panel' has unknown type 'area'");
 }
 
 TEST(Scene, GlbLoadsLikeGltfAndOtherModesAreCounted) {

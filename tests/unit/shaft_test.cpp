@@ -325,7 +325,7 @@ TEST(Shaft, ProofsAgreeWithShadowRays) {
     EXPECT_GT(visible, 150);
     EXPECT_GT(hidden, 10);
     EXPECT_GT(inPlane, 50);
-    // Sky samples (point lights 1e4 scene radii out, README "Environments"), half of them low
+    // Distant lights (point lights 1e4 scene radii out, README "Environments and directional lights"), half of them low
     // toward the wall (+x), the rest anywhere: every proof agrees with the rays, and far lights
     // are proven both visible and hidden.
     const float D = 1e4f * scene->sphereRadius;
