@@ -101,3 +101,47 @@ PY
     mean() { oiiotool --stats "$1" | sed -n 's/.*Stats Avg: *//p' | awk '{ print ($1 + $2 + $3) / 3 }'; }
     python3 -c "import sys; sky, dark = map(float, sys.argv[1:]); assert sky > 1.7 * dark, (sky, dark)" "$(mean ref/image.exr)" "$(mean dark/image.exr)"
 }
+
+# Outdoors (README "Environments and directional lights"): a box on the ground under a
+# directional sun at 45 degrees and a constant blue sky; small enough for the shaft test, which
+# proves distant lights' columns too. bamc's
+# image through every stage agrees with the brute-force reference over the same VPLs (RMSE 0.0037
+# measured), and its visibility with full visibility's, the box's shadow included.
+test_sun_and_sky_outdoors_through_every_stage() {
+    python3 - sun.gltf <<'PY'
+import base64, json, struct, sys
+tris = []
+def quad(a, b, c, d): tris.extend([a, b, c, a, c, d])
+quad((-10, 0, -10), (-10, 0, 10), (10, 0, 10), (10, 0, -10))
+P = [(x, y, z) for z in (-1, 1) for y in (0, 2) for x in (-1, 1)]
+for f in [(0, 1, 3, 2), (4, 6, 7, 5), (0, 4, 5, 1), (2, 3, 7, 6), (0, 2, 6, 4), (1, 5, 7, 3)]: quad(*[P[i] for i in f])
+buf = b"".join(struct.pack("<3f", *v) for v in tris)
+g = {"asset": {"version": "2.0"}, "scene": 0, "extensionsUsed": ["KHR_lights_punctual"],
+     "extensions": {"KHR_lights_punctual": {"lights": [{"type": "directional", "intensity": 3, "color": [1, 0.9, 0.8]}]}},
+     "scenes": [{"nodes": [0, 1, 2], "extras": {"yocto_environments": [{"emission": [0.2, 0.3, 0.5]}]}}],
+     "nodes": [{"mesh": 0}, {"camera": 0, "translation": [0, 6, 9], "rotation": [-0.2588190, 0, 0, 0.9659258]},
+               {"rotation": [-0.3535534, 0.3535534, 0.1464466, 0.8535534], "extensions": {"KHR_lights_punctual": {"light": 0}}}],
+     "cameras": [{"type": "perspective", "perspective": {"yfov": 0.8, "aspectRatio": 1.333, "znear": 0.01}}],
+     "meshes": [{"primitives": [{"attributes": {"POSITION": 0}, "material": 0}]}],
+     "materials": [{"pbrMetallicRoughness": {"baseColorFactor": [0.6, 0.6, 0.6, 1], "metallicFactor": 0, "roughnessFactor": 1},
+                    "doubleSided": True}],
+     "accessors": [{"bufferView": 0, "componentType": 5126, "count": len(tris), "type": "VEC3", "min": [-10, 0, -10], "max": [10, 2, 10]}],
+     "bufferViews": [{"buffer": 0, "byteLength": len(buf)}],
+     "buffers": [{"byteLength": len(buf), "uri": "data:application/octet-stream;base64," + base64.b64encode(buf).decode()}]}
+json.dump(g, open(sys.argv[1], "w"))
+PY
+    render SCENE="$PWD/sun.gltf" WIDTH=64 HEIGHT=48 VPLS=4000 CLUSTERS=300 > log1 2>&1
+    # bamc again with -v: the same file, with the shaft test on (12 + 2 triangles) and columns proven
+    "$BIN/complete-vis" "$PWD/sun.gltf" out/receivers.rcv out/slices.slc out/cuts.cut -o again.vis -v 2> v.log
+    cmp again.vis out/vis.vis
+    grep -q "shaft auto: on" v.log || { cat v.log; return 1; }
+    python3 -c "import re, sys; n = int(re.search(r'(\d+) proven by the shaft test', open(sys.argv[1]).read()).group(1)); assert n > 100, n" v.log
+    OUTDIR=ref render SCENE="$PWD/sun.gltf" WIDTH=64 HEIGHT=48 VPLS=4000 METHOD=reference > log2 2>&1
+    "$ROOT/pipelines/compare" out/image.exr ref/image.exr --json > c.json
+    python3 -c "import sys; assert float(sys.argv[1]) < 0.01, sys.argv[1]" "$(json_get c.json rmse)"
+    "$BIN/complete-vis" "$PWD/sun.gltf" out/receivers.rcv out/slices.slc out/cuts.cut -o full.vis --method full -q
+    "$BIN/inspect" --diff out/vis.vis full.vis --json > d.json
+    python3 -c "import sys; assert float(sys.argv[1]) < 0.005, sys.argv[1]" "$(json_get d.json mismatch_fraction)"
+    "$BIN/inspect" out/vpls.vpl --json > v.json
+    python3 -c "import sys; assert int(sys.argv[1]) > 500, sys.argv[1]" "$(json_get v.json counts.by_kind.distant)"
+}
