@@ -68,6 +68,7 @@ int main(int argc, char** argv) {
         auto rcvF = amc::inBackground([&] { return amc::readReceiverPoints(rcvPath); });
         auto slcF = amc::inBackground([&] { return amc::readSlices(slcPath); });
         auto cutF = amc::inBackground([&] { return amc::readCuts(cutPath); });
+        so.environmentTextures = false;  // its radiance is never asked here
         auto s = amc::loadScene(scene, so);
         if (shaft == "auto" && o.method == amc::VisMethod::Bamc) {
             // Recorded as decided (the parameters, and so the lineage, are those of on or off).

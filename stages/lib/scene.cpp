@@ -198,6 +198,7 @@ glm::vec3 Environment::direction(glm::vec2 t) const {
 }
 
 glm::vec3 Environment::radiance(glm::vec3 w) const {
+    if (textureSkipped) throw std::logic_error("Environment::radiance: the texture of " + textureFile + " was not decoded");
     if (texture.width == 0) return emission;
     // Bilinear, around in u, clamped at the poles in v.
     const glm::vec2 t = uv(w);
@@ -445,7 +446,7 @@ Texture readEnvironmentTexture(const std::string& scenePath, const std::string& 
 
 // The scene extras' yocto_environments: [{"emission": [r, g, b], "emission_tex_uri": FILE,
 // "frame": [x, y, z axes, origin]}, ...]; emission_tex_uri and frame optional.
-void loadEnvironments(const std::string& path, const tinygltf::Value& list, Scene& sc) {
+void loadEnvironments(const std::string& path, const tinygltf::Value& list, Scene& sc, bool decode) {
     const std::string dir = path.find('/') == std::string::npos ? "" : path.substr(0, path.rfind('/') + 1);
     if (!list.IsArray()) sceneError(path, "yocto_environments is not an array");
     for (size_t i = 0; i < list.ArrayLen(); ++i) {
@@ -468,7 +469,15 @@ void loadEnvironments(const std::string& path, const tinygltf::Value& list, Scen
         if (e.Has("emission_tex_uri")) {
             if (!e.Get("emission_tex_uri").IsString()) sceneError(path, what + ".emission_tex_uri is not a string");
             env.textureFile = dir + e.Get("emission_tex_uri").Get<std::string>();
-            env.texture = readEnvironmentTexture(path, env.textureFile);
+            // The file's bytes are part of the scene's content id, decoded or not.
+            std::ifstream in(env.textureFile, std::ios::binary);
+            if (!in) sceneError(path, "environment texture '" + env.textureFile + "' cannot be read: " + strerror(errno));
+            std::stringstream bytes;
+            bytes << in.rdbuf();
+            const std::string b = bytes.str();
+            sc.id = XXH64(b.data(), b.size(), sc.id);
+            if (decode) env.texture = readEnvironmentTexture(path, env.textureFile);
+            env.textureSkipped = !decode;
         } else if (e.Has("emission_tex")) {
             sceneError(path, what + " has an emission_tex but no emission_tex_uri naming its file");
         }
@@ -736,16 +745,13 @@ std::unique_ptr<Scene> loadScene(const std::string& path, const SceneOptions& op
     if (extras.IsObject())
         for (const std::string& key : extras.Keys()) {
             if (key == "yocto_environments") {
-                loadEnvironments(path, extras.Get(key), *sc);
+                loadEnvironments(path, extras.Get(key), *sc, opt.environmentTextures);
                 continue;
             }
             if (key.find("environment") != std::string::npos)
                 sc->warnings.push_back("environment light (scene extras: " + key +
                                        ") not rendered: only emissive triangles, punctual lights and yocto_environments light the scene");
         }
-    // The content id covers the environments' texture files too (their decoded texels).
-    for (const Environment& e : sc->environments)
-        if (!e.texture.texels.empty()) sc->id = XXH64(e.texture.texels.data(), e.texture.texels.size() * sizeof(glm::vec4), sc->id);
 
     if (sc->triangleCount() == 0) sceneError(path, "no geometry: the default scene holds no triangles");
     for (uint32_t t = 0; t < sc->triangleCount(); ++t) {

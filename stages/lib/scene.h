@@ -56,6 +56,7 @@ struct Environment {
     glm::vec3 emission{1.0f};
     Texture texture;  // linear RGB; empty (width 0): a constant sky of radiance emission
     std::string textureFile;
+    bool textureSkipped = false;  // textureFile not decoded (SceneOptions::environmentTextures): radiance() refuses
     glm::mat3 frame{1.0f};  // columns: the frame's x, y and z axes in world space
     glm::vec3 radiance(glm::vec3 w) const;
     glm::vec3 direction(glm::vec2 uv) const;  // the world direction of texture coordinates uv
@@ -96,6 +97,10 @@ struct SceneOptions {
     std::string camera;  // --camera NAME; empty: the first perspective camera
     bool requireCamera = true;
     bool requireLight = true;
+    // Decode the environments' textures; false where a stage never asks their radiance
+    // (complete-vis, reference): their files are read and hashed all the same (the scene's id is
+    // the same either way), but not decoded, which takes seconds for a large sky.
+    bool environmentTextures = true;
 };
 
 class Scene {

@@ -18,6 +18,7 @@ int main(int argc, char** argv) {
         if (vplPath == "-" && rcvPath == "-") throw amc::UsageError("only one input can be read from stdin");
         amc::SceneOptions so;
         so.requireCamera = false;
+        so.environmentTextures = false;  // its radiance is never asked here
         auto s = amc::loadScene(scene, so);
         amc::VplFile vpls = amc::readVpls(vplPath);
         amc::ReceiverFile rcv = amc::readReceivers(rcvPath);

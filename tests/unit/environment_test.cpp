@@ -125,9 +125,19 @@ TEST(Environment, LookupFollowsTheLatitudeLongitudeAndTheFrame) {
     EXPECT_TRUE(near(t->environments[0].uv(glm::vec3(0, 0, 1)), {0.75f, 0.5f}));
     EXPECT_NE(s->id, t->id) << "the frame is part of the scene's content";
 
+    // Loaded without decoding the texture (complete-vis, reference): the same id, and no radiance.
+    SceneOptions undecoded;
+    undecoded.environmentTextures = false;
+    auto u = loadScene(d.path("scene.gltf"), undecoded);
+    EXPECT_EQ(u->id, t->id);
+    ASSERT_EQ(u->environments.size(), 1u);
+    EXPECT_EQ(u->environments[0].texture.width, 0);
+    EXPECT_THROW(u->environmentRadiance(glm::vec3(0, 1, 0)), std::logic_error);
+
     // Another texture file with the same scene file: another scene id.
     writeSky(d.path("sky.exr"), W, H, [&](int x, int y) { return texel(x, y) + 1.0f; });
     EXPECT_NE(load(d, b)->id, t->id);
+    EXPECT_NE(loadScene(d.path("scene.gltf"), undecoded)->id, t->id);
 
     // The same texture as Radiance HDR (linear, exact for these values), and as an 8-bit PNG
     // (sRGB-encoded: decoded to linear).
