@@ -357,7 +357,7 @@ void Scene::buildEmbree() {
 
 namespace {
 
-// A 3-vector of finite numbers from a JSON array, or why not.
+// n finite numbers from a JSON array into out; false when the value is not that.
 bool readVec(const tinygltf::Value& v, size_t n, float* out) {
     if (!v.IsArray() || v.ArrayLen() != n) return false;
     for (size_t i = 0; i < n; ++i) {
@@ -445,7 +445,8 @@ Texture readEnvironmentTexture(const std::string& scenePath, const std::string& 
 }
 
 // The scene extras' yocto_environments: [{"emission": [r, g, b], "emission_tex_uri": FILE,
-// "frame": [x, y, z axes, origin]}, ...]; emission_tex_uri and frame optional.
+// "frame": [x, y, z axes, origin]}, ...]; emission_tex_uri and frame optional (the frame's origin
+// does not matter at infinity).
 void loadEnvironments(const std::string& path, const tinygltf::Value& list, Scene& sc, bool decode) {
     const std::string dir = path.find('/') == std::string::npos ? "" : path.substr(0, path.rfind('/') + 1);
     if (!list.IsArray()) sceneError(path, "yocto_environments is not an array");
@@ -658,6 +659,8 @@ std::unique_ptr<Scene> loadScene(const std::string& path, const SceneOptions& op
             }
             if (!std::isfinite(L.intensity.x + L.intensity.y + L.intensity.z + L.position.x + L.position.y + L.position.z))
                 sceneError(path, "light '" + gl.name + "' holds a non-finite number");
+            if (L.type != PunctualType::Point && !std::isfinite(L.direction.x + L.direction.y + L.direction.z))
+                sceneError(path, "light '" + gl.name + "' has no direction (its node's transform flattens its -z axis)");
             if (std::max({L.intensity.x, L.intensity.y, L.intensity.z}) > 0) sc->lights.push_back(L);
         }
 

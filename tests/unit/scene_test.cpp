@@ -275,6 +275,10 @@ TEST(Scene, PunctualLights) {
     ASSERT_EQ(sun.type, PunctualType::Directional);
     EXPECT_NEAR(sun.intensity.z, 1.5f, 1e-6f);
     EXPECT_NEAR(sun.direction.z, -1.0f, 1e-6f);
+    MiniScene flat = dir;
+    flat.extraNodes[0] = R"({"scale":[1,1,0],"extensions":{"KHR_lights_punctual":{"light":0}}})";
+    writeFileText(d.path("flat.gltf"), flat.json());
+    EXPECT_CONTAINS(loadError(d.path("flat.gltf")), "light 'sun' has no direction");
     MiniScene bad = base;
     bad.lights = R"([{"type":"area","name":"panel"},{"type":"point"}])";
     writeFileText(d.path("bad.gltf"), bad.json());
