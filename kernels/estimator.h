@@ -5,8 +5,8 @@
  * w = (x_j - x_i)/|x_j - x_i|, d = |x_j - x_i|, d_min the clamping distance:
  *   surface VPL: P_j f_j(w_in, -w) f_i(w, wo) |n_j.w| |n_i.w| / max(d, d_min)^2
  *   area-emitter sample: (P_j / pi) max(0, -n_j.w) f_i(w, wo) |n_i.w| / max(d, d_min)^2
- *   point light: I_j f_i(w, wo) |n_i.w| / d^2 (spot: times the cone falloff; an environment
- *   sample, a point light far away, the same)
+ *   point light: I_j f_i(w, wo) |n_i.w| / d^2 (spot: times the cone falloff; a distant light,
+ *   an environment sample or a directional light as a point light far out, the same)
  */
 #ifndef AMC_KERNELS_ESTIMATOR_H
 #define AMC_KERNELS_ESTIMATOR_H

@@ -23,7 +23,9 @@ typedef uint32_t amc_u32;
 #define AMC_VPL_POINT 1u   /* KHR_lights_punctual point light */
 #define AMC_VPL_SPOT 2u    /* KHR_lights_punctual spot light */
 #define AMC_VPL_SURFACE 3u /* a bounce vertex of a light path */
-#define AMC_VPL_DISTANT 4u /* a distant light (an environment sample, a directional light): a point light far out, shaded as one (README "Environments and directional lights") */
+/* A distant light (an environment sample, a directional light): a point light far out, shaded
+ * as one (README "Environments and directional lights"). */
+#define AMC_VPL_DISTANT 4u
 /* Lights that emit the same in every direction but for a spot's cone: no normal, no clamping. */
 #define AMC_VPL_OMNI(kind) ((kind) == AMC_VPL_POINT || (kind) == AMC_VPL_SPOT || (kind) == AMC_VPL_DISTANT)
 
