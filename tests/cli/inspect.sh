@@ -40,6 +40,42 @@ test_ply_of_vpls_has_one_point_per_vpl() {
     [ "$colours" -gt 1 ]  # coloured by power: emitter and bounce VPLs differ
 }
 
+# Distant lights (README "Environments and directional lights") lie 1e4 scene radii out; the PLY
+# draws them on one sphere around the other VPLs instead, 1.5 x their bounds' half-diagonal from
+# their bounds' centre. The Cornell box (0-560 on every axis) under a sky: every point outside
+# the box is on that sphere, and there are as many as distant lights.
+test_ply_draws_distant_lights_on_a_sphere_around_the_rest() {
+    python3 - "$SCENE" sky.gltf <<'PY'
+import json, sys
+g = json.load(open(sys.argv[1]))
+g["scenes"][g.get("scene", 0)]["extras"] = {"yocto_environments": [{"emission": [1, 1, 1]}]}
+json.dump(g, open(sys.argv[2], "w"))
+PY
+    "$BIN/vplgen" sky.gltf -o v.vpl --count 3000 -q
+    "$BIN/inspect" v.vpl --json > v.json
+    "$BIN/inspect" v.vpl --ply v.ply -q
+    read -r n _ < <(ply_check v.ply)
+    [ "$n" = 3000 ]
+    python3 - v.ply "$(json_get v.json counts.by_kind.distant)" <<'PY'
+import math, struct, sys
+data = open(sys.argv[1], "rb").read()
+end = data.index(b"end_header\n") + len(b"end_header\n")
+n = (len(data) - end) // 27
+pts = [struct.unpack_from("<3f", data, end + 27 * k) for k in range(n)]
+distant = int(sys.argv[2])
+assert distant > 100, distant
+inside = [p for p in pts if all(-1 <= c <= 561 for c in p)]
+outside = [p for p in pts if not all(-1 <= c <= 561 for c in p)]
+assert len(outside) == distant, (len(outside), distant)
+lo = [min(p[c] for p in inside) for c in range(3)]
+hi = [max(p[c] for p in inside) for c in range(3)]
+centre = [(a + b) / 2 for a, b in zip(lo, hi)]
+radius = 1.5 * math.dist(lo, hi) / 2
+for p in outside:
+    assert abs(math.dist(p, centre) / radius - 1) < 1e-4, (p, centre, radius)
+PY
+}
+
 test_ply_of_receivers_is_coloured_per_slice() {
     small_pipeline 300
     "$BIN/inspect" r.rcv s.slc --ply r.ply -q
