@@ -10,7 +10,7 @@ Json summarize(const std::string& path, Header* header) {
     switch (r.header().kind) {
     case Kind::Vpls: {
         VplFile f = readVpls(r);
-        uint64_t byKind[5] = {};
+        uint64_t byKind[AMC_VPL_DISTANT + 1] = {};
         uint32_t maxDepth = 0;
         double power[3] = {};
         for (const auto& v : f.vpls) {

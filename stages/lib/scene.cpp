@@ -5,12 +5,14 @@
 #include <cmath>
 #include <cstring>
 #include <fstream>
+#include <limits>
 #include <sstream>
 #include <sys/stat.h>
 
 #include <ImfChannelList.h>
 #include <ImfFrameBuffer.h>
 #include <ImfHeader.h>
+#include <ImfIO.h>
 #include <ImfInputFile.h>
 #include <embree3/rtcore.h>
 #include <stb_image.h>
@@ -123,13 +125,14 @@ double extNumber(const tinygltf::ExtensionMap& ext, const char* name, const char
 
 }  // namespace
 
-glm::vec4 Texture::sample(glm::vec2 uv) const {
+glm::vec4 Texture::sample(glm::vec2 uv, bool clampV) const {
     float x = uv.x * width - 0.5f, y = uv.y * height - 0.5f;
     float fx = std::floor(x), fy = std::floor(y);
     float ax = x - fx, ay = y - fy;
     auto wrap = [](int i, int n) { int r = i % n; return r < 0 ? r + n : r; };
     int x0 = wrap(int(fx), width), x1 = wrap(int(fx) + 1, width);
-    int y0 = wrap(int(fy), height), y1 = wrap(int(fy) + 1, height);
+    int y0 = clampV ? std::clamp(int(fy), 0, height - 1) : wrap(int(fy), height);
+    int y1 = clampV ? std::clamp(int(fy) + 1, 0, height - 1) : wrap(int(fy) + 1, height);
     auto t = [&](int xx, int yy) { return texels[size_t(yy) * width + xx]; };
     return (t(x0, y0) * (1 - ax) + t(x1, y0) * ax) * (1 - ay) + (t(x0, y1) * (1 - ax) + t(x1, y1) * ax) * ay;
 }
@@ -200,15 +203,7 @@ glm::vec3 Environment::direction(glm::vec2 t) const {
 glm::vec3 Environment::radiance(glm::vec3 w) const {
     if (textureSkipped) throw std::logic_error("Environment::radiance: the texture of " + textureFile + " was not decoded");
     if (texture.width == 0) return emission;
-    // Bilinear, around in u, clamped at the poles in v.
-    const glm::vec2 t = uv(w);
-    const float x = t.x * texture.width - 0.5f, y = t.y * texture.height - 0.5f;
-    const float fx = std::floor(x), fy = std::floor(y), ax = x - fx, ay = y - fy;
-    const int W = texture.width, H = texture.height;
-    const int x0 = ((int(fx) % W) + W) % W, x1 = (x0 + 1) % W;
-    const int y0 = std::clamp(int(fy), 0, H - 1), y1 = std::clamp(int(fy) + 1, 0, H - 1);
-    auto at = [&](int xx, int yy) { return glm::vec3(texture.texels[size_t(yy) * W + xx]); };
-    return emission * ((at(x0, y0) * (1 - ax) + at(x1, y0) * ax) * (1 - ay) + (at(x0, y1) * (1 - ax) + at(x1, y1) * ax) * ay);
+    return emission * glm::vec3(texture.sample(uv(w), true));  // around in u, clamped at the poles
 }
 
 glm::vec3 Scene::environmentRadiance(glm::vec3 w) const {
@@ -368,10 +363,28 @@ bool readVec(const tinygltf::Value& v, size_t n, float* out) {
     return true;
 }
 
-// An environment's texture: OpenEXR (.exr, linear), Radiance HDR (.hdr, linear) or an 8- or
-// 16-bit image stb_image reads (PNG, JPEG, ...: sRGB-encoded). Not through OpenImageIO: every
-// stage that loads a scene would load its hundreds of libraries (0.3 s and 130 MB at start).
-Texture readEnvironmentTexture(const std::string& scenePath, const std::string& file) {
+// A file's bytes, in memory, as OpenEXR reads a stream.
+class MemoryStream : public Imf::IStream {
+public:
+    MemoryStream(const std::string& name, const std::string& bytes) : Imf::IStream(name.c_str()), b_(bytes) {}
+    bool read(char c[], int n) override {
+        if (n < 0 || uint64_t(n) > b_.size() - at_) throw std::runtime_error("unexpected end of file");
+        memcpy(c, b_.data() + at_, size_t(n));
+        at_ += uint64_t(n);
+        return at_ < b_.size();
+    }
+    uint64_t tellg() override { return at_; }
+    void seekg(uint64_t pos) override { at_ = std::min<uint64_t>(pos, b_.size()); }
+private:
+    const std::string& b_;
+    uint64_t at_ = 0;
+};
+
+// An environment's texture, from its file's bytes: OpenEXR (.exr, linear), Radiance HDR (.hdr,
+// linear) or an 8- or 16-bit image stb_image reads (PNG, JPEG, ...: sRGB-encoded). Not through
+// OpenImageIO: every stage that loads a scene would load its hundreds of libraries (0.3 s and
+// 130 MB at start).
+Texture readEnvironmentTexture(const std::string& scenePath, const std::string& file, const std::string& bytes) {
     auto fail = [&](const std::string& why) {
         std::string e = why;
         std::replace(e.begin(), e.end(), '\n', ' ');
@@ -384,7 +397,8 @@ Texture readEnvironmentTexture(const std::string& scenePath, const std::string& 
     if (exr) {
         try {
             // Float R, G and B (a luminance-only image: Y in all three); a missing channel reads 0.
-            Imf::InputFile in(file.c_str(), 1);
+            MemoryStream stream(file, bytes);
+            Imf::InputFile in(stream, 1);
             const Imath::Box2i dw = in.header().dataWindow();
             t.width = dw.max.x - dw.min.x + 1;
             t.height = dw.max.y - dw.min.y + 1;
@@ -408,18 +422,17 @@ Texture readEnvironmentTexture(const std::string& scenePath, const std::string& 
             fail(e.what());
         }
     } else {
-        {
-            std::ifstream probe(file, std::ios::binary);
-            if (!probe) fail(strerror(errno));
-        }
+        if (bytes.size() > size_t(std::numeric_limits<int>::max())) fail("larger than 2 GiB");
+        const auto* data = reinterpret_cast<const stbi_uc*>(bytes.data());
+        const int size = int(bytes.size());
         int w = 0, h = 0, n = 0;
-        if (stbi_is_hdr(file.c_str())) {
-            float* p = stbi_loadf(file.c_str(), &w, &h, &n, 3);
+        if (stbi_is_hdr_from_memory(data, size)) {
+            float* p = stbi_loadf_from_memory(data, size, &w, &h, &n, 3);
             if (!p) fail(stbi_failure_reason());
             rgb.assign(p, p + size_t(w) * h * 3);
             stbi_image_free(p);
         } else {
-            stbi_us* p = stbi_load_16(file.c_str(), &w, &h, &n, 3);
+            stbi_us* p = stbi_load_16_from_memory(data, size, &w, &h, &n, 3);
             if (!p) fail(stbi_failure_reason());
             rgb.resize(size_t(w) * h * 3);
             for (size_t k = 0; k < rgb.size(); ++k) rgb[k] = p[k] / 65535.0f;
@@ -470,14 +483,14 @@ void loadEnvironments(const std::string& path, const tinygltf::Value& list, Scen
         if (e.Has("emission_tex_uri")) {
             if (!e.Get("emission_tex_uri").IsString()) sceneError(path, what + ".emission_tex_uri is not a string");
             env.textureFile = dir + e.Get("emission_tex_uri").Get<std::string>();
-            // The file's bytes are part of the scene's content id, decoded or not.
+            // The file's bytes, read once, are part of the scene's content id, decoded or not.
             std::ifstream in(env.textureFile, std::ios::binary);
             if (!in) sceneError(path, "environment texture '" + env.textureFile + "' cannot be read: " + strerror(errno));
             std::stringstream bytes;
             bytes << in.rdbuf();
             const std::string b = bytes.str();
             sc.id = XXH64(b.data(), b.size(), sc.id);
-            if (decode) env.texture = readEnvironmentTexture(path, env.textureFile);
+            if (decode) env.texture = readEnvironmentTexture(path, env.textureFile, b);
             env.textureSkipped = !decode;
         } else if (e.Has("emission_tex")) {
             sceneError(path, what + " has an emission_tex but no emission_tex_uri naming its file");

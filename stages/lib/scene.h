@@ -20,7 +20,8 @@ namespace amc {
 struct Texture {
     int width = 0, height = 0;
     std::vector<glm::vec4> texels;  // linear for colour textures (sRGB decoded), raw for data textures
-    glm::vec4 sample(glm::vec2 uv) const;  // bilinear, repeat
+    // Bilinear, repeating; clampV: clamped in v instead (an environment's poles).
+    glm::vec4 sample(glm::vec2 uv, bool clampV = false) const;
 };
 
 struct Material {
@@ -47,7 +48,7 @@ struct PunctualLight {
     float cosInner = 1.0f, cosOuter = 0.0f;
 };
 
-// Light arriving from infinitely far away (README "Environment light"): yocto's environments
+// Light arriving from infinitely far away (README "Environments and directional lights"): yocto's environments
 // (scene extras yocto_environments: emission, a latitude-longitude emission texture, a frame).
 // The radiance from world direction w (unit, pointing away from the scene) is emission x
 // texture(u, v), with w in the frame's axes l = (x.w, y.w, z.w), u = atan2(l.z, l.x) / 2 pi

@@ -166,7 +166,7 @@ void tracePath(const Scene& s, const EmitterSet& em, const VplgenOptions& o, uin
     float pe = float(em.dist.pmf(ei));
     AmcVpl v;
     memset(&v, 0, sizeof v);
-    glm::vec3 origin, dir, beta, originNormal;
+    glm::vec3 origin, dir, beta, originNormal(0.0f);  // no normal: the path does not leave a surface
     if (e.type == EmitterType::Environment) {
         // A direction w toward the sky, whose light L(w) / pdf(w) is a distant light's irradiance.
         const Environment& env = s.environments[e.index];
@@ -175,11 +175,9 @@ void tracePath(const Scene& s, const EmitterSet& em, const VplgenOptions& o, uin
         glm::vec3 L = env.radiance(w);
         if (!(pdf > 0) || !(std::max({L.x, L.y, L.z}) > 0)) return;
         distantLight(s, w, L / (pdf * pe), rng, out, origin, dir, beta);
-        originNormal = glm::vec3(0.0f);
     } else if (e.type == EmitterType::Punctual && s.lights[e.index].type == PunctualType::Directional) {
         const PunctualLight& L = s.lights[e.index];
         distantLight(s, -L.direction, L.intensity / pe, rng, out, origin, dir, beta);
-        originNormal = glm::vec3(0.0f);
     } else if (e.type == EmitterType::Triangle) {
         glm::vec2 b = sampleTriangle(rng.uniform(), rng.uniform());
         SurfacePoint sp = s.surface(e.index, b.x, b.y);
@@ -209,7 +207,6 @@ void tracePath(const Scene& s, const EmitterSet& em, const VplgenOptions& o, uin
         v.cosOuter = L.cosOuter;
         out.push_back(v);
         origin = L.position;
-        originNormal = glm::vec3(0.0f);
         if (L.type == PunctualType::Point) {
             dir = sampleUniformSphere(rng.uniform(), rng.uniform());
             beta = L.intensity * (4.0f * 3.14159265f / pe);
