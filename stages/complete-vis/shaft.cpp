@@ -154,8 +154,11 @@ void ShaftCuller::findPartners(const Scene& s) {
     };
     std::vector<EdgeKey> edges;
     edges.reserve(3 * T);
+    // An alpha-masked triangle hides nothing (rays pass through its holes): it gets no outline,
+    // and is no triangle's partner. It still counts against a hull being clear.
+    auto masked = [&](size_t t) { return sceneTriangle_[t] != ~0u && s.masked(sceneTriangle_[t]); };
     for (size_t t = 0; t < T; ++t) {
-        if (sceneTriangle_[t] == ~0u) continue;
+        if (sceneTriangle_[t] == ~0u || masked(t)) continue;
         for (int e = 0; e < 3; ++e) {
             uint32_t a[3], b[3];
             memcpy(a, &s.positions[3 * size_t(sceneTriangle_[t]) + size_t(e)], sizeof a);
@@ -187,7 +190,7 @@ void ShaftCuller::findPartners(const Scene& s) {
         for (int c = 0; c < 3; ++c) out[c] = leaves_[t / kLeaf].v[k % 3][c][t % kLeaf];
     };
     for (size_t t = 0; t < T; ++t) {
-        if (sceneTriangle_[t] == ~0u) continue;
+        if (sceneTriangle_[t] == ~0u || masked(t)) continue;  // edges 0: hidesWith proves nothing with it
         const Partner& pa = partners_[t];
         double v[2][3][3];
         for (int k = 0; k < 3; ++k) corner(uint32_t(t), k, v[0][k]);

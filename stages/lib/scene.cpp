@@ -212,6 +212,18 @@ glm::vec3 Scene::environmentRadiance(glm::vec3 w) const {
     return sum;
 }
 
+bool Scene::opaqueAt(uint32_t tri, float u, float v) const {
+    const Material& m = materials[triMaterial[tri]];
+    if (!m.mask) return true;
+    float a = m.alpha;
+    if (m.baseColorTexture >= 0) {
+        const size_t b = 3 * size_t(tri);
+        const float w = 1.0f - u - v;
+        a *= textures[m.baseColorTexture].sample(w * uvs[b] + u * uvs[b + 1] + v * uvs[b + 2]).a;
+    }
+    return a >= m.alphaCutoff;
+}
+
 glm::vec3 Scene::emitted(const SurfacePoint& sp, glm::vec3 w) const {
     if (sp.doubleSided || glm::dot(sp.geomNormal, w) > 0) return sp.emission;
     return glm::vec3(0.0f);
@@ -324,6 +336,22 @@ void Scene::occludedBatch(size_t n, const glm::vec3* org, const glm::vec3* dir, 
     }
 }
 
+namespace {
+
+// Embree's filter for alpha-masked triangles (intersection and occlusion alike): a hit where the
+// surface does not exist (Scene::opaqueAt) is rejected, and the ray goes on.
+void alphaFilter(const RTCFilterFunctionNArguments* args) {
+    const Scene* s = static_cast<const Scene*>(args->geometryUserPtr);
+    for (unsigned i = 0; i < args->N; ++i) {
+        if (args->valid[i] != -1) continue;
+        const uint32_t tri = RTCHitN_primID(args->hit, args->N, i);
+        if (s->masked(tri) && !s->opaqueAt(tri, RTCHitN_u(args->hit, args->N, i), RTCHitN_v(args->hit, args->N, i)))
+            args->valid[i] = 0;
+    }
+}
+
+}  // namespace
+
 void Scene::buildEmbree() {
     RTCDevice dev = rtcNewDevice(nullptr);
     if (!dev) sceneError(path, "cannot create the Embree device (error " + std::to_string(int(rtcGetDeviceError(nullptr))) + ")");
@@ -342,6 +370,11 @@ void Scene::buildEmbree() {
         v[3 * i + 1] = positions[i].y;
         v[3 * i + 2] = positions[i].z;
         idx[i] = uint32_t(i);
+    }
+    if (maskedTriangles) {  // none: no filter, and Embree's traversal is the same as without one
+        rtcSetGeometryUserData(g, this);
+        rtcSetGeometryIntersectFilterFunction(g, alphaFilter);
+        rtcSetGeometryOccludedFilterFunction(g, alphaFilter);
     }
     rtcCommitGeometry(g);
     rtcAttachGeometry(sc, g);
@@ -580,8 +613,22 @@ std::unique_ptr<Scene> loadScene(const std::string& path, const SceneOptions& op
         Material mat;
         mat.name = gm.name;
         const auto& pbr = gm.pbrMetallicRoughness;
-        if (pbr.baseColorFactor.size() == 4)
+        if (pbr.baseColorFactor.size() == 4) {
             mat.baseColor = glm::vec3(float(pbr.baseColorFactor[0]), float(pbr.baseColorFactor[1]), float(pbr.baseColorFactor[2]));
+            mat.alpha = float(pbr.baseColorFactor[3]);
+        }
+        const std::string materialName = "material '" + (gm.name.empty() ? std::to_string(sc->materials.size()) : gm.name) + "'";
+        if (gm.alphaMode == "MASK" || gm.alphaMode == "BLEND") {
+            mat.mask = true;
+            mat.alphaCutoff = gm.alphaMode == "MASK" ? float(gm.alphaCutoff) : 0.5f;
+            if (!std::isfinite(mat.alphaCutoff) || mat.alphaCutoff < 0)
+                sceneError(path, materialName + ": alphaCutoff must be a finite number of at least 0");
+            if (gm.alphaMode == "BLEND")
+                sc->warnings.push_back(materialName + ": alphaMode BLEND rendered as MASK with alphaCutoff 0.5 (visibility is 0 or 1)");
+        } else if (gm.alphaMode != "OPAQUE") {
+            sceneError(path, materialName + ": unknown alphaMode '" + gm.alphaMode + "' (OPAQUE, MASK or BLEND)");
+        }
+        if (!std::isfinite(mat.alpha)) sceneError(path, materialName + ": baseColorFactor holds a non-finite number");
         mat.metallic = float(pbr.metallicFactor);
         mat.roughness = float(pbr.roughnessFactor);
         mat.baseColorTexture = textureRef(pbr.baseColorTexture.index, true);
@@ -773,6 +820,7 @@ std::unique_ptr<Scene> loadScene(const std::string& path, const SceneOptions& op
     for (uint32_t t = 0; t < sc->triangleCount(); ++t) {
         const Material& mat = sc->materials[sc->triMaterial[t]];
         if (std::max({mat.emission.x, mat.emission.y, mat.emission.z}) > 0) sc->emissiveTriangles.push_back(t);
+        sc->maskedTriangles += mat.mask;
     }
     if (opt.requireLight && sc->emissiveTriangles.empty() && sc->lights.empty() && sc->environments.empty())
         sceneError(path, "no light source: no emissive material, no KHR_lights_punctual light and no environment");

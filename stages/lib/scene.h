@@ -36,6 +36,12 @@ struct Material {
     float specular = 1.0f;      // KHR_materials_specular specularFactor
     float transmission = 0.0f;  // KHR_materials_transmission
     float ior = 1.5f;
+    // glTF's alpha: baseColorFactor's fourth component times the base colour texture's alpha.
+    // mask (alphaMode MASK, and BLEND, which is rendered as MASK): the surface exists where alpha
+    // >= alphaCutoff and rays pass through it elsewhere; OPAQUE ignores alpha.
+    float alpha = 1.0f;
+    bool mask = false;
+    float alphaCutoff = 0.5f;
 };
 
 enum class PunctualType { Point, Spot, Directional };
@@ -131,7 +137,15 @@ public:
     size_t degenerateTriangles = 0;  // zero area: kept, never hit nor sampled
     std::vector<std::string> warnings;
 
+    size_t maskedTriangles = 0;  // of alpha-masked materials (Material::mask)
+
     size_t triangleCount() const { return triMaterial.size(); }
+    // Whether triangle tri's material is alpha-masked, and whether its surface exists at
+    // barycentric (u, v) (Embree's: the point (1 - u - v) p0 + u p1 + v p2): alpha >= alphaCutoff,
+    // alpha read bilinearly from the base colour texture at the point's uv. Every ray query
+    // (intersect, occluded, the packets) passes through the points where it does not.
+    bool masked(uint32_t tri) const { return materials[triMaterial[tri]].mask; }
+    bool opaqueAt(uint32_t tri, float u, float v) const;
     float triangleArea(uint32_t tri) const;
     SurfacePoint surface(uint32_t tri, float u, float v) const;
     // Emitted radiance of a triangle's point toward direction w (unit, pointing away from the surface).

@@ -180,6 +180,9 @@ void tracePath(const Scene& s, const EmitterSet& em, const VplgenOptions& o, uin
         distantLight(s, -L.direction, L.intensity / pe, rng, out, origin, dir, beta);
     } else if (e.type == EmitterType::Triangle) {
         glm::vec2 b = sampleTriangle(rng.uniform(), rng.uniform());
+        // An alpha-masked emitter emits where its surface exists: a point in a hole starts no
+        // path (the emitter's flux, and so the estimate, counts the whole triangle).
+        if (!s.opaqueAt(e.index, b.x, b.y)) return;
         SurfacePoint sp = s.surface(e.index, b.x, b.y);
         glm::vec3 n = sp.geomNormal * e.side;
         glm::vec3 P = sp.emission * (3.14159265f * s.triangleArea(e.index) / pe);

@@ -14,9 +14,14 @@ struct GltfBuilder {
         glm::vec3 emission{0.0f};
         float metallic = 0, roughness = 1, specular = 1;
         bool doubleSided = true;
+        float alpha = 1;             // baseColorFactor's fourth component
+        std::string alphaMode;       // empty: not written (OPAQUE)
+        float alphaCutoff = -1;      // negative: not written
+        std::string baseColorImage;  // an image file's uri: the base colour texture (its UVs: uv())
     };
     std::vector<Mat> materials;
     std::vector<std::vector<glm::vec3>> tris;  // per material, 3 vertices a triangle
+    std::vector<std::vector<glm::vec2>> uvs;   // per material: none, or one per vertex (TEXCOORD_0)
     glm::vec3 camPos{0.0f};
     glm::vec4 camRot{0, 0, 0, 1};  // quaternion x y z w
     float yfov = 1.2f;
@@ -28,12 +33,18 @@ struct GltfBuilder {
     int addMaterial(const Mat& m) {
         materials.push_back(m);
         tris.emplace_back();
+        uvs.emplace_back();
         return int(materials.size()) - 1;
     }
     void tri(int m, glm::vec3 a, glm::vec3 b, glm::vec3 c) { tris[m].insert(tris[m].end(), {a, b, c}); }
     void quad(int m, glm::vec3 a, glm::vec3 b, glm::vec3 c, glm::vec3 d) {
         tri(m, a, b, c);
         tri(m, a, c, d);
+    }
+    // A quad with texture coordinates at its corners (every triangle of the material needs them).
+    void quadUV(int m, glm::vec3 a, glm::vec3 b, glm::vec3 c, glm::vec3 d, glm::vec2 ua, glm::vec2 ub, glm::vec2 uc, glm::vec2 ud) {
+        quad(m, a, b, c, d);
+        uvs[m].insert(uvs[m].end(), {ua, ub, uc, ua, uc, ud});
     }
     // An axis-aligned box, faces wound so their front faces look inward.
     void boxInward(int m, glm::vec3 lo, glm::vec3 hi) {
@@ -90,6 +101,21 @@ struct GltfBuilder {
             memcpy(buf.data() + o, t.data(), t.size() * 12);
         }
         size_t nm = materials.size();
+        // Texture coordinates after the positions: accessor and view nm + k for the k-th material with them.
+        std::vector<int> uvAccessor(nm, -1);
+        std::vector<std::pair<size_t, size_t>> uvViews;
+        for (size_t i = 0; i < nm; ++i) {
+            if (uvs[i].empty()) continue;
+            uvAccessor[i] = int(nm + uvViews.size());
+            uvViews.push_back({buf.size(), uvs[i].size()});
+            size_t o = buf.size();
+            buf.resize(o + uvs[i].size() * 8);
+            memcpy(buf.data() + o, uvs[i].data(), uvs[i].size() * 8);
+        }
+        std::vector<int> texture(nm, -1);
+        std::vector<std::string> images;
+        for (size_t i = 0; i < nm; ++i)
+            if (!materials[i].baseColorImage.empty()) texture[i] = int(images.size()), images.push_back(materials[i].baseColorImage);
         s << R"({"asset":{"version":"2.0"},"scene":0,"extensionsUsed":["KHR_lights_punctual","KHR_materials_specular","KHR_materials_emissive_strength"],)";
         if (!lights.empty()) s << R"("extensions":{"KHR_lights_punctual":{"lights":[)" << lights << "]}},";
         s << R"("scenes":[{"nodes":[)";
@@ -108,23 +134,38 @@ struct GltfBuilder {
         s << "],\"cameras\":[{\"type\":\"perspective\",\"perspective\":{\"yfov\":" << yfov << ",\"aspectRatio\":1,\"znear\":0.01}}],";
         s << "\"meshes\":[";
         for (size_t i = 0; i < nm; ++i)
-            s << (i ? "," : "") << "{\"primitives\":[{\"attributes\":{\"POSITION\":" << i << "},\"material\":" << i << "}]}";
+            s << (i ? "," : "") << "{\"primitives\":[{\"attributes\":{\"POSITION\":" << i
+              << (uvAccessor[i] >= 0 ? ",\"TEXCOORD_0\":" + std::to_string(uvAccessor[i]) : std::string()) << "},\"material\":" << i << "}]}";
         s << "],\"materials\":[";
         for (size_t i = 0; i < nm; ++i) {
             const Mat& m = materials[i];
             float e = std::max({m.emission.x, m.emission.y, m.emission.z, 1e-30f});
             s << (i ? "," : "") << "{\"pbrMetallicRoughness\":{\"baseColorFactor\":[" << m.base.x << "," << m.base.y << "," << m.base.z
-              << ",1],\"metallicFactor\":" << m.metallic << ",\"roughnessFactor\":" << m.roughness << "},\"doubleSided\":"
+              << "," << m.alpha << "],\"metallicFactor\":" << m.metallic << ",\"roughnessFactor\":" << m.roughness
+              << (texture[i] >= 0 ? ",\"baseColorTexture\":{\"index\":" + std::to_string(texture[i]) + "}" : std::string()) << "},"
+              << (m.alphaMode.empty() ? std::string() : "\"alphaMode\":\"" + m.alphaMode + "\",")
+              << (m.alphaCutoff >= 0 ? "\"alphaCutoff\":" + std::to_string(m.alphaCutoff) + "," : std::string()) << "\"doubleSided\":"
               << (m.doubleSided ? "true" : "false") << ",\"emissiveFactor\":[" << m.emission.x / e << "," << m.emission.y / e << ","
               << m.emission.z / e << "],\"extensions\":{\"KHR_materials_specular\":{\"specularFactor\":" << m.specular
               << "},\"KHR_materials_emissive_strength\":{\"emissiveStrength\":" << (e > 1e-29f ? e : 0) << "}}}";
         }
-        s << "],\"accessors\":[";
+        s << "],";
+        if (!images.empty()) {
+            s << "\"textures\":[";
+            for (size_t k = 0; k < images.size(); ++k) s << (k ? "," : "") << "{\"source\":" << k << "}";
+            s << "],\"images\":[";
+            for (size_t k = 0; k < images.size(); ++k) s << (k ? "," : "") << "{\"uri\":\"" << images[k] << "\"}";
+            s << "],";
+        }
+        s << "\"accessors\":[";
         for (size_t i = 0; i < nm; ++i)
             s << (i ? "," : "") << "{\"bufferView\":" << i << ",\"componentType\":5126,\"count\":" << views[i].second << ",\"type\":\"VEC3\"}";
+        for (size_t k = 0; k < uvViews.size(); ++k)
+            s << ",{\"bufferView\":" << nm + k << ",\"componentType\":5126,\"count\":" << uvViews[k].second << ",\"type\":\"VEC2\"}";
         s << "],\"bufferViews\":[";
         for (size_t i = 0; i < nm; ++i)
             s << (i ? "," : "") << "{\"buffer\":0,\"byteOffset\":" << views[i].first << ",\"byteLength\":" << views[i].second * 12 << "}";
+        for (const auto& v : uvViews) s << ",{\"buffer\":0,\"byteOffset\":" << v.first << ",\"byteLength\":" << v.second * 8 << "}";
         s << "],\"buffers\":[{\"byteLength\":" << buf.size() << ",\"uri\":\"data:application/octet-stream;base64," << b64(buf) << "\"}]}";
         return s.str();
     }

@@ -1,0 +1,270 @@
+// Alpha-masked surfaces (README "Scenes"): glTF's alphaMode MASK (and BLEND, rendered as MASK).
+// Rays pass through a masked surface where alpha < alphaCutoff, in every ray query; the shaft
+// test never proves a column hidden behind one; a masked emitter emits where its surface is.
+#include <cmath>
+
+#include <OpenImageIO/imageio.h>
+#include <gtest/gtest.h>
+
+#include "formats/files.h"
+#include "gltf_builder.h"
+#include "stages/complete-vis/shaft.h"
+#include "stages/lib/pair_rays.h"
+#include "stages/vplgen/vplgen.h"
+#include "test_util.h"
+
+using namespace amc;
+
+namespace {
+
+// A 2 x 2 RGBA checker (white; alpha 1 at texels (0, 0) and (1, 1), 0 at the others). Sampled
+// bilinearly and repeating, its alpha is >= 0.5 exactly where the nearest texel's is 1: at uv
+// with floor(2u) + floor(2v) even.
+void writeChecker(const std::string& path) {
+    const unsigned char px[16] = {255, 255, 255, 255, 255, 255, 255, 0, 255, 255, 255, 0, 255, 255, 255, 255};
+    auto out = OIIO::ImageOutput::create(path);
+    ASSERT_TRUE(out);
+    OIIO::ImageSpec spec(2, 2, 4, OIIO::TypeDesc::UINT8);
+    ASSERT_TRUE(out->open(path, spec));
+    ASSERT_TRUE(out->write_image(OIIO::TypeDesc::UINT8, px));
+    out->close();
+}
+bool checkerOpaque(float u, float v) { return (int(std::floor(2 * u)) + int(std::floor(2 * v))) % 2 == 0; }
+
+// A unit quad at z = 0 over x, y in [0, 1] with uv = (x, y), of material m (its other settings as
+// given), the checker as its base colour texture.
+GltfBuilder sheet(const GltfBuilder::Mat& m) {
+    GltfBuilder b;
+    const int k = b.addMaterial(m);
+    b.quadUV(k, {0, 0, 0}, {1, 0, 0}, {1, 1, 0}, {0, 1, 0}, {0, 0}, {1, 0}, {1, 1}, {0, 1});
+    return b;
+}
+GltfBuilder::Mat maskMat(const std::string& mode = "MASK", float cutoff = -1) {
+    GltfBuilder::Mat m;
+    m.alphaMode = mode;
+    m.alphaCutoff = cutoff;
+    m.baseColorImage = "checker.png";
+    return m;
+}
+
+std::unique_ptr<Scene> load(const TempDir& d, const std::string& json) {
+    writeChecker(d.path("checker.png"));
+    writeFileText(d.path("scene.gltf"), json);
+    SceneOptions so;
+    so.requireCamera = false;
+    so.requireLight = false;
+    return loadScene(d.path("scene.gltf"), so);
+}
+std::string loadError(const TempDir& d, const std::string& json) {
+    try {
+        load(d, json);
+    } catch (const std::exception& e) {
+        return e.what();
+    }
+    return "(loaded)";
+}
+
+// For a grid of points of the sheet (away from the checker's edges), whether a ray down the z
+// axis through each is stopped by it, through each ray query the stages use.
+struct Through {
+    std::vector<glm::vec2> uv;
+    std::vector<uint8_t> hit, occluded, batch, packet, visible;
+};
+Through rays(const Scene& s) {
+    Through t;
+    for (int i = 0; i < 40; ++i)
+        for (int k = 0; k < 40; ++k) {
+            const float u = (i + 0.5f) / 40, v = (k + 0.5f) / 40;
+            if (std::fabs(u - 0.5f) < 0.02f || std::fabs(v - 0.5f) < 0.02f) continue;
+            t.uv.push_back({u, v});
+        }
+    const size_t n = t.uv.size();
+    std::vector<glm::vec3> org(n), dir(n, glm::vec3(0, 0, -1));
+    std::vector<float> tfar(n, 2.0f);
+    for (size_t q = 0; q < n; ++q) {
+        org[q] = glm::vec3(t.uv[q], 1.0f);
+        t.hit.push_back(s.intersect(org[q], dir[q]).valid);
+        t.occluded.push_back(s.occluded(org[q], dir[q], 2.0f));
+        t.visible.push_back(!s.visible(org[q], glm::vec3(0, 0, 1), org[q] - glm::vec3(0, 0, 2), glm::vec3(0, 0, 1)));
+    }
+    t.batch.resize(n);
+    s.occludedBatch(n, org.data(), dir.data(), tfar.data(), t.batch.data());
+    for (size_t base = 0; base < n; base += 16) {  // the packets complete-vis fills itself
+        alignas(64) Scene::RayPacket16 p{};
+        alignas(64) int valid[16] = {};
+        const size_t m = std::min<size_t>(16, n - base);
+        for (size_t k = 0; k < m; ++k) {
+            p.orgX[k] = org[base + k].x, p.orgY[k] = org[base + k].y, p.orgZ[k] = org[base + k].z;
+            p.dirX[k] = 0, p.dirY[k] = 0, p.dirZ[k] = -1, p.tfar[k] = 2.0f, p.mask[k] = ~0u;
+            valid[k] = -1;
+        }
+        s.occludedFirst(m, valid, p);
+        for (size_t k = 0; k < m; ++k) t.packet.push_back(p.tfar[k] < 0.0f);
+    }
+    return t;
+}
+
+}  // namespace
+
+TEST(Alpha, MaskedSurfaceLetsRaysThroughItsHoles) {
+    TempDir d;
+    auto s = load(d, sheet(maskMat()).json());
+    EXPECT_EQ(s->maskedTriangles, 2u);
+    const Through t = rays(*s);
+    size_t open = 0;
+    for (size_t q = 0; q < t.uv.size(); ++q) {
+        const bool expect = checkerOpaque(t.uv[q].x, t.uv[q].y);
+        open += !expect;
+        EXPECT_EQ(bool(t.hit[q]), expect) << "intersect at uv " << t.uv[q].x << " " << t.uv[q].y;
+        EXPECT_EQ(bool(t.occluded[q]), expect) << "occluded";
+        EXPECT_EQ(bool(t.batch[q]), expect) << "occludedBatch";
+        EXPECT_EQ(bool(t.packet[q]), expect) << "occludedFirst";
+        EXPECT_EQ(bool(t.visible[q]), expect) << "visible";
+    }
+    EXPECT_EQ(open * 2, t.uv.size()) << "half the points lie over holes";
+    // Two masked sheets, one above the other, the upper one's checker shifted by a quarter: a ray
+    // passes only where both let it (a hit filtered out does not end the traversal).
+    GltfBuilder two = sheet(maskMat());
+    two.quadUV(0, {0, 0, 0.5f}, {1, 0, 0.5f}, {1, 1, 0.5f}, {0, 1, 0.5f}, {0.25f, 0}, {1.25f, 0}, {1.25f, 1}, {0.25f, 1});
+    TempDir d2;
+    auto s2 = load(d2, two.json());
+    const Through t2 = rays(*s2);
+    for (size_t q = 0; q < t2.uv.size(); ++q) {
+        const bool expect = checkerOpaque(t2.uv[q].x, t2.uv[q].y) || checkerOpaque(t2.uv[q].x + 0.25f, t2.uv[q].y);
+        EXPECT_EQ(bool(t2.hit[q]), expect);
+        EXPECT_EQ(bool(t2.packet[q]), expect);
+    }
+}
+
+TEST(Alpha, ModesCutoffsAndRefusals) {
+    auto hits = [](const std::string& json) {
+        TempDir d;
+        auto s = load(d, json);
+        const Through t = rays(*s);
+        size_t n = 0;
+        for (uint8_t h : t.hit) n += h;
+        return std::make_pair(n, t.hit.size());
+    };
+    {  // OPAQUE (and no alphaMode at all): alpha is ignored
+        GltfBuilder::Mat m = maskMat("OPAQUE");
+        auto [n, all] = hits(sheet(m).json());
+        EXPECT_EQ(n, all);
+        m.alphaMode.clear();
+        EXPECT_EQ(hits(sheet(m).json()).first, all);
+    }
+    {  // the factor alone: alpha 0.3 against the default cutoff 0.5, then against 0.2
+        GltfBuilder::Mat m;
+        m.alphaMode = "MASK";
+        m.alpha = 0.3f;
+        EXPECT_EQ(hits(sheet(m).json()).first, 0u);
+        m.alphaCutoff = 0.2f;
+        auto [n, all] = hits(sheet(m).json());
+        EXPECT_EQ(n, all);
+    }
+    {  // the texture's alpha times the factor: 0.8 x alpha >= 0.4 where alpha >= 0.5, the checker's squares
+        GltfBuilder::Mat m = maskMat("MASK", 0.4f);
+        m.alpha = 0.8f;
+        auto [n, all] = hits(sheet(m).json());
+        EXPECT_EQ(2 * n, all);
+        m.alpha = 0.3f;  // under the cutoff everywhere
+        EXPECT_EQ(hits(sheet(m).json()).first, 0u);
+    }
+    {  // BLEND: rendered as MASK at 0.5, with a warning naming the material
+        TempDir d;
+        GltfBuilder::Mat m = maskMat("BLEND");
+        m.alpha = 1;
+        GltfBuilder b = sheet(m);
+        auto s = load(d, b.json());
+        EXPECT_EQ(s->maskedTriangles, 2u);
+        ASSERT_EQ(s->warnings.size(), 1u);
+        EXPECT_EQ(s->warnings[0], "material '0': alphaMode BLEND rendered as MASK with alphaCutoff 0.5 (visibility is 0 or 1)");
+        auto [n, all] = hits(b.json());
+        EXPECT_EQ(2 * n, all);
+    }
+    TempDir d;
+    const std::string scene = d.path("scene.gltf") + ": ";
+    std::string cutoff = sheet(maskMat("MASK", 0.25f)).json();
+    cutoff.replace(cutoff.find("0.250000"), 8, "-1");
+    EXPECT_EQ(loadError(d, cutoff), scene + "material '0': alphaCutoff must be a finite number of at least 0");
+    EXPECT_EQ(loadError(d, sheet(maskMat("CUTOUT")).json()), scene + "material '0': unknown alphaMode 'CUTOUT' (OPAQUE, MASK or BLEND)");
+}
+
+// A sheet with holes between the receivers and the lights: the shaft test's hidden proof, which
+// an opaque sheet gets, would be wrong. It may still prove a column visible past the sheet.
+TEST(Alpha, ShaftTestNeverHidesBehindAMask) {
+    std::vector<ReceiverPoint> rows;
+    for (int i = 0; i < 8; ++i)
+        for (int k = 0; k < 8; ++k) rows.push_back(ReceiverPoint{{0.3f + 0.05f * float(i), 0.3f + 0.05f * float(k), -1.0f}, {0, 0, 1}});
+    auto seen = [&](const Scene& s, const float* lp) {
+        size_t n = 0;
+        for (const ReceiverPoint& p : rows) {
+            AmcReceiver a{};
+            AmcVpl v{};
+            for (int c = 0; c < 3; ++c) a.pos[c] = p.pos[c], a.geomNormal[c] = p.geomNormal[c], v.pos[c] = lp[c];
+            v.kind = AMC_VPL_POINT;
+            n += pairVisible(s, a, v);
+        }
+        return n;
+    };
+    const float none[3] = {0, 0, 0};
+    const float above[3] = {0.5f, 0.5f, 1.0f}, beside[3] = {1.6f, 0.5f, 1.0f}, aside[3] = {3.0f, 0.5f, 1.0f};
+    for (bool masked : {false, true}) {
+        TempDir d;
+        GltfBuilder::Mat m = maskMat(masked ? "MASK" : "OPAQUE");
+        GltfBuilder b;
+        const int k = b.addMaterial(m);
+        // A sheet of 4 x 4 checkers over x, y in [-1, 2] at z = 0: the receivers lie below its middle.
+        b.quadUV(k, {-1, -1, 0}, {2, -1, 0}, {2, 2, 0}, {-1, 2, 0}, {0, 0}, {2, 0}, {2, 2}, {0, 2});
+        auto s = load(d, b.json());
+        ShaftCuller sc(*s);
+        const ShaftCuller::Receivers r = sc.receivers(rows.data(), rows.size());
+        // Lights whose rays cross the sheet across its diagonal (the hidden test needs both of its
+        // triangles) and within one triangle, both over the corner of a checker square.
+        for (const float* light : {above, beside}) {
+            const auto proof = sc.classify(r, light, none, false);
+            const size_t n = seen(*s, light);
+            if (!masked) {
+                EXPECT_EQ(proof, ShaftCuller::kHidden) << "an opaque sheet hides the light above it";
+                EXPECT_EQ(n, 0u);
+            } else {
+                EXPECT_EQ(proof, ShaftCuller::kUnknown) << "some rays pass through the holes";
+                EXPECT_GT(n, 0u);
+                EXPECT_LT(n, rows.size());
+            }
+        }
+        EXPECT_TRUE(sc.clear(r, aside, none, false) || seen(*s, aside) < rows.size());  // never a wrong proof
+        if (sc.clear(r, aside, none, false)) {
+            EXPECT_EQ(seen(*s, aside), rows.size());
+        }
+    }
+}
+
+// An emitter with holes emits from its surface only: about half the power of the same emitter
+// whole, and no VPL where it has a hole.
+TEST(Alpha, MaskedEmitterEmitsFromItsSurfaceOnly) {
+    glm::dvec3 power[2];
+    for (int masked = 0; masked < 2; ++masked) {
+        TempDir d;
+        GltfBuilder::Mat m = maskMat(masked ? "MASK" : "OPAQUE");
+        m.emission = glm::vec3(2.0f);
+        GltfBuilder b = sheet(m);
+        GltfBuilder::Mat floorMat;
+        b.quad(b.addMaterial(floorMat), {-2, -2, -1}, {3, -2, -1}, {3, 3, -1}, {-2, 3, -1});
+        auto s = load(d, b.json());
+        VplgenOptions o;
+        o.count = 20000;
+        o.maxDepth = 1;  // the emitter's own VPLs
+        o.clamping = 0;
+        const VplFile v = generateVpls(*s, o);
+        power[masked] = glm::dvec3(0.0);
+        for (const AmcVpl& x : v.vpls) {
+            ASSERT_EQ(x.kind, uint32_t(AMC_VPL_AREA));
+            power[masked] += glm::dvec3(x.power[0], x.power[1], x.power[2]);
+            const bool nearEdge = std::fabs(x.pos[0] - 0.5f) < 1e-4f || std::fabs(x.pos[1] - 0.5f) < 1e-4f;
+            if (masked && !nearEdge) {
+                EXPECT_TRUE(checkerOpaque(x.pos[0], x.pos[1])) << "a VPL in a hole at " << x.pos[0] << " " << x.pos[1];
+            }
+        }
+    }
+    EXPECT_NEAR(power[1].x / power[0].x, 0.5, 0.02);
+}
