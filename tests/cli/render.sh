@@ -107,6 +107,71 @@ PY
 # proves distant lights' columns too. bamc's
 # image through every stage agrees with the brute-force reference over the same VPLs (RMSE 0.0037
 # measured), and its visibility with full visibility's, the box's shadow included.
+# A room lit by a ceiling lamp behind a grille: an alpha-masked sheet (a 4 x 4 checker of holes)
+# just under the lamp. Light reaches the room through the holes only, in every stage.
+grille_scene() {  # grille_scene FILE ALPHAMODE
+    oiiotool --pattern checker:width=4:height=4:color1=1,1,1,1:color2=1,1,1,0 16x16 4 -d uint8 -o grille.png
+    python3 - "$1" "$2" <<'PY'
+import base64, json, struct, sys
+pos, uv, mats = [], [], []
+def quad(m, a, b, c, d, t=((0, 0), (0, 0), (0, 0), (0, 0))):
+    pos.extend([(m, p) for p in (a, b, c, a, c, d)]); uv.extend([t[0], t[1], t[2], t[0], t[2], t[3]])
+for f in [((0, 0, 0), (4, 0, 0), (4, 0, 4), (0, 0, 4)), ((0, 4, 0), (0, 4, 4), (4, 4, 4), (4, 4, 0)),
+          ((0, 0, 0), (0, 0, 4), (0, 4, 4), (0, 4, 0)), ((4, 0, 0), (4, 4, 0), (4, 4, 4), (4, 0, 4)),
+          ((0, 0, 0), (0, 4, 0), (4, 4, 0), (4, 0, 0))]: quad(0, *f)
+quad(1, (1.5, 3.99, 1.5), (2.5, 3.99, 1.5), (2.5, 3.99, 2.5), (1.5, 3.99, 2.5))  # the lamp, facing down
+quad(2, (1, 3.7, 1), (3, 3.7, 1), (3, 3.7, 3), (1, 3.7, 3), ((0, 0), (1, 0), (1, 1), (0, 1)))  # the grille
+buf, views, acc = b"", [], []
+for m in range(3):
+    p = [q for k, q in pos if k == m]; t = [uv[i] for i, (k, _) in enumerate(pos) if k == m]
+    for data, n, typ in ((b"".join(struct.pack("<3f", *v) for v in p), len(p), "VEC3"), (b"".join(struct.pack("<2f", *v) for v in t), len(t), "VEC2")):
+        views.append({"buffer": 0, "byteOffset": len(buf), "byteLength": len(data)}); acc.append({"bufferView": len(views) - 1, "componentType": 5126, "count": n, "type": typ})
+        if typ == "VEC3": acc[-1].update({"min": [min(v[i] for v in p) for i in range(3)], "max": [max(v[i] for v in p) for i in range(3)]})
+        buf += data
+grille = {"pbrMetallicRoughness": {"baseColorFactor": [0.7, 0.7, 0.7, 1], "baseColorTexture": {"index": 0}, "metallicFactor": 0}, "doubleSided": True}
+if sys.argv[2] != "OPAQUE": grille["alphaMode"] = sys.argv[2]
+g = {"asset": {"version": "2.0"}, "scene": 0, "scenes": [{"nodes": [0, 1, 2, 3]}],
+     "nodes": [{"mesh": m} for m in range(3)] + [{"camera": 0, "translation": [2, 1.2, 7.5]}],
+     "cameras": [{"type": "perspective", "perspective": {"yfov": 0.7, "aspectRatio": 1.333, "znear": 0.01}}],
+     "meshes": [{"primitives": [{"attributes": {"POSITION": 2 * m, "TEXCOORD_0": 2 * m + 1}, "material": m}]} for m in range(3)],
+     "materials": [{"pbrMetallicRoughness": {"baseColorFactor": [0.6, 0.6, 0.6, 1], "metallicFactor": 0}},
+                   {"pbrMetallicRoughness": {"baseColorFactor": [0, 0, 0, 1], "metallicFactor": 0}, "emissiveFactor": [1, 1, 1],
+                    "extensions": {"KHR_materials_emissive_strength": {"emissiveStrength": 20}}}, grille],
+     "textures": [{"source": 0}], "images": [{"uri": "grille.png"}], "accessors": acc, "bufferViews": views,
+     "buffers": [{"byteLength": len(buf), "uri": "data:application/octet-stream;base64," + base64.b64encode(buf).decode()}]}
+json.dump(g, open(sys.argv[1], "w"))
+PY
+}
+
+test_grille_lets_light_through_its_holes_in_every_stage() {
+    grille_scene grille.gltf MASK
+    grille_scene closed.gltf OPAQUE
+    render SCENE="$PWD/grille.gltf" WIDTH=48 HEIGHT=36 VPLS=4000 CLUSTERS=300 > log1 2>&1
+    OUTDIR=ref render SCENE="$PWD/grille.gltf" WIDTH=48 HEIGHT=36 VPLS=4000 METHOD=reference > log2 2>&1
+    OUTDIR=closed render SCENE="$PWD/closed.gltf" WIDTH=48 HEIGHT=36 VPLS=4000 METHOD=reference > log3 2>&1
+    # bamc (the shaft test on: a small scene) through every stage against the reference
+    "$ROOT/pipelines/compare" out/image.exr ref/image.exr --json > c.json
+    python3 -c "import sys; assert float(sys.argv[1]) < 0.02, sys.argv[1]" "$(json_get c.json rmse)"
+    "$BIN/complete-vis" "$PWD/grille.gltf" out/receivers.rcv out/slices.slc out/cuts.cut -o full.vis --method full -q
+    "$BIN/inspect" --diff out/vis.vis full.vis --json > d.json
+    python3 -c "import sys; assert float(sys.argv[1]) < 0.01, sys.argv[1]" "$(json_get d.json mismatch_fraction)"
+    # Every row traced but those the shaft test proves: its proofs alone, none wrong
+    "$BIN/complete-vis" "$PWD/grille.gltf" out/receivers.rcv out/slices.slc out/cuts.cut -o proofs.vis --alpha 1 --shaft on -v 2> p.log
+    python3 -c "import re, sys; n = int(re.search(r'(\d+) proven by the shaft test', open(sys.argv[1]).read()).group(1)); assert n > 1000, n" p.log
+    "$BIN/inspect" --diff proofs.vis full.vis --json > p.json
+    [ "$(json_get p.json mismatch_fraction)" = 0.0 ] || { cat p.json; return 1; }
+    # The closed grille lets no direct light through: the room is far darker; with the holes,
+    # about half the lamp's light gets through (bounces off the grille's top add a little)
+    python3 - ref/image.exr closed/image.exr <<'PY'
+import subprocess, sys
+def mean(f):
+    out = subprocess.run(["oiiotool", "--stats", f], capture_output=True, text=True, check=True).stdout
+    return sum(float(x) for x in out.split("Stats Avg:")[1].split("(float)")[0].split()[:3]) / 3
+a, b = mean(sys.argv[1]), mean(sys.argv[2])
+assert a > 2.5 * b, (a, b)
+PY
+}
+
 test_sun_and_sky_outdoors_through_every_stage() {
     python3 - sun.gltf <<'PY'
 import base64, json, struct, sys
