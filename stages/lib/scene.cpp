@@ -147,6 +147,39 @@ float Scene::triangleArea(uint32_t tri) const {
     return 0.5f * glm::length(glm::cross(p[1] - p[0], p[2] - p[0]));
 }
 
+glm::vec3 Scene::mappedNormal(uint32_t tri, float u, float v, glm::vec3 n, glm::vec3 ng) const {
+    const Material& m = materials[triMaterial[tri]];
+    const size_t b = 3 * size_t(tri);
+    const float w = 1.0f - u - v;
+    // The tangent: the vertices' TANGENT interpolated, or the direction of increasing u over the
+    // triangle, with the handedness that makes cross(N, T) w point toward decreasing v (glTF's
+    // v runs down the image, so its bitangent, MikkTSpace's, is -dp/dv).
+    glm::vec3 t(0.0f);
+    float hand = 1.0f;
+    if (!tangents.empty() && tangents[b].w != 0) {
+        const glm::vec4 ti = w * tangents[b] + u * tangents[b + 1] + v * tangents[b + 2];
+        t = glm::vec3(ti);
+        hand = tangents[b].w < 0 ? -1.0f : 1.0f;
+    } else {
+        const glm::vec3 e1 = positions[b + 1] - positions[b], e2 = positions[b + 2] - positions[b];
+        const glm::vec2 d1 = uvs[b + 1] - uvs[b], d2 = uvs[b + 2] - uvs[b];
+        const float det = d1.x * d2.y - d2.x * d1.y;
+        if (!(std::fabs(det) > 0)) return n;  // no UV layout: no tangent frame
+        t = (e1 * d2.y - e2 * d1.y) / det;    // dp/du
+        const glm::vec3 dpdv = (e2 * d1.x - e1 * d2.x) / det;
+        hand = glm::dot(glm::cross(n, t), -dpdv) < 0 ? -1.0f : 1.0f;
+    }
+    t -= n * glm::dot(n, t);
+    const float lt = glm::length(t);
+    if (!(lt > 1e-12f)) return n;
+    t /= lt;
+    const glm::vec3 bt = glm::cross(n, t) * hand;
+    const glm::vec3 c = glm::vec3(textures[m.normalTexture].sample(w * uvs[b] + u * uvs[b + 1] + v * uvs[b + 2])) * 2.0f - 1.0f;
+    const glm::vec3 mapped = t * (c.x * m.normalScale) + bt * (c.y * m.normalScale) + n * c.z;
+    const float l = glm::length(mapped);
+    return l > 1e-12f && std::isfinite(l) ? mapped / l : (glm::length(n) > 0 ? n : ng);
+}
+
 SurfacePoint Scene::surface(uint32_t tri, float u, float v) const {
     SurfacePoint s;
     size_t b = 3 * size_t(tri);
@@ -162,6 +195,7 @@ SurfacePoint Scene::surface(uint32_t tri, float u, float v) const {
     s.normal = ln > 1e-12f ? ns / ln : s.geomNormal;
     s.uv = w * uvs[b] + u * uvs[b + 1] + v * uvs[b + 2];
     const Material& m = materials[triMaterial[tri]];
+    if (m.normalTexture >= 0) s.normal = mappedNormal(tri, u, v, s.normal, s.geomNormal);
     s.albedo = m.baseColor;
     if (m.baseColorTexture >= 0) s.albedo *= glm::vec3(textures[m.baseColorTexture].sample(s.uv));
     s.roughness = m.roughness;
@@ -637,6 +671,9 @@ std::unique_ptr<Scene> loadScene(const std::string& path, const SceneOptions& op
         if (gm.emissiveFactor.size() == 3)
             mat.emission = strength * glm::vec3(float(gm.emissiveFactor[0]), float(gm.emissiveFactor[1]), float(gm.emissiveFactor[2]));
         mat.emissiveTexture = textureRef(gm.emissiveTexture.index, true);
+        mat.normalTexture = textureRef(gm.normalTexture.index, false);
+        mat.normalScale = float(gm.normalTexture.scale);
+        if (!std::isfinite(mat.normalScale)) sceneError(path, "material '" + gm.name + "' holds a non-finite number");
         mat.doubleSided = gm.doubleSided;
         mat.transmission = float(extNumber(gm.extensions, "KHR_materials_transmission", "transmissionFactor", 0.0));
         mat.ior = float(extNumber(gm.extensions, "KHR_materials_ior", "ior", 1.5));
@@ -666,6 +703,7 @@ std::unique_ptr<Scene> loadScene(const std::string& path, const SceneOptions& op
     std::vector<Item> stack;
     for (int n : m.scenes[sceneIndex].nodes) stack.push_back({n, glm::mat4(1.0f), 0});
     size_t skipped = 0;
+    bool tangentsOn = false;  // some primitive so far had TANGENT: every triangle from then on gets its 3
     while (!stack.empty()) {
         Item it = stack.back();
         stack.pop_back();
@@ -744,6 +782,11 @@ std::unique_ptr<Scene> loadScene(const std::string& path, const SceneOptions& op
             if (ta != prim.attributes.end()) uv.reset(new AccessorReader(path, m, ta->second, 2, what.c_str()));
             if (nrm && nrm->count() != pos.count()) sceneError(path, what + ": NORMAL count differs from POSITION count");
             if (uv && uv->count() != pos.count()) sceneError(path, what + ": TEXCOORD_0 count differs from POSITION count");
+            std::unique_ptr<AccessorReader> tan;
+            auto tga = prim.attributes.find("TANGENT");
+            if (tga != prim.attributes.end()) tan.reset(new AccessorReader(path, m, tga->second, 4, what.c_str()));
+            if (tan && tan->count() != pos.count()) sceneError(path, what + ": TANGENT count differs from POSITION count");
+            if (tan && !tangentsOn) tangentsOn = true, sc->tangents.assign(sc->positions.size(), glm::vec4(0.0f));
             std::vector<uint32_t> idx;
             if (prim.indices >= 0) {
                 AccessorReader ir(path, m, prim.indices, 1, what.c_str());
@@ -763,6 +806,7 @@ std::unique_ptr<Scene> loadScene(const std::string& path, const SceneOptions& op
             for (size_t t = 0; t < idx.size(); t += 3) {
                 glm::vec3 p[3], n[3];
                 glm::vec2 w[3];
+                glm::vec4 tg[3] = {glm::vec4(0.0f), glm::vec4(0.0f), glm::vec4(0.0f)};
                 uint32_t order[3] = {idx[t], flip ? idx[t + 2] : idx[t + 1], flip ? idx[t + 1] : idx[t + 2]};
                 for (int k = 0; k < 3; ++k) {
                     uint32_t i = order[k];
@@ -773,7 +817,13 @@ std::unique_ptr<Scene> loadScene(const std::string& path, const SceneOptions& op
                     n[k] = nrm ? N3 * glm::vec3(nrm->get(i, 0), nrm->get(i, 1), nrm->get(i, 2)) : glm::vec3(0.0f);
                     if (!std::isfinite(n[k].x + n[k].y + n[k].z)) n[k] = glm::vec3(0.0f);
                     w[k] = uv ? glm::vec2(uv->get(i, 0), uv->get(i, 1)) : glm::vec2(0.0f);
+                    if (tan) {  // a direction in the surface: transformed by M; a mirror flips its handedness
+                        const glm::vec3 tw = M3 * glm::vec3(tan->get(i, 0), tan->get(i, 1), tan->get(i, 2));
+                        const float hw = (tan->get(i, 3) < 0 ? -1.0f : 1.0f) * (flip ? -1.0f : 1.0f);
+                        if (std::isfinite(tw.x + tw.y + tw.z) && glm::length(tw) > 0) tg[k] = glm::vec4(tw, hw);
+                    }
                 }
+                if (tg[0].w == 0 || tg[1].w == 0 || tg[2].w == 0) tg[0] = tg[1] = tg[2] = glm::vec4(0.0f);  // all or none
                 glm::vec3 ng = glm::cross(p[1] - p[0], p[2] - p[0]);
                 float area2 = glm::length(ng);
                 // Degenerate triangles are kept so counts match the file; they are never hit and,
@@ -791,6 +841,7 @@ std::unique_ptr<Scene> loadScene(const std::string& path, const SceneOptions& op
                     sc->positions.push_back(p[k]);
                     sc->normals.push_back(n[k]);
                     sc->uvs.push_back(w[k]);
+                    if (tangentsOn) sc->tangents.push_back(tg[k]);
                 }
                 sc->triMaterial.push_back(matId);
             }

@@ -42,6 +42,11 @@ struct Material {
     float alpha = 1.0f;
     bool mask = false;
     float alphaCutoff = 0.5f;
+    // normalTexture (linear; at UV0) and its scale: the shading normal is T x + B y + N z with
+    // (x, y, z) = (2 texel - 1) x (scale, scale, 1), in the frame of the interpolated normal N and
+    // the tangent T (TANGENT, or else the triangle's UV derivative), B = cross(N, T) w (glTF's).
+    int normalTexture = -1;
+    float normalScale = 1.0f;
 };
 
 enum class PunctualType { Point, Spot, Directional };
@@ -121,6 +126,9 @@ public:
     std::vector<glm::vec3> positions;   // world space, 3 per triangle
     std::vector<glm::vec3> normals;     // world space, 3 per triangle
     std::vector<glm::vec2> uvs;         // 3 per triangle
+    // 3 per triangle where some primitive has TANGENT (xyz world space, w the handedness; zero for
+    // the vertices of those without: their triangle's UV derivative is used), else empty.
+    std::vector<glm::vec4> tangents;
     std::vector<uint32_t> triMaterial;  // per triangle
     std::vector<Material> materials;
     std::vector<Texture> textures;
@@ -148,6 +156,9 @@ public:
     bool opaqueAt(uint32_t tri, float u, float v) const;
     float triangleArea(uint32_t tri) const;
     SurfacePoint surface(uint32_t tri, float u, float v) const;
+    // The shading normal a normal-mapped material gives triangle tri at barycentric (u, v), from
+    // the interpolated unit normal n (Material::normalTexture); n itself without a UV layout.
+    glm::vec3 mappedNormal(uint32_t tri, float u, float v, glm::vec3 n, glm::vec3 ng) const;
     // Emitted radiance of a triangle's point toward direction w (unit, pointing away from the surface).
     glm::vec3 emitted(const SurfacePoint& sp, glm::vec3 w) const;
     // Radiance arriving from the environments along direction -w (w unit, pointing away from the

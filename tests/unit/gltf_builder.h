@@ -1,6 +1,7 @@
 // Builds small glTF scenes for tests: triangles per material, a camera, punctual lights.
 #pragma once
 
+#include <algorithm>
 #include <cstring>
 #include <sstream>
 #include <string>
@@ -17,11 +18,14 @@ struct GltfBuilder {
         float alpha = 1;             // baseColorFactor's fourth component
         std::string alphaMode;       // empty: not written (OPAQUE)
         float alphaCutoff = -1;      // negative: not written
-        std::string baseColorImage;  // an image file's uri: the base colour texture (its UVs: uv())
+        std::string baseColorImage;  // an image file's uri: the base colour texture (its UVs: quadUV)
+        std::string normalImage;     // an image file's uri: the normal texture
+        float normalScale = 1;       // written when not 1
     };
     std::vector<Mat> materials;
     std::vector<std::vector<glm::vec3>> tris;  // per material, 3 vertices a triangle
     std::vector<std::vector<glm::vec2>> uvs;   // per material: none, or one per vertex (TEXCOORD_0)
+    std::vector<std::vector<glm::vec4>> tangents;  // per material: none, or one per vertex (TANGENT)
     glm::vec3 camPos{0.0f};
     glm::vec4 camRot{0, 0, 0, 1};  // quaternion x y z w
     float yfov = 1.2f;
@@ -34,6 +38,7 @@ struct GltfBuilder {
         materials.push_back(m);
         tris.emplace_back();
         uvs.emplace_back();
+        tangents.emplace_back();
         return int(materials.size()) - 1;
     }
     void tri(int m, glm::vec3 a, glm::vec3 b, glm::vec3 c) { tris[m].insert(tris[m].end(), {a, b, c}); }
@@ -46,6 +51,8 @@ struct GltfBuilder {
         quad(m, a, b, c, d);
         uvs[m].insert(uvs[m].end(), {ua, ub, uc, ua, uc, ud});
     }
+    // Every vertex of material m so far gets tangent t (TANGENT: xyz, then the handedness w).
+    void setTangents(int m, glm::vec4 t) { tangents[m].assign(tris[m].size(), t); }
     // An axis-aligned box, faces wound so their front faces look inward.
     void boxInward(int m, glm::vec3 lo, glm::vec3 hi) {
         glm::vec3 p[8];
@@ -112,10 +119,23 @@ struct GltfBuilder {
             buf.resize(o + uvs[i].size() * 8);
             memcpy(buf.data() + o, uvs[i].data(), uvs[i].size() * 8);
         }
-        std::vector<int> texture(nm, -1);
+        // Then the tangents: accessor and view nm + (uv accessors) + k.
+        std::vector<int> tanAccessor(nm, -1);
+        std::vector<std::pair<size_t, size_t>> tanViews;
+        for (size_t i = 0; i < nm; ++i) {
+            if (tangents[i].empty()) continue;
+            tanAccessor[i] = int(nm + uvViews.size() + tanViews.size());
+            tanViews.push_back({buf.size(), tangents[i].size()});
+            size_t o = buf.size();
+            buf.resize(o + tangents[i].size() * 16);
+            memcpy(buf.data() + o, tangents[i].data(), tangents[i].size() * 16);
+        }
+        std::vector<int> texture(nm, -1), normalTexture(nm, -1);
         std::vector<std::string> images;
-        for (size_t i = 0; i < nm; ++i)
+        for (size_t i = 0; i < nm; ++i) {
             if (!materials[i].baseColorImage.empty()) texture[i] = int(images.size()), images.push_back(materials[i].baseColorImage);
+            if (!materials[i].normalImage.empty()) normalTexture[i] = int(images.size()), images.push_back(materials[i].normalImage);
+        }
         s << R"({"asset":{"version":"2.0"},"scene":0,"extensionsUsed":["KHR_lights_punctual","KHR_materials_specular","KHR_materials_emissive_strength"],)";
         if (!lights.empty()) s << R"("extensions":{"KHR_lights_punctual":{"lights":[)" << lights << "]}},";
         s << R"("scenes":[{"nodes":[)";
@@ -135,7 +155,8 @@ struct GltfBuilder {
         s << "\"meshes\":[";
         for (size_t i = 0; i < nm; ++i)
             s << (i ? "," : "") << "{\"primitives\":[{\"attributes\":{\"POSITION\":" << i
-              << (uvAccessor[i] >= 0 ? ",\"TEXCOORD_0\":" + std::to_string(uvAccessor[i]) : std::string()) << "},\"material\":" << i << "}]}";
+              << (uvAccessor[i] >= 0 ? ",\"TEXCOORD_0\":" + std::to_string(uvAccessor[i]) : std::string())
+              << (tanAccessor[i] >= 0 ? ",\"TANGENT\":" + std::to_string(tanAccessor[i]) : std::string()) << "},\"material\":" << i << "}]}";
         s << "],\"materials\":[";
         for (size_t i = 0; i < nm; ++i) {
             const Mat& m = materials[i];
@@ -144,7 +165,11 @@ struct GltfBuilder {
               << "," << m.alpha << "],\"metallicFactor\":" << m.metallic << ",\"roughnessFactor\":" << m.roughness
               << (texture[i] >= 0 ? ",\"baseColorTexture\":{\"index\":" + std::to_string(texture[i]) + "}" : std::string()) << "},"
               << (m.alphaMode.empty() ? std::string() : "\"alphaMode\":\"" + m.alphaMode + "\",")
-              << (m.alphaCutoff >= 0 ? "\"alphaCutoff\":" + std::to_string(m.alphaCutoff) + "," : std::string()) << "\"doubleSided\":"
+              << (m.alphaCutoff >= 0 ? "\"alphaCutoff\":" + std::to_string(m.alphaCutoff) + "," : std::string())
+              << (normalTexture[i] >= 0 ? "\"normalTexture\":{\"index\":" + std::to_string(normalTexture[i]) +
+                                              (m.normalScale != 1 ? ",\"scale\":" + std::to_string(m.normalScale) : std::string()) + "},"
+                                        : std::string())
+              << "\"doubleSided\":"
               << (m.doubleSided ? "true" : "false") << ",\"emissiveFactor\":[" << m.emission.x / e << "," << m.emission.y / e << ","
               << m.emission.z / e << "],\"extensions\":{\"KHR_materials_specular\":{\"specularFactor\":" << m.specular
               << "},\"KHR_materials_emissive_strength\":{\"emissiveStrength\":" << (e > 1e-29f ? e : 0) << "}}}";
@@ -162,10 +187,14 @@ struct GltfBuilder {
             s << (i ? "," : "") << "{\"bufferView\":" << i << ",\"componentType\":5126,\"count\":" << views[i].second << ",\"type\":\"VEC3\"}";
         for (size_t k = 0; k < uvViews.size(); ++k)
             s << ",{\"bufferView\":" << nm + k << ",\"componentType\":5126,\"count\":" << uvViews[k].second << ",\"type\":\"VEC2\"}";
+        for (size_t k = 0; k < tanViews.size(); ++k)
+            s << ",{\"bufferView\":" << nm + uvViews.size() + k << ",\"componentType\":5126,\"count\":" << tanViews[k].second
+              << ",\"type\":\"VEC4\"}";
         s << "],\"bufferViews\":[";
         for (size_t i = 0; i < nm; ++i)
             s << (i ? "," : "") << "{\"buffer\":0,\"byteOffset\":" << views[i].first << ",\"byteLength\":" << views[i].second * 12 << "}";
         for (const auto& v : uvViews) s << ",{\"buffer\":0,\"byteOffset\":" << v.first << ",\"byteLength\":" << v.second * 8 << "}";
+        for (const auto& v : tanViews) s << ",{\"buffer\":0,\"byteOffset\":" << v.first << ",\"byteLength\":" << v.second * 16 << "}";
         s << "],\"buffers\":[{\"byteLength\":" << buf.size() << ",\"uri\":\"data:application/octet-stream;base64," << b64(buf) << "\"}]}";
         return s.str();
     }
