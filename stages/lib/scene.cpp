@@ -198,6 +198,7 @@ SurfacePoint Scene::surface(uint32_t tri, float u, float v) const {
     if (m.normalTexture >= 0) s.normal = mappedNormal(tri, u, v, s.normal, s.geomNormal);
     s.albedo = m.baseColor;
     if (m.baseColorTexture >= 0) s.albedo *= glm::vec3(textures[m.baseColorTexture].sample(s.uv));
+    if (!colors.empty()) s.albedo *= glm::vec3(w * colors[b] + u * colors[b + 1] + v * colors[b + 2]);
     s.roughness = m.roughness;
     s.metallic = m.metallic;
     if (m.metallicRoughnessTexture >= 0) {
@@ -250,11 +251,10 @@ bool Scene::opaqueAt(uint32_t tri, float u, float v) const {
     const Material& m = materials[triMaterial[tri]];
     if (!m.mask) return true;
     float a = m.alpha;
-    if (m.baseColorTexture >= 0) {
-        const size_t b = 3 * size_t(tri);
-        const float w = 1.0f - u - v;
-        a *= textures[m.baseColorTexture].sample(w * uvs[b] + u * uvs[b + 1] + v * uvs[b + 2]).a;
-    }
+    const size_t b = 3 * size_t(tri);
+    const float w = 1.0f - u - v;
+    if (m.baseColorTexture >= 0) a *= textures[m.baseColorTexture].sample(w * uvs[b] + u * uvs[b + 1] + v * uvs[b + 2]).a;
+    if (!colors.empty()) a *= w * colors[b].a + u * colors[b + 1].a + v * colors[b + 2].a;
     return a >= m.alphaCutoff;
 }
 
@@ -704,6 +704,7 @@ std::unique_ptr<Scene> loadScene(const std::string& path, const SceneOptions& op
     for (int n : m.scenes[sceneIndex].nodes) stack.push_back({n, glm::mat4(1.0f), 0});
     size_t skipped = 0;
     bool tangentsOn = false;  // some primitive so far had TANGENT: every triangle from then on gets its 3
+    bool colorsOn = false;    // the same for COLOR_0
     while (!stack.empty()) {
         Item it = stack.back();
         stack.pop_back();
@@ -787,6 +788,16 @@ std::unique_ptr<Scene> loadScene(const std::string& path, const SceneOptions& op
             if (tga != prim.attributes.end()) tan.reset(new AccessorReader(path, m, tga->second, 4, what.c_str()));
             if (tan && tan->count() != pos.count()) sceneError(path, what + ": TANGENT count differs from POSITION count");
             if (tan && !tangentsOn) tangentsOn = true, sc->tangents.assign(sc->positions.size(), glm::vec4(0.0f));
+            std::unique_ptr<AccessorReader> col;
+            auto ca = prim.attributes.find("COLOR_0");
+            if (ca != prim.attributes.end()) {  // VEC3 or VEC4 (anything else refused as not VEC4)
+                const bool three = ca->second >= 0 && size_t(ca->second) < m.accessors.size() &&
+                                   tinygltf::GetNumComponentsInType(m.accessors[size_t(ca->second)].type) == 3;
+                col.reset(new AccessorReader(path, m, ca->second, three ? 3 : 4, what.c_str()));
+                if (col->count() != pos.count()) sceneError(path, what + ": COLOR_0 count differs from POSITION count");
+                if (!colorsOn) colorsOn = true, sc->colors.assign(sc->positions.size(), glm::vec4(1.0f));
+            }
+            const int colorComponents = col ? (tinygltf::GetNumComponentsInType(m.accessors[size_t(ca->second)].type) == 3 ? 3 : 4) : 0;
             std::vector<uint32_t> idx;
             if (prim.indices >= 0) {
                 AccessorReader ir(path, m, prim.indices, 1, what.c_str());
@@ -807,6 +818,7 @@ std::unique_ptr<Scene> loadScene(const std::string& path, const SceneOptions& op
                 glm::vec3 p[3], n[3];
                 glm::vec2 w[3];
                 glm::vec4 tg[3] = {glm::vec4(0.0f), glm::vec4(0.0f), glm::vec4(0.0f)};
+                glm::vec4 cl[3] = {glm::vec4(1.0f), glm::vec4(1.0f), glm::vec4(1.0f)};
                 uint32_t order[3] = {idx[t], flip ? idx[t + 2] : idx[t + 1], flip ? idx[t + 1] : idx[t + 2]};
                 for (int k = 0; k < 3; ++k) {
                     uint32_t i = order[k];
@@ -817,6 +829,12 @@ std::unique_ptr<Scene> loadScene(const std::string& path, const SceneOptions& op
                     n[k] = nrm ? N3 * glm::vec3(nrm->get(i, 0), nrm->get(i, 1), nrm->get(i, 2)) : glm::vec3(0.0f);
                     if (!std::isfinite(n[k].x + n[k].y + n[k].z)) n[k] = glm::vec3(0.0f);
                     w[k] = uv ? glm::vec2(uv->get(i, 0), uv->get(i, 1)) : glm::vec2(0.0f);
+                    if (col) {
+                        for (int c = 0; c < colorComponents; ++c) cl[k][c] = col->get(i, c);
+                        if (!std::isfinite(cl[k].x + cl[k].y + cl[k].z + cl[k].w))
+                            sceneError(path, what + ": vertex " + std::to_string(i) + " has a NaN or infinite COLOR_0");
+                        cl[k] = glm::clamp(cl[k], 0.0f, 1.0f);
+                    }
                     if (tan) {  // a direction in the surface: transformed by M; a mirror flips its handedness
                         const glm::vec3 tw = M3 * glm::vec3(tan->get(i, 0), tan->get(i, 1), tan->get(i, 2));
                         const float hw = (tan->get(i, 3) < 0 ? -1.0f : 1.0f) * (flip ? -1.0f : 1.0f);
@@ -842,6 +860,7 @@ std::unique_ptr<Scene> loadScene(const std::string& path, const SceneOptions& op
                     sc->normals.push_back(n[k]);
                     sc->uvs.push_back(w[k]);
                     if (tangentsOn) sc->tangents.push_back(tg[k]);
+                    if (colorsOn) sc->colors.push_back(cl[k]);
                 }
                 sc->triMaterial.push_back(matId);
             }

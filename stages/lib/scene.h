@@ -129,6 +129,9 @@ public:
     // 3 per triangle where some primitive has TANGENT (xyz world space, w the handedness; zero for
     // the vertices of those without: their triangle's UV derivative is used), else empty.
     std::vector<glm::vec4> tangents;
+    // 3 per triangle where some primitive has COLOR_0 (linear RGBA, 1 for the vertices of those
+    // without), else empty: it multiplies the base colour and the alpha.
+    std::vector<glm::vec4> colors;
     std::vector<uint32_t> triMaterial;  // per triangle
     std::vector<Material> materials;
     std::vector<Texture> textures;

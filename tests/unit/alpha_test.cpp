@@ -268,3 +268,38 @@ TEST(Alpha, MaskedEmitterEmitsFromItsSurfaceOnly) {
     }
     EXPECT_NEAR(power[1].x / power[0].x, 0.5, 0.02);
 }
+
+// COLOR_0 multiplies the base colour and the alpha (linear, interpolated over the triangle).
+TEST(VertexColours, MultiplyTheBaseColourAndTheAlpha) {
+    for (int comps : {4, 3}) {
+        TempDir d;
+        GltfBuilder::Mat m;
+        m.base = glm::vec3(0.5f, 1.0f, 1.0f);
+        m.alphaMode = "MASK";
+        GltfBuilder b;
+        const int k = b.addMaterial(m);
+        b.tri(k, {0, 0, 0}, {1, 0, 0}, {0, 1, 0});
+        b.colors[k] = {{1, 0, 0, 1}, {0, 1, 0, 1}, {0, 0, 1, 0}};
+        b.colorComponents = comps;
+        GltfBuilder::Mat plain;
+        b.tri(b.addMaterial(plain), {2, 0, 0}, {3, 0, 0}, {2, 1, 0});  // no COLOR_0: white
+        auto s = load(d, b.json());
+        const uint32_t c = s->triMaterial[0] == 0 ? 0 : 1, p = 1 - c;  // the coloured triangle, the plain one
+        const SurfacePoint sp = s->surface(c, 0.25f, 0.5f);  // weights 0.25, 0.25, 0.5
+        EXPECT_NEAR(sp.albedo.x, 0.5f * 0.25f, 1e-6f);
+        EXPECT_NEAR(sp.albedo.y, 0.25f, 1e-6f);
+        EXPECT_NEAR(sp.albedo.z, 0.5f, 1e-6f);
+        EXPECT_EQ(s->surface(p, 0.3f, 0.3f).albedo, glm::vec3(0.5f));  // the plain material: no COLOR_0, white
+        // alpha 1 - (weight of the third vertex) when VEC4 (the mask keeps v <= 0.5), 1 when VEC3
+        EXPECT_TRUE(s->opaqueAt(c, 0.25f, 0.4f));
+        EXPECT_EQ(s->opaqueAt(c, 0.25f, 0.6f), comps == 3);
+        EXPECT_TRUE(s->opaqueAt(p, 0.25f, 0.6f));
+    }
+    TempDir d;
+    GltfBuilder b;
+    const int k = b.addMaterial(GltfBuilder::Mat{});
+    b.tri(k, {0, 0, 0}, {1, 0, 0}, {0, 1, 0});
+    b.colors[k] = {{1, 1, 1, 1}, {1, 1, 1, 1}, {1, 1, 1, 1}};
+    b.colorComponents = 2;
+    EXPECT_EQ(loadError(d, b.json()), d.path("scene.gltf") + ": mesh '' primitive 0: accessor 1 has 2 components, expected 4");
+}

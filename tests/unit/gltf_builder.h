@@ -26,6 +26,8 @@ struct GltfBuilder {
     std::vector<std::vector<glm::vec3>> tris;  // per material, 3 vertices a triangle
     std::vector<std::vector<glm::vec2>> uvs;   // per material: none, or one per vertex (TEXCOORD_0)
     std::vector<std::vector<glm::vec4>> tangents;  // per material: none, or one per vertex (TANGENT)
+    std::vector<std::vector<glm::vec4>> colors;    // per material: none, or one per vertex (COLOR_0)
+    int colorComponents = 4;                       // COLOR_0 written as VEC4, or VEC3 (or 2, a bad file)
     glm::vec3 camPos{0.0f};
     glm::vec4 camRot{0, 0, 0, 1};  // quaternion x y z w
     float yfov = 1.2f;
@@ -39,6 +41,7 @@ struct GltfBuilder {
         tris.emplace_back();
         uvs.emplace_back();
         tangents.emplace_back();
+        colors.emplace_back();
         return int(materials.size()) - 1;
     }
     void tri(int m, glm::vec3 a, glm::vec3 b, glm::vec3 c) { tris[m].insert(tris[m].end(), {a, b, c}); }
@@ -130,6 +133,19 @@ struct GltfBuilder {
             buf.resize(o + tangents[i].size() * 16);
             memcpy(buf.data() + o, tangents[i].data(), tangents[i].size() * 16);
         }
+        // Then the colours: accessor and view nm + (uv accessors) + (tangent accessors) + k.
+        std::vector<int> colAccessor(nm, -1);
+        std::vector<std::pair<size_t, size_t>> colViews;
+        for (size_t i = 0; i < nm; ++i) {
+            if (colors[i].empty()) continue;
+            colAccessor[i] = int(nm + uvViews.size() + tanViews.size() + colViews.size());
+            colViews.push_back({buf.size(), colors[i].size()});
+            for (const glm::vec4& c : colors[i]) {
+                size_t o = buf.size();
+                buf.resize(o + size_t(colorComponents) * 4);
+                memcpy(buf.data() + o, &c[0], size_t(colorComponents) * 4);
+            }
+        }
         std::vector<int> texture(nm, -1), normalTexture(nm, -1);
         std::vector<std::string> images;
         for (size_t i = 0; i < nm; ++i) {
@@ -156,7 +172,8 @@ struct GltfBuilder {
         for (size_t i = 0; i < nm; ++i)
             s << (i ? "," : "") << "{\"primitives\":[{\"attributes\":{\"POSITION\":" << i
               << (uvAccessor[i] >= 0 ? ",\"TEXCOORD_0\":" + std::to_string(uvAccessor[i]) : std::string())
-              << (tanAccessor[i] >= 0 ? ",\"TANGENT\":" + std::to_string(tanAccessor[i]) : std::string()) << "},\"material\":" << i << "}]}";
+              << (tanAccessor[i] >= 0 ? ",\"TANGENT\":" + std::to_string(tanAccessor[i]) : std::string())
+              << (colAccessor[i] >= 0 ? ",\"COLOR_0\":" + std::to_string(colAccessor[i]) : std::string()) << "},\"material\":" << i << "}]}";
         s << "],\"materials\":[";
         for (size_t i = 0; i < nm; ++i) {
             const Mat& m = materials[i];
@@ -190,11 +207,16 @@ struct GltfBuilder {
         for (size_t k = 0; k < tanViews.size(); ++k)
             s << ",{\"bufferView\":" << nm + uvViews.size() + k << ",\"componentType\":5126,\"count\":" << tanViews[k].second
               << ",\"type\":\"VEC4\"}";
+        for (size_t k = 0; k < colViews.size(); ++k)
+            s << ",{\"bufferView\":" << nm + uvViews.size() + tanViews.size() + k << ",\"componentType\":5126,\"count\":" << colViews[k].second
+              << ",\"type\":\"VEC" << colorComponents << "\"}";
         s << "],\"bufferViews\":[";
         for (size_t i = 0; i < nm; ++i)
             s << (i ? "," : "") << "{\"buffer\":0,\"byteOffset\":" << views[i].first << ",\"byteLength\":" << views[i].second * 12 << "}";
         for (const auto& v : uvViews) s << ",{\"buffer\":0,\"byteOffset\":" << v.first << ",\"byteLength\":" << v.second * 8 << "}";
         for (const auto& v : tanViews) s << ",{\"buffer\":0,\"byteOffset\":" << v.first << ",\"byteLength\":" << v.second * 16 << "}";
+        for (const auto& v : colViews)
+            s << ",{\"buffer\":0,\"byteOffset\":" << v.first << ",\"byteLength\":" << v.second * size_t(colorComponents) * 4 << "}";
         s << "],\"buffers\":[{\"byteLength\":" << buf.size() << ",\"uri\":\"data:application/octet-stream;base64," << b64(buf) << "\"}]}";
         return s.str();
     }
