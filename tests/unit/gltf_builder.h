@@ -28,6 +28,7 @@ struct GltfBuilder {
     std::vector<std::vector<glm::vec4>> tangents;  // per material: none, or one per vertex (TANGENT)
     std::vector<std::vector<glm::vec4>> colors;    // per material: none, or one per vertex (COLOR_0)
     int colorComponents = 4;                       // COLOR_0 written as VEC4, or VEC3 (or 2, a bad file)
+    glm::vec3 meshScale{1.0f};                     // the scale of every mesh node (a negative one mirrors)
     glm::vec3 camPos{0.0f};
     glm::vec4 camRot{0, 0, 0, 1};  // quaternion x y z w
     float yfov = 1.2f;
@@ -158,7 +159,12 @@ struct GltfBuilder {
         size_t nodes = nm + 1 + lightPos.size();
         for (size_t i = 0; i < nodes; ++i) s << (i ? "," : "") << i;
         s << "]" << (sceneExtras.empty() ? "" : ",\"extras\":" + sceneExtras) << "}],\"nodes\":[";
-        for (size_t i = 0; i < nm; ++i) s << (i ? "," : "") << "{\"mesh\":" << i << "}";
+        const bool scaled = meshScale != glm::vec3(1.0f);
+        for (size_t i = 0; i < nm; ++i)
+            s << (i ? "," : "") << "{\"mesh\":" << i
+              << (scaled ? ",\"scale\":[" + std::to_string(meshScale.x) + "," + std::to_string(meshScale.y) + "," + std::to_string(meshScale.z) + "]"
+                         : std::string())
+              << "}";
         s << ",{\"camera\":0,\"translation\":[" << camPos.x << "," << camPos.y << "," << camPos.z << "],\"rotation\":[" << camRot.x
           << "," << camRot.y << "," << camRot.z << "," << camRot.w << "]}";
         for (size_t i = 0; i < lightPos.size(); ++i) {

@@ -49,7 +49,8 @@ std::unique_ptr<Scene> load(const TempDir& d, const GltfBuilder& b) {
 
 // The shading normal at the middle of a unit quad at z = 0 facing +z, its UVs at the corners
 // (0, 0), (1, 0), (1, 1), (0, 1) as given, the normal texture holding tangent-space normal n.
-glm::vec3 mappedAt(glm::vec3 n, const glm::vec2 (&uv)[4], float scale = 1, const glm::vec4* tangent = nullptr, glm::vec3* decoded = nullptr) {
+glm::vec3 mappedAt(glm::vec3 n, const glm::vec2 (&uv)[4], float scale = 1, const glm::vec4* tangent = nullptr, glm::vec3* decoded = nullptr,
+                   bool mirrored = false) {
     TempDir d;
     const glm::vec3 c = writeNormal(d.path("n.png"), n);
     if (decoded) *decoded = c;
@@ -60,6 +61,7 @@ glm::vec3 mappedAt(glm::vec3 n, const glm::vec2 (&uv)[4], float scale = 1, const
     const int k = b.addMaterial(m);
     b.quadUV(k, {0, 0, 0}, {1, 0, 0}, {1, 1, 0}, {0, 1, 0}, uv[0], uv[1], uv[2], uv[3]);
     if (tangent) b.setTangents(k, *tangent);
+    if (mirrored) b.meshScale = glm::vec3(-1, 1, 1);
     auto s = load(d, b);
     return s->surface(0, 0.25f, 0.5f).normal;
 }
@@ -112,6 +114,16 @@ TEST(NormalMap, ShadingNormalFollowsTheTangentFrame) {
     got = mappedAt({0, s45, s45}, none, 1, &tyFlip, &c);
     expectNear(got, glm::normalize(glm::vec3(c.y, c.x, c.z)), "TANGENT +y, w = -1");
     EXPECT_GT(got.x, 0.7f);
+    // The quad mirrored by its node (x -> -x): T = -x, and the bitangent still +y, whether from
+    // the UVs or from TANGENT (whose handedness the mirror flips).
+    const glm::vec4 tx(1, 0, 0, 1);
+    for (const glm::vec4* t : {static_cast<const glm::vec4*>(nullptr), &tx}) {
+        got = mappedAt({0, s45, s45}, t ? none : usual, 1, t, &c, true);
+        expectNear(got, glm::normalize(glm::vec3(0, c.y, c.z) - glm::vec3(c.x, 0, 0)), t ? "mirrored node, TANGENT" : "mirrored node, UVs");
+        EXPECT_GT(got.y, 0.7f);
+        got = mappedAt({s45, 0, s45}, t ? none : usual, 1, t, &c, true);
+        EXPECT_LT(got.x, -0.7f);
+    }
     // No UV layout and no TANGENT: the interpolated normal, unchanged.
     expectNear(mappedAt({s45, 0, s45}, none), glm::vec3(0, 0, 1), "no tangent frame");
     // The flat normal (0, 0, 1) leaves the normal as it is, up to the texel's rounding.
