@@ -116,6 +116,39 @@ private:
     const unsigned char* base_ = nullptr;
 };
 
+// A texture reference's KHR_texture_transform, and its texture coordinate set (TEXCOORD_n; the
+// extension's texCoord overrides the reference's). Throws "what: problem" through fail.
+template <class Fail>
+UvTransform uvTransform(const tinygltf::ExtensionMap& ext, int texCoord, int* set, Fail fail) {
+    UvTransform t;
+    *set = texCoord;
+    auto it = ext.find("KHR_texture_transform");
+    if (it == ext.end()) return t;
+    const tinygltf::Value& o = it->second;
+    if (!o.IsObject()) fail("KHR_texture_transform is not an object");
+    auto pair = [&](const char* key, glm::vec2 fallback) {
+        if (!o.Has(key)) return fallback;
+        const tinygltf::Value& v = o.Get(key);
+        if (!v.IsArray() || v.ArrayLen() != 2 || !v.Get(0).IsNumber() || !v.Get(1).IsNumber())
+            fail(std::string("KHR_texture_transform ") + key + " is not 2 numbers");
+        return glm::vec2(float(v.Get(0).GetNumberAsDouble()), float(v.Get(1).GetNumberAsDouble()));
+    };
+    const glm::vec2 offset = pair("offset", glm::vec2(0.0f)), scale = pair("scale", glm::vec2(1.0f));
+    double r = 0;
+    if (o.Has("rotation")) {
+        if (!o.Get("rotation").IsNumber()) fail("KHR_texture_transform rotation is not a number");
+        r = o.Get("rotation").GetNumberAsDouble();
+    }
+    if (o.Has("texCoord") && o.Get("texCoord").IsInt()) *set = o.Get("texCoord").GetNumberAsInt();
+    const float c = float(std::cos(r)), sn = float(std::sin(r));
+    t.col0 = scale.x * glm::vec2(c, -sn);
+    t.col1 = scale.y * glm::vec2(sn, c);
+    t.offset = offset;
+    if (!std::isfinite(t.col0.x + t.col0.y + t.col1.x + t.col1.y + t.offset.x + t.offset.y)) fail("KHR_texture_transform holds a non-finite number");
+    t.identity = false;
+    return t;
+}
+
 double extNumber(const tinygltf::ExtensionMap& ext, const char* name, const char* key, double fallback) {
     auto it = ext.find(name);
     if (it == ext.end() || !it->second.IsObject() || !it->second.Has(key)) return fallback;
@@ -174,7 +207,7 @@ glm::vec3 Scene::mappedNormal(uint32_t tri, float u, float v, glm::vec3 n, glm::
     if (!(lt > 1e-12f)) return n;
     t /= lt;
     const glm::vec3 bt = glm::cross(n, t) * hand;
-    const glm::vec3 c = glm::vec3(textures[m.normalTexture].sample(w * uvs[b] + u * uvs[b + 1] + v * uvs[b + 2])) * 2.0f - 1.0f;
+    const glm::vec3 c = glm::vec3(textures[m.normalTexture].sample(m.normalUv.apply(w * uvs[b] + u * uvs[b + 1] + v * uvs[b + 2]))) * 2.0f - 1.0f;
     const glm::vec3 mapped = t * (c.x * m.normalScale) + bt * (c.y * m.normalScale) + n * c.z;
     const float l = glm::length(mapped);
     return l > 1e-12f && std::isfinite(l) ? mapped / l : (glm::length(n) > 0 ? n : ng);
@@ -197,17 +230,17 @@ SurfacePoint Scene::surface(uint32_t tri, float u, float v) const {
     const Material& m = materials[triMaterial[tri]];
     if (m.normalTexture >= 0) s.normal = mappedNormal(tri, u, v, s.normal, s.geomNormal);
     s.albedo = m.baseColor;
-    if (m.baseColorTexture >= 0) s.albedo *= glm::vec3(textures[m.baseColorTexture].sample(s.uv));
+    if (m.baseColorTexture >= 0) s.albedo *= glm::vec3(textures[m.baseColorTexture].sample(m.baseColorUv.apply(s.uv)));
     if (!colors.empty()) s.albedo *= glm::vec3(w * colors[b] + u * colors[b + 1] + v * colors[b + 2]);
     s.roughness = m.roughness;
     s.metallic = m.metallic;
     if (m.metallicRoughnessTexture >= 0) {
-        glm::vec4 t = textures[m.metallicRoughnessTexture].sample(s.uv);
+        glm::vec4 t = textures[m.metallicRoughnessTexture].sample(m.metallicRoughnessUv.apply(s.uv));
         s.roughness *= t.g;
         s.metallic *= t.b;
     }
     s.emission = m.emission;
-    if (m.emissiveTexture >= 0) s.emission *= glm::vec3(textures[m.emissiveTexture].sample(s.uv));
+    if (m.emissiveTexture >= 0) s.emission *= glm::vec3(textures[m.emissiveTexture].sample(m.emissiveUv.apply(s.uv)));
     s.specular = m.specular;
     s.transmission = m.transmission;
     s.ior = m.ior;
@@ -253,7 +286,7 @@ bool Scene::opaqueAt(uint32_t tri, float u, float v) const {
     float a = m.alpha;
     const size_t b = 3 * size_t(tri);
     const float w = 1.0f - u - v;
-    if (m.baseColorTexture >= 0) a *= textures[m.baseColorTexture].sample(w * uvs[b] + u * uvs[b + 1] + v * uvs[b + 2]).a;
+    if (m.baseColorTexture >= 0) a *= textures[m.baseColorTexture].sample(m.baseColorUv.apply(w * uvs[b] + u * uvs[b + 1] + v * uvs[b + 2])).a;
     if (!colors.empty()) a *= w * colors[b].a + u * colors[b + 1].a + v * colors[b + 2].a;
     return a >= m.alphaCutoff;
 }
@@ -588,6 +621,19 @@ std::unique_ptr<Scene> loadScene(const std::string& path, const SceneOptions& op
         while (!e.empty() && e.back() == ' ') e.pop_back();
         sceneError(path, e);
     }
+    {  // Extensions: one the file requires and this loader does not read is refused; one it only uses gets a warning.
+        static const char* const kRead[] = {"KHR_lights_punctual",      "KHR_materials_emissive_strength", "KHR_materials_specular",
+                                            "KHR_materials_transmission", "KHR_materials_ior",             "KHR_texture_transform",
+                                            "KHR_mesh_quantization"};
+        auto read = [](const std::string& e) { return std::find(std::begin(kRead), std::end(kRead), e) != std::end(kRead); };
+        std::string required, used;
+        for (const std::string& e : m.extensionsRequired)
+            if (!read(e)) required += (required.empty() ? "" : ", ") + e;
+        if (!required.empty()) sceneError(path, "requires extensions this renderer does not read: " + required);
+        for (const std::string& e : m.extensionsUsed)  // EXT_lights_image_based has a warning of its own
+            if (!read(e) && e != "EXT_lights_image_based") used += (used.empty() ? "" : ", ") + e;
+        if (!used.empty()) sc->warnings.push_back("extensions not read (the scene is rendered without them): " + used);
+    }
 
     // Content id: the file's bytes, the buffers and the decoded images.
     {
@@ -674,6 +720,26 @@ std::unique_ptr<Scene> loadScene(const std::string& path, const SceneOptions& op
         mat.normalTexture = textureRef(gm.normalTexture.index, false);
         mat.normalScale = float(gm.normalTexture.scale);
         if (!std::isfinite(mat.normalScale)) sceneError(path, "material '" + gm.name + "' holds a non-finite number");
+        {  // each texture's UV transform; a texture read from another set than TEXCOORD_0 is read from it
+            auto fail = [&](const std::string& problem) { sceneError(path, materialName + ": " + problem); };
+            int set = 0;
+            std::vector<std::string> others;
+            auto take = [&](const tinygltf::ExtensionMap& ext, int index, int texCoord, const char* which, UvTransform& out) {
+                if (index < 0) return;
+                out = uvTransform(ext, texCoord, &set, fail);
+                if (set != 0) others.push_back(std::string(which) + " (TEXCOORD_" + std::to_string(set) + ")");
+            };
+            take(pbr.baseColorTexture.extensions, pbr.baseColorTexture.index, pbr.baseColorTexture.texCoord, "base colour", mat.baseColorUv);
+            take(pbr.metallicRoughnessTexture.extensions, pbr.metallicRoughnessTexture.index, pbr.metallicRoughnessTexture.texCoord,
+                 "metallic-roughness", mat.metallicRoughnessUv);
+            take(gm.emissiveTexture.extensions, gm.emissiveTexture.index, gm.emissiveTexture.texCoord, "emissive", mat.emissiveUv);
+            take(gm.normalTexture.extensions, gm.normalTexture.index, gm.normalTexture.texCoord, "normal", mat.normalUv);
+            if (!others.empty()) {
+                std::string list;
+                for (const std::string& o : others) list += (list.empty() ? "" : ", ") + o;
+                sc->warnings.push_back(materialName + ": textures read from TEXCOORD_0 instead of another set: " + list);
+            }
+        }
         mat.doubleSided = gm.doubleSided;
         mat.transmission = float(extNumber(gm.extensions, "KHR_materials_transmission", "transmissionFactor", 0.0));
         mat.ior = float(extNumber(gm.extensions, "KHR_materials_ior", "ior", 1.5));

@@ -24,8 +24,18 @@ struct Texture {
     glm::vec4 sample(glm::vec2 uv, bool clampV = false) const;
 };
 
+// KHR_texture_transform of one texture reference: uv' = (c, s; -s, c) (sx u, sy v) + offset
+// (the extension's examples; rotation counter-clockwise in the image, whose v runs down).
+struct UvTransform {
+    glm::vec2 col0{1.0f, 0.0f}, col1{0.0f, 1.0f}, offset{0.0f};
+    bool identity = true;
+    glm::vec2 apply(glm::vec2 uv) const { return identity ? uv : col0 * uv.x + col1 * uv.y + offset; }
+};
+
 struct Material {
     std::string name;
+    // Each texture's UV transform (KHR_texture_transform): base colour, metallic-roughness, emissive, normal.
+    UvTransform baseColorUv, metallicRoughnessUv, emissiveUv, normalUv;
     glm::vec3 baseColor{1.0f};
     int baseColorTexture = -1;  // index into Scene::textures
     float metallic = 1.0f, roughness = 1.0f;

@@ -303,3 +303,89 @@ TEST(VertexColours, MultiplyTheBaseColourAndTheAlpha) {
     b.colorComponents = 2;
     EXPECT_EQ(loadError(d, b.json()), d.path("scene.gltf") + ": mesh '' primitive 0: accessor 1 has 2 components, expected 4");
 }
+
+// KHR_texture_transform moves where a texture is read: the mask's holes move with it.
+TEST(TextureTransform, MovesTheTextureOverTheSurface) {
+    auto opaqueWith = [](const std::string& extra, auto expect) {
+        TempDir d;
+        GltfBuilder::Mat m = maskMat();
+        m.baseColorExtra = extra;
+        GltfBuilder b = sheet(m);
+        b.extensionsUsed += R"(,"KHR_texture_transform")";
+        auto s = load(d, b.json());
+        const Through t = rays(*s);
+        size_t wrong = 0;
+        for (size_t q = 0; q < t.uv.size(); ++q) {
+            const glm::vec2 uv = t.uv[q];
+            const glm::vec2 w = expect(uv);
+            // away from the moved checker's edges (the sampled points avoid the unmoved ones only)
+            const auto edge = [](float x) { const float f = x * 2 - std::floor(x * 2); return f < 0.02f || f > 0.98f; };
+            if (edge(w.x) || edge(w.y)) continue;
+            wrong += bool(t.hit[q]) != checkerOpaque(w.x, w.y);
+        }
+        return wrong;
+    };
+    const char* shift = R"(,"extensions":{"KHR_texture_transform":{"offset":[0.25,0]}})";
+    EXPECT_EQ(opaqueWith(shift, [](glm::vec2 uv) { return uv + glm::vec2(0.25f, 0); }), 0u);
+    EXPECT_GT(opaqueWith(shift, [](glm::vec2 uv) { return uv; }), 100u) << "the transform moves the holes";
+    // The extension's example: the lower left quadrant, turned 90 degrees clockwise.
+    const char* example = R"(,"extensions":{"KHR_texture_transform":{"offset":[0,1],"rotation":1.57079632679,"scale":[0.5,0.5]}})";
+    EXPECT_EQ(opaqueWith(example, [](glm::vec2 uv) { return glm::vec2(0.5f * uv.y, 1 - 0.5f * uv.x); }), 0u);
+    // A rotation the checker is not symmetric under: (c, s; -s, c), not its transpose.
+    const char* turn = R"(,"extensions":{"KHR_texture_transform":{"rotation":0.3}})";
+    const float c3 = std::cos(0.3f), s3 = std::sin(0.3f);
+    EXPECT_EQ(opaqueWith(turn, [&](glm::vec2 uv) { return glm::vec2(c3 * uv.x + s3 * uv.y, -s3 * uv.x + c3 * uv.y); }), 0u);
+    EXPECT_GT(opaqueWith(turn, [&](glm::vec2 uv) { return glm::vec2(c3 * uv.x - s3 * uv.y, s3 * uv.x + c3 * uv.y); }), 100u);
+    const char* flipT = R"(,"extensions":{"KHR_texture_transform":{"offset":[0,1],"scale":[1,-1]}})";
+    EXPECT_EQ(opaqueWith(flipT, [](glm::vec2 uv) { return glm::vec2(uv.x, 1 - uv.y); }), 0u);
+    // Another texture coordinate set: read from TEXCOORD_0, with a warning; a bad transform refused.
+    TempDir d;
+    GltfBuilder::Mat m = maskMat();
+    m.baseColorExtra = R"(,"texCoord":1)";
+    auto s = load(d, sheet(m).json());
+    ASSERT_EQ(s->warnings.size(), 1u);
+    EXPECT_EQ(s->warnings[0], "material '0': textures read from TEXCOORD_0 instead of another set: base colour (TEXCOORD_1)");
+    m.baseColorExtra = R"(,"extensions":{"KHR_texture_transform":{"offset":[0]}})";
+    EXPECT_EQ(loadError(d, sheet(m).json()), d.path("scene.gltf") + ": material '0': KHR_texture_transform offset is not 2 numbers");
+}
+
+// An extension the file requires and the loader does not read is refused; one it only uses is
+// named in a warning; the ones it reads load.
+TEST(Extensions, RequiredOnesRefusedUsedOnesNamed) {
+    TempDir d;
+    GltfBuilder b = sheet(maskMat());
+    b.extensionsUsed += R"(,"KHR_draco_mesh_compression","KHR_materials_clearcoat")";
+    b.extensionsRequired = R"("KHR_draco_mesh_compression","KHR_texture_transform")";
+    EXPECT_EQ(loadError(d, b.json()), d.path("scene.gltf") + ": requires extensions this renderer does not read: KHR_draco_mesh_compression");
+    b.extensionsRequired = R"("KHR_texture_transform","KHR_mesh_quantization")";
+    auto s = load(d, b.json());
+    ASSERT_EQ(s->warnings.size(), 1u);
+    EXPECT_EQ(s->warnings[0], "extensions not read (the scene is rendered without them): KHR_draco_mesh_compression, KHR_materials_clearcoat");
+}
+
+// KHR_mesh_quantization: positions as 16-bit integers, and normalized bytes, scaled by the node.
+TEST(Extensions, QuantizedPositions) {
+    TempDir d;
+    // int16 (0, 0, 0), (100, 0, 0), (0, 100, 0), then normalized int8 (0, 0, 127), (127, 0, 127), (0, 127, 127)
+    std::vector<uint8_t> buf;
+    for (int16_t v : {0, 0, 0, 0, 100, 0, 0, 0, 0, 100, 0, 0}) buf.push_back(uint8_t(v & 0xff)), buf.push_back(uint8_t(v >> 8));
+    for (int8_t v : {0, 0, 127, 0, 127, 0, 127, 0, 0, 127, 127, 0}) buf.push_back(uint8_t(v));
+    const std::string json = std::string(R"({"asset":{"version":"2.0"},"extensionsUsed":["KHR_mesh_quantization"],)") +
+                             R"("extensionsRequired":["KHR_mesh_quantization"],"scene":0,"scenes":[{"nodes":[0,1]}],)" +
+                             R"("nodes":[{"mesh":0,"scale":[0.01,0.01,0.01]},{"mesh":1,"translation":[0,0,1]}],)" +
+                             R"("meshes":[{"primitives":[{"attributes":{"POSITION":0}}]},{"primitives":[{"attributes":{"POSITION":1}}]}],)" +
+                             R"("accessors":[{"bufferView":0,"componentType":5122,"count":3,"type":"VEC3","min":[0,0,0],"max":[100,100,0]},)" +
+                             R"({"bufferView":1,"componentType":5120,"normalized":true,"count":3,"type":"VEC3","min":[0,0,127],"max":[127,127,127]}],)" +
+                             R"("bufferViews":[{"buffer":0,"byteOffset":0,"byteLength":24,"byteStride":8},{"buffer":0,"byteOffset":24,"byteLength":12,"byteStride":4}],)" +
+                             R"("buffers":[{"byteLength":36,"uri":"data:application/octet-stream;base64,)" + GltfBuilder::b64(buf) + R"("}]})";
+    auto s = load(d, json);
+    ASSERT_EQ(s->triangleCount(), 2u);
+    std::vector<glm::vec3> want = {{0, 0, 0}, {1, 0, 0}, {0, 1, 0}, {0, 0, 2}, {1, 0, 2}, {0, 1, 2}};
+    std::vector<glm::vec3> got(s->positions.begin(), s->positions.end());
+    for (const glm::vec3& w : want) {
+        bool found = false;
+        for (const glm::vec3& g : got) found |= glm::length(g - w) < 1e-6f;
+        EXPECT_TRUE(found) << w.x << " " << w.y << " " << w.z;
+    }
+    EXPECT_TRUE(s->warnings.empty());
+}

@@ -19,6 +19,7 @@ struct GltfBuilder {
         std::string alphaMode;       // empty: not written (OPAQUE)
         float alphaCutoff = -1;      // negative: not written
         std::string baseColorImage;  // an image file's uri: the base colour texture (its UVs: quadUV)
+        std::string baseColorExtra;  // JSON members added to the base colour texture's reference (",\"texCoord\":1")
         std::string normalImage;     // an image file's uri: the normal texture
         float normalScale = 1;       // written when not 1
     };
@@ -36,6 +37,8 @@ struct GltfBuilder {
     std::vector<glm::vec3> lightPos;
     std::vector<glm::vec4> lightRot;  // quaternions x y z w, one per light node, or none
     std::string sceneExtras;  // the default scene's extras object (JSON), e.g. yocto_environments
+    std::string extensionsUsed = R"("KHR_lights_punctual","KHR_materials_specular","KHR_materials_emissive_strength")";
+    std::string extensionsRequired;  // a JSON list's items; empty: none written
 
     int addMaterial(const Mat& m) {
         materials.push_back(m);
@@ -153,7 +156,8 @@ struct GltfBuilder {
             if (!materials[i].baseColorImage.empty()) texture[i] = int(images.size()), images.push_back(materials[i].baseColorImage);
             if (!materials[i].normalImage.empty()) normalTexture[i] = int(images.size()), images.push_back(materials[i].normalImage);
         }
-        s << R"({"asset":{"version":"2.0"},"scene":0,"extensionsUsed":["KHR_lights_punctual","KHR_materials_specular","KHR_materials_emissive_strength"],)";
+        s << R"({"asset":{"version":"2.0"},"scene":0,"extensionsUsed":[)" << extensionsUsed << "],";
+        if (!extensionsRequired.empty()) s << R"("extensionsRequired":[)" << extensionsRequired << "],";
         if (!lights.empty()) s << R"("extensions":{"KHR_lights_punctual":{"lights":[)" << lights << "]}},";
         s << R"("scenes":[{"nodes":[)";
         size_t nodes = nm + 1 + lightPos.size();
@@ -186,7 +190,7 @@ struct GltfBuilder {
             float e = std::max({m.emission.x, m.emission.y, m.emission.z, 1e-30f});
             s << (i ? "," : "") << "{\"pbrMetallicRoughness\":{\"baseColorFactor\":[" << m.base.x << "," << m.base.y << "," << m.base.z
               << "," << m.alpha << "],\"metallicFactor\":" << m.metallic << ",\"roughnessFactor\":" << m.roughness
-              << (texture[i] >= 0 ? ",\"baseColorTexture\":{\"index\":" + std::to_string(texture[i]) + "}" : std::string()) << "},"
+              << (texture[i] >= 0 ? ",\"baseColorTexture\":{\"index\":" + std::to_string(texture[i]) + m.baseColorExtra + "}" : std::string()) << "},"
               << (m.alphaMode.empty() ? std::string() : "\"alphaMode\":\"" + m.alphaMode + "\",")
               << (m.alphaCutoff >= 0 ? "\"alphaCutoff\":" + std::to_string(m.alphaCutoff) + "," : std::string())
               << (normalTexture[i] >= 0 ? "\"normalTexture\":{\"index\":" + std::to_string(normalTexture[i]) +
