@@ -1,6 +1,7 @@
 #include "scene.h"
 
 #include <algorithm>
+#include <cstdio>
 #include <cstddef>
 #include <cmath>
 #include <cstring>
@@ -148,6 +149,10 @@ UvTransform uvTransform(const tinygltf::ExtensionMap& ext, int texCoord, int* se
     t.identity = false;
     return t;
 }
+
+// The largest coordinate a scene may have (Scene::sphereRadius and the distant lights' distances
+// squared stay finite in float).
+constexpr double kMaxCoordinate = 1e12;
 
 double extNumber(const tinygltf::ExtensionMap& ext, const char* name, const char* key, double fallback) {
     auto it = ext.find(name);
@@ -985,6 +990,17 @@ std::unique_ptr<Scene> loadScene(const std::string& path, const SceneOptions& op
     for (const auto& l : sc->lights) {
         lo = glm::min(lo, l.position);
         hi = glm::max(hi, l.position);
+    }
+    // Float ray tracing needs the scene's coordinates, its extent squared and the distant lights'
+    // points 1e4 radii out (squared: 1e8 radii squared) to stay far from float's range.
+    {
+        double reach = 0;
+        for (int c = 0; c < 3; ++c) reach = std::max({reach, std::fabs(double(lo[c])), std::fabs(double(hi[c]))});
+        if (!(reach <= kMaxCoordinate)) {
+            char text[160];
+            snprintf(text, sizeof text, "positions reach %.3g, after the node transforms (at most %.0e in any coordinate)", reach, kMaxCoordinate);
+            sceneError(path, text);
+        }
     }
     sc->boundsMin = lo;
     sc->boundsMax = hi;

@@ -40,10 +40,16 @@ TEST(FuzzRegressions, KeptInputsNeverCrash) {
                     SliceVisibility s;
                     while (r.next(s)) {
                     }
-                } else {
+                } else {  // as fuzz_gltf asks a loaded scene
                     SceneOptions o;
                     o.requireCamera = false;
-                    loadScene(p, o);
+                    auto s = loadScene(p, o);
+                    for (uint32_t t = 0; t < s->triangleCount() && t < 64; ++t) {
+                        const SurfacePoint sp = s->surface(t, 0.25f, 0.5f);
+                        (void)s->opaqueAt(t, 0.5f, 0.25f);
+                        (void)s->intersect(sp.position + sp.geomNormal, -sp.geomNormal);
+                        (void)s->occluded(sp.position + sp.geomNormal, -sp.geomNormal, 2.0f);
+                    }
                 }
             } catch (const std::exception& e) {
                 EXPECT_NE(std::string(e.what()).find(p), std::string::npos) << "error does not name the file: " << e.what();

@@ -223,6 +223,21 @@ TEST(Scene, BadScenesGetClearErrors) {
     MiniScene inf;
     inf.positions[2] = INFINITY;
     EXPECT_CONTAINS(loadError(write("inf.gltf", inf.json())), "NaN or infinite position");
+    // Finite but beyond float ray tracing (a radius whose square overflows; once, an abort in
+    // Embree's ray check): refused with the reach.
+    MiniScene far;
+    far.positions[0] = 4.3e22f;
+    EXPECT_CONTAINS(loadError(write("far.gltf", far.json())), "positions reach 4.3e+22, after the node transforms (at most 1e+12 in any coordinate)");
+    MiniScene edge;
+    edge.positions[0] = 9e11f;  // within the limit: loads, and its rays are valid
+    {
+        SceneOptions so;
+        so.requireCamera = false;
+        so.requireLight = false;
+        auto sc = loadScene(write("edge.gltf", edge.json()), so);
+        EXPECT_TRUE(std::isfinite(sc->sphereRadius) && std::isfinite(sc->rayEpsilon));
+        EXPECT_FALSE(sc->occluded(sc->sphereCenter + glm::vec3(0, 0, 2 * sc->sphereRadius), glm::vec3(1, 0, 0), 10.0f));
+    }
 
     std::string empty = write("empty.gltf", R"({"asset":{"version":"2.0"},"scene":0,"scenes":[{"nodes":[]}]})");
     EXPECT_CONTAINS(loadError(empty), "no geometry");
