@@ -7,6 +7,7 @@
 #include <gtest/gtest.h>
 
 #include "gltf_builder.h"
+#include "render_util.h"
 #include "stages/combine/combine.h"
 #include "stages/lib/cli.h"
 #include "stages/receivergen/receivergen.h"
@@ -69,25 +70,6 @@ std::string loadError(const TempDir& d, const GltfBuilder& b) {
         return e.what();
     }
     return "(loaded)";
-}
-
-// The mean radiance of the image's pixels.
-glm::dvec3 meanPixel(const Image& img) {
-    glm::dvec3 m(0.0);
-    for (size_t p = 0; p < img.rgb.size(); p += 3) m += glm::dvec3(img.rgb[p], img.rgb[p + 1], img.rgb[p + 2]);
-    return m / double(img.rgb.size() / 3);
-}
-
-Image renderBruteForce(const Scene& s, uint64_t vpls, uint32_t size) {
-    VplgenOptions vo;
-    vo.count = vpls;
-    vo.clamping = 0.0f;
-    ReceivergenOptions ro;
-    ro.width = ro.height = size;
-    ro.spp = 1;
-    VplFile v = generateVpls(s, vo);
-    ReceiverFile r = generateReceivers(s, ro);
-    return combineImage(r, renderReference(s, v, r));
 }
 
 }  // namespace

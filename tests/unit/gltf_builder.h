@@ -115,41 +115,30 @@ struct GltfBuilder {
             memcpy(buf.data() + o, t.data(), t.size() * 12);
         }
         size_t nm = materials.size();
-        // Texture coordinates after the positions: accessor and view nm + k for the k-th material with them.
-        std::vector<int> uvAccessor(nm, -1);
-        std::vector<std::pair<size_t, size_t>> uvViews;
-        for (size_t i = 0; i < nm; ++i) {
-            if (uvs[i].empty()) continue;
-            uvAccessor[i] = int(nm + uvViews.size());
-            uvViews.push_back({buf.size(), uvs[i].size()});
+        // The other vertex attributes after the positions, kind after kind (TEXCOORD_0, TANGENT,
+        // COLOR_0), each material's that has them: accessor and view nm + k for the k-th.
+        struct View {
+            size_t offset, count;
+            int comps;
+        };
+        std::vector<View> extraViews;
+        std::vector<std::string> primAttrs(nm);  // each primitive's further "NAME":accessor members
+        auto addAttribute = [&](const char* name, int comps, size_t i, const float* data, size_t count) {
+            if (count == 0) return;
+            primAttrs[i] += ",\"" + std::string(name) + "\":" + std::to_string(nm + extraViews.size());
+            extraViews.push_back({buf.size(), count, comps});
             size_t o = buf.size();
-            buf.resize(o + uvs[i].size() * 8);
-            memcpy(buf.data() + o, uvs[i].data(), uvs[i].size() * 8);
+            buf.resize(o + count * size_t(comps) * 4);
+            for (size_t v = 0; v < count; ++v) memcpy(buf.data() + o + v * size_t(comps) * 4, data + v * 4, size_t(comps) * 4);
+        };
+        for (size_t i = 0; i < nm; ++i) {  // uvs are 2 floats apart, not 4: copied through a padded array
+            std::vector<glm::vec4> padded;
+            for (const glm::vec2& t : uvs[i]) padded.push_back(glm::vec4(t, 0.0f, 0.0f));
+            addAttribute("TEXCOORD_0", 2, i, padded.empty() ? nullptr : &padded[0].x, padded.size());
         }
-        // Then the tangents: accessor and view nm + (uv accessors) + k.
-        std::vector<int> tanAccessor(nm, -1);
-        std::vector<std::pair<size_t, size_t>> tanViews;
-        for (size_t i = 0; i < nm; ++i) {
-            if (tangents[i].empty()) continue;
-            tanAccessor[i] = int(nm + uvViews.size() + tanViews.size());
-            tanViews.push_back({buf.size(), tangents[i].size()});
-            size_t o = buf.size();
-            buf.resize(o + tangents[i].size() * 16);
-            memcpy(buf.data() + o, tangents[i].data(), tangents[i].size() * 16);
-        }
-        // Then the colours: accessor and view nm + (uv accessors) + (tangent accessors) + k.
-        std::vector<int> colAccessor(nm, -1);
-        std::vector<std::pair<size_t, size_t>> colViews;
-        for (size_t i = 0; i < nm; ++i) {
-            if (colors[i].empty()) continue;
-            colAccessor[i] = int(nm + uvViews.size() + tanViews.size() + colViews.size());
-            colViews.push_back({buf.size(), colors[i].size()});
-            for (const glm::vec4& c : colors[i]) {
-                size_t o = buf.size();
-                buf.resize(o + size_t(colorComponents) * 4);
-                memcpy(buf.data() + o, &c[0], size_t(colorComponents) * 4);
-            }
-        }
+        for (size_t i = 0; i < nm; ++i) addAttribute("TANGENT", 4, i, tangents[i].empty() ? nullptr : &tangents[i][0].x, tangents[i].size());
+        for (size_t i = 0; i < nm; ++i)
+            addAttribute("COLOR_0", colorComponents, i, colors[i].empty() ? nullptr : &colors[i][0].x, colors[i].size());
         std::vector<int> texture(nm, -1), normalTexture(nm, -1);
         std::vector<std::string> images;
         for (size_t i = 0; i < nm; ++i) {
@@ -180,10 +169,7 @@ struct GltfBuilder {
         s << "],\"cameras\":[{\"type\":\"perspective\",\"perspective\":{\"yfov\":" << yfov << ",\"aspectRatio\":1,\"znear\":0.01}}],";
         s << "\"meshes\":[";
         for (size_t i = 0; i < nm; ++i)
-            s << (i ? "," : "") << "{\"primitives\":[{\"attributes\":{\"POSITION\":" << i
-              << (uvAccessor[i] >= 0 ? ",\"TEXCOORD_0\":" + std::to_string(uvAccessor[i]) : std::string())
-              << (tanAccessor[i] >= 0 ? ",\"TANGENT\":" + std::to_string(tanAccessor[i]) : std::string())
-              << (colAccessor[i] >= 0 ? ",\"COLOR_0\":" + std::to_string(colAccessor[i]) : std::string()) << "},\"material\":" << i << "}]}";
+            s << (i ? "," : "") << "{\"primitives\":[{\"attributes\":{\"POSITION\":" << i << primAttrs[i] << "},\"material\":" << i << "}]}";
         s << "],\"materials\":[";
         for (size_t i = 0; i < nm; ++i) {
             const Mat& m = materials[i];
@@ -212,21 +198,14 @@ struct GltfBuilder {
         s << "\"accessors\":[";
         for (size_t i = 0; i < nm; ++i)
             s << (i ? "," : "") << "{\"bufferView\":" << i << ",\"componentType\":5126,\"count\":" << views[i].second << ",\"type\":\"VEC3\"}";
-        for (size_t k = 0; k < uvViews.size(); ++k)
-            s << ",{\"bufferView\":" << nm + k << ",\"componentType\":5126,\"count\":" << uvViews[k].second << ",\"type\":\"VEC2\"}";
-        for (size_t k = 0; k < tanViews.size(); ++k)
-            s << ",{\"bufferView\":" << nm + uvViews.size() + k << ",\"componentType\":5126,\"count\":" << tanViews[k].second
-              << ",\"type\":\"VEC4\"}";
-        for (size_t k = 0; k < colViews.size(); ++k)
-            s << ",{\"bufferView\":" << nm + uvViews.size() + tanViews.size() + k << ",\"componentType\":5126,\"count\":" << colViews[k].second
-              << ",\"type\":\"VEC" << colorComponents << "\"}";
+        for (size_t k = 0; k < extraViews.size(); ++k)
+            s << ",{\"bufferView\":" << nm + k << ",\"componentType\":5126,\"count\":" << extraViews[k].count << ",\"type\":\"VEC"
+              << extraViews[k].comps << "\"}";
         s << "],\"bufferViews\":[";
         for (size_t i = 0; i < nm; ++i)
             s << (i ? "," : "") << "{\"buffer\":0,\"byteOffset\":" << views[i].first << ",\"byteLength\":" << views[i].second * 12 << "}";
-        for (const auto& v : uvViews) s << ",{\"buffer\":0,\"byteOffset\":" << v.first << ",\"byteLength\":" << v.second * 8 << "}";
-        for (const auto& v : tanViews) s << ",{\"buffer\":0,\"byteOffset\":" << v.first << ",\"byteLength\":" << v.second * 16 << "}";
-        for (const auto& v : colViews)
-            s << ",{\"buffer\":0,\"byteOffset\":" << v.first << ",\"byteLength\":" << v.second * size_t(colorComponents) * 4 << "}";
+        for (const View& v : extraViews)
+            s << ",{\"buffer\":0,\"byteOffset\":" << v.offset << ",\"byteLength\":" << v.count * size_t(v.comps) * 4 << "}";
         s << "],\"buffers\":[{\"byteLength\":" << buf.size() << ",\"uri\":\"data:application/octet-stream;base64," << b64(buf) << "\"}]}";
         return s.str();
     }

@@ -7,11 +7,8 @@
 #include <gtest/gtest.h>
 
 #include "gltf_builder.h"
-#include "stages/combine/combine.h"
+#include "render_util.h"
 #include "stages/lib/cli.h"
-#include "stages/receivergen/receivergen.h"
-#include "stages/reference/reference.h"
-#include "stages/vplgen/vplgen.h"
 #include "test_util.h"
 
 using namespace amc;
@@ -68,18 +65,6 @@ glm::vec3 mappedAt(glm::vec3 n, const glm::vec2 (&uv)[4], float scale = 1, const
 
 void expectNear(glm::vec3 a, glm::vec3 b, const char* what) {
     for (int k = 0; k < 3; ++k) EXPECT_NEAR(a[k], b[k], 1e-5f) << what << ": (" << a.x << ", " << a.y << ", " << a.z << ")";
-}
-
-Image renderBruteForce(const Scene& s, uint64_t vpls, uint32_t size) {
-    VplgenOptions vo;
-    vo.count = vpls;
-    vo.clamping = 0.0f;
-    ReceivergenOptions ro;
-    ro.width = ro.height = size;
-    ro.spp = 1;
-    VplFile v = generateVpls(s, vo);
-    ReceiverFile r = generateReceivers(s, ro);
-    return combineImage(r, renderReference(s, v, r));
 }
 
 }  // namespace
@@ -155,10 +140,7 @@ TEST(NormalMap, TiltedFloorUnderTheSunShadesWithTheMappedNormal) {
     const double cosine = ns.y;
     EXPECT_NEAR(cosine, c.z / glm::length(c), 1e-5);
     EXPECT_NEAR(cosine, s45, 0.01);
-    const Image img = renderBruteForce(*s, 2000, 16);
-    glm::dvec3 mean(0.0);
-    for (size_t p = 0; p < img.rgb.size(); p += 3) mean += glm::dvec3(img.rgb[p], img.rgb[p + 1], img.rgb[p + 2]);
-    mean /= double(img.rgb.size() / 3);
+    const glm::dvec3 mean = meanPixel(renderBruteForce(*s, 2000, 16));
     const double want = 0.5 / kPi * 2 * cosine;
     for (int k = 0; k < 3; ++k) EXPECT_NEAR(mean[k], want, 0.002 * want);
 }
