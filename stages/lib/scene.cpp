@@ -988,6 +988,7 @@ std::unique_ptr<Scene> loadScene(const std::string& path, const SceneOptions& op
         hi = glm::max(hi, p);
     }
     for (const auto& l : sc->lights) {
+        if (l.type == PunctualType::Directional) continue;  // no position: its node's translation says nothing
         lo = glm::min(lo, l.position);
         hi = glm::max(hi, l.position);
     }

@@ -290,6 +290,10 @@ TEST(Scene, PunctualLights) {
     ASSERT_EQ(sun.type, PunctualType::Directional);
     EXPECT_NEAR(sun.intensity.z, 1.5f, 1e-6f);
     EXPECT_NEAR(sun.direction.z, -1.0f, 1e-6f);
+    // It has no position: its node's translation (1, 2, 3) is no part of the scene's bounds
+    // (which would widen the ray offset and move the distant lights out), the point light's is.
+    EXPECT_EQ(ds->boundsMin, glm::vec3(0.0f));
+    EXPECT_EQ(ds->boundsMax, glm::vec3(1.0f, 1.0f, 0.0f));
     MiniScene flat = dir;
     flat.extraNodes[0] = R"({"scale":[1,1,0],"extensions":{"KHR_lights_punctual":{"light":0}}})";
     writeFileText(d.path("flat.gltf"), flat.json());
