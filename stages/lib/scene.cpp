@@ -319,7 +319,7 @@ Hit Scene::intersect(glm::vec3 o, glm::vec3 d, float tmax) const {
     if (rh.hit.geomID == RTC_INVALID_GEOMETRY_ID) return h;
     h.valid = true;
     h.t = rh.ray.tfar;
-    h.triangle = rh.hit.primID;
+    h.triangle = hitTriangle(rh.hit.geomID, rh.hit.primID);
     h.u = rh.hit.u;
     h.v = rh.hit.v;
     return h;
@@ -410,15 +410,14 @@ void Scene::occludedBatch(size_t n, const glm::vec3* org, const glm::vec3* dir, 
 
 namespace {
 
-// Embree's filter for alpha-masked triangles (intersection and occlusion alike): a hit where the
-// surface does not exist (Scene::opaqueAt) is rejected, and the ray goes on.
+// Embree's filter for the geometry of alpha-masked triangles (intersection and occlusion alike):
+// a hit where the surface does not exist (Scene::opaqueAt) is rejected, and the ray goes on.
 void alphaFilter(const RTCFilterFunctionNArguments* args) {
     const Scene* s = static_cast<const Scene*>(args->geometryUserPtr);
     for (unsigned i = 0; i < args->N; ++i) {
         if (args->valid[i] != -1) continue;
-        const uint32_t tri = RTCHitN_primID(args->hit, args->N, i);
-        if (s->masked(tri) && !s->opaqueAt(tri, RTCHitN_u(args->hit, args->N, i), RTCHitN_v(args->hit, args->N, i)))
-            args->valid[i] = 0;
+        const uint32_t tri = s->hitTriangle(Scene::kMaskedGeometry, RTCHitN_primID(args->hit, args->N, i));
+        if (!s->opaqueAt(tri, RTCHitN_u(args->hit, args->N, i), RTCHitN_v(args->hit, args->N, i))) args->valid[i] = 0;
     }
 }
 
@@ -432,25 +431,36 @@ void Scene::buildEmbree() {
     scene_ = sc;
     rtcSetSceneBuildQuality(sc, RTC_BUILD_QUALITY_HIGH);
     rtcSetSceneFlags(sc, RTC_SCENE_FLAG_ROBUST);
-    RTCGeometry g = rtcNewGeometry(dev, RTC_GEOMETRY_TYPE_TRIANGLE);
-    size_t n = triangleCount();
-    auto* v = static_cast<float*>(rtcSetNewGeometryBuffer(g, RTC_BUFFER_TYPE_VERTEX, 0, RTC_FORMAT_FLOAT3, 12, 3 * n));
-    auto* idx = static_cast<uint32_t*>(rtcSetNewGeometryBuffer(g, RTC_BUFFER_TYPE_INDEX, 0, RTC_FORMAT_UINT3, 12, n));
-    if (!v || !idx) sceneError(path, "Embree could not allocate the geometry");
-    for (size_t i = 0; i < 3 * n; ++i) {
-        v[3 * i] = positions[i].x;
-        v[3 * i + 1] = positions[i].y;
-        v[3 * i + 2] = positions[i].z;
-        idx[i] = uint32_t(i);
+    // Without a masked triangle: one geometry of every triangle, primitive i triangle i. With
+    // some: the others in geometry 0, with no filter (their hits cost what they cost without
+    // masks), and the masked ones in geometry kMaskedGeometry, with the filter.
+    if (maskedTriangles)
+        for (uint32_t t = 0; t < triangleCount(); ++t) geometryTriangles_[masked(t) ? kMaskedGeometry : 0].push_back(t);
+    for (unsigned id = 0; id < (maskedTriangles ? 2u : 1u); ++id) {
+        const std::vector<uint32_t>& list = geometryTriangles_[id];
+        const size_t n = maskedTriangles ? list.size() : triangleCount();
+        if (n == 0) continue;
+        RTCGeometry g = rtcNewGeometry(dev, RTC_GEOMETRY_TYPE_TRIANGLE);
+        auto* v = static_cast<float*>(rtcSetNewGeometryBuffer(g, RTC_BUFFER_TYPE_VERTEX, 0, RTC_FORMAT_FLOAT3, 12, 3 * n));
+        auto* idx = static_cast<uint32_t*>(rtcSetNewGeometryBuffer(g, RTC_BUFFER_TYPE_INDEX, 0, RTC_FORMAT_UINT3, 12, n));
+        if (!v || !idx) sceneError(path, "Embree could not allocate the geometry");
+        for (size_t k = 0; k < n; ++k) {
+            const size_t t = maskedTriangles ? list[k] : k;
+            for (size_t c = 0; c < 3; ++c) {
+                const glm::vec3& p = positions[3 * t + c];
+                v[9 * k + 3 * c] = p.x, v[9 * k + 3 * c + 1] = p.y, v[9 * k + 3 * c + 2] = p.z;
+                idx[3 * k + c] = uint32_t(3 * k + c);
+            }
+        }
+        if (id == kMaskedGeometry) {
+            rtcSetGeometryUserData(g, this);
+            rtcSetGeometryIntersectFilterFunction(g, alphaFilter);
+            rtcSetGeometryOccludedFilterFunction(g, alphaFilter);
+        }
+        rtcCommitGeometry(g);
+        rtcAttachGeometryByID(sc, g, id);
+        rtcReleaseGeometry(g);
     }
-    if (maskedTriangles) {  // none: no filter, and Embree's traversal is the same as without one
-        rtcSetGeometryUserData(g, this);
-        rtcSetGeometryIntersectFilterFunction(g, alphaFilter);
-        rtcSetGeometryOccludedFilterFunction(g, alphaFilter);
-    }
-    rtcCommitGeometry(g);
-    rtcAttachGeometry(sc, g);
-    rtcReleaseGeometry(g);
     rtcCommitScene(sc);
     if (rtcGetDeviceError(dev) != RTC_ERROR_NONE) sceneError(path, "Embree failed to build the scene");
 }

@@ -217,6 +217,10 @@ public:
     }
 
     void* embreeScene() const { return scene_; }
+    // The triangle of Embree's hit (geometry, primitive): the masked triangles have a geometry
+    // of their own, the only one with the alpha filter (buildEmbree).
+    static constexpr unsigned kMaskedGeometry = 1;
+    uint32_t hitTriangle(unsigned geom, unsigned prim) const { return maskedTriangles ? geometryTriangles_[geom][prim] : prim; }
 
 private:
     friend std::unique_ptr<Scene> loadScene(const std::string&, const SceneOptions&);
@@ -224,6 +228,7 @@ private:
     void buildEmbree();
     void* device_ = nullptr;
     void* scene_ = nullptr;
+    std::vector<uint32_t> geometryTriangles_[2];  // with masks: each geometry's triangles (primitive -> triangle)
 };
 
 // Loads a .gltf or .glb file. Throws IoError / std::runtime_error with "FILE: problem".
