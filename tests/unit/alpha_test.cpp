@@ -136,6 +136,34 @@ TEST(Alpha, MaskedSurfaceLetsRaysThroughItsHoles) {
     }
 }
 
+// Masked and opaque triangles together (Embree's two geometries): a hit names the right
+// triangle, the sheet's over its squares and the floor's below its holes.
+TEST(Alpha, HitsNameTheirTriangleInAMixedScene) {
+    TempDir d;
+    GltfBuilder b;
+    GltfBuilder::Mat floorMat;
+    b.quad(b.addMaterial(floorMat), {-1, -1, -1}, {2, -1, -1}, {2, 2, -1}, {-1, 2, -1});
+    const int k = b.addMaterial(maskMat());
+    b.quadUV(k, {0, 0, 0}, {1, 0, 0}, {1, 1, 0}, {0, 1, 0}, {0, 0}, {1, 0}, {1, 1}, {0, 1});
+    auto s = load(d, b.json());
+    ASSERT_EQ(s->maskedTriangles, 2u);
+    size_t sheet = 0, below = 0;
+    for (int i = 0; i < 20; ++i)
+        for (int j = 0; j < 20; ++j) {
+            const float u = (i + 0.5f) / 20, v = (j + 0.3f) / 20;
+            const Hit h = s->intersect(glm::vec3(u, v, 1), glm::vec3(0, 0, -1));
+            ASSERT_TRUE(h.valid);
+            const bool onSheet = checkerOpaque(u, v);
+            EXPECT_EQ(s->masked(h.triangle), onSheet);
+            EXPECT_NEAR(h.t, onSheet ? 1.0f : 2.0f, 1e-5f);
+            const SurfacePoint sp = s->surface(h.triangle, h.u, h.v);
+            EXPECT_NEAR(sp.position.x, u, 1e-5f);
+            EXPECT_NEAR(sp.position.y, v, 1e-5f);
+            (onSheet ? sheet : below)++;
+        }
+    EXPECT_EQ(sheet, below);
+}
+
 TEST(Alpha, ModesCutoffsAndRefusals) {
     auto hits = [](const std::string& json) {
         TempDir d;
