@@ -185,7 +185,7 @@ float Scene::triangleArea(uint32_t tri) const {
     return 0.5f * glm::length(glm::cross(p[1] - p[0], p[2] - p[0]));
 }
 
-glm::vec3 Scene::mappedNormal(uint32_t tri, float u, float v, glm::vec3 n, glm::vec3 ng) const {
+glm::vec3 Scene::mappedNormal(uint32_t tri, float u, float v, glm::vec3 n) const {
     const Material& m = materials[triMaterial[tri]];
     const size_t b = 3 * size_t(tri);
     const float w = 1.0f - u - v;
@@ -212,10 +212,10 @@ glm::vec3 Scene::mappedNormal(uint32_t tri, float u, float v, glm::vec3 n, glm::
     if (!(lt > 1e-12f)) return n;
     t /= lt;
     const glm::vec3 bt = glm::cross(n, t) * hand;
-    const glm::vec3 c = glm::vec3(textures[m.normalTexture].sample(m.normalUv.apply(w * uvs[b] + u * uvs[b + 1] + v * uvs[b + 2]))) * 2.0f - 1.0f;
+    const glm::vec3 c = glm::vec3(textures[m.normalTexture].sample(m.normalUv.apply(uvAt(tri, u, v)))) * 2.0f - 1.0f;
     const glm::vec3 mapped = t * (c.x * m.normalScale) + bt * (c.y * m.normalScale) + n * c.z;
     const float l = glm::length(mapped);
-    return l > 1e-12f && std::isfinite(l) ? mapped / l : (glm::length(n) > 0 ? n : ng);
+    return l > 1e-12f && std::isfinite(l) ? mapped / l : n;
 }
 
 SurfacePoint Scene::surface(uint32_t tri, float u, float v) const {
@@ -231,9 +231,9 @@ SurfacePoint Scene::surface(uint32_t tri, float u, float v) const {
     glm::vec3 ns = w * normals[b] + u * normals[b + 1] + v * normals[b + 2];
     float ln = glm::length(ns);
     s.normal = ln > 1e-12f ? ns / ln : s.geomNormal;
-    s.uv = w * uvs[b] + u * uvs[b + 1] + v * uvs[b + 2];
+    s.uv = uvAt(tri, u, v);
     const Material& m = materials[triMaterial[tri]];
-    if (m.normalTexture >= 0) s.normal = mappedNormal(tri, u, v, s.normal, s.geomNormal);
+    if (m.normalTexture >= 0) s.normal = mappedNormal(tri, u, v, s.normal);
     s.albedo = m.baseColor;
     if (m.baseColorTexture >= 0) s.albedo *= glm::vec3(textures[m.baseColorTexture].sample(m.baseColorUv.apply(s.uv)));
     if (!colors.empty()) s.albedo *= glm::vec3(w * colors[b] + u * colors[b + 1] + v * colors[b + 2]);
@@ -289,10 +289,11 @@ bool Scene::opaqueAt(uint32_t tri, float u, float v) const {
     const Material& m = materials[triMaterial[tri]];
     if (!m.mask) return true;
     float a = m.alpha;
-    const size_t b = 3 * size_t(tri);
-    const float w = 1.0f - u - v;
-    if (m.baseColorTexture >= 0) a *= textures[m.baseColorTexture].sample(m.baseColorUv.apply(w * uvs[b] + u * uvs[b + 1] + v * uvs[b + 2])).a;
-    if (!colors.empty()) a *= w * colors[b].a + u * colors[b + 1].a + v * colors[b + 2].a;
+    if (m.baseColorTexture >= 0) a *= textures[m.baseColorTexture].sample(m.baseColorUv.apply(uvAt(tri, u, v))).a;
+    if (!colors.empty()) {
+        const size_t b = 3 * size_t(tri);
+        a *= (1.0f - u - v) * colors[b].a + u * colors[b + 1].a + v * colors[b + 2].a;
+    }
     return a >= m.alphaCutoff;
 }
 
@@ -734,7 +735,7 @@ std::unique_ptr<Scene> loadScene(const std::string& path, const SceneOptions& op
         mat.emissiveTexture = textureRef(gm.emissiveTexture.index, true);
         mat.normalTexture = textureRef(gm.normalTexture.index, false);
         mat.normalScale = float(gm.normalTexture.scale);
-        if (!std::isfinite(mat.normalScale)) sceneError(path, "material '" + gm.name + "' holds a non-finite number");
+        if (!std::isfinite(mat.normalScale)) sceneError(path, materialName + ": normalTexture scale is not finite");
         {  // each texture's UV transform; a texture read from another set than TEXCOORD_0 is read from it
             auto fail = [&](const std::string& problem) { sceneError(path, materialName + ": " + problem); };
             int set = 0;
@@ -871,14 +872,15 @@ std::unique_ptr<Scene> loadScene(const std::string& path, const SceneOptions& op
             if (tan && !tangentsOn) tangentsOn = true, sc->tangents.assign(sc->positions.size(), glm::vec4(0.0f));
             std::unique_ptr<AccessorReader> col;
             auto ca = prim.attributes.find("COLOR_0");
+            int colorComponents = 0;
             if (ca != prim.attributes.end()) {  // VEC3 or VEC4 (anything else refused as not VEC4)
                 const bool three = ca->second >= 0 && size_t(ca->second) < m.accessors.size() &&
                                    tinygltf::GetNumComponentsInType(m.accessors[size_t(ca->second)].type) == 3;
-                col.reset(new AccessorReader(path, m, ca->second, three ? 3 : 4, what.c_str()));
+                colorComponents = three ? 3 : 4;
+                col.reset(new AccessorReader(path, m, ca->second, colorComponents, what.c_str()));
                 if (col->count() != pos.count()) sceneError(path, what + ": COLOR_0 count differs from POSITION count");
                 if (!colorsOn) colorsOn = true, sc->colors.assign(sc->positions.size(), glm::vec4(1.0f));
             }
-            const int colorComponents = col ? (tinygltf::GetNumComponentsInType(m.accessors[size_t(ca->second)].type) == 3 ? 3 : 4) : 0;
             std::vector<uint32_t> idx;
             if (prim.indices >= 0) {
                 AccessorReader ir(path, m, prim.indices, 1, what.c_str());

@@ -170,8 +170,13 @@ public:
     float triangleArea(uint32_t tri) const;
     SurfacePoint surface(uint32_t tri, float u, float v) const;
     // The shading normal a normal-mapped material gives triangle tri at barycentric (u, v), from
-    // the interpolated unit normal n (Material::normalTexture); n itself without a UV layout.
-    glm::vec3 mappedNormal(uint32_t tri, float u, float v, glm::vec3 n, glm::vec3 ng) const;
+    // the interpolated unit normal n (Material::normalTexture); n itself without a tangent frame.
+    glm::vec3 mappedNormal(uint32_t tri, float u, float v, glm::vec3 n) const;
+    // UV0 at barycentric (u, v) of triangle tri.
+    glm::vec2 uvAt(uint32_t tri, float u, float v) const {
+        const size_t b = 3 * size_t(tri);
+        return (1.0f - u - v) * uvs[b] + u * uvs[b + 1] + v * uvs[b + 2];
+    }
     // Emitted radiance of a triangle's point toward direction w (unit, pointing away from the surface).
     glm::vec3 emitted(const SurfacePoint& sp, glm::vec3 w) const;
     // Radiance arriving from the environments along direction -w (w unit, pointing away from the
