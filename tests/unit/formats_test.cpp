@@ -478,25 +478,32 @@ std::string hugePageMode() {
     return a != std::string::npos && b > a ? line.substr(a + 1, b - a - 1) : "";
 }
 
-// The kB of huge pages (AnonHugePages in /proc/self/smaps) of the mapping that holds the first
-// whole 2 MiB page at or after p (the advice splits a buffer's mapping there).
-long hugePageKb(const void* p) {
+// What /proc/self/smaps says of the mapping that holds the first whole 2 MiB page at or after p
+// (the advice splits a buffer's mapping there): its kB of huge pages (AnonHugePages) and whether
+// it carries the huge-page advice (VmFlags "hg"); kb -1 when no mapping holds it.
+struct HugePageState {
+    long kb = -1;
+    bool advised = false;
+};
+HugePageState hugePageState(const void* p) {
     std::ifstream in("/proc/self/smaps");
     const uintptr_t huge = uintptr_t(1) << 21, at = (reinterpret_cast<uintptr_t>(p) + huge - 1) & ~(huge - 1);
     bool inside = false;
+    HugePageState st;
     for (std::string line; std::getline(in, line);) {
         unsigned long lo, hi;
         if (sscanf(line.c_str(), "%lx-%lx ", &lo, &hi) == 2 && line.find(':') > line.find(' ')) inside = at >= lo && at < hi;
-        else if (inside && line.rfind("AnonHugePages:", 0) == 0) return std::stol(line.substr(14));
+        else if (inside && line.rfind("AnonHugePages:", 0) == 0) st.kb = std::stol(line.substr(14));
+        else if (inside && line.rfind("VmFlags:", 0) == 0) st.advised = (line + " ").find(" hg ") != std::string::npos;
     }
-    return -1;
+    return st;
 }
 
 }  // namespace
 
 // A large buffer the readers reserve is advised onto huge pages (formats/container.h), which the
 // kernel takes in "madvise" mode; the records read into it are the ones written.
-TEST(Formats, LargeReadBuffersAreBackedByHugePages) {
+TEST(Formats, LargeReadBuffersAreAdvisedOntoHugePages) {
     adviseHugePages(nullptr, size_t(64) << 20);  // nothing to advise: no effect
     std::vector<uint32_t> small(1000, 7);
     reserveOnHugePages(small, 2000);  // under 4 MiB: a plain reserve, the elements kept
@@ -514,9 +521,13 @@ TEST(Formats, LargeReadBuffersAreBackedByHugePages) {
         EXPECT_EQ(0, memcmp(p.points[i].pos, big.receivers[i].pos, sizeof p.points[i].pos)) << i;
     const std::string mode = hugePageMode();
     if (mode != "madvise" && mode != "always") GTEST_SKIP() << "transparent huge pages are '" << mode << "' here";
-    // The kernel may fall back to small pages when no huge page is free: the 23 MB buffer needs one
-    // of its ten whole huge pages taken.
-    EXPECT_GT(hugePageKb(f.receivers.data()), 0) << "mode " << mode;
+    // The buffer's whole huge pages carry the advice. Whether the kernel backs them with huge pages
+    // depends on what memory it has free and unfragmented (a loaded machine may have none), so that
+    // is reported, not required.
+    const HugePageState st = hugePageState(f.receivers.data());
+    ASSERT_GE(st.kb, 0) << "no mapping holds the buffer";
+    EXPECT_TRUE(st.advised) << "the 23 MB buffer's mapping lacks the huge-page advice (VmFlags hg)";
+    if (st.kb == 0) std::printf("note: the kernel backed the advised buffer with small pages (no huge page free, mode %s)\n", mode.c_str());
 }
 
 TEST(Formats, SlicesRoundTripFileAndPipe) {
