@@ -8,8 +8,10 @@
  *
  * The lights of a batch are stored field-major (AMC_LF_* below): field f of light k at
  * table[f * stride + k], each slice's lights starting at a multiple of AMC_LANES and padded
- * with zero lights. A step whose lights are all hidden from the receiver or all behind it is
- * skipped after the visibility test or after the geometry. The kernel reads the visibility row
+ * with zero lights. Only the columns some receiver of the slice sees are there (the host leaves
+ * out those hidden from all of them, stages/shade/shade.h visibleColumns), each with its column
+ * of the cut; a step whose lights are all hidden from the receiver or all behind it is skipped
+ * after the visibility test or after the geometry. The kernel reads the visibility row
  * by row (the host transposes each slice's bits, appendRowMajorBits): a step's 16 bits are one
  * shift of one word. The host fills the table (stages/shade/opencl.cpp); the values are those
  * of the light's AmcVpl and of its amcVplSide. The arithmetic follows amcEstimateSides
@@ -49,7 +51,8 @@
 #define AMC_LF_COSIN 25u /* spot cone */
 #define AMC_LF_COSOUT 26u
 #define AMC_LF_RADIUS 27u /* the virtual spherical light's radius (shadeLanesVsl; 0: a point) */
-#define AMC_LF_COUNT 28u
+#define AMC_LF_COLUMN 28u /* the light's column of the slice's cut, its bits (as_uint): amcVslSeed's */
+#define AMC_LF_COUNT 29u
 
 /* Emission modes (AMC_LF_MODE), from AmcVpl.kind. */
 #define AMC_LM_SURFACE 0.0f
@@ -274,10 +277,10 @@ AMC_FN void amcLaneReceiverBsdf(const AmcBsdfSide* rs, AmcLane ux, AmcLane uy, A
 }
 
 /* amcEstimateVsl for receiver r (rs = amcReceiverSide(r), rs.cv > 0; rq = amcLaneReceiver(r))
- * and the AMC_LANES lights at k of the table, the first of them column j0 of the slice's cut;
- * lanes outside vis give 0. Adds the result to (ar, ag, ab). */
+ * and the AMC_LANES lights at k of the table, each seeded by its column of the slice's cut
+ * (AMC_LF_COLUMN); lanes outside vis give 0. Adds the result to (ar, ag, ab). */
 AMC_FN void amcLaneEstimateVsl(const AmcReceiver* r, const AmcBsdfSide* rs, const AmcLaneReceiver* rq, __global const float* t,
-                               uint stride, uint k, uint j0, AmcMask vis, float dmin, AmcLane* ar, AmcLane* ag, AmcLane* ab) {
+                               uint stride, uint k, AmcMask vis, float dmin, AmcLane* ar, AmcLane* ag, AmcLane* ab) {
     AmcLane pr, pg, pb;
     AmcLanePair q;
     AmcMask ok = amcLanePoint(r, rs, t, stride, k, vis, dmin, &pr, &pg, &pb, &q);
@@ -301,9 +304,8 @@ AMC_FN void amcLaneEstimateVsl(const AmcReceiver* r, const AmcBsdfSide* rs, cons
         AmcLane fc = wx * wy * fa;
         AmcLane tx = 1.0f + sg * wx * wx * fa, ty = sg * fc, tz = -sg * wx;
         AmcLane bx = fc, by = sg + wy * wy * fa, bz = -wy;
-        const uint16 lane = (uint16)(0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 12, 13, 14, 15);
-        uint16 state = amcLaneHash((uint16)(rq->pixelHash) ^
-                                   amcLaneHash((uint16)(rq->sampleHash) ^ amcLaneHash((uint16)(j0) + lane + 0x27d4eb2fu)));
+        uint16 column = as_uint16(amcLaneLoad(t, stride, AMC_LF_COLUMN, k));
+        uint16 state = amcLaneHash((uint16)(rq->pixelHash) ^ amcLaneHash((uint16)(rq->sampleHash) ^ amcLaneHash(column + 0x27d4eb2fu)));
         AmcLane rot = 2.0f * AMC_PI * amcLaneHashUniform(&state);
         const float n = (float)AMC_VSL_SAMPLES;
         AmcLane pc = 1.0f / omega;

@@ -91,7 +91,7 @@ AMC_FN void amcShadeLanesRow(uint gid, __global const AmcReceiver* receivers, __
             uint m = (uint)(b[j0 / 64] >> (j0 % 64)) & 0xffffu; /* columns past cols are 0 */
             if (m == 0) continue;
             AmcMask vis = -convert_int16(((uint16)(m) >> lane) & 1u);
-            if (vsl) amcLaneEstimateVsl(&r, &rs, &rq, table, stride, first + j0, j0, vis, dmin, &ax, &ay, &az);
+            if (vsl) amcLaneEstimateVsl(&r, &rs, &rq, table, stride, first + j0, vis, dmin, &ax, &ay, &az);
             else amcLaneEstimate(&r, &rs, table, stride, first + j0, vis, dmin, &ax, &ay, &az);
         }
         sx = amcLaneSum(ax);

@@ -92,6 +92,7 @@ int main(int argc, char** argv) {
         }
         amc::SliceVisibility sv;
         std::vector<amc::SliceVisibility> batch;
+        std::vector<std::vector<uint32_t>> batchColumns;  // each entry's slice's visibleColumns
         uint64_t rays = 0, entries = 0, batchPairs = 0;
         double hostSeconds = 0;
         // Progress in receivers shaded: a launch's once it is done (the next submit waits for it).
@@ -106,15 +107,17 @@ int main(int argc, char** argv) {
             // The device shades this batch while the next one is read.
             std::string what = batchWhole || batchParts.empty() ? amc::sliceCount(batchWhole) : "";
             if (!batchParts.empty()) what += (what.empty() ? "" : " and ") + batchParts;
-            if (cl) cl->submit(rcv, vpls, cuts, batch, out.radiance, radius, what);
+            if (cl) cl->submit(rcv, vpls, cuts, batch, out.radiance, radius, what, batchColumns);
             progress.add(launched);
             launched = pending;
             pending = batchPairs = batchWhole = 0;
             batchParts.clear();
             batch.clear();
+            batchColumns.clear();
         };
         // partNumber, parts: the part's number and the slice's count of parts (parts 0: a whole slice).
-        auto shade = [&](amc::SliceVisibility&& part, uint32_t partNumber = 0, uint32_t parts = 0) {
+        // columns: the visible columns of the part's whole slice.
+        auto shade = [&](amc::SliceVisibility&& part, const std::vector<uint32_t>& columns, uint32_t partNumber = 0, uint32_t parts = 0) {
             if (host) {
                 auto t0 = std::chrono::steady_clock::now();
                 amc::shadeSliceHost(rcv, vpls, cuts, part, out.radiance, radius);
@@ -130,6 +133,7 @@ int main(int argc, char** argv) {
             else batchParts += (batchParts.empty() ? "" : ", ") + std::string("part ") + std::to_string(partNumber) + " of " + std::to_string(parts) +
                                " of slice " + std::to_string(part.slice);
             batch.push_back(std::move(part));
+            batchColumns.push_back(columns);
             if (batch.size() >= batchSlices || batchPairs >= launchPairs) flush();
         };
         while (vis.next(sv)) {
@@ -138,13 +142,14 @@ int main(int argc, char** argv) {
             entries += uint64_t(sv.rows) * sv.cols;
             // A slice of more pairs than a launch takes: parts of whole 64-row blocks.
             const uint64_t partRows = std::max<uint64_t>(64, launchPairs / std::max<uint32_t>(1, sv.cols) / 64 * 64);
+            const std::vector<uint32_t> columns = host ? std::vector<uint32_t>{} : amc::visibleColumns(sv);
             if (sv.rows <= partRows) {
-                shade(std::move(sv));
+                shade(std::move(sv), columns);
                 continue;
             }
             const uint32_t parts = uint32_t((sv.rows + partRows - 1) / partRows);
             for (uint32_t k = 0, first = 0; k < parts; ++k, first += uint32_t(partRows))
-                shade(amc::sliceRows(sv, first, uint32_t(std::min<uint64_t>(partRows, sv.rows - first))), k + 1, parts);
+                shade(amc::sliceRows(sv, first, uint32_t(std::min<uint64_t>(partRows, sv.rows - first))), columns, k + 1, parts);
         }
         if (!batch.empty()) flush();
         if (cl) cl->wait();
@@ -161,6 +166,9 @@ int main(int argc, char** argv) {
                 if (!t.empty())
                     fprintf(stderr, "shade: launch time: min %.2f ms, median %.2f ms, max %.2f ms\n", 1e3 * t.front(),
                             1e3 * t[t.size() / 2], 1e3 * t.back());
+                fprintf(stderr, "shade: %llu of %llu columns shaded (%.1f %%; the others hidden from every receiver of their slice)\n",
+                        (unsigned long long)ks.columnsShaded, (unsigned long long)ks.columns,
+                        ks.columns ? 100.0 * double(ks.columnsShaded) / double(ks.columns) : 0.0);
             } else
                 fprintf(stderr, "shade: host path: %.3f s, %.1f M pair evaluations/s\n", hostSeconds, double(entries) / std::max(hostSeconds, 1e-9) / 1e6);
         }

@@ -195,25 +195,33 @@ namespace {
 // Lights a slice takes in the lanes table: its cut, padded to a multiple of AMC_LANES.
 size_t lanePadded(size_t clusters) { return (clusters + AMC_LANES - 1) / AMC_LANES * AMC_LANES; }
 
-// The cluster lights of one slice's cut written into the field-major table of the lanes kernel
-// (kernels/lanes.h) from light `first` on, padded with zero lights to a multiple of AMC_LANES;
-// with each one's sphere radius when vslRadius is not empty (as shadeSliceHost), else 0.
-void writeLaneLights(const VplFile& vpls, const CutFile& cuts, const std::vector<uint32_t>& cut, const std::vector<float>& vslRadius,
-                     std::vector<cl_float>& table, size_t stride, size_t first) {
-    const size_t n = lanePadded(cut.size());
+// The cluster lights of the columns `columns` of one slice's cut written into the field-major
+// table of the lanes kernel (kernels/lanes.h) from light `first` on, padded with zero lights to a
+// multiple of AMC_LANES; with each one's sphere radius when vslRadius is not empty (as
+// shadeSliceHost), else 0, and its column of the cut (AMC_LF_COLUMN: the VSL seed's).
+void writeLaneLights(const VplFile& vpls, const CutFile& cuts, const std::vector<uint32_t>& cut, const std::vector<uint32_t>& columns,
+                     const std::vector<float>& vslRadius, std::vector<cl_float>& table, size_t stride, size_t first) {
+    const size_t n = lanePadded(columns.size());
     for (size_t k = 0; k < n; ++k) {
         AmcVpl v{};
         AmcBsdfSide s{};
         float mode = AMC_LM_SURFACE, radius = 0.0f;
-        if (k < cut.size()) {
-            if (!vslRadius.empty()) radius = clusterVslRadius(vslRadius, cuts.nodes[cut[k]]);
-            v = clusterLight(vpls, cuts.nodes[cut[k]]);
+        uint32_t column = 0;
+        if (k < columns.size()) {
+            column = columns[k];
+            const AmcLightNode& node = cuts.nodes[cut[column]];
+            if (!vslRadius.empty()) radius = clusterVslRadius(vslRadius, node);
+            v = clusterLight(vpls, node);
             s = amcVplSide(&v);
             mode = v.kind == AMC_VPL_AREA ? AMC_LM_AREA : v.kind == AMC_VPL_POINT || v.kind == AMC_VPL_DISTANT ? AMC_LM_POINT : v.kind == AMC_VPL_SPOT ? AMC_LM_SPOT : AMC_LM_SURFACE;
         }
+        float columnBits;  // the index's bits, read back with as_uint16
+        static_assert(sizeof columnBits == sizeof column, "a float holds a column index's bits");
+        memcpy(&columnBits, &column, sizeof column);
         const float f[AMC_LF_COUNT] = {v.pos[0], v.pos[1], v.pos[2], v.normal[0], v.normal[1], v.normal[2], v.power[0], v.power[1],
                                        v.power[2], mode, s.v.x, s.v.y, s.v.z, s.baseColor.x, s.baseColor.y, s.baseColor.z,
-                                       s.f0.x, s.f0.y, s.f0.z, s.f90, s.fs, s.alpha, s.kdv, s.g1v, s.cv, v.cosInner, v.cosOuter, radius};
+                                       s.f0.x, s.f0.y, s.f0.z, s.f90, s.fs, s.alpha, s.kdv, s.g1v, s.cv, v.cosInner, v.cosOuter, radius,
+                                       columnBits};
         for (uint32_t i = 0; i < AMC_LF_COUNT; ++i) table[i * stride + first + k] = f[i];
     }
 }
@@ -223,13 +231,24 @@ void writeLaneLights(const VplFile& vpls, const CutFile& cuts, const std::vector
 ClShader::~ClShader() = default;
 
 void ClShader::submit(const ReceiverFile& rcv, const VplFile& vpls, const CutFile& cuts, const std::vector<SliceVisibility>& batch,
-                      std::vector<std::array<float, 3>>& radiance, const std::vector<float>& vslRadius, const std::string& what) {
+                      std::vector<std::array<float, 3>>& radiance, const std::vector<float>& vslRadius, const std::string& what,
+                      const std::vector<std::vector<uint32_t>>& columns) {
     if (batch.empty()) return wait();
+    if (!columns.empty() && columns.size() != batch.size())
+        throw std::logic_error("ClShader::submit: " + std::to_string(columns.size()) + " column lists for " + std::to_string(batch.size()) + " slices");
     // lanes: every slice's lights in one field-major table, each slice from a multiple of AMC_LANES
+    // lanes: only the columns some receiver of the slice sees (visibleColumns)
     size_t tableLights = 0;
     std::vector<cl_float> table;
+    std::vector<std::vector<uint32_t>> visible;
     if (lanes_) {
-        for (const SliceVisibility& v : batch) tableLights += lanePadded(cuts.cuts[v.slice].size());
+        visible.reserve(batch.size());
+        for (size_t s = 0; s < batch.size(); ++s) {
+            visible.push_back(columns.empty() ? visibleColumns(batch[s]) : columns[s]);
+            for (uint32_t j : visible.back())
+                if (j >= batch[s].cols) throw std::logic_error("ClShader::submit: column " + std::to_string(j) + " past the slice's cut");
+            tableLights += lanePadded(visible.back().size());
+        }
         table.resize(AMC_LF_COUNT * tableLights);
     }
     std::vector<cl_float> lightRadius;
@@ -244,15 +263,19 @@ void ClShader::submit(const ReceiverFile& rcv, const VplFile& vpls, const CutFil
     for (size_t s = 0; s < batch.size(); ++s) {
         const SliceVisibility& v = batch[s];
         const std::vector<uint32_t>& cut = cuts.cuts[v.slice];
-        sliceCols.push_back(v.cols);
         sliceBits.push_back(cl_uint(bits.size()));
         if (lanes_) {
+            const std::vector<uint32_t>& columns = visible[s];
+            sliceCols.push_back(cl_uint(columns.size()));
             sliceLights.push_back(cl_uint(laneFirst));
-            sliceWords.push_back((v.cols + 63) / 64);  // row-major bits
-            writeLaneLights(vpls, cuts, cut, vslRadius, table, tableLights, laneFirst);
-            laneFirst += lanePadded(cut.size());
-            appendRowMajorBits(v, bits);
+            sliceWords.push_back(cl_uint((columns.size() + 63) / 64));  // row-major bits
+            writeLaneLights(vpls, cuts, cut, columns, vslRadius, table, tableLights, laneFirst);
+            laneFirst += lanePadded(columns.size());
+            appendRowMajorBits(v, columns, bits);
+            stats_.columnsShaded += columns.size();
         } else {
+            sliceCols.push_back(v.cols);
+            stats_.columnsShaded += v.cols;
             sliceLights.push_back(cl_uint(lights.size()));
             sliceWords.push_back(v.wordsPerColumn());
             for (uint32_t id : cut) {
@@ -268,6 +291,7 @@ void ClShader::submit(const ReceiverFile& rcv, const VplFile& vpls, const CutFil
             rowIndex.push_back(i);
         }
         pairs += uint64_t(v.rows) * v.cols;
+        stats_.columns += v.cols;
     }
     if (bits.size() > 0xffffffffu) throw std::runtime_error("OpenCL batch too large");
     // The batch before is waited for only now: its kernel ran while this one was gathered.

@@ -53,20 +53,38 @@ void transpose64(uint64_t a[64]) {
 
 }  // namespace
 
-void appendRowMajorBits(const SliceVisibility& v, std::vector<uint64_t>& out) {
-    const uint32_t W = v.wordsPerColumn(), Wr = (v.cols + 63) / 64;
+void appendRowMajorBits(const SliceVisibility& v, const std::vector<uint32_t>& columns, std::vector<uint64_t>& out) {
+    const uint32_t W = v.wordsPerColumn(), n = uint32_t(columns.size()), Wr = (n + 63) / 64;
     const size_t base = out.size();
     out.resize(base + size_t(v.rows) * Wr, 0);
     uint64_t a[64];
     for (uint32_t rb = 0; rb < W; ++rb)
         for (uint32_t cb = 0; cb < Wr; ++cb) {
             for (uint32_t c = 0; c < 64; ++c) {
-                uint32_t j = cb * 64 + c;
-                a[c] = j < v.cols ? v.bits[size_t(j) * W + rb] : 0;  // a[c] bit r = V(rb * 64 + r, j)
+                uint32_t k = cb * 64 + c;
+                a[c] = k < n ? v.bits[size_t(columns[k]) * W + rb] : 0;  // a[c] bit r = V(rb * 64 + r, columns[k])
             }
-            transpose64(a);  // a[r] bit c = V(rb * 64 + r, cb * 64 + c)
+            transpose64(a);  // a[r] bit c = V(rb * 64 + r, columns[cb * 64 + c])
             for (uint32_t r = 0; r < 64 && rb * 64 + r < v.rows; ++r) out[base + size_t(rb * 64 + r) * Wr + cb] = a[r];
         }
+}
+
+void appendRowMajorBits(const SliceVisibility& v, std::vector<uint64_t>& out) {
+    std::vector<uint32_t> all(v.cols);
+    for (uint32_t j = 0; j < v.cols; ++j) all[j] = j;
+    appendRowMajorBits(v, all, out);
+}
+
+std::vector<uint32_t> visibleColumns(const SliceVisibility& v) {
+    const uint32_t W = v.wordsPerColumn();
+    std::vector<uint32_t> out;
+    out.reserve(v.cols);
+    for (uint32_t j = 0; j < v.cols; ++j) {
+        uint64_t any = 0;
+        for (uint32_t w = 0; w < W; ++w) any |= v.bits[size_t(j) * W + w];  // no bit is set past the last row
+        if (any) out.push_back(j);
+    }
+    return out;
 }
 
 void shadeSliceHost(const ReceiverFile& rcv, const VplFile& vpls, const CutFile& cuts, const SliceVisibility& vis,

@@ -21,6 +21,14 @@ void shadeSliceHost(const ReceiverFile& rcv, const VplFile& vpls, const CutFile&
 // Appends the slice's visibility row by row: V(i, j) at bit j % 64 of word i * ceil(cols / 64) + j / 64
 // (the file stores it column by column), 64 x 64 bits at a time.
 void appendRowMajorBits(const SliceVisibility& v, std::vector<uint64_t>& out);
+// The same of the columns `columns` (in that order; n = columns.size()): V(i, columns[k]) at bit
+// k % 64 of word i * ceil(n / 64) + k / 64.
+void appendRowMajorBits(const SliceVisibility& v, const std::vector<uint32_t>& columns, std::vector<uint64_t>& out);
+
+// The slice's columns with at least one entry 1, in column order: a column hidden from every
+// receiver of the slice adds nothing to any sum, and the lanes kernels leave it out, so that
+// the clusters a receiver sees fill fewer steps of AMC_LANES.
+std::vector<uint32_t> visibleColumns(const SliceVisibility& v);
 
 // Rows [first, first + count) of a slice (first a multiple of 64, count > 0, within its rows) as
 // a slice of their own: the same slice index and cut, their receivers and bits. Shading it gives

@@ -392,7 +392,8 @@ TEST(CompleteVis, RowGatherPathsGiveTheRowsFloats) {
 }
 
 // The lanes kernel reads visibility row by row: the 64 x 64 block transpose of the file's
-// column-major bits, on sizes that leave partial blocks both ways.
+// column-major bits, on sizes that leave partial blocks both ways; of every column, and of the
+// columns some row sees (visibleColumns), which are all it takes.
 TEST(Shade, RowMajorBitsAreTheTranspose) {
     std::mt19937 rng(23);
     for (auto [rows, cols] : {std::pair<uint32_t, uint32_t>{150, 130}, {64, 64}, {1, 200}, {1000, 17}}) {
@@ -410,6 +411,52 @@ TEST(Shade, RowMajorBitsAreTheTranspose) {
                 bool bit = (out[1 + size_t(i) * Wr + j / 64] >> (j % 64)) & 1;
                 ASSERT_EQ(bit, j < cols && v.get(i, j)) << rows << " x " << cols << ": row " << i << " column " << j;
             }
+        // Every third column hidden from every row, and the first one: visibleColumns leaves them
+        // out (the last row's bit alone keeps a column), and the subset's bits are its columns'.
+        for (uint32_t j = 0; j < cols; ++j)
+            for (uint32_t i = 0; i < rows; ++i) v.set(i, j, j % 3 == 0 ? false : j % 3 == 1 ? i == rows - 1 : v.get(i, j) || i == 0);
+        const std::vector<uint32_t> kept = visibleColumns(v);
+        std::vector<uint32_t> expected;
+        for (uint32_t j = 0; j < cols; ++j)
+            if (j % 3) expected.push_back(j);
+        EXPECT_EQ(kept, expected) << rows << " x " << cols;
+        std::vector<uint64_t> sub;
+        appendRowMajorBits(v, kept, sub);
+        const uint32_t Wk = uint32_t(kept.size() + 63) / 64;
+        ASSERT_EQ(sub.size(), size_t(rows) * Wk);
+        for (uint32_t i = 0; i < rows; ++i)
+            for (uint32_t k = 0; k < Wk * 64; ++k) {
+                bool bit = (sub[size_t(i) * Wk + k / 64] >> (k % 64)) & 1;
+                ASSERT_EQ(bit, k < kept.size() && v.get(i, kept[k])) << rows << " x " << cols << ": row " << i << " kept column " << k;
+            }
+    }
+}
+
+// A slice too large for one launch is shaded in parts of whole 64-row blocks (sliceRows), each
+// given the columns its whole slice sees: its receivers get, to the byte, the sums the whole
+// slice gives them, where a part's own visible columns (fewer, here) would move clusters between
+// lanes and change the float rounding.
+TEST(Shade, PartsOfASliceShadeItsVisibleColumnsAsTheWholeSlice) {
+    Cornell c(5000, 64, 48, 1);
+    SliceFile slices = c.slices(100000);  // one slice
+    CutFile cuts = c.cuts(slices, 300);
+    std::vector<SliceVisibility> all;
+    completeVisibility(*c.scene, c.rcv, slices, cuts, CompleteVisOptions{}, [&](const SliceVisibility& v) { all.push_back(v); });
+    ASSERT_EQ(all.size(), 1u);
+    const SliceVisibility& whole = all[0];
+    const std::vector<uint32_t> columns = visibleColumns(whole);
+    ASSERT_GT(whole.rows, 1024u);
+    SliceVisibility a = sliceRows(whole, 0, 64), b = sliceRows(whole, 64, whole.rows - 64);
+    EXPECT_LT(visibleColumns(a).size(), columns.size()) << "a part alone sees fewer columns: the test has something to show";
+    for (const std::vector<float>& radius : {std::vector<float>{}, vslRadii(c.vpls)}) {
+        ClShader cl("", ClKernel::Lanes);
+        std::vector<std::array<float, 3>> one(c.rcv.receivers.size(), {0, 0, 0}), parts = one;
+        cl.shade(c.rcv, c.vpls, cuts, all, one, radius);
+        cl.submit(c.rcv, c.vpls, cuts, {a}, parts, radius, "", {columns});
+        cl.submit(c.rcv, c.vpls, cuts, {b}, parts, radius, "", {columns});
+        cl.wait();
+        EXPECT_EQ(0, memcmp(one.data(), parts.data(), one.size() * sizeof one[0])) << (radius.empty() ? "point" : "VSL");
+        EXPECT_THROW(cl.submit(c.rcv, c.vpls, cuts, {a, b}, parts, radius, "", {columns}), std::logic_error);
     }
 }
 
@@ -469,6 +516,15 @@ TEST(Shade, OpenClKernelsAgreeWithHost) {
                 cl.wait();
             }
             EXPECT_EQ(cl.stats().launches, 2u);
+            // The lanes kernels leave out the columns hidden from a whole slice (bamc's proven and
+            // constant columns of 0s: here 170 of 4500); shadeRows takes every one.
+            uint64_t columns = 0, visible = 0;
+            for (const auto& v : all) columns += v.cols, visible += visibleColumns(v).size();
+            EXPECT_EQ(cl.stats().columns, columns);
+            EXPECT_EQ(cl.stats().columnsShaded, kernel == ClKernel::Rows ? columns : visible);
+            if (kernel == ClKernel::Lanes) {
+                EXPECT_LT(visible + 100, columns) << "the comparison covers slices with hidden columns left out";
+            }
             for (size_t i = 0; i < host.size(); ++i)
                 for (int ch = 0; ch < 3; ++ch)
                     ASSERT_NEAR(dev[i][ch], host[i][ch], 1e-4 * std::max(host[i][ch], 1e-3f))
