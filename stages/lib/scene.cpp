@@ -805,7 +805,8 @@ std::unique_ptr<Scene> loadScene(const std::string& path, const SceneOptions& op
             std::string name = !node.name.empty() ? node.name : cam.name;
             cameraNames.push_back(name);
             bool wanted = opt.camera.empty() ? !cameraFound : (name == opt.camera || cam.name == opt.camera);
-            if (cam.type == "perspective" && wanted) {
+            const bool ortho = cam.type == "orthographic";
+            if ((cam.type == "perspective" || ortho) && wanted) {
                 Camera& c = sc->camera;
                 c.name = name;
                 c.position = glm::vec3(M * glm::vec4(0, 0, 0, 1));
@@ -813,9 +814,22 @@ std::unique_ptr<Scene> loadScene(const std::string& path, const SceneOptions& op
                 c.up = glm::normalize(M3 * glm::vec3(0, 1, 0));
                 c.right = glm::normalize(glm::cross(c.forward, c.up));
                 c.up = glm::cross(c.right, c.forward);
-                c.yfov = float(cam.perspective.yfov);
-                c.aspect = float(cam.perspective.aspectRatio);
-                if (!(c.yfov > 0 && c.yfov < 3.14f)) sceneError(path, "camera '" + name + "' has an invalid yfov");
+                c.orthographic = ortho;
+                if (ortho) {
+                    // The node's scale does not scale the view (glTF: xmag and ymag alone size it).
+                    const double xmag = cam.orthographic.xmag, ymag = cam.orthographic.ymag;
+                    if (!(std::isfinite(xmag) && std::isfinite(ymag) && xmag != 0 && ymag != 0))
+                        sceneError(path, "orthographic camera '" + name + "' has an invalid xmag or ymag (finite and not 0)");
+                    c.ymag = float(std::fabs(ymag));
+                    c.aspect = float(std::fabs(xmag / ymag));
+                } else {
+                    c.yfov = float(cam.perspective.yfov);
+                    c.aspect = float(cam.perspective.aspectRatio);
+                    if (!(c.yfov > 0 && c.yfov < 3.14f)) sceneError(path, "camera '" + name + "' has an invalid yfov");
+                }
+                if (!std::isfinite(c.position.x + c.position.y + c.position.z) || !std::isfinite(c.forward.x + c.forward.y + c.forward.z) ||
+                    !std::isfinite(c.up.x + c.up.y + c.up.z))
+                    sceneError(path, "camera '" + name + "' has a degenerate node transform");
                 cameraFound = true;
             }
         }
@@ -981,9 +995,9 @@ std::unique_ptr<Scene> loadScene(const std::string& path, const SceneOptions& op
     if (!cameraFound && !opt.camera.empty()) {
         std::string list;
         for (const auto& n : cameraNames) list += (list.empty() ? "" : ", ") + ("'" + n + "'");
-        sceneError(path, "no perspective camera named '" + opt.camera + "' (cameras: " + (list.empty() ? "none" : list) + ")");
+        sceneError(path, "no camera named '" + opt.camera + "' (cameras: " + (list.empty() ? "none" : list) + ")");
     }
-    if (!cameraFound && opt.requireCamera) sceneError(path, "no perspective camera in the scene and none given with --camera");
+    if (!cameraFound && opt.requireCamera) sceneError(path, "no camera in the scene (perspective or orthographic)");
 
     auto ext = m.extras;
     if (ext.IsObject() && ext.Has("film")) {

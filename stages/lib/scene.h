@@ -90,6 +90,11 @@ struct Camera {
     glm::vec3 position{0.0f}, forward{0.0f, 0.0f, -1.0f}, up{0.0f, 1.0f, 0.0f}, right{1.0f, 0.0f, 0.0f};
     float yfov = 0.8f;
     float aspect = 0.0f;  // from the file; 0 when it gives none
+    // An orthographic camera: parallel rays along forward from the plane through position, the
+    // image ymag above and below the centre (ymag x the image's aspect across), glTF's xmag / ymag
+    // the aspect when the image size is not given. yfov is not read.
+    bool orthographic = false;
+    float ymag = 0.0f;
 };
 
 // The surface at a hit, with textures applied.
@@ -116,7 +121,7 @@ struct Hit {
 };
 
 struct SceneOptions {
-    std::string camera;  // --camera NAME; empty: the first perspective camera
+    std::string camera;  // --camera NAME; empty: the first camera (perspective or orthographic)
     bool requireCamera = true;
     bool requireLight = true;
     // Decode the environments' textures; false where a stage never asks their radiance

@@ -14,7 +14,7 @@ int main(int argc, char** argv) {
     cli.app.add_option("--height", o.height, "Image height (default: from the width and the camera's aspect ratio)")->check(CLI::Range(1, 65536));
     cli.app.add_option("--spp", o.spp, "Samples per pixel on a stratified grid (a perfect square)")->capture_default_str()->check(CLI::Range(1, 4096));
     cli.app.add_option("--max-specular", o.maxSpecular, "Mirror and glass bounces followed")->capture_default_str()->check(CLI::Range(0, 100));
-    cli.app.add_option("--camera", camera, "Camera node or camera name (default: the first perspective camera)");
+    cli.app.add_option("--camera", camera, "Camera node or camera name (default: the first camera, perspective or orthographic)");
     cli.addSeed();
     cli.addThreads();
     return cli.run(argc, argv, [&] {

@@ -43,10 +43,17 @@ AmcReceiver tracePixelSample(const Scene& s, const ReceivergenOptions& o, uint32
     float u = (x + (float(sample % k) + 0.5f) / float(k)) / float(o.width);
     float v = (y + (float(sample / k) + 0.5f) / float(k)) / float(o.height);
     const Camera& c = s.camera;
-    float th = std::tan(0.5f * c.yfov);
     float aspect = float(o.width) / float(o.height);
-    glm::vec3 dir = glm::normalize(c.forward + (2 * u - 1) * th * aspect * c.right + (1 - 2 * v) * th * c.up);
-    glm::vec3 origin = c.position, originNormal(0.0f);
+    glm::vec3 dir, origin;
+    if (c.orthographic) {  // parallel rays from the image's point on the camera's plane
+        dir = c.forward;
+        origin = c.position + (2 * u - 1) * c.ymag * aspect * c.right + (1 - 2 * v) * c.ymag * c.up;
+    } else {
+        float th = std::tan(0.5f * c.yfov);
+        dir = glm::normalize(c.forward + (2 * u - 1) * th * aspect * c.right + (1 - 2 * v) * th * c.up);
+        origin = c.position;
+    }
+    glm::vec3 originNormal(0.0f);
     glm::vec3 throughput(1.0f), emission(0.0f);
     for (int bounce = 0; bounce <= o.maxSpecular; ++bounce) {
         glm::vec3 start = glm::dot(originNormal, originNormal) > 0 ? s.offset(origin, originNormal, dir) : origin;

@@ -210,3 +210,33 @@ PY
     "$BIN/inspect" out/vpls.vpl --json > v.json
     python3 -c "import sys; assert int(sys.argv[1]) > 500, sys.argv[1]" "$(json_get v.json counts.by_kind.distant)"
 }
+
+# The Cornell box seen through an orthographic camera (its only one, named "elevation"): the
+# box's front fills the view's height and 556 of its 747 units across, so about a quarter of
+# the receivers look past the box's sides (background); the pipeline renders it like any other
+# and bamc stays within RMSE 0.02 of the reference.
+test_orthographic_camera_through_every_stage() {
+    python3 - "$ROOT/scenes/cornell-box.gltf" ortho.gltf <<'PY'
+import json, sys
+g = json.load(open(sys.argv[1]))
+g["cameras"] = [{"type": "orthographic", "orthographic": {"xmag": 373.3, "ymag": 280, "znear": 10, "zfar": 2800}}]
+for n in g["nodes"]:
+    if "camera" in n: n["name"] = "elevation"
+json.dump(g, open(sys.argv[2], "w"))
+PY
+    render SCENE="$PWD/ortho.gltf" WIDTH=64 HEIGHT=48 VPLS=4000 CLUSTERS=300 > log1 2>&1 || { cat log1; return 1; }
+    OUTDIR=ref render SCENE="$PWD/ortho.gltf" WIDTH=64 HEIGHT=48 VPLS=4000 METHOD=reference > log2 2>&1 || { cat log2; return 1; }
+    "$BIN/inspect" out/receivers.rcv --json > r.json
+    python3 - r.json <<'PY'
+import json, sys
+d = json.load(open(sys.argv[1]))
+assert d["parameters"]["camera"] == "elevation", d["parameters"]
+share = d["counts"]["background"] / d["counts"]["receivers"]
+assert 0.2 < share < 0.3, share  # (747 - 556) / 747 = 0.256 of the columns miss the box
+PY
+    "$ROOT/pipelines/compare" out/image.exr ref/image.exr --json > c.json
+    python3 -c "import sys; assert float(sys.argv[1]) < 0.02, sys.argv[1]" "$(json_get c.json rmse)"
+    # a camera asked for by a name none has: the names there are listed
+    expect_error 1 "no camera named 'front' \(cameras: 'elevation'\)" "$BIN/receivergen" ortho.gltf -o x.rcv --camera front
+    [ ! -e x.rcv ]
+}

@@ -33,6 +33,7 @@ struct GltfBuilder {
     glm::vec3 camPos{0.0f};
     glm::vec4 camRot{0, 0, 0, 1};  // quaternion x y z w
     float yfov = 1.2f;
+    float orthoXmag = 0, orthoYmag = 0;  // both non-zero: an orthographic camera of these half-widths instead
     std::string lights;  // KHR_lights_punctual light objects, comma separated
     std::vector<glm::vec3> lightPos;
     std::vector<glm::vec4> lightRot;  // quaternions x y z w, one per light node, or none
@@ -166,7 +167,11 @@ struct GltfBuilder {
                 s << "\"rotation\":[" << lightRot[i].x << "," << lightRot[i].y << "," << lightRot[i].z << "," << lightRot[i].w << "],";
             s << "\"extensions\":{\"KHR_lights_punctual\":{\"light\":" << i << "}}}";
         }
-        s << "],\"cameras\":[{\"type\":\"perspective\",\"perspective\":{\"yfov\":" << yfov << ",\"aspectRatio\":1,\"znear\":0.01}}],";
+        if (orthoXmag != 0 || orthoYmag != 0)
+            s << "],\"cameras\":[{\"type\":\"orthographic\",\"orthographic\":{\"xmag\":" << orthoXmag << ",\"ymag\":" << orthoYmag
+              << ",\"znear\":0.01,\"zfar\":100}}],";
+        else
+            s << "],\"cameras\":[{\"type\":\"perspective\",\"perspective\":{\"yfov\":" << yfov << ",\"aspectRatio\":1,\"znear\":0.01}}],";
         s << "\"meshes\":[";
         for (size_t i = 0; i < nm; ++i)
             s << (i ? "," : "") << "{\"primitives\":[{\"attributes\":{\"POSITION\":" << i << primAttrs[i] << "},\"material\":" << i << "}]}";

@@ -190,3 +190,56 @@ TEST(Receivergen, StreamedFileIsTheWholeFileOnAnyThreadCount) {
     EXPECT_FALSE(fileExists(d.path("short.rcv")));
     EXPECT_THROW(ReceiverWriter(d.path("bad.rcv"), whole, whole.receivers.size() + 1), std::logic_error);
 }
+
+// An orthographic camera (glTF's xmag, ymag) looking straight down at a floor: parallel rays
+// from its plane, each pixel's receiver below its point of the image, ymag above and below the
+// centre and ymag x the image's aspect across; xmag / ymag the aspect when no size is given.
+// Without a size or with both, a perspective camera's receivers would spread from one point.
+TEST(Receivergen, OrthographicCameraCastsParallelRays) {
+    TempDir d;
+    GltfBuilder b;
+    GltfBuilder::Mat floor, light;
+    floor.base = glm::vec3(0.5f);
+    light.emission = glm::vec3(1.0f);
+    const int mf = b.addMaterial(floor), ml = b.addMaterial(light);
+    b.quad(mf, glm::vec3(-4, 0, -4), glm::vec3(-4, 0, 4), glm::vec3(4, 0, 4), glm::vec3(4, 0, -4));  // y = 0, facing up
+    b.quad(ml, glm::vec3(-1, 5, -1), glm::vec3(1, 5, -1), glm::vec3(1, 5, 1), glm::vec3(-1, 5, 1));
+    b.camPos = glm::vec3(0.5f, 2.0f, -0.25f);
+    const float h = std::sqrt(0.5f);
+    b.camRot = glm::vec4(-h, 0, 0, h);  // -90 degrees about x: forward -y, up -z, right +x
+    b.orthoXmag = 0.6f, b.orthoYmag = 0.3f;
+    auto s = sceneFrom(d, b);
+    ASSERT_TRUE(s->camera.orthographic);
+    gVerbosity = 0;
+    ReceivergenOptions ro;
+    ro.width = 16;  // aspect 2: 0.3 x 2 = 0.6 across the centre either way
+    ro.height = 8;
+    ro.spp = 4;
+    const ReceiverFile r = generateReceivers(*s, ro);
+    ASSERT_EQ(r.receivers.size(), size_t(16 * 8 * 4));
+    for (const AmcReceiver& q : r.receivers) {
+        ASSERT_FALSE(q.flags & AMC_RCV_BACKGROUND);
+        const uint32_t x = q.pixel % 16, y = q.pixel / 16;
+        const float u = (x + (q.sample % 2 + 0.5f) / 2) / 16, v = (y + (q.sample / 2 + 0.5f) / 2) / 8;
+        EXPECT_NEAR(q.pos[0], 0.5f + (2 * u - 1) * 0.3f * 2, 1e-5f) << q.pixel;
+        EXPECT_NEAR(q.pos[1], 0.0f, 1e-5f);
+        EXPECT_NEAR(q.pos[2], -0.25f - (1 - 2 * v) * 0.3f, 1e-5f) << q.pixel;  // image up is -z
+        EXPECT_NEAR(q.wo[0], 0.0f, 1e-6f);
+        EXPECT_NEAR(q.wo[1], 1.0f, 1e-6f);  // every ray straight down
+        EXPECT_NEAR(q.wo[2], 0.0f, 1e-6f);
+    }
+    ReceivergenOptions unsized;
+    resolveImageSize(*s, unsized);
+    EXPECT_EQ(unsized.width, 640u);
+    EXPECT_EQ(unsized.height, 320u);  // xmag / ymag = 2
+
+    GltfBuilder bad = b;
+    bad.orthoYmag = 0.0f;
+    writeFileText(d.path("bad.gltf"), bad.json());
+    try {
+        loadScene(d.path("bad.gltf"));
+        ADD_FAILURE() << "an orthographic camera of ymag 0 loaded";
+    } catch (const std::exception& e) {
+        EXPECT_NE(std::string(e.what()).find("has an invalid xmag or ymag"), std::string::npos) << e.what();
+    }
+}

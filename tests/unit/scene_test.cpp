@@ -249,13 +249,13 @@ TEST(Scene, BadScenesGetClearErrors) {
     MiniScene nocam;
     nocam.camera = false;
     std::string nc = write("nocam.gltf", nocam.json());
-    EXPECT_CONTAINS(loadError(nc), "no perspective camera");
+    EXPECT_CONTAINS(loadError(nc), "no camera in the scene");
     SceneOptions noCamNeeded;
     noCamNeeded.requireCamera = false;
     EXPECT_EQ(loadError(nc, noCamNeeded), "(loaded)");
     SceneOptions named;
     named.camera = "overview";
-    EXPECT_CONTAINS(loadError(write("good2.gltf", good.json()), named), "no perspective camera named 'overview'");
+    EXPECT_CONTAINS(loadError(write("good2.gltf", good.json()), named), "no camera named 'overview'");
 }
 
 TEST(Scene, PunctualLights) {
