@@ -66,24 +66,19 @@ public:
         ctype_ = a.componentType;
         csize_ = tinygltf::GetComponentSizeInBytes(uint32_t(ctype_));
         if (csize_ <= 0) fail("accessor " + std::to_string(index) + " has an unknown component type");
-        if (a.sparse.isSparse) fail("accessor " + std::to_string(index) + " is sparse (not supported)");
-        if (a.bufferView < 0 || size_t(a.bufferView) >= m.bufferViews.size())
-            fail("accessor " + std::to_string(index) + " has no buffer view");
-        const tinygltf::BufferView& bv = m.bufferViews[a.bufferView];
-        if (bv.buffer < 0 || size_t(bv.buffer) >= m.buffers.size()) fail("buffer view " + std::to_string(a.bufferView) + " names a missing buffer");
-        const tinygltf::Buffer& b = m.buffers[bv.buffer];
-        size_t elem = size_t(csize_) * size_t(comps_);
-        stride_ = bv.byteStride ? bv.byteStride : elem;
-        if (stride_ < elem) fail("buffer view " + std::to_string(a.bufferView) + " stride is smaller than an element");
-        uint64_t start = uint64_t(bv.byteOffset) + a.byteOffset;
-        uint64_t end = count_ ? start + uint64_t(stride_) * (count_ - 1) + elem : start;
-        if (uint64_t(bv.byteOffset) + bv.byteLength > b.data.size())
-            fail("buffer view " + std::to_string(a.bufferView) + " runs past the end of buffer " + std::to_string(bv.buffer) +
-                 " (" + std::to_string(b.data.size()) + " bytes; buffer missing or short)");
-        if (end > uint64_t(bv.byteOffset) + bv.byteLength)
-            fail("accessor " + std::to_string(index) + " runs past the end of its buffer view");
-        base_ = b.data.data() + start;
+        const std::string name = "accessor " + std::to_string(index);
+        const size_t elem = size_t(csize_) * size_t(comps_);
+        if (a.bufferView < 0 && !a.sparse.isSparse) fail(name + " has no buffer view");
+        if (a.bufferView >= 0) {
+            const tinygltf::BufferView& bv = view(m, a.bufferView, name);
+            stride_ = bv.byteStride ? bv.byteStride : elem;
+            if (stride_ < elem) fail("buffer view " + std::to_string(a.bufferView) + " stride is smaller than an element");
+            base_ = bytes(m, a.bufferView, a.byteOffset, count_ ? uint64_t(stride_) * (count_ - 1) + elem : 0, name);
+        }
+        if (a.sparse.isSparse) densify(m, a, elem, name);
     }
+    AccessorReader(const AccessorReader&) = delete;  // base_ may point into dense_
+    AccessorReader& operator=(const AccessorReader&) = delete;
     size_t count() const { return count_; }
     float get(size_t i, int c) const {
         const unsigned char* p = base_ + i * stride_ + size_t(c) * csize_;
@@ -109,12 +104,58 @@ public:
     [[noreturn]] void fail(const std::string& problem) const { sceneError(path_, std::string(what_) + ": " + problem); }
 
 private:
+    const tinygltf::BufferView& view(const tinygltf::Model& m, int index, const std::string& user) const {
+        if (index < 0 || size_t(index) >= m.bufferViews.size()) fail(user + " names buffer view " + std::to_string(index) + ", out of range");
+        const tinygltf::BufferView& bv = m.bufferViews[size_t(index)];
+        if (bv.buffer < 0 || size_t(bv.buffer) >= m.buffers.size()) fail("buffer view " + std::to_string(index) + " names a missing buffer");
+        if (uint64_t(bv.byteOffset) + bv.byteLength > m.buffers[size_t(bv.buffer)].data.size())
+            fail("buffer view " + std::to_string(index) + " runs past the end of buffer " + std::to_string(bv.buffer) + " (" +
+                 std::to_string(m.buffers[size_t(bv.buffer)].data.size()) + " bytes; buffer missing or short)");
+        return bv;
+    }
+    // The bytes [offset, offset + length) of buffer view `index`, checked to lie inside it.
+    const unsigned char* bytes(const tinygltf::Model& m, int index, uint64_t offset, uint64_t length, const std::string& user) const {
+        const tinygltf::BufferView& bv = view(m, index, user);
+        if (offset + length > bv.byteLength) fail(user + " runs past the end of its buffer view");
+        return m.buffers[size_t(bv.buffer)].data.data() + bv.byteOffset + offset;
+    }
+    // A sparse accessor made dense (glTF 2.0, 3.6.2.3): the elements of its buffer view, or zeros
+    // without one, then each sparse index's element replaced by its value (indices strictly
+    // increasing, each below count; values tightly packed).
+    void densify(const tinygltf::Model& m, const tinygltf::Accessor& a, size_t elem, const std::string& name) {
+        const size_t n = size_t(a.sparse.count);
+        if (a.sparse.count < 1 || n > count_)
+            fail(name + " has a sparse count of " + std::to_string(a.sparse.count) + " (1 to its count, " + std::to_string(count_) + ")");
+        dense_.assign(count_ * elem, 0);
+        for (size_t i = 0; base_ && i < count_; ++i) memcpy(dense_.data() + i * elem, base_ + i * stride_, elem);
+        const int itype = a.sparse.indices.componentType;
+        const size_t isize = itype == TINYGLTF_COMPONENT_TYPE_UNSIGNED_BYTE ? 1 : itype == TINYGLTF_COMPONENT_TYPE_UNSIGNED_SHORT ? 2
+                           : itype == TINYGLTF_COMPONENT_TYPE_UNSIGNED_INT ? 4 : 0;
+        if (isize == 0) fail(name + "'s sparse indices are not unsigned integers");
+        const unsigned char* idx = bytes(m, a.sparse.indices.bufferView, uint64_t(std::max(0, a.sparse.indices.byteOffset)), n * isize,
+                                         name + "'s sparse indices");
+        const unsigned char* val = bytes(m, a.sparse.values.bufferView, uint64_t(std::max(0, a.sparse.values.byteOffset)), n * elem,
+                                         name + "'s sparse values");
+        uint64_t last = 0;
+        for (size_t k = 0; k < n; ++k) {
+            uint32_t i = 0;
+            memcpy(&i, idx + k * isize, isize);  // little-endian, as glTF's buffers are
+            if (i >= count_) fail(name + "'s sparse index " + std::to_string(i) + " is out of range (count " + std::to_string(count_) + ")");
+            if (k > 0 && i <= last) fail(name + "'s sparse indices do not strictly increase");
+            last = i;
+            memcpy(dense_.data() + size_t(i) * elem, val + k * elem, elem);
+        }
+        base_ = dense_.data();
+        stride_ = elem;
+    }
+
     std::string path_;
     const char* what_;
     const tinygltf::Accessor* acc_ = nullptr;
     size_t count_ = 0, stride_ = 0;
     int comps_ = 0, ctype_ = 0, csize_ = 0;
     const unsigned char* base_ = nullptr;
+    std::vector<unsigned char> dense_;  // a sparse accessor's elements
 };
 
 // A texture reference's KHR_texture_transform, and its texture coordinate set (TEXCOORD_n; the

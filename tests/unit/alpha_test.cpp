@@ -417,3 +417,71 @@ TEST(Extensions, QuantizedPositions) {
     }
     EXPECT_TRUE(s->warnings.empty());
 }
+
+// Sparse accessors (glTF 2.0, 3.6.2.3): a base of zeros (no buffer view) whose three vertices all
+// come from the sparse values, and a base buffer view with one vertex replaced; byte and short
+// indices. Refused by name: an index out of range, indices that do not increase, values past
+// their buffer view.
+TEST(Extensions, SparseAccessors) {
+    TempDir d;
+    std::vector<uint8_t> buf;
+    auto floats = [&](std::initializer_list<float> v) {
+        for (float f : v) {
+            uint8_t b[4];
+            memcpy(b, &f, 4);
+            buf.insert(buf.end(), b, b + 4);
+        }
+    };
+    floats({0, 0, 0, 1, 0, 0, 0, 1, 0});  // 0: the second triangle's base (36 bytes)
+    floats({0, 0, 5, 1, 0, 5, 0, 1, 5});  // 36: the first one's sparse values
+    floats({7, 7, 7});                    // 72: the second one's replaced vertex
+    for (uint8_t i : {0, 1, 2}) buf.push_back(i);  // 84: byte indices 0, 1, 2
+    buf.push_back(9);                                // 87: a byte index past the count
+    for (uint16_t i : {2}) buf.push_back(uint8_t(i)), buf.push_back(uint8_t(i >> 8));  // 88: short index 2
+    auto scene = [&](const std::string& sparse0, const std::string& sparse1) {
+        return std::string(R"({"asset":{"version":"2.0"},"scene":0,"scenes":[{"nodes":[0,1]}],)") +
+               R"("nodes":[{"mesh":0},{"mesh":1}],)" +
+               R"("meshes":[{"primitives":[{"attributes":{"POSITION":0}}]},{"primitives":[{"attributes":{"POSITION":1}}]}],)" +
+               R"("accessors":[{"componentType":5126,"count":3,"type":"VEC3","min":[0,0,5],"max":[1,1,5],"sparse":)" + sparse0 + "}," +
+               R"({"bufferView":0,"componentType":5126,"count":3,"type":"VEC3","min":[0,0,0],"max":[7,7,7],"sparse":)" + sparse1 + "}]," +
+               R"("bufferViews":[{"buffer":0,"byteOffset":0,"byteLength":36},{"buffer":0,"byteOffset":36,"byteLength":36},)" +
+               R"({"buffer":0,"byteOffset":72,"byteLength":12},{"buffer":0,"byteOffset":84,"byteLength":3},{"buffer":0,"byteOffset":88,"byteLength":2},)" +
+               R"({"buffer":0,"byteOffset":87,"byteLength":1}],)" +
+               R"("buffers":[{"byteLength":90,"uri":"data:application/octet-stream;base64,)" + GltfBuilder::b64(buf) + R"("}]})";
+    };
+    const std::string first = R"({"count":3,"indices":{"bufferView":3,"componentType":5121},"values":{"bufferView":1}})";
+    const std::string second = R"({"count":1,"indices":{"bufferView":4,"componentType":5123},"values":{"bufferView":2}})";
+    SceneOptions so;
+    so.requireCamera = false;
+    so.requireLight = false;
+    writeFileText(d.path("sparse.gltf"), scene(first, second));
+    auto s = loadScene(d.path("sparse.gltf"), so);
+    ASSERT_EQ(s->triangleCount(), 2u);
+    std::vector<glm::vec3> want = {{0, 0, 5}, {1, 0, 5}, {0, 1, 5}, {0, 0, 0}, {1, 0, 0}, {7, 7, 7}};
+    for (const glm::vec3& w : want) {
+        bool found = false;
+        for (const glm::vec3& g : s->positions) found |= glm::length(g - w) < 1e-6f;
+        EXPECT_TRUE(found) << w.x << " " << w.y << " " << w.z;
+    }
+    for (const glm::vec3& g : s->positions) EXPECT_GT(glm::length(g - glm::vec3(0, 1, 0)), 1e-6f) << "the replaced vertex is gone";
+    auto refused = [&](const std::string& a, const std::string& b, const std::string& message) {
+        writeFileText(d.path("bad.gltf"), scene(a, b));
+        try {
+            loadScene(d.path("bad.gltf"), so);
+            ADD_FAILURE() << "loaded: " << message;
+        } catch (const std::exception& e) {
+            EXPECT_NE(std::string(e.what()).find(message), std::string::npos) << e.what();
+        }
+    };
+    // index 2 of the second accessor read as a byte pair (2, 0): 2, then 0, which does not increase
+    refused(first, R"({"count":2,"indices":{"bufferView":4,"componentType":5121},"values":{"bufferView":0}})",
+            "accessor 1's sparse indices do not strictly increase");
+    refused(first, R"({"count":1,"indices":{"bufferView":5,"componentType":5121},"values":{"bufferView":2}})",
+            "accessor 1's sparse index 9 is out of range (count 3)");
+    refused(first, R"({"count":3,"indices":{"bufferView":3,"componentType":5121},"values":{"bufferView":2}})",
+            "accessor 1's sparse values runs past the end of its buffer view");
+    refused(first, R"({"count":4,"indices":{"bufferView":3,"componentType":5121},"values":{"bufferView":0}})",
+            "accessor 1 has a sparse count of 4 (1 to its count, 3)");
+    refused(first, R"({"count":1,"indices":{"bufferView":4,"componentType":5126},"values":{"bufferView":2}})",
+            "accessor 1's sparse indices are not unsigned integers");
+}
