@@ -4,6 +4,7 @@
 #include <cmath>
 #include <cstdio>
 #include <cstring>
+#include <stdexcept>
 #include <unistd.h>
 
 #include <glm/glm.hpp>
@@ -138,6 +139,36 @@ size_t writeReceiverPly(const std::string& path, const ReceiverFile& r, const Sl
         pts.push_back(p);
     }
     writePly(path, pts, std::string("amc receivers, colour = ") + (slices ? "slice" : "albedo") + ", from " + r.info.name);
+    return pts.size();
+}
+
+size_t writeCutPly(const std::string& path, const CutFile& cuts, const VplFile& vpls, uint32_t slice) {
+    if (cuts.vplsId != vpls.info.id)
+        throw IoError(cuts.info.name, "was made from other VPLs than " + vpls.info.name + " (VPLs " + idHex(cuts.vplsId) + ", expected " +
+                                          idHex(vpls.info.id) + ")");
+    if (cuts.vplCount != vpls.vpls.size())
+        throw IoError(cuts.info.name, "counts " + std::to_string(cuts.vplCount) + " VPLs, " + vpls.info.name + " holds " + std::to_string(vpls.vpls.size()));
+    if (slice >= cuts.cuts.size()) throw std::out_of_range("writeCutPly: slice " + std::to_string(slice) + " of " + std::to_string(cuts.cuts.size()));
+    std::vector<PlyPoint> pts;
+    const std::vector<uint32_t>& cut = cuts.cuts[slice];
+    for (size_t k = 0; k < cut.size(); ++k) {
+        const AmcLightNode& node = cuts.nodes[cut[k]];
+        uint8_t hue[3];
+        sliceColour(uint32_t(k), hue);
+        for (uint32_t q = node.firstVpl; q < node.firstVpl + node.vplCount; ++q) {
+            const uint32_t i = cuts.vplOrder[q];
+            const AmcVpl& v = vpls.vpls[i];
+            PlyPoint p;
+            for (int c = 0; c < 3; ++c) {
+                p.pos[c] = v.pos[c];
+                p.normal[c] = v.normal[c];
+                p.rgb[c] = i == node.representative ? hue[c] : uint8_t(hue[c] / 2);
+            }
+            pts.push_back(p);
+        }
+    }
+    writePly(path, pts, "amc lightcut of slice " + std::to_string(slice) + " (" + std::to_string(cut.size()) +
+                            " clusters), colour = cluster, its representative brightest, from " + cuts.info.name + " and " + vpls.info.name);
     return pts.size();
 }
 

@@ -17,6 +17,11 @@ namespace amc {
 // Returns the number of points written.
 size_t writeVplPly(const std::string& path, const VplFile& vpls);
 size_t writeReceiverPly(const std::string& path, const ReceiverFile& receivers, const SliceFile* slices);
+// One slice's lightcut: every VPL below a cluster of the slice's cut, coloured by its cluster (a
+// distinct hue per cluster, in cut order; the cluster's representative at full brightness, the
+// others at half), normals the VPLs'. vpls must be the cut file's (its id checked). Returns the
+// number of points written.
+size_t writeCutPly(const std::string& path, const CutFile& cuts, const VplFile& vpls, uint32_t slice);
 
 // One slice's visibility matrix as an RGB image: rows are the slice's receivers (in slice
 // order), columns its clusters (in cut order), white visible and black occluded; beside it the

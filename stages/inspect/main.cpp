@@ -15,6 +15,7 @@ struct Inputs {
     std::unique_ptr<amc::VplFile> vpls;
     std::unique_ptr<amc::ReceiverFile> receivers;
     std::unique_ptr<amc::SliceFile> slices;
+    std::unique_ptr<amc::CutFile> cuts;
     std::unique_ptr<amc::VisibilityReader> vis;
     std::string visPath;
 };
@@ -33,6 +34,7 @@ Inputs readInputs(const std::vector<std::string>& files) {
             in.receivers = std::make_unique<amc::ReceiverFile>(amc::readReceivers(*r));
             break;
         case amc::Kind::Slices: twice(bool(in.slices)); in.slices = std::make_unique<amc::SliceFile>(amc::readSlices(*r)); break;
+        case amc::Kind::Cuts: twice(bool(in.cuts)); in.cuts = std::make_unique<amc::CutFile>(amc::readCuts(*r)); break;
         case amc::Kind::Visibility:
             twice(bool(in.vis));
             in.vis = std::make_unique<amc::VisibilityReader>(std::move(r));
@@ -64,9 +66,10 @@ int main(int argc, char** argv) {
                                            "failures, the final alpha");
     cli.app.add_flag("--diff", diff, "Compare two visibility files of the same slices and cuts: fraction of entries that differ "
                                      "(with their receiver file and --heatmap, also where: each pixel's fraction)");
-    cli.app.add_option("--ply", ply, "Write a PLY point cloud: of the VPL file (colour: power), or of the receiver file (colour: "
-                                     "its slice when a slice file is also given, else albedo)");
-    cli.app.add_option("--slice", slice, "The slice --png draws")->check(CLI::Range(int64_t(0), int64_t(UINT32_MAX)));
+    cli.app.add_option("--ply", ply, "Write a PLY point cloud: of the VPL file (colour: power), of the receiver file (colour: "
+                                     "its slice when a slice file is also given, else albedo), or of slice --slice's lightcut "
+                                     "from a cut file and its VPL file (each VPL coloured by its cluster)");
+    cli.app.add_option("--slice", slice, "The slice --png draws, or whose cut --ply exports")->check(CLI::Range(int64_t(0), int64_t(UINT32_MAX)));
     cli.app.add_option("--png", png, "Write slice --slice's visibility matrix as an image: raw, sorted (paper Fig. 3) and, when "
                                      "kept, the sample mask in red, each over a band of how its columns were completed");
     cli.app.add_option("--heatmap", heatmap, "Write the per-slice sample fraction over the image (needs the visibility file and "
@@ -86,7 +89,7 @@ int main(int argc, char** argv) {
             return;
         }
         if (!diffImage.empty() && !compare) throw amc::UsageError("--diff-image goes with --compare");
-        if (slice >= 0 && png.empty()) throw amc::UsageError("--slice goes with --png");
+        if (slice >= 0 && png.empty() && ply.empty()) throw amc::UsageError("--slice goes with --png, or with --ply of a cut file");
         if (!png.empty() && slice < 0) throw amc::UsageError("--png needs --slice K");
         if (cli.app.count("--heatmap-max") && !(heatmapMax > 0 && heatmapMax <= 1)) {
             std::ostringstream given;
@@ -123,6 +126,13 @@ int main(int argc, char** argv) {
             for (const auto& out : {ply, png, heatmap})
                 if (!out.empty()) amc::requireWritableOutput(out);
             Inputs in = readInputs(files);
+            if (in.cuts && (ply.empty() || !png.empty() || !heatmap.empty()))
+                throw amc::UsageError("a cut file's export is --ply of one slice's cut (--slice K, with its VPL file)");
+            if (in.cuts && !in.vpls) throw amc::UsageError("--ply of a cut file needs its VPL file beside it");
+            if (in.cuts && (in.receivers || in.slices || in.vis))
+                throw amc::UsageError("--ply of a cut takes the cut file and its VPL file, nothing else");
+            if (in.cuts && slice < 0) throw amc::UsageError("--ply of a cut file needs --slice K");
+            if (!in.cuts && slice >= 0 && png.empty()) throw amc::UsageError("--slice goes with --png, or with --ply of a cut file");
             if (!ply.empty() && in.vpls && in.receivers) throw amc::UsageError("--ply exports either a VPL file or a receiver file, not both");
             if (!ply.empty() && !in.vpls && !in.receivers) throw amc::UsageError("--ply needs a VPL file or a receiver file");
             amc::Json done = amc::Json::object();
@@ -167,7 +177,14 @@ int main(int argc, char** argv) {
                 }
             }
             if (!ply.empty()) {
-                if (in.vpls) done["ply_points"] = amc::writeVplPly(ply, *in.vpls);
+                if (in.cuts) {
+                    if (uint64_t(slice) >= in.cuts->cuts.size())
+                        throw amc::UsageError("--slice " + std::to_string(slice) + ": " + in.cuts->info.name + " holds " +
+                                              std::to_string(in.cuts->cuts.size()) + " slices");
+                    done["ply_points"] = amc::writeCutPly(ply, *in.cuts, *in.vpls, uint32_t(slice));
+                    done["slice"] = slice;
+                    done["clusters"] = in.cuts->cuts[size_t(slice)].size();
+                } else if (in.vpls) done["ply_points"] = amc::writeVplPly(ply, *in.vpls);
                 else done["ply_points"] = amc::writeReceiverPly(ply, *in.receivers, in.slices.get());
                 amc::note("wrote " + ply + " (" + std::to_string(done["ply_points"].get<size_t>()) + " points)");
             }

@@ -90,6 +90,36 @@ test_ply_of_receivers_is_coloured_per_slice() {
     [ "$n2" = $(( $(json_get r.json counts.receivers) - $(json_get r.json counts.background) )) ]
 }
 
+# One slice's lightcut: every VPL once (a cut partitions the tree's VPLs), coloured by its
+# cluster, the cluster's representative at full brightness and the rest at half: as many
+# full-brightness points as clusters. Refusals: no VPL file, other VPLs, no --slice, a slice
+# past the file's.
+test_ply_of_a_slice_cut_colours_each_vpl_by_its_cluster() {
+    small_pipeline 300
+    "$BIN/inspect" c.cut v.vpl --slice 2 --ply cut.ply --json > p.json
+    [ "$(json_get p.json clusters)" = 300 ] && [ "$(json_get p.json slice)" = 2 ] || { cat p.json; return 1; }
+    read -r n colours < <(ply_check cut.ply)
+    [ "$n" = 3000 ] || { echo "$n points for 3000 VPLs"; return 1; }
+    python3 - cut.ply v.ply <<'PY'
+import struct, sys
+data = open(sys.argv[1], "rb").read()
+end = data.index(b"end_header\n") + len(b"end_header\n")
+n = (len(data) - end) // 27
+points = [struct.unpack_from("<6f3B", data, end + 27 * k) for k in range(n)]
+full = [p for p in points if max(p[6:]) == 255]
+half = [p for p in points if max(p[6:]) <= 128]
+assert len(full) == 300, len(full)  # one representative per cluster
+assert len(full) + len(half) == n, (len(full), len(half), n)
+assert len({p[:3] for p in points}) > 2900  # the VPLs' own positions, each once (a few coincide)
+PY
+    expect_error 2 "needs its VPL file" "$BIN/inspect" c.cut --slice 2 --ply x.ply
+    expect_error 2 "needs --slice K" "$BIN/inspect" c.cut v.vpl --ply x.ply
+    expect_error 2 "--slice 99999: c.cut holds [0-9]+ slices" "$BIN/inspect" c.cut v.vpl --slice 99999 --ply x.ply
+    "$BIN/vplgen" "$SCENE" -o other.vpl --count 3000 --seed 2 -q
+    expect_error 1 "c.cut: was made from other VPLs than other.vpl" "$BIN/inspect" c.cut other.vpl --slice 2 --ply x.ply
+    [ ! -e x.ply ]
+}
+
 # stats IMAGE CROP: per-channel means of a region WxH+X+Y, on one line
 stats() { oiiotool "$1" --cut "$2" --printstats 2>/dev/null | awk '/Stats Avg:/ { print $3, $4, $5; exit }'; }
 
