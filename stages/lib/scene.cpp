@@ -241,7 +241,8 @@ glm::vec3 Scene::mappedNormal(uint32_t tri, float u, float v, glm::vec3 n) const
         hand = tangents[b].w < 0 ? -1.0f : 1.0f;
     } else {
         const glm::vec3 e1 = positions[b + 1] - positions[b], e2 = positions[b + 2] - positions[b];
-        const glm::vec2 d1 = uvs[b + 1] - uvs[b], d2 = uvs[b + 2] - uvs[b];
+        const std::vector<glm::vec2>& t2 = m.normalUv.set == 1 ? uvs1 : uvs;  // the normal texture's set
+        const glm::vec2 d1 = t2[b + 1] - t2[b], d2 = t2[b + 2] - t2[b];
         const float det = d1.x * d2.y - d2.x * d1.y;
         if (!(std::fabs(det) > 0)) return n;  // no UV layout: no tangent frame
         t = (e1 * d2.y - e2 * d1.y) / det;    // dp/du
@@ -253,7 +254,7 @@ glm::vec3 Scene::mappedNormal(uint32_t tri, float u, float v, glm::vec3 n) const
     if (!(lt > 1e-12f)) return n;
     t /= lt;
     const glm::vec3 bt = glm::cross(n, t) * hand;
-    const glm::vec3 c = glm::vec3(textures[m.normalTexture].sample(m.normalUv.apply(uvAt(tri, u, v)))) * 2.0f - 1.0f;
+    const glm::vec3 c = glm::vec3(textures[m.normalTexture].sample(textureUv(m.normalUv, tri, u, v))) * 2.0f - 1.0f;
     const glm::vec3 mapped = t * (c.x * m.normalScale) + bt * (c.y * m.normalScale) + n * c.z;
     const float l = glm::length(mapped);
     return l > 1e-12f && std::isfinite(l) ? mapped / l : n;
@@ -276,17 +277,17 @@ SurfacePoint Scene::surface(uint32_t tri, float u, float v) const {
     const Material& m = materials[triMaterial[tri]];
     if (m.normalTexture >= 0) s.normal = mappedNormal(tri, u, v, s.normal);
     s.albedo = m.baseColor;
-    if (m.baseColorTexture >= 0) s.albedo *= glm::vec3(textures[m.baseColorTexture].sample(m.baseColorUv.apply(s.uv)));
+    if (m.baseColorTexture >= 0) s.albedo *= glm::vec3(textures[m.baseColorTexture].sample(textureUv(m.baseColorUv, tri, u, v)));
     if (!colors.empty()) s.albedo *= glm::vec3(w * colors[b] + u * colors[b + 1] + v * colors[b + 2]);
     s.roughness = m.roughness;
     s.metallic = m.metallic;
     if (m.metallicRoughnessTexture >= 0) {
-        glm::vec4 t = textures[m.metallicRoughnessTexture].sample(m.metallicRoughnessUv.apply(s.uv));
+        glm::vec4 t = textures[m.metallicRoughnessTexture].sample(textureUv(m.metallicRoughnessUv, tri, u, v));
         s.roughness *= t.g;
         s.metallic *= t.b;
     }
     s.emission = m.emission;
-    if (m.emissiveTexture >= 0) s.emission *= glm::vec3(textures[m.emissiveTexture].sample(m.emissiveUv.apply(s.uv)));
+    if (m.emissiveTexture >= 0) s.emission *= glm::vec3(textures[m.emissiveTexture].sample(textureUv(m.emissiveUv, tri, u, v)));
     s.specular = m.specular;
     s.transmission = m.transmission;
     s.ior = m.ior;
@@ -330,7 +331,7 @@ bool Scene::opaqueAt(uint32_t tri, float u, float v) const {
     const Material& m = materials[triMaterial[tri]];
     if (!m.mask) return true;
     float a = m.alpha;
-    if (m.baseColorTexture >= 0) a *= textures[m.baseColorTexture].sample(m.baseColorUv.apply(uvAt(tri, u, v))).a;
+    if (m.baseColorTexture >= 0) a *= textures[m.baseColorTexture].sample(textureUv(m.baseColorUv, tri, u, v)).a;
     if (!colors.empty()) {
         const size_t b = 3 * size_t(tri);
         a *= (1.0f - u - v) * colors[b].a + u * colors[b + 1].a + v * colors[b + 2].a;
@@ -746,6 +747,7 @@ std::unique_ptr<Scene> loadScene(const std::string& path, const SceneOptions& op
         return cached;
     };
 
+    bool secondSet = false;  // some texture reads TEXCOORD_1: every triangle keeps its 3 (Scene::uvs1)
     for (const auto& gm : m.materials) {
         Material mat;
         mat.name = gm.name;
@@ -777,14 +779,15 @@ std::unique_ptr<Scene> loadScene(const std::string& path, const SceneOptions& op
         mat.normalTexture = textureRef(gm.normalTexture.index, false);
         mat.normalScale = float(gm.normalTexture.scale);
         if (!std::isfinite(mat.normalScale)) sceneError(path, materialName + ": normalTexture scale is not finite");
-        {  // each texture's UV transform; a texture read from another set than TEXCOORD_0 is read from it
+        {  // each texture's UV transform and set; a texture of another set than TEXCOORD_0 and 1 is read from TEXCOORD_0
             auto fail = [&](const std::string& problem) { sceneError(path, materialName + ": " + problem); };
             int set = 0;
             std::vector<std::string> others;
             auto take = [&](const tinygltf::ExtensionMap& ext, int index, int texCoord, const char* which, UvTransform& out) {
                 if (index < 0) return;
                 out = uvTransform(ext, texCoord, &set, fail);
-                if (set != 0) others.push_back(std::string(which) + " (TEXCOORD_" + std::to_string(set) + ")");
+                if (set == 1) out.set = 1, secondSet = true;
+                else if (set != 0) others.push_back(std::string(which) + " (TEXCOORD_" + std::to_string(set) + ")");
             };
             take(pbr.baseColorTexture.extensions, pbr.baseColorTexture.index, pbr.baseColorTexture.texCoord, "base colour", mat.baseColorUv);
             take(pbr.metallicRoughnessTexture.extensions, pbr.metallicRoughnessTexture.index, pbr.metallicRoughnessTexture.texCoord,
@@ -794,7 +797,7 @@ std::unique_ptr<Scene> loadScene(const std::string& path, const SceneOptions& op
             if (!others.empty()) {
                 std::string list;
                 for (const std::string& o : others) list += (list.empty() ? "" : ", ") + o;
-                sc->warnings.push_back(materialName + ": textures read from TEXCOORD_0 instead of another set: " + list);
+                sc->warnings.push_back(materialName + ": textures read from TEXCOORD_0 instead of a set past TEXCOORD_1: " + list);
             }
         }
         mat.doubleSided = gm.doubleSided;
@@ -920,6 +923,10 @@ std::unique_ptr<Scene> loadScene(const std::string& path, const SceneOptions& op
             if (ta != prim.attributes.end()) uv.reset(new AccessorReader(path, m, ta->second, 2, what.c_str()));
             if (nrm && nrm->count() != pos.count()) sceneError(path, what + ": NORMAL count differs from POSITION count");
             if (uv && uv->count() != pos.count()) sceneError(path, what + ": TEXCOORD_0 count differs from POSITION count");
+            std::unique_ptr<AccessorReader> uv1;
+            auto ta1 = prim.attributes.find("TEXCOORD_1");
+            if (secondSet && ta1 != prim.attributes.end()) uv1.reset(new AccessorReader(path, m, ta1->second, 2, what.c_str()));
+            if (uv1 && uv1->count() != pos.count()) sceneError(path, what + ": TEXCOORD_1 count differs from POSITION count");
             std::unique_ptr<AccessorReader> tan;
             auto tga = prim.attributes.find("TANGENT");
             if (tga != prim.attributes.end()) tan.reset(new AccessorReader(path, m, tga->second, 4, what.c_str()));
@@ -954,7 +961,7 @@ std::unique_ptr<Scene> loadScene(const std::string& path, const SceneOptions& op
             if (prim.material >= 0 && size_t(prim.material) >= m.materials.size()) sceneError(path, what + ": material index out of range");
             for (size_t t = 0; t < idx.size(); t += 3) {
                 glm::vec3 p[3], n[3];
-                glm::vec2 w[3];
+                glm::vec2 w[3], w1[3];
                 glm::vec4 tg[3] = {glm::vec4(0.0f), glm::vec4(0.0f), glm::vec4(0.0f)};
                 glm::vec4 cl[3] = {glm::vec4(1.0f), glm::vec4(1.0f), glm::vec4(1.0f)};
                 uint32_t order[3] = {idx[t], flip ? idx[t + 2] : idx[t + 1], flip ? idx[t + 1] : idx[t + 2]};
@@ -967,6 +974,7 @@ std::unique_ptr<Scene> loadScene(const std::string& path, const SceneOptions& op
                     n[k] = nrm ? N3 * glm::vec3(nrm->get(i, 0), nrm->get(i, 1), nrm->get(i, 2)) : glm::vec3(0.0f);
                     if (!std::isfinite(n[k].x + n[k].y + n[k].z)) n[k] = glm::vec3(0.0f);
                     w[k] = uv ? glm::vec2(uv->get(i, 0), uv->get(i, 1)) : glm::vec2(0.0f);
+                    w1[k] = uv1 ? glm::vec2(uv1->get(i, 0), uv1->get(i, 1)) : glm::vec2(0.0f);
                     if (col) {
                         for (int c = 0; c < colorComponents; ++c) cl[k][c] = col->get(i, c);
                         if (!std::isfinite(cl[k].x + cl[k].y + cl[k].z + cl[k].w))
@@ -997,6 +1005,7 @@ std::unique_ptr<Scene> loadScene(const std::string& path, const SceneOptions& op
                     sc->positions.push_back(p[k]);
                     sc->normals.push_back(n[k]);
                     sc->uvs.push_back(w[k]);
+                    if (secondSet) sc->uvs1.push_back(w1[k]);
                     if (tangentsOn) sc->tangents.push_back(tg[k]);
                     if (colorsOn) sc->colors.push_back(cl[k]);
                 }

@@ -29,6 +29,7 @@ struct Texture {
 struct UvTransform {
     glm::vec2 col0{1.0f, 0.0f}, col1{0.0f, 1.0f}, offset{0.0f};
     bool identity = true;
+    uint8_t set = 0;  // the texture coordinate set the texture reads: TEXCOORD_0 or TEXCOORD_1
     glm::vec2 apply(glm::vec2 uv) const { return identity ? uv : col0 * uv.x + col1 * uv.y + offset; }
 };
 
@@ -141,6 +142,7 @@ public:
     std::vector<glm::vec3> positions;   // world space, 3 per triangle
     std::vector<glm::vec3> normals;     // world space, 3 per triangle
     std::vector<glm::vec2> uvs;         // 3 per triangle
+    std::vector<glm::vec2> uvs1;        // TEXCOORD_1, 3 per triangle; empty when no texture reads it
     // 3 per triangle where some primitive has TANGENT (xyz world space, w the handedness; zero for
     // the vertices of those without: their triangle's UV derivative is used), else empty.
     std::vector<glm::vec4> tangents;
@@ -177,11 +179,14 @@ public:
     // The shading normal a normal-mapped material gives triangle tri at barycentric (u, v), from
     // the interpolated unit normal n (Material::normalTexture); n itself without a tangent frame.
     glm::vec3 mappedNormal(uint32_t tri, float u, float v, glm::vec3 n) const;
-    // UV0 at barycentric (u, v) of triangle tri.
-    glm::vec2 uvAt(uint32_t tri, float u, float v) const {
+    // UV0 (set 1: TEXCOORD_1) at barycentric (u, v) of triangle tri.
+    glm::vec2 uvAt(uint32_t tri, float u, float v, int set = 0) const {
         const size_t b = 3 * size_t(tri);
-        return (1.0f - u - v) * uvs[b] + u * uvs[b + 1] + v * uvs[b + 2];
+        const std::vector<glm::vec2>& t = set == 1 ? uvs1 : uvs;
+        return (1.0f - u - v) * t[b] + u * t[b + 1] + v * t[b + 2];
     }
+    // The texture coordinates a texture reference reads there, its transform applied.
+    glm::vec2 textureUv(const UvTransform& t, uint32_t tri, float u, float v) const { return t.apply(uvAt(tri, u, v, t.set)); }
     // Emitted radiance of a triangle's point toward direction w (unit, pointing away from the surface).
     glm::vec3 emitted(const SurfacePoint& sp, glm::vec3 w) const;
     // Radiance arriving from the environments along direction -w (w unit, pointing away from the

@@ -366,13 +366,39 @@ TEST(TextureTransform, MovesTheTextureOverTheSurface) {
     EXPECT_GT(opaqueWith(turn, [&](glm::vec2 uv) { return glm::vec2(c3 * uv.x - s3 * uv.y, s3 * uv.x + c3 * uv.y); }), 100u);
     const char* flipT = R"(,"extensions":{"KHR_texture_transform":{"offset":[0,1],"scale":[1,-1]}})";
     EXPECT_EQ(opaqueWith(flipT, [](glm::vec2 uv) { return glm::vec2(uv.x, 1 - uv.y); }), 0u);
-    // Another texture coordinate set: read from TEXCOORD_0, with a warning; a bad transform refused.
+    // TEXCOORD_1, here TEXCOORD_0 shifted by (0.25, 0), when the texture asks for it (texCoord 1,
+    // or the extension's texCoord): the holes move with it, not with TEXCOORD_0.
+    auto secondSet = [&](const std::string& extra, bool withTransform) {
+        TempDir d;
+        GltfBuilder::Mat m = maskMat();
+        m.baseColorExtra = extra;
+        GltfBuilder b = sheet(m);
+        for (const glm::vec2& uv : b.uvs[0]) b.uvs1[0].push_back(uv + glm::vec2(0.25f, 0));
+        if (withTransform) b.extensionsUsed += R"(,"KHR_texture_transform")";
+        auto s = load(d, b.json());
+        EXPECT_TRUE(s->warnings.empty()) << (s->warnings.empty() ? "" : s->warnings[0]);
+        EXPECT_EQ(s->surface(0, 0.2f, 0.3f).uv, s->uvAt(0, 0.2f, 0.3f)) << "the surface's uv stays TEXCOORD_0";
+        const Through t = rays(*s);
+        size_t wrong = 0, checked = 0;
+        for (size_t q = 0; q < t.uv.size(); ++q) {
+            const glm::vec2 w = t.uv[q] + glm::vec2(0.25f, 0);
+            const float f = w.x * 2 - std::floor(w.x * 2);
+            if (f < 0.02f || f > 0.98f) continue;
+            ++checked, wrong += bool(t.hit[q]) != checkerOpaque(w.x, w.y);
+        }
+        EXPECT_GT(checked, 1000u);
+        return wrong;
+    };
+    EXPECT_EQ(secondSet(R"(,"texCoord":1)", false), 0u);
+    EXPECT_EQ(secondSet(R"(,"extensions":{"KHR_texture_transform":{"texCoord":1}})", true), 0u);
+    // A set past TEXCOORD_1: read from TEXCOORD_0, with a warning; a bad transform refused.
     TempDir d;
     GltfBuilder::Mat m = maskMat();
-    m.baseColorExtra = R"(,"texCoord":1)";
+    m.baseColorExtra = R"(,"texCoord":2)";
     auto s = load(d, sheet(m).json());
     ASSERT_EQ(s->warnings.size(), 1u);
-    EXPECT_EQ(s->warnings[0], "material '0': textures read from TEXCOORD_0 instead of another set: base colour (TEXCOORD_1)");
+    EXPECT_EQ(s->warnings[0], "material '0': textures read from TEXCOORD_0 instead of a set past TEXCOORD_1: base colour (TEXCOORD_2)");
+    EXPECT_TRUE(s->uvs1.empty()) << "no texture reads TEXCOORD_1: none kept";
     m.baseColorExtra = R"(,"extensions":{"KHR_texture_transform":{"offset":[0]}})";
     EXPECT_EQ(loadError(d, sheet(m).json()), d.path("scene.gltf") + ": material '0': KHR_texture_transform offset is not 2 numbers");
 }

@@ -26,6 +26,7 @@ struct GltfBuilder {
     std::vector<Mat> materials;
     std::vector<std::vector<glm::vec3>> tris;  // per material, 3 vertices a triangle
     std::vector<std::vector<glm::vec2>> uvs;   // per material: none, or one per vertex (TEXCOORD_0)
+    std::vector<std::vector<glm::vec2>> uvs1;  // per material: none, or one per vertex (TEXCOORD_1)
     std::vector<std::vector<glm::vec4>> tangents;  // per material: none, or one per vertex (TANGENT)
     std::vector<std::vector<glm::vec4>> colors;    // per material: none, or one per vertex (COLOR_0)
     int colorComponents = 4;                       // COLOR_0 written as VEC4, or VEC3 (or 2, a bad file)
@@ -45,6 +46,7 @@ struct GltfBuilder {
         materials.push_back(m);
         tris.emplace_back();
         uvs.emplace_back();
+        uvs1.emplace_back();
         tangents.emplace_back();
         colors.emplace_back();
         return int(materials.size()) - 1;
@@ -116,8 +118,8 @@ struct GltfBuilder {
             memcpy(buf.data() + o, t.data(), t.size() * 12);
         }
         size_t nm = materials.size();
-        // The other vertex attributes after the positions, kind after kind (TEXCOORD_0, TANGENT,
-        // COLOR_0), each material's that has them: accessor and view nm + k for the k-th.
+        // The other vertex attributes after the positions, kind after kind (TEXCOORD_0, TEXCOORD_1,
+        // TANGENT, COLOR_0), each material's that has them: accessor and view nm + k for the k-th.
         struct View {
             size_t offset, count;
             int comps;
@@ -132,11 +134,12 @@ struct GltfBuilder {
             buf.resize(o + count * size_t(comps) * 4);
             for (size_t v = 0; v < count; ++v) memcpy(buf.data() + o + v * size_t(comps) * 4, data + v * 4, size_t(comps) * 4);
         };
-        for (size_t i = 0; i < nm; ++i) {  // uvs are 2 floats apart, not 4: copied through a padded array
-            std::vector<glm::vec4> padded;
-            for (const glm::vec2& t : uvs[i]) padded.push_back(glm::vec4(t, 0.0f, 0.0f));
-            addAttribute("TEXCOORD_0", 2, i, padded.empty() ? nullptr : &padded[0].x, padded.size());
-        }
+        for (const auto* set : {&uvs, &uvs1})
+            for (size_t i = 0; i < nm; ++i) {  // uvs are 2 floats apart, not 4: copied through a padded array
+                std::vector<glm::vec4> padded;
+                for (const glm::vec2& t : (*set)[i]) padded.push_back(glm::vec4(t, 0.0f, 0.0f));
+                addAttribute(set == &uvs ? "TEXCOORD_0" : "TEXCOORD_1", 2, i, padded.empty() ? nullptr : &padded[0].x, padded.size());
+            }
         for (size_t i = 0; i < nm; ++i) addAttribute("TANGENT", 4, i, tangents[i].empty() ? nullptr : &tangents[i][0].x, tangents[i].size());
         for (size_t i = 0; i < nm; ++i)
             addAttribute("COLOR_0", colorComponents, i, colors[i].empty() ? nullptr : &colors[i][0].x, colors[i].size());
