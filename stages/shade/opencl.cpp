@@ -236,8 +236,8 @@ void ClShader::submit(const ReceiverFile& rcv, const VplFile& vpls, const CutFil
     if (batch.empty()) return wait();
     if (!columns.empty() && columns.size() != batch.size())
         throw std::logic_error("ClShader::submit: " + std::to_string(columns.size()) + " column lists for " + std::to_string(batch.size()) + " slices");
-    // lanes: every slice's lights in one field-major table, each slice from a multiple of AMC_LANES
-    // lanes: only the columns some receiver of the slice sees (visibleColumns)
+    // lanes: every slice's lights in one field-major table, each slice from a multiple of
+    // AMC_LANES, and of each slice only the columns some receiver of it sees (visibleColumns)
     size_t tableLights = 0;
     std::vector<cl_float> table;
     std::vector<std::vector<uint32_t>> visible;
