@@ -2,7 +2,8 @@
  * One work-item per receiver row of a batch of slices; the estimator and the BSDF are the
  * shared headers the C++ path compiles too. Two kernels: shadeRows, one cluster at a time
  * (GPUs), and shadeLanes, AMC_LANES clusters at a time in vector types (CPU devices; lanes.h);
- * shadeRows and shadeLanesVsl shade virtual spherical lights. */
+ * shadeRows and shadeLanesVsl shade virtual spherical lights. Both get, of each slice, only the
+ * clusters some receiver of it sees, each with its column of the cut. */
 #include "estimator.h"
 #include "lanes.h"
 
@@ -41,7 +42,8 @@ __kernel void shadeRows(__global const AmcReceiver* receivers, /* every receiver
                         __global const float* lightRadius,      /* per cluster light: VSL sphere radius */
                         const uint vsl,                         /* 1: virtual spherical lights */
                         __global const AmcBsdfSide* lightSides, /* per cluster light: amcVplSide */
-                        __global const uint* rowReceiver)       /* the row's receiver */
+                        __global const uint* rowReceiver,       /* the row's receiver */
+                        __global const uint* lightColumn)       /* per cluster light: its column of the cut (the VSL seed's) */
 {
     uint gid = get_global_id(0);
     if (gid >= rows) return;
@@ -57,7 +59,7 @@ __kernel void shadeRows(__global const AmcReceiver* receivers, /* every receiver
             if ((b[(size_t)j * W] & m) == 0) continue;
             AmcVpl v = lights[first + j];
             AmcBsdfSide vs = lightSides[first + j];
-            AmcV3 c = vsl ? amcEstimateVsl(&r, &rs, &v, &vs, dmin, lightRadius[first + j], amcVslSeed(&r, j))
+            AmcV3 c = vsl ? amcEstimateVsl(&r, &rs, &v, &vs, dmin, lightRadius[first + j], amcVslSeed(&r, lightColumn[first + j]))
                           : amcEstimateSides(&r, &rs, &v, &vs, dmin);
             sx += c.x;
             sy += c.y;

@@ -236,23 +236,22 @@ void ClShader::submit(const ReceiverFile& rcv, const VplFile& vpls, const CutFil
     if (batch.empty()) return wait();
     if (!columns.empty() && columns.size() != batch.size())
         throw std::logic_error("ClShader::submit: " + std::to_string(columns.size()) + " column lists for " + std::to_string(batch.size()) + " slices");
-    // lanes: every slice's lights in one field-major table, each slice from a multiple of
-    // AMC_LANES, and of each slice only the columns some receiver of it sees (visibleColumns)
+    // Of each slice, only the columns some receiver of it sees (visibleColumns). lanes: every
+    // slice's lights in one field-major table, each slice from a multiple of AMC_LANES.
     size_t tableLights = 0;
     std::vector<cl_float> table;
     std::vector<std::vector<uint32_t>> visible;
-    if (lanes_) {
-        visible.reserve(batch.size());
-        for (size_t s = 0; s < batch.size(); ++s) {
-            visible.push_back(columns.empty() ? visibleColumns(batch[s]) : columns[s]);
-            for (uint32_t j : visible.back())
-                if (j >= batch[s].cols) throw std::logic_error("ClShader::submit: column " + std::to_string(j) + " past the slice's cut");
-            tableLights += lanePadded(visible.back().size());
-        }
-        table.resize(AMC_LF_COUNT * tableLights);
+    visible.reserve(batch.size());
+    for (size_t s = 0; s < batch.size(); ++s) {
+        visible.push_back(columns.empty() ? visibleColumns(batch[s]) : columns[s]);
+        for (uint32_t j : visible.back())
+            if (j >= batch[s].cols) throw std::logic_error("ClShader::submit: column " + std::to_string(j) + " past the slice's cut");
+        tableLights += lanePadded(visible.back().size());
     }
+    if (lanes_) table.resize(AMC_LF_COUNT * tableLights);
     std::vector<cl_float> lightRadius;
     std::vector<AmcBsdfSide> lightSides;
+    std::vector<cl_uint> lightColumn;  // shadeRows: each light's column of its cut (the VSL seed's)
     // Gather the batch: rows, per-slice tables, cluster lights, bits. Each slice's data is uploaded once.
     std::vector<cl_uint> rows;  // the receiver of each row
     std::vector<cl_uint> rowSlice, rowIndex, sliceLights, sliceCols, sliceBits, sliceWords;
@@ -274,16 +273,20 @@ void ClShader::submit(const ReceiverFile& rcv, const VplFile& vpls, const CutFil
             appendRowMajorBits(v, columns, bits);
             stats_.columnsShaded += columns.size();
         } else {
-            sliceCols.push_back(v.cols);
-            stats_.columnsShaded += v.cols;
+            const std::vector<uint32_t>& columns = visible[s];
+            sliceCols.push_back(cl_uint(columns.size()));
+            stats_.columnsShaded += columns.size();
             sliceLights.push_back(cl_uint(lights.size()));
-            sliceWords.push_back(v.wordsPerColumn());
-            for (uint32_t id : cut) {
-                lights.push_back(clusterLight(vpls, cuts.nodes[id]));
+            const uint32_t W = v.wordsPerColumn();
+            sliceWords.push_back(W);
+            for (uint32_t j : columns) {
+                const AmcLightNode& node = cuts.nodes[cut[j]];
+                lights.push_back(clusterLight(vpls, node));
                 lightSides.push_back(amcVplSide(&lights.back()));
-                lightRadius.push_back(clusterVslRadius(vslRadius, cuts.nodes[id]));
+                lightRadius.push_back(clusterVslRadius(vslRadius, node));
+                lightColumn.push_back(j);
+                bits.insert(bits.end(), v.bits.begin() + ptrdiff_t(size_t(j) * W), v.bits.begin() + ptrdiff_t(size_t(j + 1) * W));
             }
-            bits.insert(bits.end(), v.bits.begin(), v.bits.end());
         }
         for (uint32_t i = 0; i < v.rows; ++i) {
             rows.push_back(v.receivers[i]);
@@ -359,6 +362,7 @@ void ClShader::submit(const ReceiverFile& rcv, const VplFile& vpls, const CutFil
         L.mems.push_back(buffer(lights.data(), lights.size() * sizeof(AmcVpl)));
         L.mems.push_back(buffer(lightRadius.data(), lightRadius.size() * 4));
         L.mems.push_back(buffer(lightSides.data(), lightSides.size() * sizeof(AmcBsdfSide)));
+        L.mems.push_back(buffer(lightColumn.data(), lightColumn.size() * 4));
         mems = L.mems.data() + 1;
         cl_uint vsl = vslRadius.empty() ? 0 : 1;
         arg(7, sizeof(cl_mem), &mems[8]);
@@ -370,6 +374,7 @@ void ClShader::submit(const ReceiverFile& rcv, const VplFile& vpls, const CutFil
         arg(13, sizeof vsl, &vsl);
         arg(14, sizeof(cl_mem), &mems[10]);
         arg(15, sizeof(cl_mem), &mems[0]);
+        arg(16, sizeof(cl_mem), &mems[11]);
     }
     size_t local = 64, global = (rows.size() + local - 1) / local * local;
     check(clEnqueueNDRangeKernel(p_->queue, kern, 1, nullptr, &global, &local, 0, nullptr, &L.kernel),

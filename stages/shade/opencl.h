@@ -21,8 +21,8 @@ std::vector<ClDeviceInfo> listClDevices();
 
 struct KernelStats {
     uint64_t launches = 0, pairs = 0;
-    // The slices' columns, and those the kernel shaded: the lanes kernels leave out a column
-    // hidden from every receiver of its slice (visibleColumns), shadeRows takes them all.
+    // The slices' columns, and those the kernel shaded: both kernels leave out a column hidden
+    // from every receiver of its slice (visibleColumns).
     uint64_t columns = 0, columnsShaded = 0;
     double seconds = 0;                // kernel execution, from OpenCL profiling events
     std::vector<double> launchSeconds;  // each launch's
@@ -61,7 +61,7 @@ public:
     // until then; the batch itself may go.
     // what: the batch as -v's launch line names it ("3 slices", "part 2 of 5 of slice 0"; empty:
     // its count of slices).
-    // columns: for each entry of the batch, the columns of its slice that the lanes kernels shade,
+    // columns: for each entry of the batch, the columns of its slice that the kernels shade,
     // visibleColumns of the whole slice (a part of a slice, sliceRows, must get its slice's, so
     // that its receivers' sums are those the whole slice gives them); empty: each entry's own.
     void submit(const ReceiverFile& rcv, const VplFile& vpls, const CutFile& cuts, const std::vector<SliceVisibility>& batch,

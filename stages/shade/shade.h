@@ -26,8 +26,8 @@ void appendRowMajorBits(const SliceVisibility& v, std::vector<uint64_t>& out);
 void appendRowMajorBits(const SliceVisibility& v, const std::vector<uint32_t>& columns, std::vector<uint64_t>& out);
 
 // The slice's columns with at least one entry 1, in column order: a column hidden from every
-// receiver of the slice adds nothing to any sum, and the lanes kernels leave it out, so that
-// the clusters a receiver sees fill fewer steps of AMC_LANES.
+// receiver of the slice adds nothing to any sum, and the OpenCL kernels leave it out (the lanes
+// kernels' steps of AMC_LANES then hold fewer hidden clusters; shadeRows loops over fewer).
 std::vector<uint32_t> visibleColumns(const SliceVisibility& v);
 
 // Rows [first, first + count) of a slice (first a multiple of 64, count > 0, within its rows) as

@@ -139,14 +139,14 @@ test_shade_devices() {
     "$BIN/shade" r.rcv v.vpl c.cut --vis v.vis -o a.rad --device 0 --stats -q 2> stats.txt
     grep -q "kernel shadeLanes on .*pair evaluations/s" stats.txt  # a CPU device: the lanes kernel
     grep -qE "launch time: min [0-9.]+ ms, median [0-9.]+ ms, max [0-9.]+ ms" stats.txt
-    # the lanes kernel shades the columns some receiver of their slice sees, at most all of them
+    # the kernels shade the columns some receiver of their slice sees, at most all of them
     read -r shaded total < <(sed -nE 's/^shade: ([0-9]+) of ([0-9]+) columns shaded \([0-9.]+ %; the others hidden from every receiver of their slice\)$/\1 \2/p' stats.txt)
     [ -n "$total" ] && [ "$shaded" -gt 0 ] && [ "$shaded" -le "$total" ] || { cat stats.txt; return 1; }
     "$BIN/shade" r.rcv v.vpl c.cut --vis v.vis -o v.rad -v 2> v.txt  # -v: each launch named and timed
     grep -qE "^shade: shadeLanes launch 1: [0-9]+ slices?, [0-9]+ receivers, [0-9]+ pairs, [0-9.]+ ms$" v.txt
     "$BIN/shade" r.rcv v.vpl c.cut --vis v.vis -o r.rad --kernel rows --stats -q 2> rows.txt
     grep -q "kernel shadeRows on .*pair evaluations/s" rows.txt
-    grep -qE "^shade: $total of $total columns shaded " rows.txt || { cat rows.txt; return 1; }  # shadeRows takes every column
+    grep -qE "^shade: $shaded of $total columns shaded " rows.txt || { cat rows.txt; return 1; }  # shadeRows takes the same columns
     "$BIN/shade" r.rcv v.vpl c.cut --vis v.vis -o b.rad --device host -q
     # one slice per launch: many launches, each submitted while the one before runs; each
     # receiver's sum lies within one launch, so the file is the same

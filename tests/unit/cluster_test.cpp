@@ -516,15 +516,13 @@ TEST(Shade, OpenClKernelsAgreeWithHost) {
                 cl.wait();
             }
             EXPECT_EQ(cl.stats().launches, 2u);
-            // The lanes kernels leave out the columns hidden from a whole slice (bamc's proven and
-            // constant columns of 0s: here 170 of 4500); shadeRows takes every one.
+            // Both kernels leave out the columns hidden from a whole slice (bamc's proven and
+            // constant columns of 0s: here 170 of 4500).
             uint64_t columns = 0, visible = 0;
             for (const auto& v : all) columns += v.cols, visible += visibleColumns(v).size();
             EXPECT_EQ(cl.stats().columns, columns);
-            EXPECT_EQ(cl.stats().columnsShaded, kernel == ClKernel::Rows ? columns : visible);
-            if (kernel == ClKernel::Lanes) {
-                EXPECT_LT(visible + 100, columns) << "the comparison covers slices with hidden columns left out";
-            }
+            EXPECT_EQ(cl.stats().columnsShaded, visible);
+            EXPECT_LT(visible + 100, columns) << "the comparison covers slices with hidden columns left out";
             for (size_t i = 0; i < host.size(); ++i)
                 for (int ch = 0; ch < 3; ++ch)
                     ASSERT_NEAR(dev[i][ch], host[i][ch], 1e-4 * std::max(host[i][ch], 1e-3f))

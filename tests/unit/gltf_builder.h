@@ -22,6 +22,7 @@ struct GltfBuilder {
         std::string baseColorExtra;  // JSON members added to the base colour texture's reference (",\"texCoord\":1")
         std::string normalImage;     // an image file's uri: the normal texture
         float normalScale = 1;       // written when not 1
+        std::string normalExtra;     // JSON members added to the normal texture's reference
     };
     std::vector<Mat> materials;
     std::vector<std::vector<glm::vec3>> tris;  // per material, 3 vertices a triangle
@@ -188,7 +189,8 @@ struct GltfBuilder {
               << (m.alphaMode.empty() ? std::string() : "\"alphaMode\":\"" + m.alphaMode + "\",")
               << (m.alphaCutoff >= 0 ? "\"alphaCutoff\":" + std::to_string(m.alphaCutoff) + "," : std::string())
               << (normalTexture[i] >= 0 ? "\"normalTexture\":{\"index\":" + std::to_string(normalTexture[i]) +
-                                              (m.normalScale != 1 ? ",\"scale\":" + std::to_string(m.normalScale) : std::string()) + "},"
+                                              (m.normalScale != 1 ? ",\"scale\":" + std::to_string(m.normalScale) : std::string()) +
+                                              m.normalExtra + "},"
                                         : std::string())
               << "\"doubleSided\":"
               << (m.doubleSided ? "true" : "false") << ",\"emissiveFactor\":[" << m.emission.x / e << "," << m.emission.y / e << ","

@@ -46,8 +46,9 @@ std::unique_ptr<Scene> load(const TempDir& d, const GltfBuilder& b) {
 
 // The shading normal at the middle of a unit quad at z = 0 facing +z, its UVs at the corners
 // (0, 0), (1, 0), (1, 1), (0, 1) as given, the normal texture holding tangent-space normal n.
+// uv1: TEXCOORD_1's corners too, which the normal texture then reads (texCoord 1).
 glm::vec3 mappedAt(glm::vec3 n, const glm::vec2 (&uv)[4], float scale = 1, const glm::vec4* tangent = nullptr, glm::vec3* decoded = nullptr,
-                   bool mirrored = false) {
+                   bool mirrored = false, const glm::vec2 (*uv1)[4] = nullptr) {
     TempDir d;
     const glm::vec3 c = writeNormal(d.path("n.png"), n);
     if (decoded) *decoded = c;
@@ -55,8 +56,10 @@ glm::vec3 mappedAt(glm::vec3 n, const glm::vec2 (&uv)[4], float scale = 1, const
     GltfBuilder::Mat m;
     m.normalImage = "n.png";
     m.normalScale = scale;
+    if (uv1) m.normalExtra = R"(,"texCoord":1)";
     const int k = b.addMaterial(m);
     b.quadUV(k, {0, 0, 0}, {1, 0, 0}, {1, 1, 0}, {0, 1, 0}, uv[0], uv[1], uv[2], uv[3]);
+    if (uv1) b.uvs1[k] = {(*uv1)[0], (*uv1)[1], (*uv1)[2], (*uv1)[0], (*uv1)[2], (*uv1)[3]};
     if (tangent) b.setTangents(k, *tangent);
     if (mirrored) b.meshScale = glm::vec3(-1, 1, 1);
     auto s = load(d, b);
@@ -111,6 +114,11 @@ TEST(NormalMap, ShadingNormalFollowsTheTangentFrame) {
     }
     // No UV layout and no TANGENT: the interpolated normal, unchanged.
     expectNear(mappedAt({s45, 0, s45}, none), glm::vec3(0, 0, 1), "no tangent frame");
+    // A normal texture of TEXCOORD_1: its frame comes from that set (here the mirrored layout,
+    // TEXCOORD_0 none at all, then the other way round).
+    got = mappedAt({s45, 0, s45}, none, 1, nullptr, &c, false, &mirrored);
+    expectNear(got, glm::normalize(glm::vec3(-c.x, c.y, c.z)), "TEXCOORD_1's mirrored layout");
+    expectNear(mappedAt({s45, 0, s45}, usual, 1, nullptr, nullptr, false, &none), glm::vec3(0, 0, 1), "TEXCOORD_1 without a layout");
     // The flat normal (0, 0, 1) leaves the normal as it is, up to the texel's rounding.
     got = mappedAt({0, 0, 1}, usual, 1, nullptr, &c);
     expectNear(got, glm::normalize(c), "flat");
