@@ -61,4 +61,18 @@ inline glm::vec3 deltaBounce(glm::vec3 wo, glm::vec3 ng, glm::vec3 baseColor, fl
     return glm::normalize(t);
 }
 
+// The medium (its absorption coefficient, KHR_materials_volume) a ray is in after a delta
+// interaction that turned wo (pointing back along the arriving ray) into dir at a surface of
+// geometric normal ng and coefficient sigma: refracted in through the front (the side ng points
+// to), sigma; out through the back, none; reflected, the same as before.
+inline glm::vec3 mediumAfter(glm::vec3 wo, glm::vec3 dir, glm::vec3 ng, glm::vec3 sigma, glm::vec3 before) {
+    const bool fromFront = glm::dot(ng, wo) > 0, toFront = glm::dot(ng, dir) > 0;
+    if (fromFront == toFront) return before;
+    return fromFront ? sigma : glm::vec3(0.0f);
+}
+// A path segment of length t through a medium of coefficient sigma: weight x exp(-sigma t).
+inline void absorb(glm::vec3& weight, glm::vec3 sigma, float t) {
+    if (t > 0 && (sigma.x > 0 || sigma.y > 0 || sigma.z > 0)) weight *= glm::exp(-sigma * t);
+}
+
 }  // namespace amc

@@ -291,6 +291,7 @@ SurfacePoint Scene::surface(uint32_t tri, float u, float v) const {
     s.specular = m.specular;
     s.transmission = m.transmission;
     s.ior = m.ior;
+    s.attenuation = m.attenuation;
     s.doubleSided = m.doubleSided;
     return s;
 }
@@ -682,7 +683,7 @@ std::unique_ptr<Scene> loadScene(const std::string& path, const SceneOptions& op
     {  // Extensions: one the file requires and this loader does not read is refused; one it only uses gets a warning.
         static const char* const kRead[] = {"KHR_lights_punctual",      "KHR_materials_emissive_strength", "KHR_materials_specular",
                                             "KHR_materials_transmission", "KHR_materials_ior",             "KHR_texture_transform",
-                                            "KHR_mesh_quantization"};
+                                            "KHR_mesh_quantization",      "KHR_materials_volume"};
         auto read = [](const std::string& e) { return std::find(std::begin(kRead), std::end(kRead), e) != std::end(kRead); };
         std::string required, used;
         for (const std::string& e : m.extensionsRequired)
@@ -803,6 +804,30 @@ std::unique_ptr<Scene> loadScene(const std::string& path, const SceneOptions& op
         mat.doubleSided = gm.doubleSided;
         mat.transmission = float(extNumber(gm.extensions, "KHR_materials_transmission", "transmissionFactor", 0.0));
         mat.ior = float(extNumber(gm.extensions, "KHR_materials_ior", "ior", 1.5));
+        if (auto vol = gm.extensions.find("KHR_materials_volume"); vol != gm.extensions.end() && vol->second.IsObject()) {
+            // Absorption along the paths inside a transmissive material (its thickness, a
+            // rasterizer's stand-in for the geometry, is not needed: the paths cross the mesh).
+            const tinygltf::Value& o = vol->second;
+            double distance = HUGE_VAL;
+            if (o.Has("attenuationDistance")) {
+                const tinygltf::Value& d = o.Get("attenuationDistance");
+                distance = d.IsNumber() ? d.GetNumberAsDouble() : -1;
+                if (!(distance > 0)) sceneError(path, materialName + ": KHR_materials_volume attenuationDistance must be a number above 0");
+            }
+            glm::dvec3 colour(1.0);
+            if (o.Has("attenuationColor")) {
+                const tinygltf::Value& c = o.Get("attenuationColor");
+                bool ok = c.IsArray() && c.ArrayLen() == 3;
+                for (int k = 0; ok && k < 3; ++k) {
+                    ok = c.Get(k).IsNumber();
+                    if (ok) colour[k] = c.Get(k).GetNumberAsDouble();
+                    ok = ok && colour[k] >= 0 && colour[k] <= 1;
+                }
+                if (!ok) sceneError(path, materialName + ": KHR_materials_volume attenuationColor must be 3 numbers from 0 to 1");
+            }
+            if (mat.transmission > 0 && std::isfinite(distance))
+                for (int k = 0; k < 3; ++k) mat.attenuation[k] = colour[k] > 0 ? float(-std::log(colour[k]) / distance) : HUGE_VALF;
+        }
         mat.specular = glm::clamp(float(extNumber(gm.extensions, "KHR_materials_specular", "specularFactor", 1.0)), 0.0f, 1.0f);
         if (!std::isfinite(mat.roughness) || !std::isfinite(mat.metallic) || !std::isfinite(mat.emission.x + mat.emission.y + mat.emission.z))
             sceneError(path, "material '" + gm.name + "' holds a non-finite number");

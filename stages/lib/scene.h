@@ -47,6 +47,9 @@ struct Material {
     float specular = 1.0f;      // KHR_materials_specular specularFactor
     float transmission = 0.0f;  // KHR_materials_transmission
     float ior = 1.5f;
+    // KHR_materials_volume of a transmissive material: the absorption coefficient inside it per
+    // world unit, -ln(attenuationColor) / attenuationDistance per channel (0: none, the default).
+    glm::vec3 attenuation{0.0f};
     // glTF's alpha: baseColorFactor's fourth component times the base colour texture's alpha.
     // mask (alphaMode MASK, and BLEND, which is rendered as MASK): the surface exists where alpha
     // >= alphaCutoff and rays pass through it elsewhere; OPAQUE ignores alpha.
@@ -104,6 +107,7 @@ struct SurfacePoint {
     glm::vec2 uv;
     glm::vec3 albedo;
     float roughness, metallic, specular, transmission, ior;
+    glm::vec3 attenuation;  // Material::attenuation
     glm::vec3 emission;  // emitted radiance leaving the front face (and the back when doubleSided)
     bool doubleSided;
     uint32_t triangle;

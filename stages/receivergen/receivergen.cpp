@@ -54,7 +54,7 @@ AmcReceiver tracePixelSample(const Scene& s, const ReceivergenOptions& o, uint32
         origin = c.position;
     }
     glm::vec3 originNormal(0.0f);
-    glm::vec3 throughput(1.0f), emission(0.0f);
+    glm::vec3 throughput(1.0f), emission(0.0f), medium(0.0f);  // medium: the absorption where the ray runs
     for (int bounce = 0; bounce <= o.maxSpecular; ++bounce) {
         glm::vec3 start = glm::dot(originNormal, originNormal) > 0 ? s.offset(origin, originNormal, dir) : origin;
         Hit h = s.intersect(start, dir);
@@ -62,11 +62,13 @@ AmcReceiver tracePixelSample(const Scene& s, const ReceivergenOptions& o, uint32
             emission += throughput * s.environmentRadiance(dir);
             break;
         }
+        absorb(throughput, medium, h.t);
         SurfacePoint sp = s.surface(h.triangle, h.u, h.v);
         glm::vec3 wo = -dir;
         emission += throughput * s.emitted(sp, wo);
         if (isDeltaSurface(sp)) {
             dir = deltaBounce(wo, sp.geomNormal, sp.albedo, sp.transmission, sp.ior, rng.uniform(), throughput);
+            medium = mediumAfter(wo, dir, sp.geomNormal, sp.attenuation, medium);
             origin = sp.position;
             originNormal = sp.geomNormal;
             continue;

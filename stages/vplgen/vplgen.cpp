@@ -221,14 +221,17 @@ void tracePath(const Scene& s, const EmitterSet& em, const VplgenOptions& o, uin
     }
     int depth = 0;
     const int maxVertices = 4 * o.maxDepth + 16;  // delta bounces included
+    glm::vec3 medium(0.0f);  // the absorption where the path runs (inside a KHR_materials_volume glass)
     for (int vertex = 0; vertex < maxVertices && depth + 1 < o.maxDepth; ++vertex) {
         glm::vec3 start = glm::dot(originNormal, originNormal) > 0 ? s.offset(origin, originNormal, dir) : origin;
         Hit h = s.intersect(start, dir);
         if (!h.valid) break;
+        absorb(beta, medium, h.t);
         SurfacePoint sp = s.surface(h.triangle, h.u, h.v);
         glm::vec3 win = -dir;
         if (isDeltaSurface(sp)) {
             dir = deltaBounce(win, sp.geomNormal, sp.albedo, sp.transmission, sp.ior, rng.uniform(), beta);
+            medium = mediumAfter(win, dir, sp.geomNormal, sp.attenuation, medium);
             origin = sp.position;
             originNormal = sp.geomNormal;
             continue;

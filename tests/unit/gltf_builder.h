@@ -23,6 +23,7 @@ struct GltfBuilder {
         std::string normalImage;     // an image file's uri: the normal texture
         float normalScale = 1;       // written when not 1
         std::string normalExtra;     // JSON members added to the normal texture's reference
+        std::string extensionsExtra;  // further material extensions (",\"KHR_materials_transmission\":{...}")
     };
     std::vector<Mat> materials;
     std::vector<std::vector<glm::vec3>> tris;  // per material, 3 vertices a triangle
@@ -195,7 +196,7 @@ struct GltfBuilder {
               << "\"doubleSided\":"
               << (m.doubleSided ? "true" : "false") << ",\"emissiveFactor\":[" << m.emission.x / e << "," << m.emission.y / e << ","
               << m.emission.z / e << "],\"extensions\":{\"KHR_materials_specular\":{\"specularFactor\":" << m.specular
-              << "},\"KHR_materials_emissive_strength\":{\"emissiveStrength\":" << (e > 1e-29f ? e : 0) << "}}}";
+              << "},\"KHR_materials_emissive_strength\":{\"emissiveStrength\":" << (e > 1e-29f ? e : 0) << "}" << m.extensionsExtra << "}}";
         }
         s << "],";
         if (!images.empty()) {

@@ -243,3 +243,87 @@ TEST(Receivergen, OrthographicCameraCastsParallelRays) {
         EXPECT_NE(std::string(e.what()).find("has an invalid xmag or ymag"), std::string::npos) << e.what();
     }
 }
+
+// KHR_materials_volume: light crossing a glass slab loses exp(-sigma d), sigma = -ln(colour) /
+// attenuationDistance. The camera looks straight through a slab of thickness 0.5 at an emissive
+// wall; with the same seed the paths are the same with and without the volume, so each receiver
+// that went straight through sees exactly exp(-sigma 0.5) of the emission (the ray offsets aside),
+// one reflected inside twice more; the VPLs past the slab are dimmed the same way; bad values are
+// refused.
+TEST(Receivergen, GlassVolumeAbsorbsAlongThePathInside) {
+    auto build = [](const std::string& volume) {
+        GltfBuilder b;
+        GltfBuilder::Mat glass, wall;
+        glass.base = glm::vec3(1.0f);
+        glass.extensionsExtra = R"(,"KHR_materials_transmission":{"transmissionFactor":1})" + volume;
+        wall.base = glm::vec3(0.0f);
+        wall.emission = glm::vec3(1.0f);
+        wall.specular = 0;
+        const int mg = b.addMaterial(glass), mw = b.addMaterial(wall);
+        // the slab's two faces, z = -1 facing the camera (+z) and z = -1.5 facing away (-z): the
+        // view (yfov 0.2) sees nothing past them
+        b.quad(mg, glm::vec3(-4, -4, -1), glm::vec3(4, -4, -1), glm::vec3(4, 4, -1), glm::vec3(-4, 4, -1));
+        b.quad(mg, glm::vec3(-4, -4, -1.5f), glm::vec3(-4, 4, -1.5f), glm::vec3(4, 4, -1.5f), glm::vec3(4, -4, -1.5f));
+        b.quad(mw, glm::vec3(-8, -8, -3), glm::vec3(8, -8, -3), glm::vec3(8, 8, -3), glm::vec3(-8, 8, -3));  // facing +z
+        GltfBuilder::Mat back;  // behind the camera, facing the wall: its VPLs' light crossed the slab
+        back.specular = 0;
+        const int mb = b.addMaterial(back);
+        b.quad(mb, glm::vec3(-8, -8, 1), glm::vec3(-8, 8, 1), glm::vec3(8, 8, 1), glm::vec3(8, -8, 1));
+        b.yfov = 0.2f;
+        b.extensionsUsed += R"(,"KHR_materials_transmission","KHR_materials_volume")";
+        return b;
+    };
+    const float colour = 0.4f, distance = 2.0f, d = 0.5f;
+    const double expected = std::exp(-(-std::log(double(colour)) / distance) * d);
+    TempDir t;
+    gVerbosity = 0;
+    ReceivergenOptions ro;
+    ro.width = 8, ro.height = 8, ro.spp = 4;
+    auto plain = sceneFrom(t, build(""));
+    const ReceiverFile a = generateReceivers(*plain, ro);
+    writeFileText(t.path("v.gltf"), build(R"(,"KHR_materials_volume":{"attenuationColor":[0.4,0.4,0.4],"attenuationDistance":2})").json());
+    auto vol = loadScene(t.path("v.gltf"));
+    EXPECT_TRUE(vol->warnings.empty()) << (vol->warnings.empty() ? "" : vol->warnings[0]);
+    const ReceiverFile b = generateReceivers(*vol, ro);
+    ASSERT_EQ(a.receivers.size(), b.receivers.size());
+    size_t straight = 0;
+    for (size_t i = 0; i < a.receivers.size(); ++i) {
+        const float ea = a.receivers[i].emission[0], eb = b.receivers[i].emission[0];
+        if (ea <= 0) continue;  // reflected off the slab: the wall never seen
+        const double ratio = eb / ea;
+        if (std::fabs(ratio - expected) < 2e-3 * expected) ++straight;
+        else EXPECT_NEAR(ratio, std::pow(expected, 3), 2e-3 * std::pow(expected, 3)) << "receiver " << i;
+    }
+    EXPECT_GT(straight, a.receivers.size() * 8 / 10);
+    // The light paths are the same too. A first-bounce VPL on the back wall keeps its power when
+    // its path went round the slab; through it, the path inside is d / cos(refracted angle), from
+    // d (straight through) to d / cos(asin(1 / 1.5)) (the critical angle), so it keeps
+    // exp(-sigma d) to exp(-sigma d)^1.342 of it.
+    VplgenOptions vo;
+    vo.count = 2000;
+    const VplFile va = generateVpls(*plain, vo), vb = generateVpls(*vol, vo);
+    ASSERT_EQ(va.vpls.size(), vb.vpls.size());
+    const double steepest = std::pow(expected, 1.0 / std::cos(std::asin(1.0 / 1.5)));
+    size_t around = 0, through = 0;
+    for (size_t i = 0; i < va.vpls.size(); ++i) {
+        ASSERT_EQ(va.vpls[i].pos[2], vb.vpls[i].pos[2]) << "VPL " << i << ": the paths differ";
+        if (va.vpls[i].depth != 1 || std::fabs(va.vpls[i].pos[2] - 1.0f) > 1e-4f) continue;
+        const double ratio = double(vb.vpls[i].power[0]) / va.vpls[i].power[0];
+        if (std::fabs(ratio - 1) < 1e-6) ++around;
+        else if (ratio <= expected * (1 + 2e-3) && ratio >= steepest * (1 - 2e-3)) ++through;
+        else EXPECT_LT(ratio, steepest) << "VPL " << i << ": more than one crossing, or none counted";
+    }
+    EXPECT_GT(around, 50u);
+    EXPECT_GT(through, 50u);
+    // Refused by name: a distance of 0, a colour past 1.
+    for (const std::string& bad : {std::string(R"(,"KHR_materials_volume":{"attenuationDistance":0})"),
+                                   std::string(R"(,"KHR_materials_volume":{"attenuationColor":[1.5,1,1]})")}) {
+        writeFileText(t.path("bad.gltf"), build(bad).json());
+        try {
+            loadScene(t.path("bad.gltf"));
+            ADD_FAILURE() << "loaded " << bad;
+        } catch (const std::exception& e) {
+            EXPECT_NE(std::string(e.what()).find("KHR_materials_volume attenuation"), std::string::npos) << e.what();
+        }
+    }
+}
