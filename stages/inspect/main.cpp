@@ -69,7 +69,7 @@ int main(int argc, char** argv) {
     cli.app.add_option("--ply", ply, "Write a PLY point cloud: of the VPL file (colour: power), of the receiver file (colour: "
                                      "its slice when a slice file is also given, else albedo), or of slice --slice's lightcut "
                                      "from a cut file and its VPL file (each VPL coloured by its cluster)");
-    cli.app.add_option("--slice", slice, "The slice --png draws, or whose cut --ply exports")->check(CLI::Range(int64_t(0), int64_t(UINT32_MAX)));
+    cli.app.add_option("--slice", slice, "The slice --png draws, whose cut --ply exports, or that --slices alone lists")->check(CLI::Range(int64_t(0), int64_t(UINT32_MAX)));
     cli.app.add_option("--png", png, "Write slice --slice's visibility matrix as an image: raw, sorted (paper Fig. 3) and, when "
                                      "kept, the sample mask in red, each over a band of how its columns were completed");
     cli.app.add_option("--heatmap", heatmap, "Write the per-slice sample fraction over the image (needs the visibility file and "
@@ -84,12 +84,17 @@ int main(int argc, char** argv) {
         if (perSlice) {
             if (files.size() != 1) throw amc::UsageError("--slices takes one visibility file");
             amc::Json slices = amc::visibilitySlices(files[0]);
+            if (slice >= 0) {  // that slice alone
+                if (uint64_t(slice) >= slices.size())
+                    throw amc::UsageError("--slice " + std::to_string(slice) + ": " + files[0] + " holds " + std::to_string(slices.size()) + " slices");
+                slices = amc::Json::array({slices[size_t(slice)]});
+            }
             if (json) puts(amc::Json{{"file", files[0]}, {"slices", slices}}.dump(2).c_str());
             else fputs(amc::visibilitySlicesText(slices).c_str(), stdout);
             return;
         }
         if (!diffImage.empty() && !compare) throw amc::UsageError("--diff-image goes with --compare");
-        if (slice >= 0 && png.empty() && ply.empty()) throw amc::UsageError("--slice goes with --png, or with --ply of a cut file");
+        if (slice >= 0 && png.empty() && ply.empty()) throw amc::UsageError("--slice goes with --png, --slices, or --ply of a cut file");
         if (!png.empty() && slice < 0) throw amc::UsageError("--png needs --slice K");
         if (cli.app.count("--heatmap-max") && !(heatmapMax > 0 && heatmapMax <= 1)) {
             std::ostringstream given;
@@ -132,7 +137,7 @@ int main(int argc, char** argv) {
             if (in.cuts && (in.receivers || in.slices || in.vis))
                 throw amc::UsageError("--ply of a cut takes the cut file and its VPL file, nothing else");
             if (in.cuts && slice < 0) throw amc::UsageError("--ply of a cut file needs --slice K");
-            if (!in.cuts && slice >= 0 && png.empty()) throw amc::UsageError("--slice goes with --png, or with --ply of a cut file");
+            if (!in.cuts && slice >= 0 && png.empty()) throw amc::UsageError("--slice goes with --png, --slices, or --ply of a cut file");
             if (!ply.empty() && in.vpls && in.receivers) throw amc::UsageError("--ply exports either a VPL file or a receiver file, not both");
             if (!ply.empty() && !in.vpls && !in.receivers) throw amc::UsageError("--ply needs a VPL file or a receiver file");
             amc::Json done = amc::Json::object();

@@ -240,6 +240,12 @@ PY
     [ "$lines" = $(( $(json_get vis.json counts.slices) + 2 )) ] || { echo "--slices printed $lines lines"; return 1; }
     expect_error 1 "r.rcv: offset 8: wrong kind: this is a receivers file, expected visibility" "$BIN/inspect" r.rcv --slices
     expect_error 2 "--slices takes one visibility file" "$BIN/inspect" vis.vis vis.vis --slices
+    # --slice K: that slice's line alone, the same as in the whole list
+    "$BIN/inspect" vis.vis --slices --slice 1 --json > one.json
+    python3 -c 'import json, sys; a = json.load(open(sys.argv[1]))["slices"]; b = json.load(open(sys.argv[2]))["slices"]; assert a == [b[1]], (a, b[1])' one.json sl.json
+    [ "$("$BIN/inspect" vis.vis --slices --slice 1 | wc -l)" = 3 ]
+    [ "$("$BIN/inspect" vis.vis --slices --slice 1 | tail -n 1)" = "$("$BIN/inspect" vis.vis --slices | sed -n 4p)" ]
+    expect_error 2 "--slice 99999: vis.vis holds [0-9]+ slices" "$BIN/inspect" vis.vis --slices --slice 99999
 }
 
 test_heatmap_and_histogram_of_sample_fractions() {
