@@ -241,7 +241,7 @@ glm::vec3 Scene::mappedNormal(uint32_t tri, float u, float v, glm::vec3 n) const
         hand = tangents[b].w < 0 ? -1.0f : 1.0f;
     } else {
         const glm::vec3 e1 = positions[b + 1] - positions[b], e2 = positions[b + 2] - positions[b];
-        const std::vector<glm::vec2>& t2 = m.normalUv.set == 1 ? uvs1 : uvs;  // the normal texture's set
+        const std::vector<glm::vec2>& t2 = uvSet(m.normalUv.set);  // the normal texture's set
         const glm::vec2 d1 = t2[b + 1] - t2[b], d2 = t2[b + 2] - t2[b];
         const float det = d1.x * d2.y - d2.x * d1.y;
         if (!(std::fabs(det) > 0)) return n;  // no UV layout: no tangent frame

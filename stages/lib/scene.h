@@ -183,10 +183,12 @@ public:
     // The shading normal a normal-mapped material gives triangle tri at barycentric (u, v), from
     // the interpolated unit normal n (Material::normalTexture); n itself without a tangent frame.
     glm::vec3 mappedNormal(uint32_t tri, float u, float v, glm::vec3 n) const;
+    // The vertices' texture coordinates of set 0 (TEXCOORD_0) or 1 (TEXCOORD_1), 3 per triangle.
+    const std::vector<glm::vec2>& uvSet(int set) const { return set == 1 ? uvs1 : uvs; }
     // UV0 (set 1: TEXCOORD_1) at barycentric (u, v) of triangle tri.
     glm::vec2 uvAt(uint32_t tri, float u, float v, int set = 0) const {
         const size_t b = 3 * size_t(tri);
-        const std::vector<glm::vec2>& t = set == 1 ? uvs1 : uvs;
+        const std::vector<glm::vec2>& t = uvSet(set);
         return (1.0f - u - v) * t[b] + u * t[b + 1] + v * t[b + 2];
     }
     // The texture coordinates a texture reference reads there, its transform applied.

@@ -246,9 +246,9 @@ void ClShader::submit(const ReceiverFile& rcv, const VplFile& vpls, const CutFil
         visible.push_back(columns.empty() ? visibleColumns(batch[s]) : columns[s]);
         for (uint32_t j : visible.back())
             if (j >= batch[s].cols) throw std::logic_error("ClShader::submit: column " + std::to_string(j) + " past the slice's cut");
-        tableLights += lanePadded(visible.back().size());
+        if (lanes_) tableLights += lanePadded(visible.back().size());
     }
-    if (lanes_) table.resize(AMC_LF_COUNT * tableLights);
+    table.resize(AMC_LF_COUNT * tableLights);
     std::vector<cl_float> lightRadius;
     std::vector<AmcBsdfSide> lightSides;
     std::vector<cl_uint> lightColumn;  // shadeRows: each light's column of its cut (the VSL seed's)
@@ -262,20 +262,17 @@ void ClShader::submit(const ReceiverFile& rcv, const VplFile& vpls, const CutFil
     for (size_t s = 0; s < batch.size(); ++s) {
         const SliceVisibility& v = batch[s];
         const std::vector<uint32_t>& cut = cuts.cuts[v.slice];
+        const std::vector<uint32_t>& columns = visible[s];
+        sliceCols.push_back(cl_uint(columns.size()));
         sliceBits.push_back(cl_uint(bits.size()));
+        stats_.columnsShaded += columns.size();
         if (lanes_) {
-            const std::vector<uint32_t>& columns = visible[s];
-            sliceCols.push_back(cl_uint(columns.size()));
             sliceLights.push_back(cl_uint(laneFirst));
             sliceWords.push_back(cl_uint((columns.size() + 63) / 64));  // row-major bits
             writeLaneLights(vpls, cuts, cut, columns, vslRadius, table, tableLights, laneFirst);
             laneFirst += lanePadded(columns.size());
             appendRowMajorBits(v, columns, bits);
-            stats_.columnsShaded += columns.size();
         } else {
-            const std::vector<uint32_t>& columns = visible[s];
-            sliceCols.push_back(cl_uint(columns.size()));
-            stats_.columnsShaded += columns.size();
             sliceLights.push_back(cl_uint(lights.size()));
             const uint32_t W = v.wordsPerColumn();
             sliceWords.push_back(W);

@@ -69,12 +69,6 @@ void appendRowMajorBits(const SliceVisibility& v, const std::vector<uint32_t>& c
         }
 }
 
-void appendRowMajorBits(const SliceVisibility& v, std::vector<uint64_t>& out) {
-    std::vector<uint32_t> all(v.cols);
-    for (uint32_t j = 0; j < v.cols; ++j) all[j] = j;
-    appendRowMajorBits(v, all, out);
-}
-
 std::vector<uint32_t> visibleColumns(const SliceVisibility& v) {
     const uint32_t W = v.wordsPerColumn();
     std::vector<uint32_t> out;

@@ -18,11 +18,9 @@ inline float clusterVslRadius(const std::vector<float>& vslRadius, const AmcLigh
 void shadeSliceHost(const ReceiverFile& rcv, const VplFile& vpls, const CutFile& cuts, const SliceVisibility& vis,
                     std::vector<std::array<float, 3>>& radiance, const std::vector<float>& vslRadius = {});
 
-// Appends the slice's visibility row by row: V(i, j) at bit j % 64 of word i * ceil(cols / 64) + j / 64
-// (the file stores it column by column), 64 x 64 bits at a time.
-void appendRowMajorBits(const SliceVisibility& v, std::vector<uint64_t>& out);
-// The same of the columns `columns` (in that order; n = columns.size()): V(i, columns[k]) at bit
-// k % 64 of word i * ceil(n / 64) + k / 64.
+// Appends the slice's visibility of the columns `columns` (in that order; n = columns.size()) row
+// by row: V(i, columns[k]) at bit k % 64 of word i * ceil(n / 64) + k / 64 (the file stores it
+// column by column), 64 x 64 bits at a time.
 void appendRowMajorBits(const SliceVisibility& v, const std::vector<uint32_t>& columns, std::vector<uint64_t>& out);
 
 // The slice's columns with at least one entry 1, in column order: a column hidden from every

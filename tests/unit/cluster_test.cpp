@@ -402,7 +402,9 @@ TEST(Shade, RowMajorBitsAreTheTranspose) {
         for (uint32_t i = 0; i < rows; ++i)
             for (uint32_t j = 0; j < cols; ++j) v.set(i, j, rng() & 1);
         std::vector<uint64_t> out = {42};  // appended after what is there
-        appendRowMajorBits(v, out);
+        std::vector<uint32_t> every(cols);
+        for (uint32_t j = 0; j < cols; ++j) every[j] = j;
+        appendRowMajorBits(v, every, out);
         const uint32_t Wr = (cols + 63) / 64;
         ASSERT_EQ(out.size(), 1 + size_t(rows) * Wr);
         EXPECT_EQ(out[0], 42u);
