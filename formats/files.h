@@ -48,6 +48,10 @@ struct ReceiverHeader {  // everything of a receiver file but its records
     uint32_t width = 0, height = 0, spp = 0;
     std::array<float, 3> sceneCenter{};  // bounding sphere of the scene
     float sceneRadius = 0;
+    // A crop (receivergen --crop): the width x height pixels from (cropX, cropY) of a frameWidth x
+    // frameHeight image, pixel indices counted inside the crop. frameWidth 0: the whole image.
+    uint32_t frameWidth = 0, frameHeight = 0, cropX = 0, cropY = 0;
+    bool cropped() const { return frameWidth > 0; }
 };
 struct ReceiverFile : ReceiverHeader {
     std::vector<AmcReceiver> receivers;  // width * height * spp

@@ -15,11 +15,24 @@ static Header receiverHeader(const ReceiverHeader& f, uint64_t count) {
     h.meta["spp"] = f.spp;
     h.meta["scene_center"] = f.sceneCenter;
     h.meta["scene_radius"] = f.sceneRadius;
+    if (f.cropped()) h.meta["crop"] = {{"x", f.cropX}, {"y", f.cropY}, {"frame_width", f.frameWidth}, {"frame_height", f.frameHeight}};
     return h;
+}
+
+// Where the crop of a frameWidth x frameHeight image is wrong, what is wrong; else empty.
+static std::string cropProblem(const ReceiverHeader& f) {
+    if (!f.cropped()) return f.frameHeight || f.cropX || f.cropY ? "a crop without its frame" : "";
+    if (f.frameWidth > 65536 || f.frameHeight < 1 || f.frameHeight > 65536) return "crop frame size is out of range";
+    if (uint64_t(f.cropX) + f.width > f.frameWidth || uint64_t(f.cropY) + f.height > f.frameHeight)
+        return "crop " + std::to_string(f.width) + " x " + std::to_string(f.height) + " at (" + std::to_string(f.cropX) + ", " +
+               std::to_string(f.cropY) + ") does not lie inside its " + std::to_string(f.frameWidth) + " x " +
+               std::to_string(f.frameHeight) + " frame";
+    return "";
 }
 
 static void requireImageCount(const ReceiverHeader& f, uint64_t count) {
     if (uint64_t(f.width) * f.height * f.spp != count) throw std::logic_error("receiver count does not match width x height x spp");
+    if (!cropProblem(f).empty()) throw std::logic_error("receiver header: " + cropProblem(f));
 }
 
 ReceiverWriter::ReceiverWriter(const std::string& path, const ReceiverHeader& h, uint64_t count) : count_(count) {
@@ -91,6 +104,21 @@ uint64_t readReceiverHeader(ContainerReader& r, ReceiverHeader& f) {
         r.fail(40, "metadata lacks 'scene_center'");
     for (int i = 0; i < 3; ++i) f.sceneCenter[i] = c[i].get<float>();
     f.sceneRadius = float(metaNumber(r, "scene_radius"));
+    if (r.header().meta.contains("crop")) {
+        const Json& crop = r.header().meta["crop"];
+        uint32_t v[4] = {};
+        const char* keys[4] = {"x", "y", "frame_width", "frame_height"};
+        for (int i = 0; i < 4; ++i) {
+            const Json* e = crop.is_object() && crop.contains(keys[i]) ? &crop[keys[i]] : nullptr;
+            if (!e || !e->is_number_unsigned() || e->get<uint64_t>() > 65536)
+                r.fail(40, std::string("metadata 'crop' lacks '") + keys[i] + "' (an integer from 0 to 65536)");
+            v[i] = e->get<uint32_t>();
+        }
+        f.cropX = v[0], f.cropY = v[1], f.frameWidth = v[2], f.frameHeight = v[3];
+        if (f.frameWidth < 1) r.fail(40, "crop frame size is out of range");
+        const std::string problem = cropProblem(f);
+        if (!problem.empty()) r.fail(40, "metadata " + problem);
+    }
     uint64_t n = metaCount(r, "receivers");
     if (n != uint64_t(f.width) * f.height * f.spp)
         r.fail(40, "receiver count " + std::to_string(n) + " is not width x height x spp");

@@ -4,6 +4,7 @@
 #
 #   make render [SCENE=scenes/x.gltf] [OUT=out/x] [METHOD=] [WIDTH=] [HEIGHT=] [SPP=] [VPLS=] [CLUSTERS=]
 #               [SLICE=] [ALPHA=] [BETA=] [OMEGA=] [SEED=] [THREADS=] [EXPOSURE=] [PIPE=1] [VIS_FLAGS=] [SHADE_FLAGS=]
+#               [CROP="X Y W H"]
 #
 # METHOD=reference: every VPL with full visibility (radiance from vpls.vpl and receivers.rcv directly).
 # METHOD=full: lightcuts with full visibility: slice, cluster, complete-vis --method full, shade.
@@ -11,6 +12,8 @@
 # METHOD=amc or gauss: the same with the paper's baselines (real-valued AMC, boolean Gauss-Jordan).
 # VIS_FLAGS, SHADE_FLAGS: further options of complete-vis and shade (e.g. --sampling uniform, --vsl).
 # PIPE=1: complete-vis | shade through a pipe (the two overlap; vis.vis is then not kept).
+# CROP="X Y W H": only that window of the WIDTH x HEIGHT image (receivergen --crop); the EXR keeps
+# the window's place in the image (its data window), so it can be compared with a whole reference.
 
 SHELL := /bin/bash
 SCENE ?= scenes/cornell-box.gltf
@@ -33,6 +36,7 @@ SHADE_FLAGS ?=
 THREADS ?=
 EXPOSURE ?= 0
 PIPE ?=
+CROP ?=
 
 ifeq ($(filter $(METHOD),reference full bamc amc gauss),)
 $(error METHOD=$(METHOD) is not available; use METHOD=bamc, full, amc, gauss or reference)
@@ -55,7 +59,7 @@ $(OUT)/.$(1).params: FORCE
 	@mkdir -p $(OUT); printf '%s\n' '$(2)' | cmp -s - $$@ || printf '%s\n' '$(2)' > $$@
 endef
 $(eval $(call stamp,vplgen,$(SCENE) $(VPLS) $(SEED)))
-$(eval $(call stamp,receivergen,$(SCENE) $(WIDTH) $(HEIGHT) $(SPP) $(SEED)))
+$(eval $(call stamp,receivergen,$(SCENE) $(WIDTH) $(HEIGHT) $(SPP) $(SEED) $(CROP)))
 $(eval $(call stamp,reference,$(SCENE)))
 $(eval $(call stamp,slice,$(SLICE)))
 $(eval $(call stamp,cluster,$(CLUSTERS) $(SEED)))
@@ -70,7 +74,7 @@ $(OUT)/vpls.vpl: $(BIN)/vplgen $(SCENE) $(OUT)/.vplgen.params
 	$(call timed,vplgen,$(BIN)/vplgen $(SCENE) -o $@ --count $(VPLS) --seed $(SEED) $(threads))
 
 $(OUT)/receivers.rcv: $(BIN)/receivergen $(SCENE) $(OUT)/.receivergen.params
-	$(call timed,receivergen,$(BIN)/receivergen $(SCENE) -o $@ --width $(WIDTH) --height $(HEIGHT) --spp $(SPP) --seed $(SEED) $(threads))
+	$(call timed,receivergen,$(BIN)/receivergen $(SCENE) -o $@ --width $(WIDTH) --height $(HEIGHT) --spp $(SPP) --seed $(SEED) $(if $(strip $(CROP)),--crop $(CROP)) $(threads))
 
 ifeq ($(METHOD),reference)
 timed_stages := vplgen receivergen reference

@@ -17,6 +17,7 @@ Image combineImage(const ReceiverPixels& rcv, const RadianceFile& rad) {
     Image img;
     img.width = rcv.width;
     img.height = rcv.height;
+    if (rcv.cropped()) img.x = rcv.cropX, img.y = rcv.cropY, img.frameWidth = rcv.frameWidth, img.frameHeight = rcv.frameHeight;
     img.rgb.assign(size_t(img.width) * img.height * 3, 0.0f);
     std::vector<double> acc(img.rgb.size(), 0.0);
     for (size_t i = 0; i < rcv.pixels.size(); ++i) {
@@ -54,6 +55,10 @@ void writeImage(const std::string& path, const OIIO::ImageSpec& spec, const void
 
 void writeExr(const std::string& path, const Image& img, const Json& attributes) {
     OIIO::ImageSpec spec(int(img.width), int(img.height), 3, OIIO::TypeDesc::FLOAT);
+    if (img.window()) {
+        spec.x = int(img.x), spec.y = int(img.y);
+        spec.full_x = 0, spec.full_y = 0, spec.full_width = int(img.frameWidth), spec.full_height = int(img.frameHeight);
+    }
     spec.attribute("compression", "zip");
     spec.attribute("Software", "amc " AMC_VERSION);
     spec.attribute("DateTime", "");  // no wall-clock date: the same inputs give the same file
@@ -85,6 +90,26 @@ void writePng(const std::string& path, const Image& img, float exposure) {
 void writeRgb8(const std::string& path, uint32_t width, uint32_t height, const std::vector<uint8_t>& rgb) {
     OIIO::ImageSpec spec(int(width), int(height), 3, OIIO::TypeDesc::UINT8);
     writeImage(path, spec, rgb.data(), OIIO::TypeDesc::UINT8);
+}
+
+Image windowOf(const Image& whole, const Image& window, const std::string& wholePath, const std::string& windowPath) {
+    if (whole.width == window.width && whole.height == window.height) return whole;
+    const uint32_t fw = whole.window() ? whole.frameWidth : whole.width, fh = whole.window() ? whole.frameHeight : whole.height;
+    const auto size = [](uint32_t w, uint32_t h) { return std::to_string(w) + "x" + std::to_string(h); };
+    if (!window.window() || window.frameWidth != fw || window.frameHeight != fh)
+        throw IoError(wholePath, "is " + size(whole.width, whole.height) + ", " + windowPath + " is " + size(window.width, window.height) +
+                                     (window.window() ? " of a " + size(window.frameWidth, window.frameHeight) + " frame" : ""));
+    if (window.x < whole.x || window.y < whole.y || window.x + window.width > whole.x + whole.width ||
+        window.y + window.height > whole.y + whole.height)
+        throw IoError(wholePath, "does not hold all of " + windowPath + "'s window (" + size(window.width, window.height) + " at " +
+                                     std::to_string(window.x) + ", " + std::to_string(window.y) + ")");
+    Image w = window;
+    for (uint32_t y = 0; y < w.height; ++y)
+        for (uint32_t x = 0; x < w.width; ++x)
+            for (int c = 0; c < 3; ++c)
+                w.rgb[(size_t(y) * w.width + x) * 3 + c] =
+                    whole.rgb[(size_t(window.y - whole.y + y) * whole.width + (window.x - whole.x + x)) * 3 + c];
+    return w;
 }
 
 static double gammaOf(float v) { return std::pow(std::max(0.0, double(v)), 1.0 / 2.2); }
@@ -123,6 +148,13 @@ Image readImage(const std::string& path) {
     Image img;
     img.width = uint32_t(spec.width);
     img.height = uint32_t(spec.height);
+    if (spec.x != spec.full_x || spec.y != spec.full_y || spec.width != spec.full_width || spec.height != spec.full_height) {
+        if (spec.full_x != 0 || spec.full_y != 0 || spec.x < 0 || spec.y < 0 || spec.full_width < 1 || spec.full_height < 1 ||
+            int64_t(spec.x) + spec.width > spec.full_width || int64_t(spec.y) + spec.height > spec.full_height)
+            throw IoError(path, "its data window does not lie inside a display window from (0, 0)");
+        img.x = uint32_t(spec.x), img.y = uint32_t(spec.y);
+        img.frameWidth = uint32_t(spec.full_width), img.frameHeight = uint32_t(spec.full_height);
+    }
     std::vector<float> all(size_t(spec.width) * spec.height * spec.nchannels);
     if (!in->read_image(0, 0, 0, spec.nchannels, OIIO::TypeDesc::FLOAT, all.data())) throw IoError(path, "cannot read image: " + in->geterror());
     img.rgb.resize(size_t(spec.width) * spec.height * 3);

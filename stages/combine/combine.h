@@ -11,13 +11,19 @@ namespace amc {
 struct Image {
     uint32_t width = 0, height = 0;
     std::vector<float> rgb;  // linear, row-major, 3 floats a pixel
+    // A window of a larger image (a crop's receivers; an EXR's data window inside its display
+    // window): the pixels start at (x, y) of a frameWidth x frameHeight frame. frameWidth 0: the
+    // image is the whole frame.
+    uint32_t x = 0, y = 0, frameWidth = 0, frameHeight = 0;
+    bool window() const { return frameWidth > 0; }
 };
 
 // Pixel = mean over its samples of (throughput x radiance + emission seen).
 Image combineImage(const ReceiverPixels& receivers, const RadianceFile& radiance);
 Image combineImage(const ReceiverFile& receivers, const RadianceFile& radiance);  // the same, of a file read in full
 
-// Linear float RGB EXR; attributes become header attributes "amc:<key>".
+// Linear float RGB EXR; attributes become header attributes "amc:<key>". A window's pixels are
+// the file's data window inside a display window of its frame.
 void writeExr(const std::string& path, const Image& img, const Json& attributes);
 // A linear value as an 8-bit sRGB code, clamped to [0, 1].
 uint8_t srgbByte(float linear);
@@ -36,6 +42,10 @@ struct ImageError {
     double meanError = 0; // mean |a - b|, linear
 };
 ImageError compareImages(const Image& image, const Image& reference);  // sizes must match
+// The part of `whole` that `window` covers: its own pixels when the two are the same size, else
+// those of window's place in the frame, when window is a window of a frame of whole's size (or
+// of whole's own frame) and lies inside whole. Anything else is an IoError naming wholePath.
+Image windowOf(const Image& whole, const Image& window, const std::string& wholePath, const std::string& windowPath);
 // |a^(1/2.2) - b^(1/2.2)| per channel: the error the RMSE measures.
 Image differenceImage(const Image& image, const Image& reference);
 

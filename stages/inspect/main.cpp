@@ -106,9 +106,8 @@ int main(int argc, char** argv) {
             if (files.size() != 2) throw amc::UsageError("--compare takes two images: IMAGE REFERENCE");
             if (!diffImage.empty()) amc::requireWritableOutput(diffImage);
             amc::Image a = amc::readImage(files[0]), b = amc::readImage(files[1]);
-            if (a.width != b.width || a.height != b.height)
-                throw amc::IoError(files[1], "is " + std::to_string(b.width) + "x" + std::to_string(b.height) + ", " + files[0] + " is " +
-                                                 std::to_string(a.width) + "x" + std::to_string(a.height));
+            // A crop's image against the whole reference: the reference's pixels in the crop's window.
+            b = amc::windowOf(b, a, files[1], files[0]);
             amc::ImageError e = amc::compareImages(a, b);
             if (!diffImage.empty()) {
                 amc::Image d = amc::differenceImage(a, b);
@@ -122,6 +121,7 @@ int main(int argc, char** argv) {
             }
             amc::Json r = {{"image", files[0]}, {"reference", files[1]}, {"width", a.width}, {"height", a.height},
                            {"rmse", e.rmse}, {"relmse", e.relMse}, {"max_error", e.maxError}, {"mean_error", e.meanError}};
+            if (a.window()) r["window"] = {{"x", a.x}, {"y", a.y}, {"frame_width", a.frameWidth}, {"frame_height", a.frameHeight}};
             if (json) puts(r.dump(2).c_str());
             else printf("%s vs %s: RMSE (1/2.2) %.6f, relMSE %.6g, max error %.6g, mean error %.6g\n", files[0].c_str(),
                         files[1].c_str(), e.rmse, e.relMse, e.maxError, e.meanError);

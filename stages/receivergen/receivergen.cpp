@@ -18,7 +18,9 @@
 namespace amc {
 
 Json receivergenParameters(const ReceivergenOptions& o) {
-    return {{"width", o.width}, {"height", o.height}, {"spp", o.spp}, {"max_specular", o.maxSpecular}, {"seed", o.seed}};
+    Json p = {{"width", o.width}, {"height", o.height}, {"spp", o.spp}, {"max_specular", o.maxSpecular}, {"seed", o.seed}};
+    if (o.cropWidth > 0) p["crop"] = {o.cropX, o.cropY, o.cropWidth, o.cropHeight};  // absent without: the same ids as before
+    return p;
 }
 
 void resolveImageSize(const Scene& s, ReceivergenOptions& o) {
@@ -34,12 +36,16 @@ void resolveImageSize(const Scene& s, ReceivergenOptions& o) {
 
 namespace {
 
-AmcReceiver tracePixelSample(const Scene& s, const ReceivergenOptions& o, uint32_t k, uint32_t x, uint32_t y, uint32_t sample) {
+// The receiver of pixel (x, y) of the o.width x o.height image, stored as pixel `pixel` (its
+// index in the file's image: the crop's, when there is one). Its random numbers follow from its
+// place in the whole image, so that a crop holds the whole image's receivers.
+AmcReceiver tracePixelSample(const Scene& s, const ReceivergenOptions& o, uint32_t k, uint32_t x, uint32_t y, uint32_t sample,
+                             uint32_t pixel) {
     AmcReceiver r;
     memset(&r, 0, sizeof r);
-    r.pixel = y * o.width + x;
+    r.pixel = pixel;
     r.sample = sample;
-    Rng rng(o.seed, uint64_t(r.pixel) * o.spp + sample);
+    Rng rng(o.seed, (uint64_t(y) * o.width + x) * o.spp + sample);
     float u = (x + (float(sample % k) + 0.5f) / float(k)) / float(o.width);
     float v = (y + (float(sample / k) + 0.5f) / float(k)) / float(o.height);
     const Camera& c = s.camera;
@@ -102,10 +108,17 @@ ReceiverHeader receiverHeader(const Scene& s, ReceivergenOptions& o) {
     uint32_t k = uint32_t(std::lround(std::sqrt(double(o.spp))));
     if (o.spp == 0 || k * k != o.spp) throw UsageError("--spp must be a perfect square (1, 4, 9, 16, ...)");
     if (!s.hasCamera) throw IoError(s.path, "no camera");
-    if (uint64_t(o.width) * o.height * o.spp > (uint64_t(1) << 31)) throw UsageError("too many receivers (width x height x spp above 2^31)");
+    const bool crop = o.cropWidth > 0 || o.cropHeight > 0;
+    if (crop && (o.cropWidth == 0 || o.cropHeight == 0 || uint64_t(o.cropX) + o.cropWidth > o.width ||
+                 uint64_t(o.cropY) + o.cropHeight > o.height))
+        throw UsageError("--crop " + std::to_string(o.cropX) + " " + std::to_string(o.cropY) + " " + std::to_string(o.cropWidth) +
+                         " " + std::to_string(o.cropHeight) + " does not lie inside the " + std::to_string(o.width) + " x " +
+                         std::to_string(o.height) + " image (X Y WIDTH HEIGHT, in pixels from the top left; WIDTH and HEIGHT at least 1)");
     ReceiverHeader f;
-    f.width = o.width;
-    f.height = o.height;
+    f.width = crop ? o.cropWidth : o.width;
+    f.height = crop ? o.cropHeight : o.height;
+    if (uint64_t(f.width) * f.height * o.spp > (uint64_t(1) << 31)) throw UsageError("too many receivers (width x height x spp above 2^31)");
+    if (crop) f.frameWidth = o.width, f.frameHeight = o.height, f.cropX = o.cropX, f.cropY = o.cropY;
     f.spp = o.spp;
     f.sceneId = s.id;
     f.sceneCenter = {s.sphereCenter.x, s.sphereCenter.y, s.sphereCenter.z};
@@ -149,7 +162,8 @@ void traceReceivers(const Scene& s, const ReceiverHeader& h, const ReceivergenOp
                     tbb::parallel_for(tbb::blocked_range<uint64_t>(0, n, 256), [&](const tbb::blocked_range<uint64_t>& range) {
                         for (uint64_t q = range.begin(); q < range.end(); ++q) {
                             const uint64_t i = first + q;
-                            block[q] = tracePixelSample(s, o, k, uint32_t(i % perRow / h.spp), uint32_t(i / perRow), uint32_t(i % h.spp));
+                            const uint32_t x = uint32_t(i % perRow / h.spp), y = uint32_t(i / perRow);
+                            block[q] = tracePixelSample(s, o, k, h.cropX + x, h.cropY + y, uint32_t(i % h.spp), y * h.width + x);
                         }
                     });
                     return b;
@@ -166,7 +180,7 @@ ReceiverFile generateReceivers(const Scene& s, const ReceivergenOptions& opt) {
     ReceivergenOptions o = opt;
     ReceiverFile f;
     static_cast<ReceiverHeader&>(f) = receiverHeader(s, o);
-    const size_t total = size_t(o.width) * o.height * o.spp;
+    const size_t total = size_t(f.width) * f.height * f.spp;
     requireMemory(double(total) * sizeof(AmcReceiver), "--width x --height x --spp receivers");
     reserveOnHugePages(f.receivers, total);
     traceReceivers(s, f, o, [&](const AmcReceiver* r, size_t n) { f.receivers.insert(f.receivers.end(), r, r + n); });

@@ -240,3 +240,48 @@ PY
     expect_error 1 "no camera named 'front' \(cameras: 'elevation'\)" "$BIN/receivergen" ortho.gltf -o x.rcv --camera front
     [ ! -e x.rcv ]
 }
+
+# CROP= (receivergen --crop): a window of the image through every stage. Its receivers are the
+# whole image's there, so the reference of the crop is the whole reference's window to the bit;
+# the EXR keeps the window's place (its data window in the whole display window), and
+# inspect --compare takes the whole reference's pixels there. bamc's crop agrees with its
+# reference; a changed crop reruns everything after receivergen; a window outside the image is
+# refused with no file.
+test_crop_renders_a_window_of_the_image() {
+    OUTDIR=whole render METHOD=reference > log1 2>&1 || { cat log1; return 1; }
+    OUTDIR=part render METHOD=reference CROP="9 4 17 13" > log2 2>&1 || { cat log2; return 1; }
+    "$BIN/inspect" part/receivers.rcv --json > r.json
+    [ "$(json_get r.json counts.receivers)" = $((17 * 13 * 4)) ]
+    [ "$(json_get r.json metadata.crop)" = '{"frame_height": 30, "frame_width": 40, "x": 9, "y": 4}' ]
+    [ "$(json_get r.json parameters.crop)" = '[9, 4, 17, 13]' ]
+    oiiotool --info -v part/image.exr > info.txt
+    grep -q "pixel data origin: x=9, y=4" info.txt || { cat info.txt; return 1; }
+    grep -q "full/display size: 40 x 30" info.txt || { cat info.txt; return 1; }
+    "$BIN/inspect" --compare part/image.exr whole/image.exr --json > c.json
+    [ "$(json_get c.json width)" = 17 ]
+    [ "$(json_get c.json height)" = 13 ]
+    [ "$(json_get c.json max_error)" = 0.0 ] || { cat c.json; return 1; }
+    [ "$(json_get c.json window)" = '{"frame_height": 30, "frame_width": 40, "x": 9, "y": 4}' ]
+    # the other way round, or against a crop elsewhere: refused, naming both
+    expect_error 1 "part/image.exr: is 17x13, whole/image.exr is 40x30" "$BIN/inspect" --compare whole/image.exr part/image.exr
+    OUTDIR=elsewhere render METHOD=reference CROP="0 0 8 8" > log3 2>&1
+    expect_error 1 "elsewhere/image.exr: does not hold all of part/image.exr's window \(17x13 at 9, 4\)" \
+        "$BIN/inspect" --compare part/image.exr elsewhere/image.exr
+    # bamc on the crop against its reference
+    OUTDIR=part render CROP="9 4 17 13" CLUSTERS=200 > log4 2>&1 || { cat log4; return 1; }
+    "$BIN/inspect" --compare part/image.exr whole/image.exr --json > b.json
+    python3 -c "import sys; assert 0 < float(sys.argv[1]) < 0.02, sys.argv[1]" "$(json_get b.json rmse)"
+    # a changed crop reruns receivergen and what follows, not vplgen
+    local v0 r0
+    v0=$(stat -c %.Y part/vpls.vpl) r0=$(stat -c %.Y part/receivers.rcv)
+    sleep 1.1
+    OUTDIR=part render CROP="9 4 17 12" CLUSTERS=200 > log5 2>&1 || { cat log5; return 1; }
+    [ "$(stat -c %.Y part/vpls.vpl)" = "$v0" ] || { echo "vplgen reran for CROP"; return 1; }
+    [ "$(stat -c %.Y part/receivers.rcv)" != "$r0" ] || { echo "receivergen did not rerun"; return 1; }
+    oiiotool --info part/image.exr | grep -qE "17 x +12, 3 channel" || { oiiotool --info part/image.exr; return 1; }
+    expect_error 2 "--crop 30 4 17 13 does not lie inside the 40 x 30 image" \
+        "$BIN/receivergen" "$ROOT/scenes/cornell-box.gltf" -o bad.rcv --width 40 --height 30 --crop 30 4 17 13
+    expect_error 2 "--crop 0 0 0 5 does not lie inside" "$BIN/receivergen" "$ROOT/scenes/cornell-box.gltf" -o bad.rcv --width 40 --crop 0 0 0 5
+    expect_error 2 "--crop: At least 4 required" "$BIN/receivergen" "$ROOT/scenes/cornell-box.gltf" -o bad.rcv --crop 1 2 3
+    [ ! -e bad.rcv ]
+}

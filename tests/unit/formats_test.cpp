@@ -245,6 +245,10 @@ void compare(const ReceiverFile& a, const ReceiverFile& b) {
     EXPECT_EQ(a.spp, b.spp);
     EXPECT_EQ(a.sceneCenter, b.sceneCenter);
     EXPECT_EQ(a.sceneRadius, b.sceneRadius);
+    EXPECT_EQ(a.frameWidth, b.frameWidth);
+    EXPECT_EQ(a.frameHeight, b.frameHeight);
+    EXPECT_EQ(a.cropX, b.cropX);
+    EXPECT_EQ(a.cropY, b.cropY);
     expectSameBytes(a.receivers, b.receivers);
 }
 void compare(const SliceFile& a, const SliceFile& b) {
@@ -1031,6 +1035,64 @@ TEST(Formats, ReceiverNonFiniteWordIsFoundAtItsOffset) {
     edge.receivers[1].pad2[3] = -std::numeric_limits<float>::max();
     writeReceivers(d.path("edge.rcv"), edge);
     compare(edge, readReceivers(d.path("edge.rcv")));
+}
+
+// A crop's receivers (receivergen --crop) keep their window's place in the whole image: the
+// frame and origin round-trip, every partial reader sees them, and the writer refuses a crop
+// that does not fit its frame. The reader refuses, by name, a crop's metadata that is
+// incomplete or does not fit (the window past the frame, a frame of 0).
+TEST(Formats, ReceiverCropRoundTripsAndMustLieInsideItsFrame) {
+    TempDir d;
+    ReceiverFile f = sampleReceivers();  // 2 x 1 pixels
+    f.frameWidth = 5, f.frameHeight = 3, f.cropX = 3, f.cropY = 2;
+    writeReceivers(d.path("crop.rcv"), f);
+    const ReceiverFile back = readReceivers(d.path("crop.rcv"));
+    compare(f, back);
+    const ReceiverPoints points = readReceiverPoints(d.path("crop.rcv"));
+    const ReceiverPixels pixels = readReceiverPixels(d.path("crop.rcv"));
+    const ReceiverShapes shapes = readReceiverShapes(d.path("crop.rcv"));
+    for (const ReceiverHeader* h : {static_cast<const ReceiverHeader*>(&back), static_cast<const ReceiverHeader*>(&points),
+                                    static_cast<const ReceiverHeader*>(&pixels), static_cast<const ReceiverHeader*>(&shapes)}) {
+        EXPECT_EQ(h->frameWidth, 5u);
+        EXPECT_EQ(h->frameHeight, 3u);
+        EXPECT_EQ(h->cropX, 3u);
+        EXPECT_EQ(h->cropY, 2u);
+    }
+    writeReceivers(d.path("whole.rcv"), sampleReceivers());
+    EXPECT_FALSE(readReceivers(d.path("whole.rcv")).cropped());
+    ReceiverFile past = f;
+    past.cropX = 4;  // 4 + 2 > 5
+    EXPECT_THROW(writeReceivers(d.path("past.rcv"), past), std::logic_error);
+    EXPECT_FALSE(fileExists(d.path("past.rcv")));
+
+    auto refused = [&](const Json& crop, const std::string& why) {
+        Header h = makeHeader(Kind::Receivers, f.info);
+        h.meta["counts"] = {{"receivers", 4}};
+        h.meta["scene_id"] = idHex(f.sceneId);
+        h.meta["width"] = 2;
+        h.meta["height"] = 1;
+        h.meta["spp"] = 2;
+        h.meta["scene_center"] = {1, 2, 3};
+        h.meta["scene_radius"] = 4;
+        h.meta["crop"] = crop;
+        {
+            ContainerWriter w(d.path("bad.rcv"), h);
+            w.writeChunk(fourcc("RCVA"), f.receivers.data(), f.receivers.size() * sizeof(AmcReceiver));
+            w.finish();
+        }
+        try {
+            readReceiverPixels(d.path("bad.rcv"));
+            ADD_FAILURE() << "read a crop of " << crop.dump();
+        } catch (const FormatError& e) {
+            EXPECT_NE(std::string(e.what()).find(why), std::string::npos) << e.what();
+        }
+    };
+    refused({{"x", 4}, {"y", 2}, {"frame_width", 5}, {"frame_height", 3}}, "metadata crop 2 x 1 at (4, 2) does not lie inside its 5 x 3 frame");
+    refused({{"x", 0}, {"y", 3}, {"frame_width", 5}, {"frame_height", 3}}, "does not lie inside its 5 x 3 frame");
+    refused({{"x", 0}, {"y", 0}, {"frame_width", 0}, {"frame_height", 3}}, "crop frame size is out of range");
+    refused({{"x", 0}, {"frame_width", 5}, {"frame_height", 3}}, "metadata 'crop' lacks 'y'");
+    refused({{"x", -1}, {"y", 0}, {"frame_width", 5}, {"frame_height", 3}}, "metadata 'crop' lacks 'x'");
+    refused(Json::array({1, 2}), "metadata 'crop' lacks 'x'");
 }
 
 // The points reader checks one chunk while it reads the next: its errors still come in file

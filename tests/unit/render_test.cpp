@@ -244,6 +244,78 @@ TEST(Receivergen, OrthographicCameraCastsParallelRays) {
     }
 }
 
+// receivergen --crop: the window's receivers are those of the whole image there, byte for byte
+// but their pixel index (counted inside the crop). Glass makes each camera path a random choice
+// (reflected to a wall behind the camera or refracted to one ahead), drawn from the receiver's
+// place in the whole image, so a crop that drew them from its own pixel indices would differ.
+// The file keeps the crop (its frame and origin), streamed or written whole; a window that does
+// not lie inside the image is refused.
+TEST(Receivergen, CropHoldsTheWholeImagesReceivers) {
+    GltfBuilder b;
+    GltfBuilder::Mat glass, wall;
+    glass.base = glm::vec3(1.0f);
+    glass.extensionsExtra = R"(,"KHR_materials_transmission":{"transmissionFactor":1})";
+    wall.base = glm::vec3(0.5f);
+    wall.emission = glm::vec3(1.0f);
+    const int mg = b.addMaterial(glass), mw = b.addMaterial(wall);
+    b.quad(mg, glm::vec3(-4, -4, -1), glm::vec3(4, -4, -1), glm::vec3(4, 4, -1), glm::vec3(-4, 4, -1));
+    b.quad(mw, glm::vec3(-8, -8, -3), glm::vec3(8, -8, -3), glm::vec3(8, 8, -3), glm::vec3(-8, 8, -3));  // ahead, facing +z
+    b.quad(mw, glm::vec3(-8, -8, 1), glm::vec3(-8, 8, 1), glm::vec3(8, 8, 1), glm::vec3(8, -8, 1));      // behind, facing -z
+    b.yfov = 0.2f;
+    b.extensionsUsed += R"(,"KHR_materials_transmission")";
+    TempDir d;
+    auto s = sceneFrom(d, b);
+    gVerbosity = 0;
+    ReceivergenOptions o;
+    o.width = 24, o.height = 18, o.spp = 4;
+    const ReceiverFile whole = generateReceivers(*s, o);
+    EXPECT_FALSE(whole.cropped());
+    EXPECT_FALSE(whole.info.meta["parameters"].contains("crop"));
+    ReceivergenOptions c = o;
+    c.cropX = 5, c.cropY = 3, c.cropWidth = 11, c.cropHeight = 7;
+    const ReceiverFile crop = generateReceivers(*s, c);
+    EXPECT_EQ(crop.width, 11u);
+    EXPECT_EQ(crop.height, 7u);
+    EXPECT_EQ(crop.spp, 4u);
+    EXPECT_EQ(crop.frameWidth, 24u);
+    EXPECT_EQ(crop.frameHeight, 18u);
+    EXPECT_EQ(crop.cropX, 5u);
+    EXPECT_EQ(crop.cropY, 3u);
+    EXPECT_EQ(crop.info.meta["parameters"]["crop"], Json({5, 3, 11, 7}));
+    EXPECT_NE(crop.info.id, whole.info.id);
+    ASSERT_EQ(crop.receivers.size(), size_t(11 * 7 * 4));
+    size_t behind = 0;
+    for (uint32_t y = 0; y < 7; ++y)
+        for (uint32_t x = 0; x < 11; ++x)
+            for (uint32_t k = 0; k < 4; ++k) {
+                const AmcReceiver& a = crop.receivers[(size_t(y) * 11 + x) * 4 + k];
+                AmcReceiver w = whole.receivers[(size_t(y + 3) * 24 + x + 5) * 4 + k];
+                EXPECT_EQ(a.pixel, y * 11 + x);
+                w.pixel = a.pixel;
+                EXPECT_EQ(0, memcmp(&a, &w, sizeof a)) << "pixel (" << x << ", " << y << ") sample " << k;
+                behind += a.pos[2] > 0;
+            }
+    EXPECT_GT(behind, 0u) << "no camera path reflected";
+    EXPECT_LT(behind, crop.receivers.size()) << "no camera path refracted";
+    // The file keeps the crop, and the streamed file is the whole one.
+    writeReceivers(d.path("crop.rcv"), crop);
+    const ReceiverFile back = readReceivers(d.path("crop.rcv"));
+    EXPECT_EQ(back.frameWidth, 24u);
+    EXPECT_EQ(back.frameHeight, 18u);
+    EXPECT_EQ(back.cropX, 5u);
+    EXPECT_EQ(back.cropY, 3u);
+    EXPECT_EQ(readReceiverPixels(d.path("crop.rcv")).cropX, 5u);
+    writeGeneratedReceivers(*s, c, d.path("streamed.rcv"));
+    EXPECT_EQ(readFileBytes(d.path("streamed.rcv")), readFileBytes(d.path("crop.rcv")));
+    // Windows past the image's edge, or empty, are refused.
+    for (std::array<uint32_t, 4> bad : {std::array<uint32_t, 4>{14, 3, 11, 7}, std::array<uint32_t, 4>{5, 12, 11, 7},
+                                        std::array<uint32_t, 4>{0, 0, 0, 7}, std::array<uint32_t, 4>{0, 0, 5, 0}}) {
+        ReceivergenOptions e = o;
+        e.cropX = bad[0], e.cropY = bad[1], e.cropWidth = bad[2], e.cropHeight = bad[3];
+        EXPECT_THROW(generateReceivers(*s, e), UsageError) << bad[0] << " " << bad[1] << " " << bad[2] << " " << bad[3];
+    }
+}
+
 // KHR_materials_volume: light crossing a glass slab loses exp(-sigma d), sigma = -ln(colour) /
 // attenuationDistance. The camera looks straight through a slab of thickness 0.5 at an emissive
 // wall; with the same seed the paths are the same with and without the volume, so each receiver
