@@ -29,6 +29,28 @@ Image combineImage(const ReceiverPixels& rcv, const RadianceFile& rad) {
     return img;
 }
 
+void addAovs(Image& img, const ReceiverFile& rcv) {
+    static const char* const kNames[] = {"albedo.R", "albedo.G", "albedo.B", "N.X", "N.Y", "N.Z", "P.X", "P.Y",
+                                         "P.Z", "emission.R", "emission.G", "emission.B", "coverage"};
+    constexpr size_t n = sizeof kNames / sizeof kNames[0];
+    if (size_t(img.width) * img.height != size_t(rcv.width) * rcv.height) throw std::logic_error("addAovs: the image is not the receivers'");
+    std::vector<double> acc(size_t(img.width) * img.height * n, 0.0);
+    for (const AmcReceiver& r : rcv.receivers) {
+        double* a = &acc[size_t(r.pixel) * n];
+        for (int c = 0; c < 3; ++c) a[9 + c] += r.emission[c];
+        if (r.flags & AMC_RCV_BACKGROUND) continue;
+        for (int c = 0; c < 3; ++c) {
+            a[c] += double(r.throughput[c]) * r.albedo[c];
+            a[3 + c] += r.normal[c];
+            a[6 + c] += r.pos[c];
+        }
+        a[12] += 1;
+    }
+    img.extraNames.assign(kNames, kNames + n);
+    img.extra.resize(acc.size());
+    for (size_t k = 0; k < acc.size(); ++k) img.extra[k] = float(acc[k] / rcv.spp);
+}
+
 namespace {
 
 // Writes through a temporary file beside the target, renamed at the end.
@@ -54,7 +76,19 @@ void writeImage(const std::string& path, const OIIO::ImageSpec& spec, const void
 }  // namespace
 
 void writeExr(const std::string& path, const Image& img, const Json& attributes) {
-    OIIO::ImageSpec spec(int(img.width), int(img.height), 3, OIIO::TypeDesc::FLOAT);
+    const size_t extra = img.extraNames.size(), channels = 3 + extra, pixels = size_t(img.width) * img.height;
+    if (img.extra.size() != pixels * extra) throw std::logic_error("writeExr: extra channels of the wrong size");
+    OIIO::ImageSpec spec(int(img.width), int(img.height), int(channels), OIIO::TypeDesc::FLOAT);
+    std::vector<float> interleaved;
+    if (extra > 0) {
+        spec.channelnames = {"R", "G", "B"};
+        spec.channelnames.insert(spec.channelnames.end(), img.extraNames.begin(), img.extraNames.end());
+        interleaved.resize(pixels * channels);
+        for (size_t p = 0; p < pixels; ++p) {
+            std::copy_n(&img.rgb[p * 3], 3, &interleaved[p * channels]);
+            std::copy_n(&img.extra[p * extra], extra, &interleaved[p * channels + 3]);
+        }
+    }
     if (img.window()) {
         spec.x = int(img.x), spec.y = int(img.y);
         spec.full_x = 0, spec.full_y = 0, spec.full_width = int(img.frameWidth), spec.full_height = int(img.frameHeight);
@@ -70,7 +104,7 @@ void writeExr(const std::string& path, const Image& img, const Json& attributes)
         else if (v.is_string()) spec.attribute(key, v.get<std::string>());
         else spec.attribute(key, v.dump());
     }
-    writeImage(path, spec, img.rgb.data(), OIIO::TypeDesc::FLOAT);
+    writeImage(path, spec, extra > 0 ? interleaved.data() : img.rgb.data(), OIIO::TypeDesc::FLOAT);
 }
 
 uint8_t srgbByte(float linear) {
@@ -157,9 +191,12 @@ Image readImage(const std::string& path) {
     }
     std::vector<float> all(size_t(spec.width) * spec.height * spec.nchannels);
     if (!in->read_image(0, 0, 0, spec.nchannels, OIIO::TypeDesc::FLOAT, all.data())) throw IoError(path, "cannot read image: " + in->geterror());
+    // R, G and B by name where the file has them all (an EXR with further channels), else the first three.
+    int at[3] = {spec.channelindex("R"), spec.channelindex("G"), spec.channelindex("B")};
+    if (at[0] < 0 || at[1] < 0 || at[2] < 0) at[0] = 0, at[1] = 1, at[2] = 2;
     img.rgb.resize(size_t(spec.width) * spec.height * 3);
     for (size_t p = 0; p < size_t(spec.width) * spec.height; ++p)
-        for (int c = 0; c < 3; ++c) img.rgb[p * 3 + c] = all[p * spec.nchannels + c];
+        for (int c = 0; c < 3; ++c) img.rgb[p * 3 + c] = all[p * spec.nchannels + at[c]];
     return img;
 }
 

@@ -16,11 +16,21 @@ struct Image {
     // image is the whole frame.
     uint32_t x = 0, y = 0, frameWidth = 0, frameHeight = 0;
     bool window() const { return frameWidth > 0; }
+    // Further channels of the EXR after R, G, B (combine --aovs): extraNames.size() floats a pixel.
+    std::vector<std::string> extraNames;
+    std::vector<float> extra;
 };
 
 // Pixel = mean over its samples of (throughput x radiance + emission seen).
 Image combineImage(const ReceiverPixels& receivers, const RadianceFile& radiance);
 Image combineImage(const ReceiverFile& receivers, const RadianceFile& radiance);  // the same, of a file read in full
+
+// The receivers' attributes as img's extra channels (combine --aovs), each the mean over the
+// pixel's samples, a background sample counting 0: albedo.{R,G,B} (the path's throughput times
+// the base colour it reached), N.{X,Y,Z} (the shading normal, toward the viewer), P.{X,Y,Z} (the
+// position), emission.{R,G,B} (the emission seen along the camera path, part of R, G, B too) and
+// coverage (the share of the samples that reached a surface).
+void addAovs(Image& img, const ReceiverFile& receivers);
 
 // Linear float RGB EXR; attributes become header attributes "amc:<key>". A window's pixels are
 // the file's data window inside a display window of its frame.

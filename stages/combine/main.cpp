@@ -18,15 +18,24 @@ int main(int argc, char** argv) {
     cli.app.add_option("--png", png, "Also write an sRGB PNG (clamped)");
     cli.app.add_option("--exposure", exposure, "Exposure in stops applied to the PNG")->capture_default_str();
     cli.app.add_option("--attributes", attrPath, "JSON object of extra EXR header attributes (the pipeline's stage timings)");
+    bool aovs = false;
+    cli.app.add_flag("--aovs", aovs, "Also the receivers' attributes as EXR channels: albedo, N, P, emission, coverage (pixel means)");
     return cli.run(argc, argv, [&] {
         amc::requireWritableOutput(output);
         if (!png.empty()) amc::requireWritableOutput(png);
         if (rcvPath == "-" && radPath == "-") throw amc::UsageError("only one input can be read from stdin");
         if (!std::isfinite(exposure)) throw amc::UsageError("--exposure must be finite");
-        amc::ReceiverPixels rcv = amc::readReceiverPixels(rcvPath);
+        // The pixels' part of each receiver, or with --aovs the whole records.
+        amc::ReceiverFile whole;
+        amc::ReceiverPixels rcv = aovs ? amc::ReceiverPixels() : amc::readReceiverPixels(rcvPath);
+        if (aovs) {
+            whole = amc::readReceivers(rcvPath);
+            rcv = amc::receiverPixels(whole);
+        }
         amc::RadianceFile rad = amc::readRadiance(radPath);
         amc::requireSameId(rcv.info.id, rcvPath, rad.receiversId, radPath, "its receivers", "the stage that made it on these receivers");
         amc::Image img = amc::combineImage(rcv, rad);
+        if (aovs) amc::addAovs(img, whole);
         amc::Json attr = rad.info.meta.value("parameters", amc::Json::object());
         amc::Json a;
         a["method"] = rad.info.meta.value("method", "");

@@ -86,3 +86,32 @@ test_truncated_file_is_refused_by_a_stage() {
     expect_error 1 "^reference: error: cut.vpl: offset [0-9]+: truncated" "$BIN/reference" "$SCENE" cut.vpl r.rcv -o x.rad
     [ ! -e x.rad ]
 }
+
+# combine --aovs: the receivers' attributes as further EXR channels beside the same R, G, B; the
+# coverage and the rest are 0 on a background pixel; on the floor's and the ceiling's, coverage
+# 1, their normals, and an albedo of theirs; from stdin too.
+test_combine_aovs_write_the_receivers_attributes() {
+    run_pipeline a 2
+    "$BIN/combine" a/receivers.rcv a/radiance.rad -o aov.exr --aovs -q
+    oiiotool --info -v aov.exr > info.txt
+    for c in R G B albedo.R albedo.G albedo.B N.X N.Y N.Z P.X P.Y P.Z emission.R emission.G emission.B coverage; do
+        grep -qE "channel list:.*(^| |,)$c(,|$)" info.txt || { echo "no channel $c"; cat info.txt; return 1; }
+    done
+    "$BIN/inspect" --compare aov.exr a/image.exr --json > c.json
+    [ "$(json_get c.json max_error)" = 0.0 ] || { cat c.json; return 1; }
+    python3 - aov.exr <<'PY'
+import subprocess, sys
+# pixel (32, 46) sees the floor, (32, 2) the ceiling, (0, 0) past the box's open front
+def px(x, y, ch):
+    out = subprocess.run(["oiiotool", sys.argv[1], "--ch", ch, "--cut", f"1x1+{x}+{y}", "--printstats"], capture_output=True, text=True).stdout
+    return [float(v) for v in next(l for l in out.splitlines() if "Stats Avg" in l).split(":")[1].split()[:-1]]
+assert px(0, 0, "coverage,N.X,N.Y,N.Z,P.X,albedo.R") == [0.0] * 6, px(0, 0, "coverage,N.X,N.Y,N.Z,P.X,albedo.R")
+for (x, y), ny in (((32, 46), 1.0), ((32, 2), -1.0)):
+    assert px(x, y, "coverage") == [1.0], (x, y, px(x, y, "coverage"))
+    n = px(x, y, "N.X,N.Y,N.Z")
+    assert abs(n[0]) < 1e-5 and abs(n[1] - ny) < 1e-5 and abs(n[2]) < 1e-5, (x, y, n)
+    assert 0.5 < px(x, y, "albedo.R")[0] < 1, px(x, y, "albedo.R")  # the white walls' measured albedo
+PY
+    cat a/receivers.rcv | "$BIN/combine" - a/radiance.rad -o piped.exr --aovs -q
+    cmp aov.exr piped.exr
+}

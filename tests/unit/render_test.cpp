@@ -1,7 +1,10 @@
 // End-to-end brute-force renders of scenes with known answers.
 #include <cmath>
+#include <cstring>
+#include <map>
 
 #include <gtest/gtest.h>
+#include <OpenImageIO/imageio.h>
 #include <tbb/global_control.h>
 
 #include "gltf_builder.h"
@@ -242,6 +245,58 @@ TEST(Receivergen, OrthographicCameraCastsParallelRays) {
     } catch (const std::exception& e) {
         EXPECT_NE(std::string(e.what()).find("has an invalid xmag or ymag"), std::string::npos) << e.what();
     }
+}
+
+// combine --aovs: the EXR's further channels are the means of the receivers' attributes over
+// each pixel's samples (a background sample counting 0, but for the emission it saw), read back
+// by name; R, G, B are the image's without them, and readImage finds them among the others.
+TEST(Combine, AovsArePixelMeansOfTheReceivers) {
+    ReceiverFile r;
+    r.info.id = 7;
+    r.width = 2, r.height = 1, r.spp = 2;
+    r.receivers.resize(4);
+    memset(r.receivers.data(), 0, r.receivers.size() * sizeof(AmcReceiver));
+    auto set3 = [](float* v, float a, float b, float c) { v[0] = a, v[1] = b, v[2] = c; };
+    for (uint32_t i = 0; i < 4; ++i) r.receivers[i].pixel = i / 2, r.receivers[i].sample = i % 2;
+    AmcReceiver& a = r.receivers[0];  // pixel 0: a surface and the background
+    set3(a.albedo, 0.5f, 0.25f, 1.0f), set3(a.throughput, 1, 1, 0.5f), set3(a.normal, 0, 0, 1), set3(a.pos, 1, 2, 3);
+    set3(a.emission, 0.1f, 0, 0);
+    AmcReceiver& bg = r.receivers[1];
+    bg.flags = AMC_RCV_BACKGROUND;
+    set3(bg.emission, 0, 0.2f, 0), set3(bg.pos, 9, 9, 9), set3(bg.albedo, 1, 1, 1);
+    for (int k : {2, 3}) {  // pixel 1: two surfaces
+        AmcReceiver& q = r.receivers[k];
+        set3(q.albedo, 0.2f * k, 0.1f, 0.3f), set3(q.throughput, 1, 1, 1), set3(q.normal, k == 2 ? 1.0f : 0.0f, k == 3 ? 1.0f : 0.0f, 0);
+        set3(q.pos, float(k), -float(k), 0.5f);
+    }
+    RadianceFile rad;
+    rad.radiance = {{1, 2, 3}, {0, 0, 0}, {0.5f, 0.5f, 0.5f}, {1.5f, 0, 0}};
+    Image img = combineImage(r, rad);
+    const std::vector<float> rgb = img.rgb;
+    addAovs(img, r);
+    TempDir d;
+    writeExr(d.path("aov.exr"), img, Json::object());
+    auto in = OIIO::ImageInput::open(d.path("aov.exr"));
+    ASSERT_TRUE(in);
+    const OIIO::ImageSpec& spec = in->spec();
+    ASSERT_EQ(spec.nchannels, 16);
+    std::vector<float> all(size_t(2) * spec.nchannels);
+    ASSERT_TRUE(in->read_image(0, 0, 0, spec.nchannels, OIIO::TypeDesc::FLOAT, all.data()));
+    auto channel = [&](const std::string& name, int pixel) {
+        const int c = spec.channelindex(name);
+        EXPECT_GE(c, 0) << name;
+        return c < 0 ? -1.0f : all[size_t(pixel) * spec.nchannels + c];
+    };
+    const std::map<std::string, std::array<float, 2>> expected = {
+        {"albedo.R", {0.25f, 0.5f}}, {"albedo.G", {0.125f, 0.1f}}, {"albedo.B", {0.25f, 0.3f}}, {"N.X", {0, 0.5f}},
+        {"N.Y", {0, 0.5f}},          {"N.Z", {0.5f, 0}},           {"P.X", {0.5f, 2.5f}},       {"P.Y", {1, -2.5f}},
+        {"P.Z", {1.5f, 0.5f}},       {"emission.R", {0.05f, 0}},   {"emission.G", {0.1f, 0}},   {"emission.B", {0, 0}},
+        {"coverage", {0.5f, 1}},     {"R", {rgb[0], rgb[3]}},      {"G", {rgb[1], rgb[4]}},     {"B", {rgb[2], rgb[5]}}};
+    for (const auto& [name, v] : expected)
+        for (int p = 0; p < 2; ++p) EXPECT_FLOAT_EQ(channel(name, p), v[p]) << name << " of pixel " << p;
+    EXPECT_FLOAT_EQ(rgb[0], (1 * 1 + 0.1f + 0) / 2.0f);  // throughput x radiance + emission, over the samples
+    EXPECT_FLOAT_EQ(rgb[1], (2 * 1 + 0.2f) / 2.0f);
+    EXPECT_EQ(readImage(d.path("aov.exr")).rgb, rgb);
 }
 
 // receivergen --crop: the window's receivers are those of the whole image there, byte for byte
