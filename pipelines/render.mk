@@ -4,13 +4,14 @@
 #
 #   make render [SCENE=scenes/x.gltf] [OUT=out/x] [METHOD=] [WIDTH=] [HEIGHT=] [SPP=] [VPLS=] [CLUSTERS=]
 #               [SLICE=] [ALPHA=] [BETA=] [OMEGA=] [SEED=] [THREADS=] [EXPOSURE=] [PIPE=1] [VIS_FLAGS=] [SHADE_FLAGS=]
-#               [CROP="X Y W H"]
+#               [CROP="X Y W H"] [VPL_FLAGS=]
 #
 # METHOD=reference: every VPL with full visibility (radiance from vpls.vpl and receivers.rcv directly).
 # METHOD=full: lightcuts with full visibility: slice, cluster, complete-vis --method full, shade.
 # METHOD=bamc: the same with visibility completed by Boolean Adaptive Matrix Completion.
 # METHOD=amc or gauss: the same with the paper's baselines (real-valued AMC, boolean Gauss-Jordan).
-# VIS_FLAGS, SHADE_FLAGS: further options of complete-vis and shade (e.g. --sampling uniform, --vsl).
+# VIS_FLAGS, SHADE_FLAGS, VPL_FLAGS: further options of complete-vis, shade and vplgen (e.g.
+# --sampling uniform, --vsl, --min-depth 1).
 # PIPE=1: complete-vis | shade through a pipe (the two overlap; vis.vis is then not kept).
 # CROP="X Y W H": only that window of the WIDTH x HEIGHT image (receivergen --crop); the EXR keeps
 # the window's place in the image (its data window), so it can be compared with a whole reference.
@@ -33,6 +34,7 @@ BETA ?= 0.025
 OMEGA ?= 0.4
 VIS_FLAGS ?=
 SHADE_FLAGS ?=
+VPL_FLAGS ?=
 THREADS ?=
 EXPOSURE ?= 0
 PIPE ?=
@@ -58,7 +60,7 @@ define stamp
 $(OUT)/.$(1).params: FORCE
 	@mkdir -p $(OUT); printf '%s\n' '$(2)' | cmp -s - $$@ || printf '%s\n' '$(2)' > $$@
 endef
-$(eval $(call stamp,vplgen,$(SCENE) $(VPLS) $(SEED)))
+$(eval $(call stamp,vplgen,$(SCENE) $(VPLS) $(SEED) $(VPL_FLAGS)))
 $(eval $(call stamp,receivergen,$(SCENE) $(WIDTH) $(HEIGHT) $(SPP) $(SEED) $(CROP)))
 $(eval $(call stamp,reference,$(SCENE)))
 $(eval $(call stamp,slice,$(SLICE)))
@@ -71,7 +73,7 @@ $(eval $(call stamp,combine,$(EXPOSURE)))
 timed = t0=$$(date +%s.%N); $(2) && awk "BEGIN { printf \"%.3f\n\", $$(date +%s.%N) - $$t0 }" > $(OUT)/.$(1).seconds
 
 $(OUT)/vpls.vpl: $(BIN)/vplgen $(SCENE) $(OUT)/.vplgen.params
-	$(call timed,vplgen,$(BIN)/vplgen $(SCENE) -o $@ --count $(VPLS) --seed $(SEED) $(threads))
+	$(call timed,vplgen,$(BIN)/vplgen $(SCENE) -o $@ --count $(VPLS) --seed $(SEED) $(VPL_FLAGS) $(threads))
 
 $(OUT)/receivers.rcv: $(BIN)/receivergen $(SCENE) $(OUT)/.receivergen.params
 	$(call timed,receivergen,$(BIN)/receivergen $(SCENE) -o $@ --width $(WIDTH) --height $(HEIGHT) --spp $(SPP) --seed $(SEED) $(if $(strip $(CROP)),--crop $(CROP)) $(threads))

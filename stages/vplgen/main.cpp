@@ -21,6 +21,7 @@ int main(int argc, char** argv) {
             },
             "COUNT >= 1"));
     cli.app.add_option("--max-depth", o.maxDepth, "VPLs at depths 0 .. max-depth - 1")->capture_default_str()->check(CLI::Range(1, 1000));
+    cli.app.add_option("--min-depth", o.minDepth, "Only the VPLs at this depth or deeper (1: indirect light alone)")->capture_default_str()->check(CLI::Range(0, 999));
     cli.app.add_option("--clamping", o.clamping, "Clamping distance factor (0: no clamping)")->capture_default_str()->check(CLI::Range(0.0, 1.0));
     cli.addSeed();
     cli.addThreads();

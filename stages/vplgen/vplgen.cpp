@@ -316,8 +316,10 @@ float clampDistance(const Scene& s, const std::vector<AmcVpl>& vpls, const Vplge
 }  // namespace
 
 Json vplgenParameters(const VplgenOptions& o) {
-    return {{"count", o.count}, {"max_depth", o.maxDepth}, {"clamping", o.clamping}, {"seed", o.seed},
-            {"probe_rays", o.probeRays}, {"probe_vpls", o.probeVpls}};
+    Json p = {{"count", o.count}, {"max_depth", o.maxDepth}, {"clamping", o.clamping}, {"seed", o.seed},
+              {"probe_rays", o.probeRays}, {"probe_vpls", o.probeVpls}};
+    if (o.minDepth > 0) p["min_depth"] = o.minDepth;  // absent at 0: the same ids as before
+    return p;
 }
 
 glm::dvec3 emittedPower(const Scene& scene) {
@@ -330,6 +332,9 @@ glm::dvec3 emittedPower(const Scene& scene) {
 VplFile generateVpls(const Scene& scene, const VplgenOptions& o) {
     if (o.count == 0) throw UsageError("--count must be at least 1");
     if (o.maxDepth < 1) throw UsageError("--max-depth must be at least 1");
+    if (o.minDepth < 0 || o.minDepth >= o.maxDepth)
+        throw UsageError("--min-depth " + std::to_string(o.minDepth) + " leaves no VPL: it must be below --max-depth (" +
+                         std::to_string(o.maxDepth) + ")");
     requireMemory(double(o.count) * sizeof(AmcVpl) * 2.2, "--count VPLs");
     EmitterSet em = buildEmitters(scene);
     if (em.dist.total() <= 0) throw IoError(scene.path, "the light sources emit no power");
@@ -344,14 +349,21 @@ VplFile generateVpls(const Scene& scene, const VplgenOptions& o) {
         uint64_t batch = std::max<uint64_t>(256, uint64_t(double(o.count - vpls.size()) / std::max(perPath, 0.05) * 1.05));
         batch = std::min<uint64_t>(batch, 1u << 22);
         std::vector<std::vector<AmcVpl>> per(batch);
-        tbb::parallel_for(uint64_t(0), batch, [&](uint64_t i) { tracePath(scene, em, o, paths + i, per[i]); });
+        tbb::parallel_for(uint64_t(0), batch, [&](uint64_t i) {
+            tracePath(scene, em, o, paths + i, per[i]);
+            if (o.minDepth > 0)  // the path's shallower VPLs left out; the path still counts
+                per[i].erase(std::remove_if(per[i].begin(), per[i].end(), [&](const AmcVpl& v) { return int(v.depth) < o.minDepth; }),
+                             per[i].end());
+        });
         for (uint64_t i = 0; i < batch && vpls.size() < o.count; ++i) {
             ++paths;
             size_t take = std::min<size_t>(per[i].size(), o.count - vpls.size());
             vpls.insert(vpls.end(), per[i].begin(), per[i].begin() + take);
             progress.add(take);
         }
-        if (paths > 1000 * o.count + 1000000) throw IoError(scene.path, "light paths leave no VPLs (is every emitter facing away from all geometry?)");
+        if (paths > 1000 * o.count + 1000000)
+            throw IoError(scene.path, o.minDepth > 0 ? "light paths leave no VPLs at depth " + std::to_string(o.minDepth) + " or deeper"
+                                                     : std::string("light paths leave no VPLs (is every emitter facing away from all geometry?)"));
     }
     progress.done();
     float inv = 1.0f / float(paths);

@@ -69,6 +69,48 @@ TEST(Render, FurnaceBox) {
     EXPECT_GE(double(within) / px.size(), 0.95) << "pixels within 5 %";
 }
 
+// The same furnace, its light split by the VPLs' depth: --max-depth 1 keeps the light reflected
+// once off the emitting surfaces (0.5 Le), --min-depth 1 every later bounce (0.5^2 / (1 - 0.5) Le
+// = 0.5 Le); each image adds the emission seen (Le): 1.5 either way, the whole 2. Every light path
+// still counts in the VPLs' power, so neither half is rescaled.
+TEST(Render, FurnaceBoxLightSplitByDepth) {
+    TempDir d;
+    GltfBuilder b;
+    GltfBuilder::Mat m;
+    m.base = glm::vec3(0.5f);
+    m.emission = glm::vec3(1.0f);
+    m.specular = 0.0f;
+    b.boxInward(b.addMaterial(m), glm::vec3(-1), glm::vec3(1));
+    b.camPos = glm::vec3(0.0f, 0.0f, 0.5f);
+    auto s = sceneFrom(d, b);
+    gVerbosity = 0;
+    ReceivergenOptions ro;
+    ro.width = 16, ro.height = 16, ro.spp = 1;
+    const ReceiverFile r = generateReceivers(*s, ro);
+    auto mean = [&](int minDepth, int maxDepth, uint64_t* shallowest) {
+        VplgenOptions vo;
+        vo.count = 100000, vo.clamping = 0, vo.minDepth = minDepth, vo.maxDepth = maxDepth;
+        const VplFile v = generateVpls(*s, vo);
+        *shallowest = ~uint64_t(0);
+        for (const AmcVpl& q : v.vpls) *shallowest = std::min<uint64_t>(*shallowest, q.depth);
+        EXPECT_EQ(v.info.meta["parameters"].contains("min_depth"), minDepth > 0);
+        const Image img = combineImage(r, renderReference(*s, v, r));
+        double sum = 0;
+        for (float c : img.rgb) sum += c;
+        return sum / double(img.rgb.size());
+    };
+    uint64_t shallowest = 0;
+    EXPECT_NEAR(mean(0, 1, &shallowest), 1.5, 0.02) << "the first bounce";
+    EXPECT_EQ(shallowest, 0u);
+    EXPECT_NEAR(mean(1, 10, &shallowest), 1.5, 0.02) << "the later bounces";
+    EXPECT_EQ(shallowest, 1u);
+    EXPECT_NEAR(mean(2, 3, &shallowest), 1.125, 0.02) << "the third bounce alone: 1 + 0.5^3";
+    EXPECT_EQ(shallowest, 2u);
+    VplgenOptions bad;
+    bad.minDepth = 10;
+    EXPECT_THROW(generateVpls(*s, bad), UsageError);
+}
+
 // A point light of intensity pi at the centre of a closed diffuse sphere of radius 1, albedo
 // 0.5: direct radiance 0.5, with interreflections 1.
 TEST(Render, PointLightInSphere) {
