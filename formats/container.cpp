@@ -234,6 +234,15 @@ bool allFinite(const float* v, size_t n) {
     return true;
 }
 
+bool startsAsContainer(const std::string& path) {
+    FILE* f = fopen(path.c_str(), "rb");
+    if (!f) return false;
+    uint8_t b[8];
+    const size_t got = fread(b, 1, 8, f);
+    fclose(f);
+    return got == 8 && memcmp(b, kMagic, 8) == 0;
+}
+
 void adviseHugePages(const void* p, size_t bytes) {
 #ifdef MADV_HUGEPAGE
     constexpr uintptr_t kHuge = uintptr_t(1) << 21, kLeast = uintptr_t(4) << 20;

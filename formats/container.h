@@ -241,6 +241,8 @@ private:
 };
 
 bool allFinite(const float* v, size_t n);
+// Whether the file at path (not "-") begins as a container does (its magic), without reading on.
+bool startsAsContainer(const std::string& path);
 
 // Asks the kernel to back the whole 2 MiB pages of [p, p + bytes) with transparent huge pages,
 // where it takes such advice (Linux, THP in "madvise" mode or "always"): a large buffer reserved

@@ -1,12 +1,131 @@
 #include "inspect.h"
 
+#include <array>
+#include <cmath>
+#include <cstdio>
+#include <cstdlib>
+#include <limits>
 #include <sstream>
 
+#include <OpenImageIO/imageio.h>
+
+#include "../combine/combine.h"
 #include "exports.h"
 
 namespace amc {
 
+namespace {
+
+// inspectFile of an image; null when OpenImageIO cannot open it.
+Json inspectImage(const std::string& path) {
+    auto in = OIIO::ImageInput::open(path);
+    if (!in) return nullptr;
+    const OIIO::ImageSpec spec = in->spec();
+    in->close();
+    Json r;
+    r["file"] = path;
+    r["kind"] = "image";
+    r["format"] = in->format_name();
+    r["width"] = spec.width;
+    r["height"] = spec.height;
+    r["channels"] = spec.channelnames;
+    r["pixel_type"] = spec.format.c_str();
+    Json meta = Json::object();
+    for (const OIIO::ParamValue& p : spec.extra_attribs) {
+        const std::string name = p.name().string();
+        if (name.rfind("amc:", 0) != 0 && name != "Software") continue;
+        const std::string key = name.rfind("amc:", 0) == 0 ? name.substr(4) : name;
+        if (p.type() == OIIO::TypeDesc::INT) meta[key] = p.get_int();
+        else if (p.type() == OIIO::TypeDesc::FLOAT) {  // the float's own digits, not its double's
+            char digits[32];
+            snprintf(digits, sizeof digits, "%.7g", double(p.get_float()));
+            meta[key] = std::strtod(digits, nullptr);
+        }
+        else meta[key] = p.get_string();
+    }
+    r["program"] = meta.value("program", "");
+    r["inputs"] = Json::array();
+    for (const char* k : {"radiance", "receivers"})
+        if (meta.contains(std::string(k) + "_id")) r["inputs"].push_back({{"kind", k}, {"id", meta[std::string(k) + "_id"]}});
+    Json params = Json::object();
+    if (meta.contains("parameters") && meta["parameters"].is_string()) {
+        try {
+            params = Json::parse(meta["parameters"].get<std::string>());
+        } catch (const std::exception&) {
+            params = {{"(unparsed)", meta["parameters"]}};
+        }
+    }
+    r["parameters"] = params;
+    double seconds = 0;
+    bool timed = false;
+    for (auto it = meta.begin(); it != meta.end(); ++it)
+        if (it.key().rfind("seconds_", 0) == 0 && it.value().is_number()) seconds += it.value().get<double>(), timed = true;
+    if (timed) meta["seconds_total"] = std::round(seconds * 1e6) / 1e6;
+    r["metadata"] = meta;
+    const Image img = readImage(path);
+    if (img.window()) r["window"] = {{"x", img.x}, {"y", img.y}, {"frame_width", img.frameWidth}, {"frame_height", img.frameHeight}};
+    std::array<double, 3> sum{}, mn{}, mx{};
+    mn.fill(std::numeric_limits<double>::infinity());
+    mx.fill(-std::numeric_limits<double>::infinity());
+    uint64_t nonFinite = 0, finite[3] = {};
+    for (size_t i = 0; i < img.rgb.size(); ++i) {
+        const double v = img.rgb[i];
+        const int c = int(i % 3);
+        if (!std::isfinite(v)) {
+            ++nonFinite;
+            continue;
+        }
+        sum[c] += v, ++finite[c];
+        mn[c] = std::min(mn[c], v), mx[c] = std::max(mx[c], v);
+    }
+    Json counts;
+    counts["pixels"] = uint64_t(img.width) * img.height;
+    counts["mean"] = Json::array();
+    for (int c = 0; c < 3; ++c) counts["mean"].push_back(finite[c] ? sum[c] / double(finite[c]) : 0.0);
+    counts["min"] = finite[0] ? Json(mn) : Json(nullptr);
+    counts["max"] = finite[0] ? Json(mx) : Json(nullptr);
+    counts["non_finite"] = nonFinite;
+    r["counts"] = counts;
+    return r;
+}
+
+std::string imageText(const Json& r) {
+    const auto text = [](const Json& v) { return v.is_string() ? v.get<std::string>() : v.dump(); };
+    std::ostringstream o;
+    o << r["file"].get<std::string>() << "\n";
+    o << "  kind        image\n";
+    o << "  format      " << text(r["format"]) << ", " << text(r["width"]) << " x " << text(r["height"]) << ", " << text(r["pixel_type"]) << "\n";
+    o << "  channels   ";
+    for (const auto& c : r["channels"]) o << " " << text(c);
+    o << "\n";
+    if (r.contains("window"))
+        o << "  window      " << r["width"] << " x " << r["height"] << " at (" << r["window"]["x"] << ", " << r["window"]["y"] << ") of "
+          << r["window"]["frame_width"] << " x " << r["window"]["frame_height"] << "\n";
+    if (!text(r["program"]).empty()) {
+        o << "  program     " << text(r["program"]) << "\n  inputs     ";
+        for (const auto& i : r["inputs"]) o << " " << text(i["kind"]) << ":" << text(i["id"]);
+        o << "\n  parameters\n";
+        for (auto it = r["parameters"].begin(); it != r["parameters"].end(); ++it) o << "    " << it.key() << " = " << text(it.value()) << "\n";
+    }
+    o << "  counts\n";
+    for (auto it = r["counts"].begin(); it != r["counts"].end(); ++it) o << "    " << it.key() << " = " << text(it.value()) << "\n";
+    if (!r["metadata"].empty()) {
+        o << "  metadata\n";
+        for (auto it = r["metadata"].begin(); it != r["metadata"].end(); ++it) {
+            if (it.key() == "parameters" || it.key() == "program" || it.key() == "radiance_id" || it.key() == "receivers_id") continue;
+            o << "    " << it.key() << " = " << text(it.value()) << "\n";
+        }
+    }
+    return o.str();
+}
+
+}  // namespace
+
 Json inspectFile(const std::string& path) {
+    if (path != "-" && !startsAsContainer(path)) {
+        Json image = inspectImage(path);
+        if (!image.is_null()) return image;
+    }
     Header h;
     Json counts = summarize(path, &h);
     Json report;
@@ -34,6 +153,7 @@ Json inspectFile(const std::string& path) {
 static std::string scalar(const Json& v) { return v.is_string() ? v.get<std::string>() : v.dump(); }
 
 std::string inspectText(const Json& r) {
+    if (r["kind"] == "image") return imageText(r);
     std::ostringstream o;
     o << r["file"].get<std::string>() << "\n";
     o << "  kind        " << scalar(r["kind"]) << "\n";

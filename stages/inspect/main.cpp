@@ -50,7 +50,8 @@ Inputs readInputs(const std::vector<std::string>& files) {
 
 int main(int argc, char** argv) {
     amc::StageCli cli("inspect",
-                      "Print an intermediate file's kind, version, lineage, parameters, counts and metadata; export files for "
+                      "Print an intermediate file's kind, version, lineage, parameters, counts and metadata (of an image: its "
+                      "size, channels, the lineage combine wrote and its pixels' statistics); export files for "
                       "viewing (--ply, --png, --heatmap); compare two visibility files (--diff) or two images (--compare).");
     std::vector<std::string> files;
     bool json = false, diff = false, compare = false, perSlice = false;
@@ -58,7 +59,7 @@ int main(int argc, char** argv) {
     int64_t slice = -1;
     double heatmapMax = 0;
     // required
-    cli.app.add_option("FILE", files, "Intermediate files ('-' reads stdin), or two images with --compare")->required();
+    cli.app.add_option("FILE", files, "Intermediate files ('-' reads stdin) or images, or two images with --compare")->required();
     // optional
     cli.app.add_flag("--json", json, "Print JSON (one object per file, a JSON array when several)");
     cli.app.add_flag("--slices", perSlice, "A visibility file's statistics slice by slice: rays sampled, verified and in full "

@@ -311,3 +311,51 @@ PY
     expect_error 1 "missing.exr" "$ROOT/pipelines/compare" a.exr missing.exr
     expect_exit 2 "$ROOT/pipelines/compare" a.exr
 }
+
+# inspect IMAGE: an image (no container) is described from its own header: combine's EXR gives
+# its lineage (the radiance and receivers it came from, the parameters, the stages' seconds and
+# their total), size and channels; its statistics are those of its pixels (a constant image's
+# mean, min and max; values not finite counted, and left out of the mean); a crop's window; a file neither image nor container keeps
+# the container's error.
+test_inspect_describes_an_image_and_its_lineage() {
+    small_pipeline 200
+    "$BIN/reference" "$SCENE" v.vpl r.rcv -o ref.rad -q
+    echo '{"seconds_shade": 1.25, "seconds_cluster": 0.5}' > t.json
+    "$BIN/combine" r.rcv ref.rad -o i.exr --png i.png --attributes t.json -q
+    "$BIN/inspect" i.exr --json > i.json
+    "$BIN/inspect" ref.rad --json > rad.json
+    [ "$(json_get i.json kind)" = image ]
+    [ "$(json_get i.json width)" = 48 ]
+    [ "$(json_get i.json height)" = 36 ]
+    [ "$(json_get i.json channels)" = '["R", "G", "B"]' ]
+    [ "$(json_get i.json program)" = reference ]
+    [ "$(json_get i.json inputs.0.id)" = "$(json_get rad.json id)" ]
+    "$BIN/inspect" r.rcv --json > rcv.json
+    [ "$(json_get i.json inputs.1.id)" = "$(json_get rcv.json id)" ]
+    [ "$(json_get i.json metadata.seconds_total)" = 1.75 ]
+    [ "$(json_get i.json counts.pixels)" = 1728 ]
+    [ "$(json_get i.json counts.non_finite)" = 0 ]
+    "$BIN/inspect" i.exr > i.txt
+    grep -q "  format      openexr, 48 x 36, float" i.txt || { cat i.txt; return 1; }
+    grep -q "  inputs      radiance:$(json_get rad.json id) receivers:" i.txt
+    "$BIN/inspect" i.png --json > p.json
+    [ "$(json_get p.json format)" = png ]
+    # a constant image, and one NaN
+    oiiotool --create 4x2 3 --fill:color=0.25,0.5,2 4x2 -d float -o c.exr
+    "$BIN/inspect" c.exr --json > c.json
+    [ "$(json_get c.json counts.mean)" = "[0.25, 0.5, 2.0]" ]
+    [ "$(json_get c.json counts.max)" = "[0.25, 0.5, 2.0]" ]
+    [ "$(json_get c.json counts.min)" = "[0.25, 0.5, 2.0]" ]
+    [ "$(json_get c.json program)" = "" ]
+    oiiotool --create 4x2 3 --fill:color=nan,0.5,2 4x2 -d float -o nan.exr
+    "$BIN/inspect" nan.exr --json > nan.json
+    [ "$(json_get nan.json counts.non_finite)" = 8 ]
+    [ "$(json_get nan.json counts.mean)" = "[0.0, 0.5, 2.0]" ]
+    "$BIN/receivergen" "$SCENE" -o cr.rcv --width 48 --height 36 --spp 1 --crop 4 5 20 10 -q
+    "$BIN/reference" "$SCENE" v.vpl cr.rcv -o cr.rad -q
+    "$BIN/combine" cr.rcv cr.rad -o cr.exr -q
+    "$BIN/inspect" cr.exr > cr.txt
+    grep -q "  window      20 x 10 at (4, 5) of 48 x 36" cr.txt || { cat cr.txt; return 1; }
+    echo "neither" > n.txt
+    expect_error 1 "n.txt: offset 0: not an intermediate file of this project" "$BIN/inspect" n.txt
+}
