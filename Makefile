@@ -25,6 +25,9 @@ CXXFLAGS ?=
 CXXFLAGS += -std=c++17 $(OPT) -g -Wall -Wextra -MMD -MP -pthread -DAMC_VERSION='"$(VERSION)"' \
             -I. -I/usr/include/stb -I/usr/include/eigen3 -I/usr/include/OpenEXR -I/usr/include/Imath
 LDFLAGS ?=
+# Each program links only the libraries it uses: OpenImageIO (hundreds of libraries, 0.3 s at
+# start) is the unit tests' alone, which write test images with it.
+LDFLAGS += -Wl,--as-needed
 LDLIBS := -ltinygltf -lstb -lembree3 -lOpenImageIO -lOpenImageIO_Util -lOpenEXR-3_1 -lIex-3_1 -lImath-3_1 -ltbb -lxxhash -lOpenCL -lpthread
 FUZZ ?=
 ifneq ($(FUZZ),)

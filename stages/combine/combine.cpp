@@ -1,10 +1,29 @@
 #include "combine.h"
 
+#include <algorithm>
+#include <array>
+#include <cctype>
+#include <cerrno>
 #include <cmath>
+#include <cstring>
+#include <functional>
+#include <set>
 #include <cstdio>
 #include <unistd.h>
 
-#include <OpenImageIO/imageio.h>
+#include <OpenEXR/ImfChannelList.h>
+#include <OpenEXR/ImfFrameBuffer.h>
+#include <OpenEXR/ImfHeader.h>
+#include <OpenEXR/ImfInputFile.h>
+#include <OpenEXR/ImfOutputFile.h>
+#include <OpenEXR/ImfStandardAttributes.h>
+#include <OpenEXR/ImfStringAttribute.h>
+#include <OpenEXR/ImfIntAttribute.h>
+#include <OpenEXR/ImfFloatAttribute.h>
+#include <OpenEXR/ImfDoubleAttribute.h>
+#include <OpenEXR/IexBaseExc.h>
+#include <stb_image.h>
+#include <stb_image_write.h>
 
 namespace amc {
 
@@ -53,19 +72,23 @@ void addAovs(Image& img, const ReceiverFile& rcv) {
 
 namespace {
 
-// Writes through a temporary file beside the target, renamed at the end.
-void writeImage(const std::string& path, const OIIO::ImageSpec& spec, const void* data, OIIO::TypeDesc type) {
-    std::string ext = path.substr(path.find_last_of('.') == std::string::npos ? path.size() : path.find_last_of('.'));
-    std::string tmp = path + ".tmp." + std::to_string(getpid()) + ext;
+std::string extensionOf(const std::string& path) {
+    const size_t dot = path.find_last_of('.'), slash = path.find_last_of('/');
+    std::string e = dot == std::string::npos || (slash != std::string::npos && dot < slash) ? "" : path.substr(dot);
+    for (char& c : e) c = char(std::tolower(static_cast<unsigned char>(c)));
+    return e;
+}
+
+// Writes through a temporary file beside the target (its extension kept), renamed at the end;
+// write(tmp) writes the file and throws on failure.
+void writeThroughTemporary(const std::string& path, const std::function<void(const std::string&)>& write) {
+    const std::string tmp = path + ".tmp." + std::to_string(getpid()) + extensionOf(path);
     const TemporaryOutput guard(tmp);
-    auto out = OIIO::ImageOutput::create(path);
-    if (!out) throw IoError(path, "cannot write this image format: " + OIIO::geterror());
-    if (!out->open(tmp, spec)) throw IoError(path, "cannot create: " + out->geterror());
-    bool ok = out->write_image(type, data);
-    ok = out->close() && ok;
-    if (!ok) {
+    try {
+        write(tmp);
+    } catch (...) {
         unlink(tmp.c_str());
-        throw IoError(path, "write failed: " + out->geterror());
+        throw;
     }
     if (rename(tmp.c_str(), path.c_str()) != 0) {
         unlink(tmp.c_str());
@@ -73,38 +96,63 @@ void writeImage(const std::string& path, const OIIO::ImageSpec& spec, const void
     }
 }
 
+// 8-bit RGB through stb_image_write, in the format the extension names.
+void writeRgb8File(const std::string& path, uint32_t width, uint32_t height, const uint8_t* rgb) {
+    const std::string ext = extensionOf(path);
+    if (ext != ".png" && ext != ".jpg" && ext != ".jpeg" && ext != ".bmp" && ext != ".tga")
+        throw IoError(path, "cannot write this image format (8-bit images: .png, .jpg, .bmp or .tga)");
+    writeThroughTemporary(path, [&](const std::string& tmp) {
+        const int w = int(width), h = int(height);
+        const int ok = ext == ".png"   ? stbi_write_png(tmp.c_str(), w, h, 3, rgb, w * 3)
+                       : ext == ".bmp" ? stbi_write_bmp(tmp.c_str(), w, h, 3, rgb)
+                       : ext == ".tga" ? stbi_write_tga(tmp.c_str(), w, h, 3, rgb)
+                                       : stbi_write_jpg(tmp.c_str(), w, h, 3, rgb, 95);
+        if (!ok) throw IoError(path, std::string("write failed: ") + strerror(errno));
+    });
+}
+
 }  // namespace
 
 void writeExr(const std::string& path, const Image& img, const Json& attributes) {
     const size_t extra = img.extraNames.size(), channels = 3 + extra, pixels = size_t(img.width) * img.height;
     if (img.extra.size() != pixels * extra) throw std::logic_error("writeExr: extra channels of the wrong size");
-    OIIO::ImageSpec spec(int(img.width), int(img.height), int(channels), OIIO::TypeDesc::FLOAT);
-    std::vector<float> interleaved;
-    if (extra > 0) {
-        spec.channelnames = {"R", "G", "B"};
-        spec.channelnames.insert(spec.channelnames.end(), img.extraNames.begin(), img.extraNames.end());
-        interleaved.resize(pixels * channels);
-        for (size_t p = 0; p < pixels; ++p) {
-            std::copy_n(&img.rgb[p * 3], 3, &interleaved[p * channels]);
-            std::copy_n(&img.extra[p * extra], extra, &interleaved[p * channels + 3]);
-        }
-    }
-    if (img.window()) {
-        spec.x = int(img.x), spec.y = int(img.y);
-        spec.full_x = 0, spec.full_y = 0, spec.full_width = int(img.frameWidth), spec.full_height = int(img.frameHeight);
-    }
-    spec.attribute("compression", "zip");
-    spec.attribute("Software", "amc " AMC_VERSION);
-    spec.attribute("DateTime", "");  // no wall-clock date: the same inputs give the same file
+    if (extensionOf(path) != ".exr") throw IoError(path, "an EXR image's name must end in .exr");
+    const int x0 = int(img.x), y0 = int(img.y);
+    const Imath::Box2i data(Imath::V2i(x0, y0), Imath::V2i(x0 + int(img.width) - 1, y0 + int(img.height) - 1));
+    const Imath::Box2i display = img.window() ? Imath::Box2i(Imath::V2i(0, 0), Imath::V2i(int(img.frameWidth) - 1, int(img.frameHeight) - 1)) : data;
+    Imf::Header header(display, data);
+    header.compression() = Imf::ZIP_COMPRESSION;
+    header.insert("Software", Imf::StringAttribute("amc " AMC_VERSION));  // no date: the same inputs give the same file
     for (auto it = attributes.begin(); it != attributes.end(); ++it) {
-        std::string key = "amc:" + it.key();
+        const std::string key = "amc:" + it.key();
         const Json& v = it.value();
-        if (v.is_number_integer()) spec.attribute(key, int(v.get<int64_t>()));
-        else if (v.is_number()) spec.attribute(key, v.get<float>());
-        else if (v.is_string()) spec.attribute(key, v.get<std::string>());
-        else spec.attribute(key, v.dump());
+        if (v.is_number_integer()) header.insert(key, Imf::IntAttribute(int(v.get<int64_t>())));
+        else if (v.is_number()) header.insert(key, Imf::FloatAttribute(v.get<float>()));
+        else if (v.is_string()) header.insert(key, Imf::StringAttribute(v.get<std::string>()));
+        else header.insert(key, Imf::StringAttribute(v.dump()));
     }
-    writeImage(path, spec, extra > 0 ? interleaved.data() : img.rgb.data(), OIIO::TypeDesc::FLOAT);
+    std::vector<std::string> names = {"R", "G", "B"};
+    names.insert(names.end(), img.extraNames.begin(), img.extraNames.end());
+    for (const std::string& n : names) header.channels().insert(n, Imf::Channel(Imf::FLOAT));
+    writeThroughTemporary(path, [&](const std::string& tmp) {
+        try {
+            Imf::FrameBuffer fb;
+            // Slices' base pointers are those of pixel (0, 0) of the display window.
+            const ptrdiff_t origin = ptrdiff_t(y0) * ptrdiff_t(img.width) + x0;
+            for (size_t c = 0; c < channels; ++c) {
+                const bool rgb = c < 3;
+                const float* base = rgb ? img.rgb.data() + c : img.extra.data() + (c - 3);
+                const size_t stride = rgb ? 3 : extra;
+                fb.insert(names[c], Imf::Slice(Imf::FLOAT, reinterpret_cast<char*>(const_cast<float*>(base - origin * ptrdiff_t(stride))),
+                                               sizeof(float) * stride, sizeof(float) * stride * img.width));
+            }
+            Imf::OutputFile out(tmp.c_str(), header);
+            out.setFrameBuffer(fb);
+            out.writePixels(int(img.height));
+        } catch (const Iex::BaseExc& e) {
+            throw IoError(path, std::string("write failed: ") + e.what());
+        }
+    });
 }
 
 uint8_t srgbByte(float linear) {
@@ -117,13 +165,12 @@ void writePng(const std::string& path, const Image& img, float exposure) {
     float scale = std::exp2(exposure);
     std::vector<uint8_t> px(img.rgb.size());
     for (size_t i = 0; i < px.size(); ++i) px[i] = srgbByte(img.rgb[i] * scale);
-    OIIO::ImageSpec spec(int(img.width), int(img.height), 3, OIIO::TypeDesc::UINT8);
-    writeImage(path, spec, px.data(), OIIO::TypeDesc::UINT8);
+    writeRgb8File(path, img.width, img.height, px.data());
 }
 
 void writeRgb8(const std::string& path, uint32_t width, uint32_t height, const std::vector<uint8_t>& rgb) {
-    OIIO::ImageSpec spec(int(width), int(height), 3, OIIO::TypeDesc::UINT8);
-    writeImage(path, spec, rgb.data(), OIIO::TypeDesc::UINT8);
+    if (rgb.size() != size_t(width) * height * 3) throw std::logic_error("writeRgb8: not width x height x 3 bytes");
+    writeRgb8File(path, width, height, rgb.data());
 }
 
 Image windowOf(const Image& whole, const Image& window, const std::string& wholePath, const std::string& windowPath) {
@@ -174,30 +221,181 @@ Image differenceImage(const Image& a, const Image& b) {
     return d;
 }
 
-Image readImage(const std::string& path) {
-    auto in = OIIO::ImageInput::open(path);
-    if (!in) throw IoError(path, "cannot read image: " + OIIO::geterror());
-    const OIIO::ImageSpec& spec = in->spec();
-    if (spec.nchannels < 3) throw IoError(path, "image has fewer than 3 channels");
-    Image img;
-    img.width = uint32_t(spec.width);
-    img.height = uint32_t(spec.height);
-    if (spec.x != spec.full_x || spec.y != spec.full_y || spec.width != spec.full_width || spec.height != spec.full_height) {
-        if (spec.full_x != 0 || spec.full_y != 0 || spec.x < 0 || spec.y < 0 || spec.full_width < 1 || spec.full_height < 1 ||
-            int64_t(spec.x) + spec.width > spec.full_width || int64_t(spec.y) + spec.height > spec.full_height)
-            throw IoError(path, "its data window does not lie inside a display window from (0, 0)");
-        img.x = uint32_t(spec.x), img.y = uint32_t(spec.y);
-        img.frameWidth = uint32_t(spec.full_width), img.frameHeight = uint32_t(spec.full_height);
+namespace {
+
+enum class ImageFormat { None, Exr, Png, Jpeg, Hdr, Bmp, Gif, Psd, Pnm, Tga };
+
+// The format an image file's first bytes (or, for TGA, which has no signature, its name) say.
+ImageFormat formatOf(const std::string& path) {
+    FILE* f = fopen(path.c_str(), "rb");
+    if (!f) return ImageFormat::None;
+    unsigned char b[4] = {};
+    const size_t n = fread(b, 1, 4, f);
+    fclose(f);
+    if (n == 4 && b[0] == 0x76 && b[1] == 0x2f && b[2] == 0x31 && b[3] == 0x01) return ImageFormat::Exr;
+    if (n == 4 && b[0] == 0x89 && b[1] == 'P' && b[2] == 'N' && b[3] == 'G') return ImageFormat::Png;
+    if (n >= 3 && b[0] == 0xff && b[1] == 0xd8 && b[2] == 0xff) return ImageFormat::Jpeg;
+    if (n >= 2 && b[0] == '#' && b[1] == '?') return ImageFormat::Hdr;
+    if (n >= 2 && b[0] == 'B' && b[1] == 'M') return ImageFormat::Bmp;
+    if (n == 4 && b[0] == 'G' && b[1] == 'I' && b[2] == 'F' && b[3] == '8') return ImageFormat::Gif;
+    if (n == 4 && b[0] == '8' && b[1] == 'B' && b[2] == 'P' && b[3] == 'S') return ImageFormat::Psd;
+    if (n >= 2 && b[0] == 'P' && (b[1] == '5' || b[1] == '6')) return ImageFormat::Pnm;
+    if (extensionOf(path) == ".tga") return ImageFormat::Tga;
+    return ImageFormat::None;
+}
+
+const char* formatName(ImageFormat f) {
+    switch (f) {
+    case ImageFormat::Exr: return "openexr";
+    case ImageFormat::Png: return "png";
+    case ImageFormat::Jpeg: return "jpeg";
+    case ImageFormat::Hdr: return "hdr";
+    case ImageFormat::Bmp: return "bmp";
+    case ImageFormat::Gif: return "gif";
+    case ImageFormat::Psd: return "psd";
+    case ImageFormat::Pnm: return "pnm";
+    case ImageFormat::Tga: return "tga";
+    case ImageFormat::None: break;
     }
-    std::vector<float> all(size_t(spec.width) * spec.height * spec.nchannels);
-    if (!in->read_image(0, 0, 0, spec.nchannels, OIIO::TypeDesc::FLOAT, all.data())) throw IoError(path, "cannot read image: " + in->geterror());
-    // R, G and B by name where the file has them all (an EXR with further channels), else the first three.
-    int at[3] = {spec.channelindex("R"), spec.channelindex("G"), spec.channelindex("B")};
-    if (at[0] < 0 || at[1] < 0 || at[2] < 0) at[0] = 0, at[1] = 1, at[2] = 2;
-    img.rgb.resize(size_t(spec.width) * spec.height * 3);
-    for (size_t p = 0; p < size_t(spec.width) * spec.height; ++p)
-        for (int c = 0; c < 3; ++c) img.rgb[p * 3 + c] = all[p * spec.nchannels + at[c]];
+    return "none";
+}
+
+[[noreturn]] void notAnImage(const std::string& path) {
+    FILE* f = fopen(path.c_str(), "rb");
+    if (!f) throw IoError(path, std::string("cannot open: ") + strerror(errno));
+    fclose(f);
+    throw IoError(path, "cannot read image: not OpenEXR, nor an image stb_image reads (PNG, JPEG, HDR, BMP, GIF, PSD, PNM, TGA)");
+}
+
+// An EXR's window in Image's terms (x, y, frame), checked; false when it is the whole image.
+bool exrWindow(const std::string& path, const Imf::Header& h, uint32_t& x, uint32_t& y, uint32_t& fw, uint32_t& fh) {
+    const Imath::Box2i dw = h.dataWindow(), disp = h.displayWindow();
+    if (dw.max.x < dw.min.x || dw.max.y < dw.min.y) throw IoError(path, "its data window holds no pixel");
+    if (dw == disp) return false;
+    if (disp.min.x != 0 || disp.min.y != 0 || dw.min.x < 0 || dw.min.y < 0 || dw.max.x > disp.max.x || dw.max.y > disp.max.y)
+        throw IoError(path, "its data window does not lie inside a display window from (0, 0)");
+    x = uint32_t(dw.min.x), y = uint32_t(dw.min.y);
+    fw = uint32_t(disp.max.x + 1), fh = uint32_t(disp.max.y + 1);
+    return true;
+}
+
+// The channels an EXR's R, G and B are read from: R, G, B by name; else a grey Y in all three;
+// else the first three in the file's (alphabetical) order.
+std::array<std::string, 3> exrRgbChannels(const std::string& path, const Imf::ChannelList& ch) {
+    if (ch.findChannel("R") && ch.findChannel("G") && ch.findChannel("B")) return {"R", "G", "B"};
+    if (ch.findChannel("Y")) return {"Y", "Y", "Y"};
+    std::vector<std::string> names;
+    for (auto it = ch.begin(); it != ch.end(); ++it) names.push_back(it.name());
+    if (names.size() < 3) throw IoError(path, "image has fewer than 3 channels (and no Y)");
+    return {names[0], names[1], names[2]};
+}
+
+}  // namespace
+
+Image readImage(const std::string& path) {
+    const ImageFormat format = formatOf(path);
+    if (format == ImageFormat::None) notAnImage(path);
+    Image img;
+    if (format == ImageFormat::Exr) {
+        try {
+            Imf::InputFile in(path.c_str());
+            const Imath::Box2i dw = in.header().dataWindow();
+            exrWindow(path, in.header(), img.x, img.y, img.frameWidth, img.frameHeight);
+            img.width = uint32_t(dw.max.x - dw.min.x + 1);
+            img.height = uint32_t(dw.max.y - dw.min.y + 1);
+            const std::array<std::string, 3> names = exrRgbChannels(path, in.header().channels());
+            img.rgb.assign(size_t(img.width) * img.height * 3, 0.0f);
+            Imf::FrameBuffer fb;
+            const size_t xs = 3 * sizeof(float), ys = xs * img.width;
+            char* base = reinterpret_cast<char*>(img.rgb.data()) - ptrdiff_t(dw.min.x) * ptrdiff_t(xs) - ptrdiff_t(dw.min.y) * ptrdiff_t(ys);
+            const bool grey = names[0] == names[1];
+            for (int k = 0; k < (grey ? 1 : 3); ++k) fb.insert(names[k], Imf::Slice(Imf::FLOAT, base + k * sizeof(float), xs, ys, 1, 1, 0.0));
+            in.setFrameBuffer(fb);
+            in.readPixels(dw.min.y, dw.max.y);
+            if (grey)
+                for (size_t p = 0; p < img.rgb.size(); p += 3) img.rgb[p + 1] = img.rgb[p + 2] = img.rgb[p];
+        } catch (const IoError&) {
+            throw;
+        } catch (const std::exception& e) {
+            std::string why = e.what();
+            std::replace(why.begin(), why.end(), '\n', ' ');
+            throw IoError(path, "cannot read image: " + why);
+        }
+        return img;
+    }
+    // stb_image: 8-bit values as v / 255, 16-bit as v / 65535, HDR as they are; grey in all three.
+    int w = 0, h = 0, n = 0;
+    if (stbi_is_hdr(path.c_str())) {
+        float* p = stbi_loadf(path.c_str(), &w, &h, &n, 3);
+        if (!p) throw IoError(path, std::string("cannot read image: ") + stbi_failure_reason());
+        img.rgb.assign(p, p + size_t(w) * h * 3);
+        stbi_image_free(p);
+    } else {
+        stbi_us* p = stbi_load_16(path.c_str(), &w, &h, &n, 3);
+        if (!p) throw IoError(path, std::string("cannot read image: ") + stbi_failure_reason());
+        img.rgb.resize(size_t(w) * h * 3);
+        for (size_t k = 0; k < img.rgb.size(); ++k) img.rgb[k] = float(p[k]) / 65535.0f;
+        stbi_image_free(p);
+    }
+    img.width = uint32_t(w), img.height = uint32_t(h);
     return img;
+}
+
+bool looksLikeImage(const std::string& path) { return formatOf(path) != ImageFormat::None; }
+
+ImageInfo describeImage(const std::string& path) {
+    const ImageFormat format = formatOf(path);
+    if (format == ImageFormat::None) notAnImage(path);
+    ImageInfo info;
+    info.format = formatName(format);
+    if (format == ImageFormat::Exr) {
+        try {
+            Imf::InputFile in(path.c_str());
+            const Imf::Header& h = in.header();
+            const Imath::Box2i dw = h.dataWindow();
+            exrWindow(path, h, info.x, info.y, info.frameWidth, info.frameHeight);
+            info.width = uint32_t(dw.max.x - dw.min.x + 1), info.height = uint32_t(dw.max.y - dw.min.y + 1);
+            std::set<std::string> types;
+            for (auto it = h.channels().begin(); it != h.channels().end(); ++it) {
+                info.channels.push_back(it.name());
+                const Imf::PixelType t = it.channel().type;
+                types.insert(t == Imf::HALF ? "half" : t == Imf::FLOAT ? "float" : "uint");
+            }
+            for (const std::string& t : types) info.pixelType += (info.pixelType.empty() ? "" : ",") + t;
+            // R, G, B and A first, as viewers list them; the others in the file's (alphabetical) order.
+            std::stable_sort(info.channels.begin(), info.channels.end(), [](const std::string& a, const std::string& b) {
+                static const std::string order = "RGBA";
+                auto rank = [](const std::string& c) { return c.size() == 1 && order.find(c[0]) != std::string::npos ? order.find(c[0]) : order.size(); };
+                return rank(a) < rank(b);
+            });
+            for (auto it = h.begin(); it != h.end(); ++it) {
+                const std::string name = it.name();
+                if (name.rfind("amc:", 0) != 0 && name != "Software") continue;
+                const std::string key = name.rfind("amc:", 0) == 0 ? name.substr(4) : name;
+                if (auto* a = dynamic_cast<const Imf::StringAttribute*>(&it.attribute())) info.attributes[key] = a->value();
+                else if (auto* i = dynamic_cast<const Imf::IntAttribute*>(&it.attribute())) info.attributes[key] = i->value();
+                else if (auto* f = dynamic_cast<const Imf::FloatAttribute*>(&it.attribute())) {
+                    char digits[32];  // the float's own digits, not its double's
+                    snprintf(digits, sizeof digits, "%.7g", double(f->value()));
+                    info.attributes[key] = std::strtod(digits, nullptr);
+                } else if (auto* d = dynamic_cast<const Imf::DoubleAttribute*>(&it.attribute())) info.attributes[key] = d->value();
+            }
+        } catch (const IoError&) {
+            throw;
+        } catch (const std::exception& e) {
+            std::string why = e.what();
+            std::replace(why.begin(), why.end(), '\n', ' ');
+            throw IoError(path, "cannot read image: " + why);
+        }
+        return info;
+    }
+    int w = 0, h = 0, n = 0;
+    if (!stbi_info(path.c_str(), &w, &h, &n)) throw IoError(path, std::string("cannot read image: ") + stbi_failure_reason());
+    info.width = uint32_t(w), info.height = uint32_t(h);
+    static const std::vector<std::string> kChannels[] = {{"Y"}, {"Y", "A"}, {"R", "G", "B"}, {"R", "G", "B", "A"}};
+    info.channels = kChannels[std::min(std::max(n, 1), 4) - 1];
+    info.pixelType = stbi_is_hdr(path.c_str()) ? "float" : stbi_is_16_bit(path.c_str()) ? "uint16" : "uint8";
+    return info;
 }
 
 }  // namespace amc

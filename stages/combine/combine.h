@@ -39,9 +39,27 @@ void writeExr(const std::string& path, const Image& img, const Json& attributes)
 uint8_t srgbByte(float linear);
 // sRGB PNG, clamped, after scaling by 2^exposure.
 void writePng(const std::string& path, const Image& img, float exposure);
-Image readImage(const std::string& path);  // any format OpenImageIO reads, as linear RGB
+// An image as float RGB: OpenEXR (R, G, B by name; else Y; else its first three channels; a
+// data window inside a display window from (0, 0) gives x, y and the frame), or what stb_image
+// reads (PNG, JPEG, HDR, BMP, GIF, PSD, PNM, TGA: 8-bit values as v / 255, 16-bit as v / 65535,
+// HDR as they are, grey in all three). Anything else is an IoError naming path.
+Image readImage(const std::string& path);
+// What an image file's header says (inspect IMAGE): its format ("openexr", "png", "jpeg", "hdr",
+// ... from its first bytes), size, channel names, pixel type ("float", "half", "uint" for an
+// EXR's channels, several joined by ","; "uint8", "uint16" or "float" otherwise), its window, and
+// an EXR's Software attribute and its "amc:" attributes (their names without the prefix).
+struct ImageInfo {
+    std::string format, pixelType;
+    uint32_t width = 0, height = 0;
+    std::vector<std::string> channels;
+    uint32_t x = 0, y = 0, frameWidth = 0, frameHeight = 0;  // frameWidth 0: no window
+    Json attributes = Json::object();
+};
+ImageInfo describeImage(const std::string& path);
+// Whether the file begins as an image readImage reads (or, for TGA, is named so).
+bool looksLikeImage(const std::string& path);
 // 8-bit RGB pixels, row-major, written as they are (no transfer curve), in the format the
-// extension names; through a temporary file renamed at the end.
+// extension names (.png, .jpg, .bmp, .tga); through a temporary file renamed at the end.
 void writeRgb8(const std::string& path, uint32_t width, uint32_t height, const std::vector<uint8_t>& rgb);
 
 // An image against a reference, as the paper measures it.

@@ -7,7 +7,6 @@
 #include <limits>
 #include <sstream>
 
-#include <OpenImageIO/imageio.h>
 
 #include "../combine/combine.h"
 #include "exports.h"
@@ -16,33 +15,18 @@ namespace amc {
 
 namespace {
 
-// inspectFile of an image; null when OpenImageIO cannot open it.
+// inspectFile of an image.
 Json inspectImage(const std::string& path) {
-    auto in = OIIO::ImageInput::open(path);
-    if (!in) return nullptr;
-    const OIIO::ImageSpec spec = in->spec();
-    in->close();
+    const ImageInfo info = describeImage(path);
     Json r;
     r["file"] = path;
     r["kind"] = "image";
-    r["format"] = in->format_name();
-    r["width"] = spec.width;
-    r["height"] = spec.height;
-    r["channels"] = spec.channelnames;
-    r["pixel_type"] = spec.format.c_str();
-    Json meta = Json::object();
-    for (const OIIO::ParamValue& p : spec.extra_attribs) {
-        const std::string name = p.name().string();
-        if (name.rfind("amc:", 0) != 0 && name != "Software") continue;
-        const std::string key = name.rfind("amc:", 0) == 0 ? name.substr(4) : name;
-        if (p.type() == OIIO::TypeDesc::INT) meta[key] = p.get_int();
-        else if (p.type() == OIIO::TypeDesc::FLOAT) {  // the float's own digits, not its double's
-            char digits[32];
-            snprintf(digits, sizeof digits, "%.7g", double(p.get_float()));
-            meta[key] = std::strtod(digits, nullptr);
-        }
-        else meta[key] = p.get_string();
-    }
+    r["format"] = info.format;
+    r["width"] = info.width;
+    r["height"] = info.height;
+    r["channels"] = info.channels;
+    r["pixel_type"] = info.pixelType;
+    Json meta = info.attributes;
     r["program"] = meta.value("program", "");
     r["inputs"] = Json::array();
     for (const char* k : {"radiance", "receivers"})
@@ -122,10 +106,7 @@ std::string imageText(const Json& r) {
 }  // namespace
 
 Json inspectFile(const std::string& path) {
-    if (path != "-" && !startsAsContainer(path)) {
-        Json image = inspectImage(path);
-        if (!image.is_null()) return image;
-    }
+    if (path != "-" && !startsAsContainer(path) && looksLikeImage(path)) return inspectImage(path);
     Header h;
     Json counts = summarize(path, &h);
     Json report;

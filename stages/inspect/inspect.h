@@ -10,7 +10,7 @@ namespace amc {
 
 // Everything inspect prints for one file: kind, version, id, inputs, program, parameters,
 // counts (walked from the payload, so every check of the file's reader runs) and metadata.
-// An image (a file that is no container and that OpenImageIO reads: combine's EXR, a PNG) gets
+// An image (a file that is no container and that readImage reads: combine's EXR, a PNG) gets
 // kind "image": its format, size, channels, window, the amc: attributes combine wrote (the
 // radiance and receivers it came from, the parameters, the stages' seconds) and the statistics
 // of its R, G and B (mean, min, max, values that are not finite).
