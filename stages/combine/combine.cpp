@@ -1,5 +1,7 @@
 #include "combine.h"
 
+#include "../lib/cli.h"
+
 #include <algorithm>
 #include <array>
 #include <cctype>
@@ -79,6 +81,8 @@ std::string extensionOf(const std::string& path) {
     return e;
 }
 
+bool eightBitExtension(const std::string& e) { return e == ".png" || e == ".jpg" || e == ".jpeg" || e == ".bmp" || e == ".tga"; }
+
 // Writes through a temporary file beside the target (its extension kept), renamed at the end;
 // write(tmp) writes the file and throws on failure.
 void writeThroughTemporary(const std::string& path, const std::function<void(const std::string&)>& write) {
@@ -99,8 +103,7 @@ void writeThroughTemporary(const std::string& path, const std::function<void(con
 // 8-bit RGB through stb_image_write, in the format the extension names.
 void writeRgb8File(const std::string& path, uint32_t width, uint32_t height, const uint8_t* rgb) {
     const std::string ext = extensionOf(path);
-    if (ext != ".png" && ext != ".jpg" && ext != ".jpeg" && ext != ".bmp" && ext != ".tga")
-        throw IoError(path, "cannot write this image format (8-bit images: .png, .jpg, .bmp or .tga)");
+    if (!eightBitExtension(ext)) throw IoError(path, "an 8-bit image's name must end in .png, .jpg, .bmp or .tga");
     writeThroughTemporary(path, [&](const std::string& tmp) {
         const int w = int(width), h = int(height);
         const int ok = ext == ".png"   ? stbi_write_png(tmp.c_str(), w, h, 3, rgb, w * 3)
@@ -112,6 +115,14 @@ void writeRgb8File(const std::string& path, uint32_t width, uint32_t height, con
 }
 
 }  // namespace
+
+void requireImageName(const std::string& path, bool exr, bool eightBit) {
+    const std::string e = extensionOf(path);
+    if ((exr && e == ".exr") || (eightBit && eightBitExtension(e))) return;
+    throw UsageError(path + ": " + (exr && eightBit ? "an image's name must end in .exr, .png, .jpg, .bmp or .tga"
+                                    : exr          ? "an EXR image's name must end in .exr"
+                                                   : "an 8-bit image's name must end in .png, .jpg, .bmp or .tga"));
+}
 
 void writeExr(const std::string& path, const Image& img, const Json& attributes) {
     const size_t extra = img.extraNames.size(), channels = 3 + extra, pixels = size_t(img.width) * img.height;

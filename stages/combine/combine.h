@@ -58,6 +58,10 @@ struct ImageInfo {
 ImageInfo describeImage(const std::string& path);
 // Whether the file begins as an image readImage reads (or, for TGA, is named so).
 bool looksLikeImage(const std::string& path);
+// Refuses (UsageError), before any work, an image output whose name the writers cannot take:
+// with exr, a name ending in .exr (writeExr) passes; with eightBit, one ending in .png, .jpg,
+// .jpeg, .bmp or .tga (writeRgb8, writePng); inspect --diff-image writes either.
+void requireImageName(const std::string& path, bool exr, bool eightBit);
 // 8-bit RGB pixels, row-major, written as they are (no transfer curve), in the format the
 // extension names (.png, .jpg, .bmp, .tga); through a temporary file renamed at the end.
 void writeRgb8(const std::string& path, uint32_t width, uint32_t height, const std::vector<uint8_t>& rgb);

@@ -21,6 +21,8 @@ int main(int argc, char** argv) {
     bool aovs = false;
     cli.app.add_flag("--aovs", aovs, "Also the receivers' attributes as EXR channels: albedo, N, P, emission, coverage (pixel means)");
     return cli.run(argc, argv, [&] {
+        amc::requireImageName(output, true, false);
+        if (!png.empty()) amc::requireImageName(png, false, true);
         amc::requireWritableOutput(output);
         if (!png.empty()) amc::requireWritableOutput(png);
         if (rcvPath == "-" && radPath == "-") throw amc::UsageError("only one input can be read from stdin");

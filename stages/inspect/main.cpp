@@ -105,7 +105,7 @@ int main(int argc, char** argv) {
         if (cli.app.count("--heatmap-max") && heatmap.empty()) throw amc::UsageError("--heatmap-max goes with --heatmap");
         if (compare) {
             if (files.size() != 2) throw amc::UsageError("--compare takes two images: IMAGE REFERENCE");
-            if (!diffImage.empty()) amc::requireWritableOutput(diffImage);
+            if (!diffImage.empty()) amc::requireImageName(diffImage, true, true), amc::requireWritableOutput(diffImage);
             amc::Image a = amc::readImage(files[0]), b = amc::readImage(files[1]);
             // A crop's image against the whole reference: the reference's pixels in the crop's window.
             b = amc::windowOf(b, a, files[1], files[0]);
@@ -129,6 +129,8 @@ int main(int argc, char** argv) {
             return;
         }
         if (!diff && (!ply.empty() || !png.empty() || !heatmap.empty())) {
+            for (const auto& out : {png, heatmap})
+                if (!out.empty()) amc::requireImageName(out, false, true);
             for (const auto& out : {ply, png, heatmap})
                 if (!out.empty()) amc::requireWritableOutput(out);
             Inputs in = readInputs(files);
@@ -204,6 +206,7 @@ int main(int argc, char** argv) {
             std::unique_ptr<amc::HeatmapBuilder> hb;
             if (!heatmap.empty()) {
                 if (files.size() != 3) throw amc::UsageError("--diff --heatmap takes two visibility files and their receiver file");
+                amc::requireImageName(heatmap, false, true);
                 amc::requireWritableOutput(heatmap);
                 receivers = std::make_unique<amc::ReceiverFile>(amc::readReceivers(files[2]));
                 hb = std::make_unique<amc::HeatmapBuilder>(*receivers, amc::VisibilityReader(files[0]).info());

@@ -115,3 +115,23 @@ PY
     cat a/receivers.rcv | "$BIN/combine" - a/radiance.rad -o piped.exr --aovs -q
     cmp aov.exr piped.exr
 }
+
+# The image writers take the names they can write, and a name they cannot is refused before any
+# work, with nothing written: combine's EXR must be .exr, its PNG (and inspect's 8-bit images)
+# .png, .jpg, .bmp or .tga; inspect --diff-image either. JPEG, BMP and TGA are written too.
+test_image_outputs_are_named_for_their_format() {
+    run_pipeline a 2
+    expect_error 2 "x.tif: an EXR image's name must end in .exr" "$BIN/combine" a/receivers.rcv a/radiance.rad -o x.tif
+    expect_error 2 "x.gif: an 8-bit image's name must end in .png, .jpg, .bmp or .tga" \
+        "$BIN/combine" a/receivers.rcv a/radiance.rad -o x.exr --png x.gif
+    expect_error 2 "d.webp: an image's name must end in .exr, .png, .jpg, .bmp or .tga" \
+        "$BIN/inspect" --compare a/image.exr a/image.exr --diff-image d.webp
+    [ -z "$(ls x.* d.* 2>/dev/null)" ] || { ls; return 1; }
+    for e in jpg bmp tga; do
+        "$BIN/combine" a/receivers.rcv a/radiance.rad -o x.exr --png "x.$e" -q
+        "$BIN/inspect" "x.$e" --json > i.json
+        [ "$(json_get i.json width)" = 64 ] || { cat i.json; return 1; }
+    done
+    "$BIN/inspect" --compare x.bmp a/image.png --json > c.json
+    [ "$(json_get c.json max_error)" = 0.0 ] || { cat c.json; return 1; }
+}
