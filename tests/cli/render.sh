@@ -72,6 +72,16 @@ assert full["200"] < full["50"], full  # more clusters, closer to the reference
 PY
     for f in reference full-50 bamc-50 full-200 bamc-200; do [ -s sw/images/$f.exr ]; done
     expect_exit 2 "$ROOT/pipelines/sweep" only-one-argument
+    # CROP: a window of the image, the reference's too, named in the crop column
+    WIDTH=32 HEIGHT=24 VPLS=800 CLUSTERS=50 METHODS=bamc CROP="4 6 16 12" BIN="$BIN" "$ROOT/pipelines/sweep" "$ROOT/scenes/cornell-box.gltf" cr 2> log2
+    python3 - cr/sweep.csv <<'PY'
+import csv, sys
+rows = list(csv.DictReader(open(sys.argv[1])))
+assert [(r["method"], r["crop"]) for r in rows] == [("bamc", "4 6 16 12")], rows
+assert int(rows[0]["entries"]) <= 16 * 12 * 50 and 0 < float(rows[0]["rmse"]) < 0.05, rows
+PY
+    for f in reference bamc-50; do oiiotool --info "cr/images/$f.exr" | grep -qE "16 x +12," || { oiiotool --info "cr/images/$f.exr"; return 1; }; done
+    grep -q "crop" sw/sweep.csv
 }
 
 # The classroom's sky (README "Environments and directional lights"): vplgen leaves distant
