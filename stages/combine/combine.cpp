@@ -278,6 +278,19 @@ const char* formatName(ImageFormat f) {
     throw IoError(path, "cannot read image: not OpenEXR, nor an image stb_image reads (PNG, JPEG, HDR, BMP, GIF, PSD, PNM, TGA)");
 }
 
+// Runs read (of path, an EXR): OpenEXR's exceptions become one line naming path.
+template <class F> void readingExr(const std::string& path, F&& read) {
+    try {
+        read();
+    } catch (const IoError&) {
+        throw;
+    } catch (const std::exception& e) {
+        std::string why = e.what();
+        std::replace(why.begin(), why.end(), '\n', ' ');
+        throw IoError(path, "cannot read image: " + why);
+    }
+}
+
 // An EXR's window in Image's terms (x, y, frame), checked; false when it is the whole image.
 bool exrWindow(const std::string& path, const Imf::Header& h, uint32_t& x, uint32_t& y, uint32_t& fw, uint32_t& fh) {
     const Imath::Box2i dw = h.dataWindow(), disp = h.displayWindow();
@@ -308,7 +321,7 @@ Image readImage(const std::string& path) {
     if (format == ImageFormat::None) notAnImage(path);
     Image img;
     if (format == ImageFormat::Exr) {
-        try {
+        readingExr(path, [&] {
             Imf::InputFile in(path.c_str());
             const Imath::Box2i dw = in.header().dataWindow();
             exrWindow(path, in.header(), img.x, img.y, img.frameWidth, img.frameHeight);
@@ -325,13 +338,7 @@ Image readImage(const std::string& path) {
             in.readPixels(dw.min.y, dw.max.y);
             if (grey)
                 for (size_t p = 0; p < img.rgb.size(); p += 3) img.rgb[p + 1] = img.rgb[p + 2] = img.rgb[p];
-        } catch (const IoError&) {
-            throw;
-        } catch (const std::exception& e) {
-            std::string why = e.what();
-            std::replace(why.begin(), why.end(), '\n', ' ');
-            throw IoError(path, "cannot read image: " + why);
-        }
+        });
         return img;
     }
     // stb_image: 8-bit values as v / 255, 16-bit as v / 65535, HDR as they are; grey in all three.
@@ -360,7 +367,7 @@ ImageInfo describeImage(const std::string& path) {
     ImageInfo info;
     info.format = formatName(format);
     if (format == ImageFormat::Exr) {
-        try {
+        readingExr(path, [&] {
             Imf::InputFile in(path.c_str());
             const Imf::Header& h = in.header();
             const Imath::Box2i dw = h.dataWindow();
@@ -391,13 +398,7 @@ ImageInfo describeImage(const std::string& path) {
                     info.attributes[key] = std::strtod(digits, nullptr);
                 } else if (auto* d = dynamic_cast<const Imf::DoubleAttribute*>(&it.attribute())) info.attributes[key] = d->value();
             }
-        } catch (const IoError&) {
-            throw;
-        } catch (const std::exception& e) {
-            std::string why = e.what();
-            std::replace(why.begin(), why.end(), '\n', ' ');
-            throw IoError(path, "cannot read image: " + why);
-        }
+        });
         return info;
     }
     int w = 0, h = 0, n = 0;

@@ -39,20 +39,25 @@ std::unique_ptr<Scene> sceneFrom(const TempDir& d, const GltfBuilder& b) {
     return loadScene(d.path("scene.gltf"));
 }
 
-}  // namespace
-
-// A closed diffuse box, albedo 0.5, uniform emission Le on every surface, seen from inside,
-// clamping off: radiance Le / (1 - 0.5) everywhere.
-TEST(Render, FurnaceBox) {
-    TempDir d;
+// A closed diffuse box, albedo 0.5 (pure Lambert), emitting Le = 1 from every surface, the
+// camera inside.
+std::unique_ptr<Scene> furnaceScene(const TempDir& d) {
     GltfBuilder b;
     GltfBuilder::Mat m;
     m.base = glm::vec3(0.5f);
     m.emission = glm::vec3(1.0f);
-    m.specular = 0.0f;  // pure Lambert
+    m.specular = 0.0f;
     b.boxInward(b.addMaterial(m), glm::vec3(-1), glm::vec3(1));
     b.camPos = glm::vec3(0.0f, 0.0f, 0.5f);
-    auto s = sceneFrom(d, b);
+    return sceneFrom(d, b);
+}
+
+}  // namespace
+
+// The furnace, clamping off: radiance Le / (1 - 0.5) everywhere.
+TEST(Render, FurnaceBox) {
+    TempDir d;
+    auto s = furnaceScene(d);
     gVerbosity = 0;
     Image img = renderBruteForce(*s, 100000, 16, 16, 1, 0.0f);
     double mean = 0;
@@ -75,14 +80,7 @@ TEST(Render, FurnaceBox) {
 // still counts in the VPLs' power, so neither half is rescaled.
 TEST(Render, FurnaceBoxLightSplitByDepth) {
     TempDir d;
-    GltfBuilder b;
-    GltfBuilder::Mat m;
-    m.base = glm::vec3(0.5f);
-    m.emission = glm::vec3(1.0f);
-    m.specular = 0.0f;
-    b.boxInward(b.addMaterial(m), glm::vec3(-1), glm::vec3(1));
-    b.camPos = glm::vec3(0.0f, 0.0f, 0.5f);
-    auto s = sceneFrom(d, b);
+    auto s = furnaceScene(d);
     gVerbosity = 0;
     ReceivergenOptions ro;
     ro.width = 16, ro.height = 16, ro.spp = 1;
