@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <cerrno>
 #include <cmath>
+#include <cstdlib>
 #include <cstring>
 #include <atomic>
 #include <csignal>
@@ -243,10 +244,15 @@ bool startsAsContainer(const std::string& path) {
     return got == 8 && memcmp(b, kMagic, 8) == 0;
 }
 
+bool hugePagesAdvised() {
+    const char* v = getenv("AMC_HUGE_PAGES");
+    return !(v && (strcmp(v, "0") == 0 || strcmp(v, "off") == 0));
+}
+
 void adviseHugePages(const void* p, size_t bytes) {
 #ifdef MADV_HUGEPAGE
     constexpr uintptr_t kHuge = uintptr_t(1) << 21, kLeast = uintptr_t(4) << 20;
-    if (!p || bytes < kLeast) return;
+    if (!p || bytes < kLeast || !hugePagesAdvised()) return;
     const uintptr_t first = (reinterpret_cast<uintptr_t>(p) + kHuge - 1) & ~(kHuge - 1);
     const uintptr_t end = (reinterpret_cast<uintptr_t>(p) + bytes) & ~(kHuge - 1);
     if (end > first) madvise(reinterpret_cast<void*>(first), end - first, MADV_HUGEPAGE);  // refused advice changes nothing

@@ -532,6 +532,19 @@ TEST(Formats, LargeReadBuffersAreAdvisedOntoHugePages) {
     ASSERT_GE(st.kb, 0) << "no mapping holds the buffer";
     EXPECT_TRUE(st.advised) << "the 23 MB buffer's mapping lacks the huge-page advice (VmFlags hg)";
     if (st.kb == 0) std::printf("note: the kernel backed the advised buffer with small pages (no huge page free, mode %s)\n", mode.c_str());
+    // AMC_HUGE_PAGES=0 or off: no advice, the same records.
+    for (const char* off : {"0", "off"}) {
+        setenv("AMC_HUGE_PAGES", off, 1);
+        EXPECT_FALSE(hugePagesAdvised());
+        const ReceiverFile g = readReceivers(d.path("big.rcv"));
+        EXPECT_EQ(0, memcmp(g.receivers.data(), big.receivers.data(), big.receivers.size() * sizeof(AmcReceiver)));
+        const HugePageState plain = hugePageState(g.receivers.data());
+        ASSERT_GE(plain.kb, 0) << "no mapping holds the buffer";
+        EXPECT_FALSE(plain.advised) << "AMC_HUGE_PAGES=" << off << ": the buffer was advised";
+    }
+    setenv("AMC_HUGE_PAGES", "1", 1);
+    EXPECT_TRUE(hugePagesAdvised());
+    unsetenv("AMC_HUGE_PAGES");
 }
 
 TEST(Formats, SlicesRoundTripFileAndPipe) {
