@@ -32,7 +32,8 @@ static std::string cropProblem(const ReceiverHeader& f) {
 
 static void requireImageCount(const ReceiverHeader& f, uint64_t count) {
     if (uint64_t(f.width) * f.height * f.spp != count) throw std::logic_error("receiver count does not match width x height x spp");
-    if (!cropProblem(f).empty()) throw std::logic_error("receiver header: " + cropProblem(f));
+    const std::string problem = cropProblem(f);
+    if (!problem.empty()) throw std::logic_error("receiver header: " + problem);
 }
 
 ReceiverWriter::ReceiverWriter(const std::string& path, const ReceiverHeader& h, uint64_t count) : count_(count) {

@@ -1,6 +1,7 @@
 #include "combine.h"
 
 #include "../lib/cli.h"
+#include "../lib/images.h"
 
 #include <algorithm>
 #include <array>
@@ -8,7 +9,9 @@
 #include <cerrno>
 #include <cmath>
 #include <cstring>
+#include <fstream>
 #include <functional>
+#include <sstream>
 #include <set>
 #include <cstdio>
 #include <unistd.h>
@@ -291,27 +294,17 @@ template <class F> void readingExr(const std::string& path, F&& read) {
     }
 }
 
-// An EXR's window in Image's terms (x, y, frame), checked; false when it is the whole image.
-bool exrWindow(const std::string& path, const Imf::Header& h, uint32_t& x, uint32_t& y, uint32_t& fw, uint32_t& fh) {
-    const Imath::Box2i dw = h.dataWindow(), disp = h.displayWindow();
-    if (dw.max.x < dw.min.x || dw.max.y < dw.min.y) throw IoError(path, "its data window holds no pixel");
-    if (dw == disp) return false;
-    if (disp.min.x != 0 || disp.min.y != 0 || dw.min.x < 0 || dw.min.y < 0 || dw.max.x > disp.max.x || dw.max.y > disp.max.y)
+// An EXR's windows in Image's terms (x, y, frame), checked: the data window (w x h from (dx,
+// dy)) inside a display window from (0, 0); false when the two are the same.
+bool exrWindow(const std::string& path, int dx, int dy, int w, int h, int displayX, int displayY, int displayW, int displayH,
+               uint32_t& x, uint32_t& y, uint32_t& fw, uint32_t& fh) {
+    if (w <= 0 || h <= 0) throw IoError(path, "its data window holds no pixel");
+    if (dx == displayX && dy == displayY && w == displayW && h == displayH) return false;
+    if (displayX != 0 || displayY != 0 || dx < 0 || dy < 0 || int64_t(dx) + w > displayW || int64_t(dy) + h > displayH)
         throw IoError(path, "its data window does not lie inside a display window from (0, 0)");
-    x = uint32_t(dw.min.x), y = uint32_t(dw.min.y);
-    fw = uint32_t(disp.max.x + 1), fh = uint32_t(disp.max.y + 1);
+    x = uint32_t(dx), y = uint32_t(dy);
+    fw = uint32_t(displayW), fh = uint32_t(displayH);
     return true;
-}
-
-// The channels an EXR's R, G and B are read from: R, G, B by name; else a grey Y in all three;
-// else the first three in the file's (alphabetical) order.
-std::array<std::string, 3> exrRgbChannels(const std::string& path, const Imf::ChannelList& ch) {
-    if (ch.findChannel("R") && ch.findChannel("G") && ch.findChannel("B")) return {"R", "G", "B"};
-    if (ch.findChannel("Y")) return {"Y", "Y", "Y"};
-    std::vector<std::string> names;
-    for (auto it = ch.begin(); it != ch.end(); ++it) names.push_back(it.name());
-    if (names.size() < 3) throw IoError(path, "image has fewer than 3 channels (and no Y)");
-    return {names[0], names[1], names[2]};
 }
 
 }  // namespace
@@ -319,43 +312,21 @@ std::array<std::string, 3> exrRgbChannels(const std::string& path, const Imf::Ch
 Image readImage(const std::string& path) {
     const ImageFormat format = formatOf(path);
     if (format == ImageFormat::None) notAnImage(path);
+    std::ifstream in(path, std::ios::binary);
+    std::ostringstream bytes;
+    bytes << in.rdbuf();
+    if (!in) throw IoError(path, std::string("cannot read: ") + strerror(errno));
+    DecodedImage d;
+    try {
+        d = decodeImage(path, bytes.str(), format == ImageFormat::Exr);
+    } catch (const std::exception& e) {
+        throw IoError(path, std::string("cannot read image: ") + e.what());
+    }
     Image img;
-    if (format == ImageFormat::Exr) {
-        readingExr(path, [&] {
-            Imf::InputFile in(path.c_str());
-            const Imath::Box2i dw = in.header().dataWindow();
-            exrWindow(path, in.header(), img.x, img.y, img.frameWidth, img.frameHeight);
-            img.width = uint32_t(dw.max.x - dw.min.x + 1);
-            img.height = uint32_t(dw.max.y - dw.min.y + 1);
-            const std::array<std::string, 3> names = exrRgbChannels(path, in.header().channels());
-            img.rgb.assign(size_t(img.width) * img.height * 3, 0.0f);
-            Imf::FrameBuffer fb;
-            const size_t xs = 3 * sizeof(float), ys = xs * img.width;
-            char* base = reinterpret_cast<char*>(img.rgb.data()) - ptrdiff_t(dw.min.x) * ptrdiff_t(xs) - ptrdiff_t(dw.min.y) * ptrdiff_t(ys);
-            const bool grey = names[0] == names[1];
-            for (int k = 0; k < (grey ? 1 : 3); ++k) fb.insert(names[k], Imf::Slice(Imf::FLOAT, base + k * sizeof(float), xs, ys, 1, 1, 0.0));
-            in.setFrameBuffer(fb);
-            in.readPixels(dw.min.y, dw.max.y);
-            if (grey)
-                for (size_t p = 0; p < img.rgb.size(); p += 3) img.rgb[p + 1] = img.rgb[p + 2] = img.rgb[p];
-        });
-        return img;
-    }
-    // stb_image: 8-bit values as v / 255, 16-bit as v / 65535, HDR as they are; grey in all three.
-    int w = 0, h = 0, n = 0;
-    if (stbi_is_hdr(path.c_str())) {
-        float* p = stbi_loadf(path.c_str(), &w, &h, &n, 3);
-        if (!p) throw IoError(path, std::string("cannot read image: ") + stbi_failure_reason());
-        img.rgb.assign(p, p + size_t(w) * h * 3);
-        stbi_image_free(p);
-    } else {
-        stbi_us* p = stbi_load_16(path.c_str(), &w, &h, &n, 3);
-        if (!p) throw IoError(path, std::string("cannot read image: ") + stbi_failure_reason());
-        img.rgb.resize(size_t(w) * h * 3);
-        for (size_t k = 0; k < img.rgb.size(); ++k) img.rgb[k] = float(p[k]) / 65535.0f;
-        stbi_image_free(p);
-    }
-    img.width = uint32_t(w), img.height = uint32_t(h);
+    exrWindow(path, d.dataX, d.dataY, d.width, d.height, d.displayX, d.displayY, d.displayWidth, d.displayHeight, img.x, img.y,
+              img.frameWidth, img.frameHeight);
+    img.width = uint32_t(d.width), img.height = uint32_t(d.height);
+    img.rgb = std::move(d.rgb);
     return img;
 }
 
@@ -370,8 +341,9 @@ ImageInfo describeImage(const std::string& path) {
         readingExr(path, [&] {
             Imf::InputFile in(path.c_str());
             const Imf::Header& h = in.header();
-            const Imath::Box2i dw = h.dataWindow();
-            exrWindow(path, h, info.x, info.y, info.frameWidth, info.frameHeight);
+            const Imath::Box2i dw = h.dataWindow(), disp = h.displayWindow();
+            exrWindow(path, dw.min.x, dw.min.y, dw.max.x - dw.min.x + 1, dw.max.y - dw.min.y + 1, disp.min.x, disp.min.y,
+                      disp.max.x - disp.min.x + 1, disp.max.y - disp.min.y + 1, info.x, info.y, info.frameWidth, info.frameHeight);
             info.width = uint32_t(dw.max.x - dw.min.x + 1), info.height = uint32_t(dw.max.y - dw.min.y + 1);
             std::set<std::string> types;
             for (auto it = h.channels().begin(); it != h.channels().end(); ++it) {

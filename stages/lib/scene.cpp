@@ -10,13 +10,7 @@
 #include <sstream>
 #include <sys/stat.h>
 
-#include <ImfChannelList.h>
-#include <ImfFrameBuffer.h>
-#include <ImfHeader.h>
-#include <ImfIO.h>
-#include <ImfInputFile.h>
 #include <embree3/rtcore.h>
-#include <stb_image.h>
 #include <glm/gtc/matrix_transform.hpp>
 #include <glm/gtc/quaternion.hpp>
 #include <glm/gtc/type_ptr.hpp>
@@ -25,6 +19,7 @@
 
 #include "../../formats/container.h"
 #include "bsdf_host.h"
+#include "images.h"
 
 namespace amc {
 
@@ -522,86 +517,23 @@ bool readVec(const tinygltf::Value& v, size_t n, float* out) {
     return true;
 }
 
-// A file's bytes, in memory, as OpenEXR reads a stream.
-class MemoryStream : public Imf::IStream {
-public:
-    MemoryStream(const std::string& name, const std::string& bytes) : Imf::IStream(name.c_str()), b_(bytes) {}
-    bool read(char c[], int n) override {
-        if (n < 0 || uint64_t(n) > b_.size() - at_) throw std::runtime_error("unexpected end of file");
-        memcpy(c, b_.data() + at_, size_t(n));
-        at_ += uint64_t(n);
-        return at_ < b_.size();
-    }
-    uint64_t tellg() override { return at_; }
-    void seekg(uint64_t pos) override { at_ = std::min<uint64_t>(pos, b_.size()); }
-private:
-    const std::string& b_;
-    uint64_t at_ = 0;
-};
-
 // An environment's texture, from its file's bytes: OpenEXR (.exr, linear), Radiance HDR (.hdr,
 // linear) or an 8- or 16-bit image stb_image reads (PNG, JPEG, ...: sRGB-encoded). Not through
 // OpenImageIO: every stage that loads a scene would load its hundreds of libraries (0.3 s and
 // 130 MB at start).
 Texture readEnvironmentTexture(const std::string& scenePath, const std::string& file, const std::string& bytes) {
-    auto fail = [&](const std::string& why) {
-        std::string e = why;
-        std::replace(e.begin(), e.end(), '\n', ' ');
-        sceneError(scenePath, "environment texture '" + file + "' cannot be read: " + e);
-    };
     Texture t;
-    std::vector<float> rgb;  // 3 floats a texel, row 0 at the top
-    bool srgb = false;
     const bool exr = file.size() > 4 && (file.compare(file.size() - 4, 4, ".exr") == 0 || file.compare(file.size() - 4, 4, ".EXR") == 0);
-    if (exr) {
-        try {
-            // Float R, G and B (a luminance-only image: Y in all three); a missing channel reads 0.
-            MemoryStream stream(file, bytes);
-            Imf::InputFile in(stream, 1);
-            const Imath::Box2i dw = in.header().dataWindow();
-            t.width = dw.max.x - dw.min.x + 1;
-            t.height = dw.max.y - dw.min.y + 1;
-            if (t.width <= 0 || t.height <= 0) fail("no pixels");
-            const Imf::ChannelList& ch = in.header().channels();
-            const bool grey = !ch.findChannel("R") && ch.findChannel("Y");
-            rgb.assign(size_t(t.width) * t.height * 3, 0.0f);
-            Imf::FrameBuffer fb;
-            const size_t xs = 3 * sizeof(float), ys = xs * size_t(t.width);
-            char* base = reinterpret_cast<char*>(rgb.data()) - ptrdiff_t(dw.min.x) * ptrdiff_t(xs) - ptrdiff_t(dw.min.y) * ptrdiff_t(ys);
-            const char* names[3] = {"R", "G", "B"};
-            for (int k = 0; k < (grey ? 1 : 3); ++k)
-                fb.insert(grey ? "Y" : names[k], Imf::Slice(Imf::FLOAT, base + k * sizeof(float), xs, ys, 1, 1, 0.0));
-            in.setFrameBuffer(fb);
-            in.readPixels(dw.min.y, dw.max.y);
-            if (grey)
-                for (size_t p = 0; p < rgb.size(); p += 3) rgb[p + 1] = rgb[p + 2] = rgb[p];
-        } catch (const IoError&) {
-            throw;
-        } catch (const std::exception& e) {
-            fail(e.what());
-        }
-    } else {
-        if (bytes.size() > size_t(std::numeric_limits<int>::max())) fail("larger than 2 GiB");
-        const auto* data = reinterpret_cast<const stbi_uc*>(bytes.data());
-        const int size = int(bytes.size());
-        int w = 0, h = 0, n = 0;
-        if (stbi_is_hdr_from_memory(data, size)) {
-            float* p = stbi_loadf_from_memory(data, size, &w, &h, &n, 3);
-            if (!p) fail(stbi_failure_reason());
-            rgb.assign(p, p + size_t(w) * h * 3);
-            stbi_image_free(p);
-        } else {
-            stbi_us* p = stbi_load_16_from_memory(data, size, &w, &h, &n, 3);
-            if (!p) fail(stbi_failure_reason());
-            rgb.resize(size_t(w) * h * 3);
-            for (size_t k = 0; k < rgb.size(); ++k) rgb[k] = p[k] / 65535.0f;
-            stbi_image_free(p);
-            srgb = true;
-        }
-        t.width = w;
-        t.height = h;
-        if (w <= 0 || h <= 0) fail("no pixels");
+    DecodedImage d;
+    try {
+        d = decodeImage(file, bytes, exr);
+    } catch (const std::exception& e) {
+        sceneError(scenePath, "environment texture '" + file + "' cannot be read: " + e.what());
     }
+    t.width = d.width;
+    t.height = d.height;
+    const std::vector<float>& rgb = d.rgb;
+    const bool srgb = d.encoded;
     t.texels.resize(size_t(t.width) * t.height);
     for (size_t p = 0; p < t.texels.size(); ++p) {
         glm::vec4 c(0.0f, 0.0f, 0.0f, 1.0f);
