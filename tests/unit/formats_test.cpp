@@ -10,6 +10,7 @@
 #include <unistd.h>
 
 #include <gtest/gtest.h>
+#include <sys/mman.h>
 
 #include "formats/files.h"
 #include "test_util.h"
@@ -532,19 +533,25 @@ TEST(Formats, LargeReadBuffersAreAdvisedOntoHugePages) {
     ASSERT_GE(st.kb, 0) << "no mapping holds the buffer";
     EXPECT_TRUE(st.advised) << "the 23 MB buffer's mapping lacks the huge-page advice (VmFlags hg)";
     if (st.kb == 0) std::printf("note: the kernel backed the advised buffer with small pages (no huge page free, mode %s)\n", mode.c_str());
-    // AMC_HUGE_PAGES=0 or off: no advice, the same records.
+    // AMC_HUGE_PAGES=0 or off: no advice, the same records. The advice is checked on a fresh
+    // mapping of its own: a buffer from malloc may reuse heap memory advised before.
+    const size_t bytes = size_t(16) << 20;
+    void* fresh = mmap(nullptr, bytes, PROT_READ | PROT_WRITE, MAP_PRIVATE | MAP_ANONYMOUS, -1, 0);
+    ASSERT_NE(fresh, MAP_FAILED);
     for (const char* off : {"0", "off"}) {
         setenv("AMC_HUGE_PAGES", off, 1);
         EXPECT_FALSE(hugePagesAdvised());
+        adviseHugePages(fresh, bytes);
+        EXPECT_FALSE(hugePageState(fresh).advised) << "AMC_HUGE_PAGES=" << off << ": the mapping was advised";
         const ReceiverFile g = readReceivers(d.path("big.rcv"));
         EXPECT_EQ(0, memcmp(g.receivers.data(), big.receivers.data(), big.receivers.size() * sizeof(AmcReceiver)));
-        const HugePageState plain = hugePageState(g.receivers.data());
-        ASSERT_GE(plain.kb, 0) << "no mapping holds the buffer";
-        EXPECT_FALSE(plain.advised) << "AMC_HUGE_PAGES=" << off << ": the buffer was advised";
     }
     setenv("AMC_HUGE_PAGES", "1", 1);
     EXPECT_TRUE(hugePagesAdvised());
     unsetenv("AMC_HUGE_PAGES");
+    adviseHugePages(fresh, bytes);
+    EXPECT_TRUE(hugePageState(fresh).advised) << "the fresh mapping lacks the advice once it is on again";
+    munmap(fresh, bytes);
 }
 
 TEST(Formats, SlicesRoundTripFileAndPipe) {
