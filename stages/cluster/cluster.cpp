@@ -4,7 +4,6 @@
 #include <array>
 #include <cmath>
 #include <cstring>
-#include <queue>
 
 #include <tbb/parallel_for.h>
 #include <tbb/parallel_invoke.h>
@@ -233,19 +232,78 @@ float boxDistance2(const float* amin, const float* amax, const std::array<float,
     return d2;
 }
 
-// Upper bound of the cosine between a cone (axis, cos half-angle) and any direction from the
-// centre region `from` (radius rf) to region `to` (radius rt): direction d = to - from.
-float coneCosBound(const float axis[3], float coneCos, const double d[3], double spread) {
+// Upper bound of the cosine between a cone (axis, cos half-angle, and that angle) and any
+// direction from the centre region `from` (radius rf) to region `to` (radius rt): direction d =
+// to - from.
+float coneCosBound(const float axis[3], float coneCos, float coneAngle, const double d[3], double spread) {
     if (coneCos < -0.5f) return 1.0f;
     double len = std::sqrt(d[0] * d[0] + d[1] * d[1] + d[2] * d[2]);
     if (len <= spread || len <= 0) return 1.0f;
     double c = (axis[0] * d[0] + axis[1] * d[1] + axis[2] * d[2]) / len;
     double angle = std::acos(std::max(-1.0, std::min(1.0, c)));
-    double slack = std::acos(std::max(-1.0f, std::min(1.0f, coneCos))) + std::asin(std::min(1.0, spread / len));
+    double slack = coneAngle + std::asin(std::min(1.0, spread / len));
     double a = angle - slack;
     if (a <= 0) return 1.0f;
     if (a >= 1.5707963) return 0.0f;
     return float(std::cos(a));
+}
+
+float coneAngleOf(float coneCos) { return std::acos(std::max(-1.0f, std::min(1.0f, coneCos))); }
+
+LightTree::Bound boundOf(const AmcLightNode& n) {
+    LightTree::Bound b;
+    b.intensity = double(n.intensity[0]) + n.intensity[1] + n.intensity[2];
+    b.diagonal2 = 0;
+    for (int c = 0; c < 3; ++c) {
+        b.centre[c] = 0.5 * (double(n.bmin[c]) + n.bmax[c]);
+        b.diagonal2 += (double(n.bmax[c]) - n.bmin[c]) * (double(n.bmax[c]) - n.bmin[c]);
+        b.bmin[c] = n.bmin[c], b.bmax[c] = n.bmax[c], b.coneAxis[c] = n.coneAxis[c];
+    }
+    b.diagonal = std::sqrt(b.diagonal2);
+    b.coneCos = n.coneCos;
+    b.coneAngle = coneAngleOf(n.coneCos);
+    b.child0 = n.child0, b.child1 = n.child1;
+    return b;
+}
+
+// What nodeErrorBound reads of the slice, found once per cut.
+struct SliceBound {
+    double centre[3], diagonal2, diagonal;
+    std::array<float, 3> bmin, bmax;
+    float meanNormal[3];
+    float coneCos, coneAngle;
+    double floor2;  // dmin^2
+};
+
+SliceBound sliceBoundOf(const Slice& s, float sliceConeCos, float dmin) {
+    SliceBound b;
+    b.diagonal2 = 0;
+    for (int c = 0; c < 3; ++c) {
+        b.centre[c] = 0.5 * (double(s.bmin[c]) + s.bmax[c]);
+        b.diagonal2 += (double(s.bmax[c]) - s.bmin[c]) * (double(s.bmax[c]) - s.bmin[c]);
+        b.meanNormal[c] = s.meanNormal[c];
+    }
+    b.diagonal = std::sqrt(b.diagonal2);
+    b.bmin = s.bmin, b.bmax = s.bmax;
+    b.coneCos = sliceConeCos;
+    b.coneAngle = coneAngleOf(sliceConeCos);
+    b.floor2 = double(dmin) * dmin;
+    return b;
+}
+
+// I x G_ub: intensity x (VPL cosine bound) x (receiver cosine bound) / max(d_min_box, d_min)^2.
+double errorBound(const LightTree::Bound& n, const SliceBound& s) {
+    const double I = n.intensity;
+    if (I <= 0) return 0;
+    double d[3];
+    for (int c = 0; c < 3; ++c) d[c] = s.centre[c] - n.centre[c];  // light toward receivers
+    double spread = 0.5 * (n.diagonal + s.diagonal);
+    float cl = coneCosBound(n.coneAxis, n.coneCos, n.coneAngle, d, spread);
+    double back[3] = {-d[0], -d[1], -d[2]};
+    float cr = coneCosBound(s.meanNormal, s.coneCos, s.coneAngle, back, spread);
+    double d2 = boxDistance2(n.bmin, n.bmax, s.bmin, s.bmax);
+    double floor2 = std::max(s.floor2, 1e-12 * (n.diagonal2 + s.diagonal2 + 1e-30));
+    return I * cl * cr / std::max(d2, floor2);
 }
 
 }  // namespace
@@ -258,29 +316,20 @@ LightTree buildLightTree(const std::vector<AmcVpl>& vpls, float normalScale, uin
     if (vpls.empty()) throw std::runtime_error("no VPLs to cluster");
     Builder b{vpls, normalScale, {}};
     b.build(seed);
+    b.tree.bounds = lightTreeBounds(b.tree.nodes);
     return std::move(b.tree);
 }
 
 double nodeErrorBound(const AmcLightNode& n, const Slice& s, float sliceConeCos, float dmin) {
-    // I x G_ub: intensity x (VPL cosine bound) x (receiver cosine bound) / max(d_min_box, d_min)^2.
-    double I = double(n.intensity[0]) + n.intensity[1] + n.intensity[2];
-    if (I <= 0) return 0;
-    double nc[3], sc[3], d[3], rn = 0, rs = 0;
-    for (int c = 0; c < 3; ++c) {
-        nc[c] = 0.5 * (double(n.bmin[c]) + n.bmax[c]);
-        sc[c] = 0.5 * (double(s.bmin[c]) + s.bmax[c]);
-        d[c] = sc[c] - nc[c];  // light toward receivers
-        rn += (double(n.bmax[c]) - n.bmin[c]) * (double(n.bmax[c]) - n.bmin[c]);
-        rs += (double(s.bmax[c]) - s.bmin[c]) * (double(s.bmax[c]) - s.bmin[c]);
-    }
-    double spread = 0.5 * (std::sqrt(rn) + std::sqrt(rs));
-    float cl = coneCosBound(n.coneAxis, n.coneCos, d, spread);
-    double back[3] = {-d[0], -d[1], -d[2]};
-    float axis[3] = {s.meanNormal[0], s.meanNormal[1], s.meanNormal[2]};
-    float cr = coneCosBound(axis, sliceConeCos, back, spread);
-    double d2 = boxDistance2(n.bmin, n.bmax, s.bmin, s.bmax);
-    double floor2 = std::max(double(dmin) * dmin, 1e-12 * (rn + rs + 1e-30));
-    return I * cl * cr / std::max(d2, floor2);
+    return errorBound(boundOf(n), sliceBoundOf(s, sliceConeCos, dmin));
+}
+
+std::vector<LightTree::Bound> lightTreeBounds(const std::vector<AmcLightNode>& nodes) {
+    std::vector<LightTree::Bound> b(nodes.size());
+    tbb::parallel_for(size_t(0), nodes.size(), size_t(4096), [&](size_t k) {
+        for (size_t i = k; i < std::min(nodes.size(), k + 4096); ++i) b[i] = boundOf(nodes[i]);
+    });
+    return b;
 }
 
 float sliceNormalCone(const ReceiverShapes& rcv, const Slice& s) {
@@ -302,39 +351,80 @@ double nodeIlluminationEstimate(const AmcLightNode& n, const Slice& s, float dmi
 }
 
 std::vector<uint32_t> sliceCut(const LightTree& t, const Slice& s, float sliceConeCos, float dmin, const ClusterOptions& o) {
+    std::vector<LightTree::Bound> own;
+    if (t.bounds.size() != t.nodes.size()) own = lightTreeBounds(t.nodes);
+    const LightTree::Bound* nodes = own.empty() ? t.bounds.data() : own.data();
+    const SliceBound sb = sliceBoundOf(s, sliceConeCos, dmin);
+    // The nodes to refine, largest bound first (ties: the lower index first), in a binary heap:
+    // refining the top replaces it by its first child and adds the second, one sift down and one
+    // sift up where popping and pushing both would take three. The order is total, so the
+    // nodes are refined in the same order whatever the heap's layout.
     struct Item {
         double err;
         uint32_t node;
-        bool operator<(const Item& b) const { return err < b.err || (err == b.err && node > b.node); }
     };
-    std::priority_queue<Item> q;
+    auto before = [](const Item& a, const Item& b) { return a.err > b.err || (a.err == b.err && a.node < b.node); };
+    std::vector<Item> heap;
+    heap.reserve(std::min<size_t>(t.nodes.size(), size_t(o.clusters) + 1));
+    auto siftDown = [&](size_t i) {
+        const size_t n = heap.size();
+        const Item x = heap[i];
+        for (;;) {
+            size_t c = 2 * i + 1;
+            if (c >= n) break;
+            if (c + 1 < n && before(heap[c + 1], heap[c])) ++c;
+            if (!before(heap[c], x)) break;
+            heap[i] = heap[c];
+            i = c;
+        }
+        heap[i] = x;
+    };
+    auto push = [&](Item x) {
+        size_t i = heap.size();
+        heap.push_back(x);
+        while (i > 0 && before(x, heap[(i - 1) / 2])) {
+            heap[i] = heap[(i - 1) / 2];
+            i = (i - 1) / 2;
+        }
+        heap[i] = x;
+    };
+    auto pop = [&] {
+        heap[0] = heap.back();
+        heap.pop_back();
+        if (!heap.empty()) siftDown(0);
+    };
     std::vector<uint32_t> done;  // leaves and nodes no longer refined
-    q.push({nodeErrorBound(t.nodes[0], s, sliceConeCos, dmin), 0});
+    heap.push_back({errorBound(nodes[0], sb), 0});
     size_t size = 1;
+    // The slice's estimated illumination (--error only).
     auto estimate = [&](uint32_t k) { return nodeIlluminationEstimate(t.nodes[k], s, dmin); };
-    double est = estimate(0);
-    const size_t cap = o.error > 0 ? t.nodes.size() : o.clusters;
-    while (!q.empty() && size < cap) {
-        Item top = q.top();
-        const AmcLightNode& n = t.nodes[top.node];
-        if (o.error > 0 && top.err < o.error * est) break;
-        q.pop();
+    const bool byError = o.error > 0;
+    double est = byError ? estimate(0) : 0;
+    const size_t cap = byError ? t.nodes.size() : o.clusters;
+    while (!heap.empty() && size < cap) {
+        const Item top = heap[0];
+        const LightTree::Bound& n = nodes[top.node];
+        if (byError && top.err < o.error * est) break;
         if (n.child0 == AMC_NO_CHILD) {
             done.push_back(top.node);
+            pop();
             continue;
         }
-        est -= estimate(top.node);
-        for (uint32_t c : {n.child0, n.child1}) {
-            q.push({nodeErrorBound(t.nodes[c], s, sliceConeCos, dmin), c});
-            est += estimate(c);
-        }
+        if (byError) est -= estimate(top.node);
+        heap[0] = {errorBound(nodes[n.child0], sb), n.child0};
+        siftDown(0);
+        push({errorBound(nodes[n.child1], sb), n.child1});
+        if (byError) est += estimate(n.child0), est += estimate(n.child1);
         ++size;
     }
-    while (!q.empty()) {
-        done.push_back(q.top().node);
-        q.pop();
-    }
-    std::sort(done.begin(), done.end());
+    for (const Item& i : heap) done.push_back(i.node);
+    // In index order: a bit per node of the tree, read a word at a time (a sort of the cut's
+    // thousand indices took longer).
+    std::vector<uint64_t> in((t.nodes.size() + 63) / 64, 0);
+    for (uint32_t k : done) in[k / 64] |= uint64_t(1) << (k % 64);
+    size_t n = 0;
+    for (size_t w = 0; w < in.size(); ++w)
+        for (uint64_t m = in[w]; m; m &= m - 1) done[n++] = uint32_t(64 * w + size_t(__builtin_ctzll(m)));
     return done;
 }
 

@@ -18,7 +18,22 @@ Json clusterParameters(const ClusterOptions& o);
 struct LightTree {
     std::vector<AmcLightNode> nodes;  // root first; depth first, a node's two children side by side
     std::vector<uint32_t> order;      // VPL indices; node ranges index it
+    // What a cut reads of each node, the terms of nodeErrorBound that do not depend on the slice,
+    // found once per tree (buildLightTree; sliceCut finds them itself for a tree without them).
+    struct Bound {
+        double intensity;   // the sum of the node's three
+        double centre[3];   // of its box
+        double diagonal2;   // its box's squared diagonal
+        double diagonal;    // and its square root
+        float bmin[3], bmax[3], coneAxis[3];
+        float coneCos;
+        float coneAngle;  // acos of coneCos (as a float, clamped to [-1, 1])
+        uint32_t child0, child1;
+    };
+    std::vector<Bound> bounds;
 };
+// The bounds of a tree's nodes (LightTree::bounds).
+std::vector<LightTree::Bound> lightTreeBounds(const std::vector<AmcLightNode>& nodes);
 LightTree buildLightTree(const std::vector<AmcVpl>& vpls, float normalScale, uint64_t seed);
 
 // Cosine of the slice's normal cone: the smallest dot product of a receiver's normal with the
