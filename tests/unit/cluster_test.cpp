@@ -3,6 +3,7 @@
 #include <cmath>
 #include <cstring>
 #include <map>
+#include <queue>
 #include <random>
 #include <set>
 
@@ -278,6 +279,68 @@ TEST(Cluster, ErrorThresholdCuts) {
             EXPECT_LT(nodeErrorBound(n, s, cone, c.vpls.clampDistance), 0.02 * est * (1 + 1e-9)) << "slice " << k << " node " << id;
         }
     }
+}
+
+// sliceCut's heap and its terms found once per tree give the cut of the plain algorithm: a
+// priority queue of nodeErrorBound (the bound of the node itself), refining the largest (ties:
+// the lower index) until the cut holds the clusters asked for, or until every bound is below
+// E x the slice's estimate; and a tree without its terms gives the same cut.
+TEST(Cluster, CutEqualsTheWrittenOutRefinement) {
+    Cornell c(3000, 48, 36, 1);
+    SliceFile slices = c.slices(300);
+    LightTree tree = buildLightTree(c.vpls.vpls, 0.1f * c.rcv.sceneRadius, 1);
+    LightTree bare = tree;
+    bare.bounds.clear();
+    const ReceiverShapes shapes = receiverShapes(c.rcv);
+    const float dmin = c.vpls.clampDistance;
+    size_t leavesPopped = 0;  // leaves that reached the top of the queue (their own branch)
+    auto written = [&](const Slice& s, float cone, const ClusterOptions& o) {
+        struct Item {
+            double err;
+            uint32_t node;
+            bool operator<(const Item& b) const { return err < b.err || (err == b.err && node > b.node); }
+        };
+        std::priority_queue<Item> q;
+        std::vector<uint32_t> cut;
+        q.push({nodeErrorBound(tree.nodes[0], s, cone, dmin), 0});
+        size_t size = 1;
+        double est = nodeIlluminationEstimate(tree.nodes[0], s, dmin);
+        const size_t cap = o.error > 0 ? tree.nodes.size() : o.clusters;
+        while (!q.empty() && size < cap) {
+            const Item top = q.top();
+            const AmcLightNode& n = tree.nodes[top.node];
+            if (o.error > 0 && top.err < o.error * est) break;
+            q.pop();
+            if (n.child0 == AMC_NO_CHILD) {
+                cut.push_back(top.node);
+                ++leavesPopped;
+                continue;
+            }
+            est -= nodeIlluminationEstimate(n, s, dmin);
+            for (uint32_t ch : {n.child0, n.child1}) {
+                q.push({nodeErrorBound(tree.nodes[ch], s, cone, dmin), ch});
+                est += nodeIlluminationEstimate(tree.nodes[ch], s, dmin);
+            }
+            ++size;
+        }
+        for (; !q.empty(); q.pop()) cut.push_back(q.top().node);
+        std::sort(cut.begin(), cut.end());
+        return cut;
+    };
+    for (size_t k = 0; k < slices.slices.size(); ++k) {
+        const Slice& s = slices.slices[k];
+        const float cone = sliceNormalCone(shapes, s);
+        ClusterOptions bySize, byError, all;
+        bySize.clusters = 700;
+        byError.error = 0.004f;
+        all.clusters = 2900;  // nearly every VPL: leaves reach the top of the queue
+        for (const ClusterOptions* o : {&bySize, &byError, &all}) {
+            const std::vector<uint32_t> want = written(s, cone, *o);
+            EXPECT_EQ(sliceCut(tree, s, cone, dmin, *o), want) << "slice " << k;
+            EXPECT_EQ(sliceCut(bare, s, cone, dmin, *o), want) << "slice " << k;
+        }
+    }
+    EXPECT_GT(leavesPopped, 0u);
 }
 
 // complete-vis sets its shadow rays up 16 at a time in its own vectorized loop: every entry of
