@@ -246,7 +246,7 @@ bool startsAsContainer(const std::string& path) {
 
 bool hugePagesAdvised() {
     const char* v = getenv("AMC_HUGE_PAGES");
-    return !(v && (strcmp(v, "0") == 0 || strcmp(v, "off") == 0));
+    return v && (strcmp(v, "1") == 0 || strcmp(v, "on") == 0);
 }
 
 void adviseHugePages(const void* p, size_t bytes) {

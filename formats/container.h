@@ -248,9 +248,9 @@ bool startsAsContainer(const std::string& path);
 // where it takes such advice (Linux, THP in "madvise" mode or "always"): a large buffer reserved
 // but not yet written then takes a 512th of the page faults when it is filled. Advice only: the
 // contents and every result are the same whether or not it is taken. Buffers under 4 MiB are
-// left alone (a huge page there would mostly hold nothing). AMC_HUGE_PAGES=0 (or off) in the
-// environment turns the advice off: on some virtual machines a huge page's first touch costs
-// more than the page faults it saves (hugePagesAdvised).
+// left alone (a huge page there would mostly hold nothing). Only with AMC_HUGE_PAGES=1 (or on) in
+// the environment (hugePagesAdvised): on virtual machines whose memory is backed as it is first
+// touched, a huge page's first touch costs more than the page faults it saves.
 void adviseHugePages(const void* p, size_t bytes);
 bool hugePagesAdvised();
 // Room for n elements in v, as reserve gives it, but a new buffer is advised onto huge pages

@@ -506,9 +506,11 @@ HugePageState hugePageState(const void* p) {
 
 }  // namespace
 
-// A large buffer the readers reserve is advised onto huge pages (formats/container.h), which the
-// kernel takes in "madvise" mode; the records read into it are the ones written.
+// With AMC_HUGE_PAGES=1, a large buffer the readers reserve is advised onto huge pages
+// (formats/container.h), which the kernel takes in "madvise" mode; the records read into it are
+// the ones written. Without it (the default), or with 0 or off, nothing is advised.
 TEST(Formats, LargeReadBuffersAreAdvisedOntoHugePages) {
+    setenv("AMC_HUGE_PAGES", "1", 1);
     adviseHugePages(nullptr, size_t(64) << 20);  // nothing to advise: no effect
     std::vector<uint32_t> small(1000, 7);
     reserveOnHugePages(small, 2000);  // under 4 MiB: a plain reserve, the elements kept
@@ -524,6 +526,7 @@ TEST(Formats, LargeReadBuffersAreAdvisedOntoHugePages) {
     ASSERT_EQ(p.points.size(), big.receivers.size());
     for (size_t i = 0; i < p.points.size(); i += 997)
         EXPECT_EQ(0, memcmp(p.points[i].pos, big.receivers[i].pos, sizeof p.points[i].pos)) << i;
+    unsetenv("AMC_HUGE_PAGES");
     const std::string mode = hugePageMode();
     if (mode != "madvise" && mode != "always") GTEST_SKIP() << "transparent huge pages are '" << mode << "' here";
     // The buffer's whole huge pages carry the advice. Whether the kernel backs them with huge pages
@@ -533,24 +536,25 @@ TEST(Formats, LargeReadBuffersAreAdvisedOntoHugePages) {
     ASSERT_GE(st.kb, 0) << "no mapping holds the buffer";
     EXPECT_TRUE(st.advised) << "the 23 MB buffer's mapping lacks the huge-page advice (VmFlags hg)";
     if (st.kb == 0) std::printf("note: the kernel backed the advised buffer with small pages (no huge page free, mode %s)\n", mode.c_str());
-    // AMC_HUGE_PAGES=0 or off: no advice, the same records. The advice is checked on a fresh
-    // mapping of its own: a buffer from malloc may reuse heap memory advised before.
+    // Unset (the default), 0 or off: no advice, the same records. The advice is checked on a
+    // fresh mapping of its own: a buffer from malloc may reuse heap memory advised before.
     const size_t bytes = size_t(16) << 20;
     void* fresh = mmap(nullptr, bytes, PROT_READ | PROT_WRITE, MAP_PRIVATE | MAP_ANONYMOUS, -1, 0);
     ASSERT_NE(fresh, MAP_FAILED);
-    for (const char* off : {"0", "off"}) {
-        setenv("AMC_HUGE_PAGES", off, 1);
-        EXPECT_FALSE(hugePagesAdvised());
+    for (const char* off : {"", "0", "off"}) {
+        if (*off) setenv("AMC_HUGE_PAGES", off, 1);
+        else unsetenv("AMC_HUGE_PAGES");
+        EXPECT_FALSE(hugePagesAdvised()) << "AMC_HUGE_PAGES='" << off << "'";
         adviseHugePages(fresh, bytes);
-        EXPECT_FALSE(hugePageState(fresh).advised) << "AMC_HUGE_PAGES=" << off << ": the mapping was advised";
+        EXPECT_FALSE(hugePageState(fresh).advised) << "AMC_HUGE_PAGES='" << off << "': the mapping was advised";
         const ReceiverFile g = readReceivers(d.path("big.rcv"));
         EXPECT_EQ(0, memcmp(g.receivers.data(), big.receivers.data(), big.receivers.size() * sizeof(AmcReceiver)));
     }
-    setenv("AMC_HUGE_PAGES", "1", 1);
+    setenv("AMC_HUGE_PAGES", "on", 1);
     EXPECT_TRUE(hugePagesAdvised());
-    unsetenv("AMC_HUGE_PAGES");
     adviseHugePages(fresh, bytes);
-    EXPECT_TRUE(hugePageState(fresh).advised) << "the fresh mapping lacks the advice once it is on again";
+    EXPECT_TRUE(hugePageState(fresh).advised) << "the fresh mapping lacks the advice with AMC_HUGE_PAGES=on";
+    unsetenv("AMC_HUGE_PAGES");
     munmap(fresh, bytes);
 }
 
