@@ -81,12 +81,15 @@ $(BUILD)/gen/shade_cl.inc: $(KERNEL_PARTS)
 	{ echo 'R"AMCCL('; sed '/^#include "/d' $(KERNEL_PARTS); echo ')AMCCL"'; } > $@
 $(OBJ)/stages/shade/opencl.o: $(BUILD)/gen/shade_cl.inc
 $(OBJ)/stages/shade/opencl.o: CXXFLAGS += -I$(BUILD)/gen
-# The shadow-ray set-up loop of complete-vis vectorizes (sqrt without errno; no contraction keeps
-# the floats those of Scene::shadowRay).
+# complete-vis's ray loops (sqrt without errno; no contraction keeps the floats those of
+# Scene::shadowRay).
 $(OBJ)/stages/complete-vis/complete_vis.o: CXXFLAGS += -O3 -fno-math-errno -ffp-contract=off
 # bamc's full-column bookkeeping (bytes to bits, the basis rows) vectorizes at -O3.
 $(OBJ)/stages/complete-vis/bamc.o: CXXFLAGS += -O3
 $(OBJ)/stages/complete-vis/shaft.o: CXXFLAGS += -O3
+# The shadow-ray packets and the estimator in lanes vectorize the same way (no contraction: the
+# floats of Scene::shadowRay and of the scalar estimator).
+$(OBJ)/stages/lib/shadow_packet.o $(OBJ)/stages/lib/estimator_lanes.o: CXXFLAGS += -O3 -fno-math-errno -ffp-contract=off
 
 $(BUILD)/libamc.a: $(CORE_OBJ) $(STAGE_LIB_OBJ)
 	@mkdir -p $(@D)

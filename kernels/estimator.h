@@ -76,16 +76,21 @@ AMC_FN AmcV3 amcEstimateSides(const AmcReceiver* r, const AmcBsdfSide* rs, const
     AmcV3 w;
     float d, cosI;
     if (!amcPairGeometry(r, v, &w, &d, &cosI)) return amcV3(0.0f, 0.0f, 0.0f);
-    AmcV3 fi = amcBsdfEvalFixed(rs, w);
     AmcV3 power = amcLoad3(v->power);
     if (AMC_VPL_OMNI(v->kind)) {
+        AmcV3 fi = amcBsdfEvalFixed(rs, w);
         float g = cosI / (d * d);
         if (v->kind == AMC_VPL_SPOT)
             g *= amcSpotFalloff(-amcDot(amcLoad3(v->normal), w), v->cosInner, v->cosOuter);
         return amcScale(amcMul(power, fi), g);
     }
+    /* The VPL's side first: where it sends nothing toward the receiver (behind its surface), the
+     * product is 0 whatever the receiver's BSDF (finite: alpha >= 1e-3), which is not evaluated. */
+    AmcV3 e = amcVplEmission(v, vs, amcScale(w, -1.0f));
+    if (e.x <= 0.0f && e.y <= 0.0f && e.z <= 0.0f) return amcV3(0.0f, 0.0f, 0.0f);
+    AmcV3 fi = amcBsdfEvalFixed(rs, w);
     float dc = amcFmax(d, dmin);
-    return amcScale(amcMul(amcMul(power, amcVplEmission(v, vs, amcScale(w, -1.0f))), fi), cosI / (dc * dc));
+    return amcScale(amcMul(amcMul(power, e), fi), cosI / (dc * dc));
 }
 
 AMC_FN AmcV3 amcEstimate(const AmcReceiver* r, const AmcVpl* v, float dmin) {

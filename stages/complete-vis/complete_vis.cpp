@@ -77,37 +77,6 @@ double TraceClock::seconds(uint64_t ticks) const {
 
 namespace {
 
-// Scene::shadowRay for 16 receivers (a, na) toward one light (b, nb), lane by lane and operation
-// for operation (glm's dot is (x + y) + z), into Embree's packet layout; lanes from m on, and
-// segments too short to hold an occluder, are left out (valid 0). A loop the compiler vectorizes:
-// cloned for AVX-512 and AVX2 where the compiler can, picked at run time (the same floats on
-// every path: IEEE operations, no contraction).
-#if defined(__GNUC__) && !defined(__clang__) && defined(__x86_64__)
-__attribute__((target_clones("arch=x86-64-v4", "arch=x86-64-v3", "default")))
-#endif
-void setupPacket(const float* ax, const float* ay, const float* az, const float* nx, const float* ny, const float* nz,
-                 const SliceRays::Light& l, size_t m, Scene::RayPacket16& p, int* valid) {
-    const float bx = l.b[0], by = l.b[1], bz = l.b[2], nbx = l.nb[0], nby = l.nb[1], nbz = l.nb[2], eps = l.eps;
-    const bool hasNb = l.hasNb;
-    for (size_t k = 0; k < 16; ++k) {
-        float dx = bx - ax[k], dy = by - ay[k], dz = bz - az[k];
-        bool hasNa = (nx[k] * nx[k] + ny[k] * ny[k]) + nz[k] * nz[k] > 0;
-        float ea = (nx[k] * dx + ny[k] * dy) + nz[k] * dz >= 0 ? eps : -eps;
-        float oax = hasNa ? ax[k] + ea * nx[k] : ax[k], oay = hasNa ? ay[k] + ea * ny[k] : ay[k],
-              oaz = hasNa ? az[k] + ea * nz[k] : az[k];
-        float eb = (nbx * -dx + nby * -dy) + nbz * -dz >= 0 ? eps : -eps;
-        float obx = hasNb ? bx + eb * nbx : bx, oby = hasNb ? by + eb * nby : by, obz = hasNb ? bz + eb * nbz : bz;
-        float sx = obx - oax, sy = oby - oay, sz = obz - oaz;
-        float len = std::sqrt((sx * sx + sy * sy) + sz * sz);
-        bool on = k < m && !(len <= eps);
-        float qx = sx / len, qy = sy / len, qz = sz / len;  // unconditional, so that the loop vectorizes
-        valid[k] = on ? -1 : 0;
-        p.orgX[k] = oax, p.orgY[k] = oay, p.orgZ[k] = oaz;
-        p.dirX[k] = on ? qx : 0.0f, p.dirY[k] = on ? qy : 0.0f, p.dirZ[k] = on ? qz : 1.0f;
-        p.tfar[k] = on ? len - eps : 0.0f;
-    }
-}
-
 // Gathers 16 rows' coordinates (rows idx[0..15] of `rows`) into the set-up's arrays: ax[k] =
 // rows[idx[k]].pos[0], ..., nz[k] = rows[idx[k]].geomNormal[2]. Data movement only, so every
 // path gives the same floats.
@@ -171,11 +140,6 @@ GatherRows pickGatherRows() {
     return gatherRowsScalar;
 }
 const GatherRows gatherRows = pickGatherRows();
-
-// A packet's lanes that setupPacket leaves alone, set once per trace call.
-void initPacket(Scene::RayPacket16& p) {
-    for (int k = 0; k < 16; ++k) p.tnear[k] = 0.0f, p.time[k] = 0.0f, p.mask[k] = 0xffffffffu, p.id[k] = 0, p.flags[k] = 0;
-}
 
 // Traces a set-up packet's first m lanes and writes their visibility (1: visible) to out.
 void tracePacket(const Scene& s, size_t m, const int* valid, Scene::RayPacket16& p, uint8_t* out) {
@@ -253,7 +217,7 @@ SliceRays ColumnTracer::prepare(const Slice& slice, const std::vector<uint32_t>&
 void ColumnTracer::traceRows(const SliceRays& sr, const SliceRays::Light& light, const uint32_t* rows, size_t n, uint8_t* out) const {
     alignas(64) Scene::RayPacket16 p;
     alignas(64) int valid[16];
-    initPacket(p);
+    initShadowPacket(p);
     // A packet's rows are gathered (scalar stores) one packet ahead, before the previous
     // packet's Embree call: by the time the set-up loads them as vectors the stores are done,
     // where loading them right after would wait on the store forwarding.
@@ -268,7 +232,7 @@ void ColumnTracer::traceRows(const SliceRays& sr, const SliceRays::Light& light,
     if (n) gather(0);
     for (size_t base = 0; base < n; base += 16) {
         const size_t m = std::min<size_t>(16, n - base);
-        setupPacket(ax, ay, az, nx, ny, nz, light, m, p, valid);
+        setupShadowPacket(ax, ay, az, nx, ny, nz, light, m, p, valid);
         if (base + 16 < n) gather(base + 16);
         tracePacket(s_, m, valid, p, out + base);
     }
@@ -279,10 +243,10 @@ void ColumnTracer::traceAll(const SliceRays& sr, const SliceRays::Light& light, 
     const float* c = sr.coords.data();
     alignas(64) Scene::RayPacket16 p;
     alignas(64) int valid[16];
-    initPacket(p);
+    initShadowPacket(p);
     for (size_t base = first; base < first + n; base += 16) {
         const size_t m = std::min<size_t>(16, first + n - base);
-        setupPacket(c + base, c + S + base, c + 2 * S + base, c + 3 * S + base, c + 4 * S + base, c + 5 * S + base, light, m, p, valid);
+        setupShadowPacket(c + base, c + S + base, c + 2 * S + base, c + 3 * S + base, c + 4 * S + base, c + 5 * S + base, light, m, p, valid);
         tracePacket(s_, m, valid, p, out + base - first);
     }
 }

@@ -7,6 +7,7 @@
 
 #include "../../formats/files.h"
 #include "../lib/scene.h"
+#include "../lib/shadow_packet.h"
 #include "bamc.h"
 
 namespace amc {
@@ -28,11 +29,7 @@ const char* methodName(VisMethod m);
 // normals, row by row, and the light end of each column's rays (the representative of each
 // cluster of the cut: position, the normal its rays are offset along, the offset).
 struct SliceRays {
-    struct Light {
-        float b[3], nb[3];
-        bool hasNb;
-        float eps;
-    };
+    using Light = PacketLight;
     std::vector<ReceiverPoint> rows;
     // For tracing whole columns (prepare's allRows): the rows' coordinates as arrays, pos x, y,
     // z then normal x, y, z, each of `stride` floats (rows rounded up to 16, the last row repeated).

@@ -9,8 +9,10 @@
 #include "../../kernels/estimator.h"
 #include "../lib/bsdf_host.h"
 #include "../lib/cli.h"
+#include "../lib/estimator_lanes.h"
 #include "../lib/pair_rays.h"
 #include "../lib/resources.h"
+#include "../lib/shadow_packet.h"
 
 namespace amc {
 
@@ -25,47 +27,74 @@ RadianceFile renderReference(const Scene& s, const VplFile& vpls, const Receiver
     const float dmin = vpls.clampDistance;
     std::atomic<uint64_t> rays{0};
     std::vector<AmcBsdfSide> vplSides(vpls.vpls.size());  // each VPL's BSDF with w_in fixed, once
-    for (size_t j = 0; j < vpls.vpls.size(); ++j) vplSides[j] = amcVplSide(&vpls.vpls[j]);
+    std::vector<PacketLight> light(vpls.vpls.size());  // and the light end of its shadow rays (pairShadowRay's)
+    for (size_t j = 0; j < vpls.vpls.size(); ++j) {
+        const AmcVpl& v = vpls.vpls[j];
+        vplSides[j] = amcVplSide(&v);
+        const bool oriented = orientedVpl(v);
+        for (int c = 0; c < 3; ++c) light[j].b[c] = v.pos[c], light[j].nb[c] = oriented ? v.normal[c] : 0.0f;
+        light[j].hasNb = (light[j].nb[0] * light[j].nb[0] + light[j].nb[1] * light[j].nb[1]) + light[j].nb[2] * light[j].nb[2] > 0;
+        light[j].eps = s.rayEpsilon;
+    }
     Progress progress("receivers", rcv.receivers.size());
-    tbb::parallel_for(tbb::blocked_range<size_t>(0, rcv.receivers.size(), 16), [&](const tbb::blocked_range<size_t>& range) {
+    // Blocks of kBlock receivers (consecutive in the file: neighbouring pixels and their samples)
+    // against each VPL in turn: the pairs' shadow rays toward one VPL from nearby points, one
+    // coherent 16-wide packet, where one receiver's rays toward every VPL scatter over its
+    // hemisphere. Each receiver's sum still runs in VPL order (the same on any thread count).
+    constexpr size_t kBlock = 16;
+    // The blocks are fixed by the file alone (Embree's answer for a ray can depend on the others in
+    // its packet), so every thread count traces the same packets.
+    const size_t blocks = (rcv.receivers.size() + kBlock - 1) / kBlock;
+    tbb::parallel_for(tbb::blocked_range<size_t>(0, blocks, 4), [&](const tbb::blocked_range<size_t>& blockRange) {
+        const tbb::blocked_range<size_t> range(blockRange.begin() * kBlock, std::min(rcv.receivers.size(), blockRange.end() * kBlock));
         uint64_t localRays = 0;
-        // Per receiver: the unshadowed contributions, then their shadow rays in 16-wide packets
-        // (all from one point: coherent), then the sum in VPL order (the same on any thread count).
-        std::vector<AmcV3> contrib;
-        std::vector<glm::vec3> org, dir;
-        std::vector<float> tfar;
-        std::vector<uint8_t> blocked;
-        for (size_t i = range.begin(); i < range.end(); ++i) {
-            const AmcReceiver& r = rcv.receivers[i];
-            if (r.flags & AMC_RCV_BACKGROUND) continue;
-            contrib.clear();
-            org.clear();
-            dir.clear();
-            tfar.clear();
-            const AmcBsdfSide rs = amcReceiverSide(&r);
+        uint32_t lane[kBlock];  // the block's receivers that are not background
+        ReceiverLanes L;        // their positions and BSDFs with w_out fixed
+        alignas(64) float gx[kBlock], gy[kBlock], gz[kBlock];  // and geometric normals (the rays' offsets)
+        double sum[kBlock][3];
+        alignas(64) float cr[kBlock], cg[kBlock], cb[kBlock];
+        alignas(64) Scene::RayPacket16 p;
+        alignas(64) int valid[kBlock];
+        initShadowPacket(p);
+        for (size_t first = range.begin(); first < range.end(); first += kBlock) {
+            size_t m = 0;
+            for (size_t i = first; i < std::min(range.end(), first + kBlock); ++i) {
+                const AmcReceiver& r = rcv.receivers[i];
+                if (r.flags & AMC_RCV_BACKGROUND) continue;
+                lane[m] = uint32_t(i);
+                L.set(m, r, amcReceiverSide(&r));
+                gx[m] = r.geomNormal[0], gy[m] = r.geomNormal[1], gz[m] = r.geomNormal[2];
+                sum[m][0] = sum[m][1] = sum[m][2] = 0;
+                ++m;
+            }
+            if (!m) continue;
+            L.count = m;
+            L.pad();
+            for (size_t k = m; k < kBlock; ++k) gx[k] = gx[0], gy[k] = gy[0], gz[k] = gz[0];
             for (size_t j = 0; j < vpls.vpls.size(); ++j) {
                 const AmcVpl& v = vpls.vpls[j];
-                AmcV3 c = amcEstimateSides(&r, &rs, &v, &vplSides[j], dmin);
-                if (!(c.x > 0 || c.y > 0 || c.z > 0)) continue;
-                glm::vec3 o, d;
-                float t;
-                if (!pairShadowRay(s, r, v, o, d, t)) t = 0;  // too short to be blocked
-                contrib.push_back(c);
-                org.push_back(o);
-                dir.push_back(d);
-                tfar.push_back(t);
+                estimateLanes(L, v, vplSides[j], dmin, cr, cg, cb);  // amcEstimateSides, lane by lane
+                // The lanes with an unshadowed contribution, one ray each (pairShadowRay's floats;
+                // a segment too short to be blocked is left out of the packet, unblocked).
+                size_t n = 0;
+                for (size_t k = 0; k < m; ++k) n += (cr[k] > 0) | (cg[k] > 0) | (cb[k] > 0);
+                if (!n) continue;
+                localRays += n;
+                setupShadowPacket(L.px, L.py, L.pz, gx, gy, gz, light[j], m, p, valid);
+                int any = 0;
+                for (size_t k = 0; k < m; ++k) {
+                    valid[k] = (cr[k] > 0) | (cg[k] > 0) | (cb[k] > 0) ? valid[k] : 0;
+                    any |= valid[k];
+                }
+                if (any) s.occludedFirst(m, valid, p);
+                for (size_t k = 0; k < m; ++k) {
+                    if (!((cr[k] > 0) | (cg[k] > 0) | (cb[k] > 0)) || (valid[k] && p.tfar[k] < 0.0f)) continue;
+                    sum[k][0] += cr[k];
+                    sum[k][1] += cg[k];
+                    sum[k][2] += cb[k];
+                }
             }
-            blocked.resize(contrib.size());
-            s.occludedBatch(contrib.size(), org.data(), dir.data(), tfar.data(), blocked.data());
-            localRays += contrib.size();
-            double sum[3] = {0, 0, 0};
-            for (size_t k = 0; k < contrib.size(); ++k) {
-                if (blocked[k]) continue;
-                sum[0] += contrib[k].x;
-                sum[1] += contrib[k].y;
-                sum[2] += contrib[k].z;
-            }
-            out.radiance[i] = {float(sum[0]), float(sum[1]), float(sum[2])};
+            for (size_t k = 0; k < m; ++k) out.radiance[lane[k]] = {float(sum[k][0]), float(sum[k][1]), float(sum[k][2])};
         }
         rays += localRays;
         progress.add(range.size());

@@ -1,8 +1,11 @@
 #include "shade.h"
 
+#include <algorithm>
+
 #include <tbb/parallel_for.h>
 
 #include "../../kernels/estimator.h"
+#include "../lib/estimator_lanes.h"
 
 namespace amc {
 
@@ -94,6 +97,40 @@ void shadeSliceHost(const ReceiverFile& rcv, const VplFile& vpls, const CutFile&
     }
     const bool vsl = !vslRadius.empty();
     const float dmin = vpls.clampDistance;
+    if (!vsl) {
+        // Point lights: blocks of 16 rows against each column in turn, the estimator in lanes
+        // (the floats of amcEstimateSides); each receiver's sum still runs in column order.
+        const uint32_t blocks = (vis.rows + uint32_t(kEstimatorLanes) - 1) / uint32_t(kEstimatorLanes);
+        tbb::parallel_for(uint32_t(0), blocks, [&](uint32_t b) {
+            ReceiverLanes L;
+            uint32_t row[kEstimatorLanes];
+            double sum[kEstimatorLanes][3];
+            alignas(64) float cr[kEstimatorLanes], cg[kEstimatorLanes], cb[kEstimatorLanes];
+            size_t m = 0;
+            for (uint32_t i = b * uint32_t(kEstimatorLanes); i < std::min(vis.rows, (b + 1) * uint32_t(kEstimatorLanes)); ++i) {
+                const AmcReceiver& r = rcv.receivers[vis.receivers[i]];
+                if (r.flags & AMC_RCV_BACKGROUND) continue;
+                row[m] = i;
+                L.set(m, r, amcReceiverSide(&r));
+                sum[m][0] = sum[m][1] = sum[m][2] = 0;
+                ++m;
+            }
+            if (!m) return;
+            L.count = m;
+            L.pad();
+            for (uint32_t j = 0; j < vis.cols; ++j) {
+                estimateLanes(L, lights[j], sides[j], dmin, cr, cg, cb);
+                for (size_t k = 0; k < m; ++k) {
+                    if (!vis.get(row[k], j)) continue;
+                    sum[k][0] += cr[k];
+                    sum[k][1] += cg[k];
+                    sum[k][2] += cb[k];
+                }
+            }
+            for (size_t k = 0; k < m; ++k) radiance[vis.receivers[row[k]]] = {float(sum[k][0]), float(sum[k][1]), float(sum[k][2])};
+        });
+        return;
+    }
     tbb::parallel_for(uint32_t(0), vis.rows, [&](uint32_t i) {
         const AmcReceiver& r = rcv.receivers[vis.receivers[i]];
         if (r.flags & AMC_RCV_BACKGROUND) return;
@@ -101,8 +138,7 @@ void shadeSliceHost(const ReceiverFile& rcv, const VplFile& vpls, const CutFile&
         double sum[3] = {0, 0, 0};
         for (uint32_t j = 0; j < vis.cols; ++j) {
             if (!vis.get(i, j)) continue;
-            AmcV3 c = vsl ? amcEstimateVsl(&r, &rs, &lights[j], &sides[j], dmin, radius[j], amcVslSeed(&r, j))
-                          : amcEstimateSides(&r, &rs, &lights[j], &sides[j], dmin);
+            AmcV3 c = amcEstimateVsl(&r, &rs, &lights[j], &sides[j], dmin, radius[j], amcVslSeed(&r, j));
             sum[0] += c.x;
             sum[1] += c.y;
             sum[2] += c.z;

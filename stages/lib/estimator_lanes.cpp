@@ -1,0 +1,148 @@
+#include "estimator_lanes.h"
+
+#include <cmath>
+
+namespace amc {
+
+void ReceiverLanes::set(size_t k, const AmcReceiver& r, const AmcBsdfSide& s) {
+    px[k] = r.pos[0], py[k] = r.pos[1], pz[k] = r.pos[2];
+    nx[k] = s.n.x, ny[k] = s.n.y, nz[k] = s.n.z;
+    vx[k] = s.v.x, vy[k] = s.v.y, vz[k] = s.v.z;
+    br[k] = s.baseColor.x, bg[k] = s.baseColor.y, bb[k] = s.baseColor.z;
+    f0r[k] = s.f0.x, f0g[k] = s.f0.y, f0b[k] = s.f0.z;
+    f90[k] = s.f90, fs[k] = s.fs, alpha[k] = s.alpha, kdv[k] = s.kdv, g1v[k] = s.g1v, cv[k] = s.cv;
+}
+
+void ReceiverLanes::pad() {
+    for (size_t k = count; k < kEstimatorLanes; ++k) {
+        px[k] = px[0], py[k] = py[0], pz[k] = pz[0], nx[k] = nx[0], ny[k] = ny[0], nz[k] = nz[0];
+        vx[k] = vx[0], vy[k] = vy[0], vz[k] = vz[0], br[k] = br[0], bg[k] = bg[0], bb[k] = bb[0];
+        f0r[k] = f0r[0], f0g[k] = f0g[0], f0b[k] = f0b[0];
+        f90[k] = f90[0], fs[k] = fs[0], alpha[k] = alpha[0], kdv[k] = kdv[0], g1v[k] = g1v[0], cv[k] = cv[0];
+    }
+}
+
+namespace {
+
+#if defined(__GNUC__)
+#define AMC_LANE_INLINE inline __attribute__((always_inline))
+#else
+#define AMC_LANE_INLINE inline
+#endif
+
+// The scalar functions of kernels/bsdf.h written out with their branches as selects, operation
+// for operation (the same expression trees, so the same floats: IEEE operations, no
+// contraction, sqrt correctly rounded).
+AMC_LANE_INLINE float fmaxSel(float a, float b) { return ((b != b) | (a > b)) ? a : b; }  // amcFmax
+AMC_LANE_INLINE float fminSel(float a, float b) { return ((b != b) | (a < b)) ? a : b; }  // amcFmin
+AMC_LANE_INLINE float schlick1(float f0, float f90, float c) {
+    float t = 1.0f - fminSel(fmaxSel(c, 0.0f), 1.0f);
+    float t2 = t * t;
+    return f0 + (f90 - f0) * t2 * t2 * t;
+}
+AMC_LANE_INLINE float ggxD(float ch, float alpha) {
+    float a2 = alpha * alpha;
+    float d = ch * ch * (a2 - 1.0f) + 1.0f;
+    return a2 / (AMC_PI * d * d);
+}
+AMC_LANE_INLINE float smithG1(float c, float alpha) {
+    float a2 = alpha * alpha;
+    return 2.0f * c / (c + std::sqrt(a2 + (1.0f - a2) * c * c));
+}
+
+// amcBsdfEvalFixed of side (n, v, terms) toward unit u: f, or 0 where cu <= 0 or cv <= 0.
+AMC_LANE_INLINE void evalFixed(float nx, float ny, float nz, float vx, float vy, float vz, float br, float bg, float bb, float f0r, float f0g,
+                      float f0b, float f90, float fs, float alpha, float kdv, float g1v, float cv, float ux, float uy, float uz, float& fr,
+                      float& fg, float& fb) {
+    float cu = nx * ux + ny * uy + nz * uz;
+    bool on = !((cu <= 0.0f) | (cv <= 0.0f));
+    float kd = kdv * (1.0f - schlick1(fs, f90, cu));
+    float hx = ux + vx, hy = uy + vy, hz = uz + vz;
+    float l = std::sqrt(hx * hx + hy * hy + hz * hz);
+    float il = 1.0f / l;
+    bool ln = l > 0.0f;
+    hx = ln ? hx * il : hx, hy = ln ? hy * il : hy, hz = ln ? hz * il : hz;
+    float ch = fmaxSel(nx * hx + ny * hy + nz * hz, 0.0f);
+    float oh = fmaxSel(vx * hx + vy * hy + vz * hz, 0.0f);
+    float spec = ggxD(ch, alpha) * smithG1(cu, alpha) * g1v / (4.0f * cu * cv);
+    float t = 1.0f - oh;
+    float t5 = t * t * t * t * t;
+    fr = on ? kd * br + spec * (f0r + (f90 - f0r) * t5) : 0.0f;
+    fg = on ? kd * bg + spec * (f0g + (f90 - f0g) * t5) : 0.0f;
+    fb = on ? kd * bb + spec * (f0b + (f90 - f0b) * t5) : 0.0f;
+}
+
+enum class Light { Omni, Spot, Surface, Area };
+
+// One kind of light against every lane: amcEstimateSides with its returns as selects.
+template <Light kind>
+#if defined(__GNUC__) && !defined(__clang__) && defined(__x86_64__)
+__attribute__((target_clones("arch=x86-64-v4", "arch=x86-64-v3", "default")))
+#endif
+void lanes(const ReceiverLanes& L, const AmcVpl& v, const AmcBsdfSide& vs, float dmin, float* __restrict outR, float* __restrict outG,
+           float* __restrict outB) {
+    const float bx = v.pos[0], by = v.pos[1], bz = v.pos[2];
+    const float jx = v.normal[0], jy = v.normal[1], jz = v.normal[2];
+    const float pr = v.power[0], pg = v.power[1], pb = v.power[2];
+    const float cosInner = v.cosInner, cosOuter = v.cosOuter;
+    for (size_t k = 0; k < kEstimatorLanes; ++k) {
+        // amcPairGeometry
+        float dx = bx - L.px[k], dy = by - L.py[k], dz = bz - L.pz[k];
+        float d2 = dx * dx + dy * dy + dz * dz;
+        bool on = !(d2 <= 0.0f);
+        float d = std::sqrt(d2);
+        float id = 1.0f / d;
+        float wx = dx * id, wy = dy * id, wz = dz * id;
+        float cosI = L.nx[k] * wx + L.ny[k] * wy + L.nz[k] * wz;
+        on = on & (cosI > 0.0f);
+        float fr, fg, fb;
+        evalFixed(L.nx[k], L.ny[k], L.nz[k], L.vx[k], L.vy[k], L.vz[k], L.br[k], L.bg[k], L.bb[k], L.f0r[k], L.f0g[k], L.f0b[k],
+                  L.f90[k], L.fs[k], L.alpha[k], L.kdv[k], L.g1v[k], L.cv[k], wx, wy, wz, fr, fg, fb);
+        float cr, cg, cb;
+        if (kind == Light::Omni || kind == Light::Spot) {
+            float g = cosI / (d * d);
+            if (kind == Light::Spot) {
+                float c = -(jx * wx + jy * wy + jz * wz);
+                float t = (c - cosOuter) / (cosInner - cosOuter);
+                float smooth = t * t * (3.0f - 2.0f * t);
+                float falloff = c <= cosOuter ? 0.0f : ((c >= cosInner) | (cosInner <= cosOuter)) ? 1.0f : smooth;
+                g *= falloff;
+            }
+            cr = pr * fr * g, cg = pg * fg * g, cb = pb * fb * g;
+        } else {
+            // amcVplEmission toward toR = -w
+            float tx = wx * -1.0f, ty = wy * -1.0f, tz = wz * -1.0f;
+            float cj = jx * tx + jy * ty + jz * tz;
+            float er, eg, eb;
+            if (kind == Light::Area) {
+                er = eg = eb = fmaxSel(0.0f, cj) * AMC_INV_PI;
+            } else {
+                float sr, sg, sb;
+                evalFixed(vs.n.x, vs.n.y, vs.n.z, vs.v.x, vs.v.y, vs.v.z, vs.baseColor.x, vs.baseColor.y, vs.baseColor.z, vs.f0.x, vs.f0.y,
+                          vs.f0.z, vs.f90, vs.fs, vs.alpha, vs.kdv, vs.g1v, vs.cv, tx, ty, tz, sr, sg, sb);
+                float a = std::fabs(cj);
+                er = sr * a, eg = sg * a, eb = sb * a;
+            }
+            on = on & !((er <= 0.0f) & (eg <= 0.0f) & (eb <= 0.0f));
+            float dc = fmaxSel(d, dmin);
+            float g = cosI / (dc * dc);
+            cr = pr * er * fr * g, cg = pg * eg * fg * g, cb = pb * eb * fb * g;
+        }
+        outR[k] = on ? cr : 0.0f;
+        outG[k] = on ? cg : 0.0f;
+        outB[k] = on ? cb : 0.0f;
+    }
+}
+
+}  // namespace
+
+void estimateLanes(const ReceiverLanes& L, const AmcVpl& v, const AmcBsdfSide& vs, float dmin, float* outR, float* outG, float* outB) {
+    alignas(64) float r[kEstimatorLanes], g[kEstimatorLanes], b[kEstimatorLanes];
+    if (v.kind == AMC_VPL_SPOT) lanes<Light::Spot>(L, v, vs, dmin, r, g, b);
+    else if (AMC_VPL_OMNI(v.kind)) lanes<Light::Omni>(L, v, vs, dmin, r, g, b);
+    else if (v.kind == AMC_VPL_AREA) lanes<Light::Area>(L, v, vs, dmin, r, g, b);
+    else lanes<Light::Surface>(L, v, vs, dmin, r, g, b);
+    for (size_t k = 0; k < L.count; ++k) outR[k] = r[k], outG[k] = g[k], outB[k] = b[k];
+}
+
+}  // namespace amc

@@ -1,0 +1,35 @@
+// The point-light estimator (kernels/estimator.h, amcEstimateSides) for up to 16 receivers
+// against one light at a time, on the host: the same floats, pair for pair, as the scalar
+// function, in a branch-free loop over the receivers that the compiler vectorizes.
+#pragma once
+
+#include <cstddef>
+
+#include "../../kernels/estimator.h"
+
+namespace amc {
+
+constexpr size_t kEstimatorLanes = 16;
+
+// Up to 16 receivers' positions and BSDF terms (amcReceiverSide), field by field.
+struct ReceiverLanes {
+    alignas(64) float px[kEstimatorLanes], py[kEstimatorLanes], pz[kEstimatorLanes];
+    alignas(64) float nx[kEstimatorLanes], ny[kEstimatorLanes], nz[kEstimatorLanes];  // the normal (the side's n)
+    alignas(64) float vx[kEstimatorLanes], vy[kEstimatorLanes], vz[kEstimatorLanes];  // wo (the side's v)
+    alignas(64) float br[kEstimatorLanes], bg[kEstimatorLanes], bb[kEstimatorLanes];  // base colour
+    alignas(64) float f0r[kEstimatorLanes], f0g[kEstimatorLanes], f0b[kEstimatorLanes];
+    alignas(64) float f90[kEstimatorLanes], fs[kEstimatorLanes], alpha[kEstimatorLanes], kdv[kEstimatorLanes],
+        g1v[kEstimatorLanes], cv[kEstimatorLanes];
+    size_t count = 0;
+    // Lane count (at most 16): receiver r, its side rs (amcReceiverSide(&r)).
+    void set(size_t lane, const AmcReceiver& r, const AmcBsdfSide& rs);
+    // Lanes count to 15 repeat lane 0 (their results are computed and ignored).
+    void pad();
+};
+
+// out{r,g,b}[k] = amcEstimateSides(receiver k, its side, v, vs, dmin), bit for bit, for the
+// lanes' count receivers (vs = amcVplSide(&v), read for surface VPLs only).
+void estimateLanes(const ReceiverLanes& lanes, const AmcVpl& v, const AmcBsdfSide& vs, float dmin, float* outR, float* outG,
+                   float* outB);
+
+}  // namespace amc
