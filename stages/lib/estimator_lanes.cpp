@@ -30,41 +30,26 @@ namespace {
 #define AMC_LANE_INLINE inline
 #endif
 
-// The scalar functions of kernels/bsdf.h written out with their branches as selects, operation
-// for operation (the same expression trees, so the same floats: IEEE operations, no
-// contraction, sqrt correctly rounded).
-AMC_LANE_INLINE float fmaxSel(float a, float b) { return ((b != b) | (a > b)) ? a : b; }  // amcFmax
-AMC_LANE_INLINE float fminSel(float a, float b) { return ((b != b) | (a < b)) ? a : b; }  // amcFmin
-AMC_LANE_INLINE float schlick1(float f0, float f90, float c) {
-    float t = 1.0f - fminSel(fmaxSel(c, 0.0f), 1.0f);
-    float t2 = t * t;
-    return f0 + (f90 - f0) * t2 * t2 * t;
-}
-AMC_LANE_INLINE float ggxD(float ch, float alpha) {
-    float a2 = alpha * alpha;
-    float d = ch * ch * (a2 - 1.0f) + 1.0f;
-    return a2 / (AMC_PI * d * d);
-}
-AMC_LANE_INLINE float smithG1(float c, float alpha) {
-    float a2 = alpha * alpha;
-    return 2.0f * c / (c + std::sqrt(a2 + (1.0f - a2) * c * c));
-}
+// The scalar functions of kernels/bsdf.h with early returns written out with those as selects,
+// operation for operation (the same expression trees, so the same floats: IEEE operations, no
+// contraction, sqrt correctly rounded); the others (amcFmax, amcSchlick1, amcGgxD, amcSmithG1)
+// called as they are.
 
 // amcBsdfEvalFixed of side (n, v, terms) toward unit u: f, or 0 where cu <= 0 or cv <= 0.
-AMC_LANE_INLINE void evalFixed(float nx, float ny, float nz, float vx, float vy, float vz, float br, float bg, float bb, float f0r, float f0g,
-                      float f0b, float f90, float fs, float alpha, float kdv, float g1v, float cv, float ux, float uy, float uz, float& fr,
-                      float& fg, float& fb) {
+AMC_LANE_INLINE void evalFixed(float nx, float ny, float nz, float vx, float vy, float vz, float br, float bg, float bb, float f0r,
+                               float f0g, float f0b, float f90, float fs, float alpha, float kdv, float g1v, float cv, float ux, float uy,
+                               float uz, float& fr, float& fg, float& fb) {
     float cu = nx * ux + ny * uy + nz * uz;
     bool on = !((cu <= 0.0f) | (cv <= 0.0f));
-    float kd = kdv * (1.0f - schlick1(fs, f90, cu));
+    float kd = kdv * (1.0f - amcSchlick1(fs, f90, cu));
     float hx = ux + vx, hy = uy + vy, hz = uz + vz;
     float l = std::sqrt(hx * hx + hy * hy + hz * hz);
     float il = 1.0f / l;
     bool ln = l > 0.0f;
     hx = ln ? hx * il : hx, hy = ln ? hy * il : hy, hz = ln ? hz * il : hz;
-    float ch = fmaxSel(nx * hx + ny * hy + nz * hz, 0.0f);
-    float oh = fmaxSel(vx * hx + vy * hy + vz * hz, 0.0f);
-    float spec = ggxD(ch, alpha) * smithG1(cu, alpha) * g1v / (4.0f * cu * cv);
+    float ch = amcFmax(nx * hx + ny * hy + nz * hz, 0.0f);
+    float oh = amcFmax(vx * hx + vy * hy + vz * hz, 0.0f);
+    float spec = amcGgxD(ch, alpha) * amcSmithG1(cu, alpha) * g1v / (4.0f * cu * cv);
     float t = 1.0f - oh;
     float t5 = t * t * t * t * t;
     fr = on ? kd * br + spec * (f0r + (f90 - f0r) * t5) : 0.0f;
@@ -115,7 +100,7 @@ void lanes(const ReceiverLanes& L, const AmcVpl& v, const AmcBsdfSide& vs, float
             float cj = jx * tx + jy * ty + jz * tz;
             float er, eg, eb;
             if (kind == Light::Area) {
-                er = eg = eb = fmaxSel(0.0f, cj) * AMC_INV_PI;
+                er = eg = eb = amcFmax(0.0f, cj) * AMC_INV_PI;
             } else {
                 float sr, sg, sb;
                 evalFixed(vs.n.x, vs.n.y, vs.n.z, vs.v.x, vs.v.y, vs.v.z, vs.baseColor.x, vs.baseColor.y, vs.baseColor.z, vs.f0.x, vs.f0.y,
@@ -124,7 +109,7 @@ void lanes(const ReceiverLanes& L, const AmcVpl& v, const AmcBsdfSide& vs, float
                 er = sr * a, eg = sg * a, eb = sb * a;
             }
             on = on & !((er <= 0.0f) & (eg <= 0.0f) & (eb <= 0.0f));
-            float dc = fmaxSel(d, dmin);
+            float dc = amcFmax(d, dmin);
             float g = cosI / (dc * dc);
             cr = pr * er * fr * g, cg = pg * eg * fg * g, cb = pb * eb * fb * g;
         }
