@@ -88,8 +88,11 @@ $(OBJ)/stages/complete-vis/complete_vis.o: CXXFLAGS += -O3 -fno-math-errno -ffp-
 $(OBJ)/stages/complete-vis/bamc.o: CXXFLAGS += -O3
 $(OBJ)/stages/complete-vis/shaft.o: CXXFLAGS += -O3
 # The shadow-ray packets and the estimator in lanes vectorize the same way (no contraction: the
-# floats of Scene::shadowRay and of the scalar estimator).
+# floats of Scene::shadowRay and of the scalar estimator); the estimator's selects need
+# operations that may be computed where their result is not used (-fno-trapping-math: no value
+# changes).
 $(OBJ)/stages/lib/shadow_packet.o $(OBJ)/stages/lib/estimator_lanes.o: CXXFLAGS += -O3 -fno-math-errno -ffp-contract=off
+$(OBJ)/stages/lib/estimator_lanes.o: CXXFLAGS += -fno-trapping-math
 
 $(BUILD)/libamc.a: $(CORE_OBJ) $(STAGE_LIB_OBJ)
 	@mkdir -p $(@D)

@@ -25,13 +25,14 @@
 #endif
 
 /* fmax and fmin with their NaN rule (the other operand wins), inline on the host too, where
- * the C library's are calls. */
+ * the C library's are calls; | rather than ||, so that loops over them have no branch to keep
+ * them from vectorizing (stages/lib/estimator_lanes.cpp). */
 #ifdef __OPENCL_C_VERSION__
 #define amcFmax fmax
 #define amcFmin fmin
 #else
-AMC_FN float amcFmax(float a, float b) { return (b != b || a > b) ? a : b; }
-AMC_FN float amcFmin(float a, float b) { return (b != b || a < b) ? a : b; }
+AMC_FN float amcFmax(float a, float b) { return ((b != b) | (a > b)) ? a : b; }
+AMC_FN float amcFmin(float a, float b) { return ((b != b) | (a < b)) ? a : b; }
 #endif
 
 #define AMC_PI 3.14159265358979323846f

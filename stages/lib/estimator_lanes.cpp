@@ -1,6 +1,8 @@
 #include "estimator_lanes.h"
 
 #include <cmath>
+#include <cstdint>
+#include <cstring>
 
 namespace amc {
 
@@ -35,6 +37,18 @@ namespace {
 // contraction, sqrt correctly rounded); the others (amcFmax, amcSchlick1, amcGgxD, amcSmithG1)
 // called as they are.
 
+// x where on, else +0: through the bits, so that x is computed (and its inputs loaded) in every
+// lane, where a select lets the compiler compute it under a condition, with masked loads that
+// keep the loop from vectorizing.
+AMC_LANE_INLINE float keep(bool on, float x) {
+    uint32_t u;
+    std::memcpy(&u, &x, sizeof u);
+    u &= 0u - uint32_t(on);
+    float r;
+    std::memcpy(&r, &u, sizeof r);
+    return r;
+}
+
 // amcBsdfEvalFixed of side (n, v, terms) toward unit u: f, or 0 where cu <= 0 or cv <= 0.
 AMC_LANE_INLINE void evalFixed(float nx, float ny, float nz, float vx, float vy, float vz, float br, float bg, float bb, float f0r,
                                float f0g, float f0b, float f90, float fs, float alpha, float kdv, float g1v, float cv, float ux, float uy,
@@ -52,9 +66,9 @@ AMC_LANE_INLINE void evalFixed(float nx, float ny, float nz, float vx, float vy,
     float spec = amcGgxD(ch, alpha) * amcSmithG1(cu, alpha) * g1v / (4.0f * cu * cv);
     float t = 1.0f - oh;
     float t5 = t * t * t * t * t;
-    fr = on ? kd * br + spec * (f0r + (f90 - f0r) * t5) : 0.0f;
-    fg = on ? kd * bg + spec * (f0g + (f90 - f0g) * t5) : 0.0f;
-    fb = on ? kd * bb + spec * (f0b + (f90 - f0b) * t5) : 0.0f;
+    fr = keep(on, kd * br + spec * (f0r + (f90 - f0r) * t5));
+    fg = keep(on, kd * bg + spec * (f0g + (f90 - f0g) * t5));
+    fb = keep(on, kd * bb + spec * (f0b + (f90 - f0b) * t5));
 }
 
 enum class Light { Omni, Spot, Surface, Area };
@@ -70,6 +84,7 @@ void lanes(const ReceiverLanes& L, const AmcVpl& v, const AmcBsdfSide& vs, float
     const float jx = v.normal[0], jy = v.normal[1], jz = v.normal[2];
     const float pr = v.power[0], pg = v.power[1], pb = v.power[2];
     const float cosInner = v.cosInner, cosOuter = v.cosOuter;
+#pragma GCC unroll 1  // a loop for the vectorizer, not 16 copies of its body
     for (size_t k = 0; k < kEstimatorLanes; ++k) {
         // amcPairGeometry
         float dx = bx - L.px[k], dy = by - L.py[k], dz = bz - L.pz[k];
@@ -100,7 +115,8 @@ void lanes(const ReceiverLanes& L, const AmcVpl& v, const AmcBsdfSide& vs, float
             float cj = jx * tx + jy * ty + jz * tz;
             float er, eg, eb;
             if (kind == Light::Area) {
-                er = eg = eb = amcFmax(0.0f, cj) * AMC_INV_PI;
+                const float ea = amcFmax(0.0f, cj) * AMC_INV_PI;
+                er = ea, eg = ea, eb = ea;
             } else {
                 float sr, sg, sb;
                 evalFixed(vs.n.x, vs.n.y, vs.n.z, vs.v.x, vs.v.y, vs.v.z, vs.baseColor.x, vs.baseColor.y, vs.baseColor.z, vs.f0.x, vs.f0.y,
@@ -113,9 +129,9 @@ void lanes(const ReceiverLanes& L, const AmcVpl& v, const AmcBsdfSide& vs, float
             float g = cosI / (dc * dc);
             cr = pr * er * fr * g, cg = pg * eg * fg * g, cb = pb * eb * fb * g;
         }
-        outR[k] = on ? cr : 0.0f;
-        outG[k] = on ? cg : 0.0f;
-        outB[k] = on ? cb : 0.0f;
+        outR[k] = keep(on, cr);
+        outG[k] = keep(on, cg);
+        outB[k] = keep(on, cb);
     }
 }
 
