@@ -367,7 +367,7 @@ ShaftCuller::Receivers ShaftCuller::receivers(const ReceiverPoint* rows, size_t 
         Group& gr = r.group[of[i]];
         const float* a = rows[i].pos;
         const float* na = rows[i].geomNormal;
-        // The origins as the ray set-up computes them (setupPacket, Scene::offset), then in the frame.
+        // The origins as the ray set-up computes them (setupShadowPacket, Scene::offset), then in the frame.
         const bool hasNa = (na[0] * na[0] + na[1] * na[1]) + na[2] * na[2] > 0;
         double front[3], back[3];
         for (int c = 0; c < 3; ++c) {
