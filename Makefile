@@ -65,7 +65,7 @@ FUZZ_SECONDS ?= 60
 BENCH_SRC := $(wildcard tests/bench/*.cpp)
 BENCH_PROGRAMS := $(patsubst tests/bench/%.cpp,$(BIN)/%,$(BENCH_SRC))
 
-.PHONY: all deps test unit-tests render clean help fuzz fuzz-targets bench bench-cluster bench-vis bench-shade bench-sweep
+.PHONY: all deps test unit-tests render clean help fuzz fuzz-targets bench bench-cluster bench-vis bench-shade bench-sweep bench-paper
 .DELETE_ON_ERROR:
 
 all: $(PROGRAMS) $(BIN)/unit_tests
@@ -176,7 +176,13 @@ bench-sweep: deps
 	$(MAKE) --no-print-directory all
 	pipelines/bench-sweep $(BIN)
 
-bench: bench-cluster bench-vis bench-shade bench-sweep
+# The paper's Cornell box configuration (800x600x4, 100k VPLs, 1000 clusters) against the
+# brute-force reference: bench/paper.md.
+bench-paper: deps
+	$(MAKE) --no-print-directory all
+	pipelines/bench-paper $(BIN)
+
+bench: bench-cluster bench-vis bench-shade bench-sweep bench-paper
 
 clean:
 	rm -rf build build-san build-fuzz
