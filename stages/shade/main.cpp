@@ -42,7 +42,7 @@ int main(int argc, char** argv) {
     return cli.run(argc, argv, [&] {
         if (listDevices) {
             auto devs = amc::listClDevices();
-            if (devs.empty()) printf("no OpenCL device found\n");
+            if (devs.empty()) printf("no OpenCL device found (--device host shades without OpenCL)\n");
             for (size_t i = 0; i < devs.size(); ++i)
                 printf("%zu  %d:%d  %s  [%s, %s, %s]\n", i, devs[i].platform, devs[i].device, devs[i].deviceName.c_str(),
                        devs[i].platformName.c_str(), devs[i].type.c_str(), devs[i].version.c_str());

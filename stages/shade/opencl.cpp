@@ -141,7 +141,8 @@ ClKernel parseClKernel(const std::string& name) {
 
 ClShader::ClShader(const std::string& spec, ClKernel kernel) : p_(new Impl) {
     std::vector<Found> all = enumerate();
-    if (all.empty()) throw std::runtime_error("no OpenCL device found (is an ICD such as pocl-opencl-icd installed?)");
+    if (all.empty())
+        throw std::runtime_error("no OpenCL device found (is an ICD such as pocl-opencl-icd installed? --device host shades without OpenCL)");
     const Found* pick = nullptr;
     if (spec.empty()) {
         for (const auto& f : all)

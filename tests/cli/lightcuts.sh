@@ -148,6 +148,13 @@ test_shade_devices() {
     grep -q "kernel shadeRows on .*pair evaluations/s" rows.txt
     grep -qE "^shade: $shaded of $total columns shaded " rows.txt || { cat rows.txt; return 1; }  # shadeRows takes the same columns
     "$BIN/shade" r.rcv v.vpl c.cut --vis v.vis -o b.rad --device host -q
+    # no OpenCL platform at all (the ICD loader pointed at an empty folder): refused with the way
+    # out named, and the host path still shades, the same file
+    mkdir -p no-icd
+    expect_error 1 "^shade: error: no OpenCL device found .*--device host shades without OpenCL" env OCL_ICD_VENDORS="$PWD/no-icd" "$BIN/shade" r.rcv v.vpl c.cut --vis v.vis -o n.rad
+    [ ! -e n.rad ]
+    OCL_ICD_VENDORS="$PWD/no-icd" "$BIN/shade" r.rcv v.vpl c.cut --vis v.vis -o n.rad --device host -q
+    cmp b.rad n.rad
     # one slice per launch: many launches, each submitted while the one before runs; each
     # receiver's sum lies within one launch, so the file is the same
     "$BIN/shade" r.rcv v.vpl c.cut --vis v.vis -o one.rad --batch 1 --stats -q 2> one.txt
