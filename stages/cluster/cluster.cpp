@@ -250,16 +250,22 @@ float coneCosBound(const float axis[3], float coneCos, float coneAngle, const do
 
 float coneAngleOf(float coneCos) { return std::acos(std::max(-1.0f, std::min(1.0f, coneCos))); }
 
+// A box's centre and its diagonal, squared and not, in doubles (the bound's terms of a node's
+// box and of a slice's).
+void boxTerms(const float* bmin, const float* bmax, double centre[3], double& diagonal2, double& diagonal) {
+    diagonal2 = 0;
+    for (int c = 0; c < 3; ++c) {
+        centre[c] = 0.5 * (double(bmin[c]) + bmax[c]);
+        diagonal2 += (double(bmax[c]) - bmin[c]) * (double(bmax[c]) - bmin[c]);
+    }
+    diagonal = std::sqrt(diagonal2);
+}
+
 LightTree::Bound boundOf(const AmcLightNode& n) {
     LightTree::Bound b;
     b.intensity = double(n.intensity[0]) + n.intensity[1] + n.intensity[2];
-    b.diagonal2 = 0;
-    for (int c = 0; c < 3; ++c) {
-        b.centre[c] = 0.5 * (double(n.bmin[c]) + n.bmax[c]);
-        b.diagonal2 += (double(n.bmax[c]) - n.bmin[c]) * (double(n.bmax[c]) - n.bmin[c]);
-        b.bmin[c] = n.bmin[c], b.bmax[c] = n.bmax[c], b.coneAxis[c] = n.coneAxis[c];
-    }
-    b.diagonal = std::sqrt(b.diagonal2);
+    boxTerms(n.bmin, n.bmax, b.centre, b.diagonal2, b.diagonal);
+    for (int c = 0; c < 3; ++c) b.bmin[c] = n.bmin[c], b.bmax[c] = n.bmax[c], b.coneAxis[c] = n.coneAxis[c];
     b.coneCos = n.coneCos;
     b.coneAngle = coneAngleOf(n.coneCos);
     b.child0 = n.child0, b.child1 = n.child1;
@@ -277,13 +283,8 @@ struct SliceBound {
 
 SliceBound sliceBoundOf(const Slice& s, float sliceConeCos, float dmin) {
     SliceBound b;
-    b.diagonal2 = 0;
-    for (int c = 0; c < 3; ++c) {
-        b.centre[c] = 0.5 * (double(s.bmin[c]) + s.bmax[c]);
-        b.diagonal2 += (double(s.bmax[c]) - s.bmin[c]) * (double(s.bmax[c]) - s.bmin[c]);
-        b.meanNormal[c] = s.meanNormal[c];
-    }
-    b.diagonal = std::sqrt(b.diagonal2);
+    boxTerms(s.bmin.data(), s.bmax.data(), b.centre, b.diagonal2, b.diagonal);
+    for (int c = 0; c < 3; ++c) b.meanNormal[c] = s.meanNormal[c];
     b.bmin = s.bmin, b.bmax = s.bmax;
     b.coneCos = sliceConeCos;
     b.coneAngle = coneAngleOf(sliceConeCos);

@@ -205,11 +205,8 @@ SliceRays ColumnTracer::prepare(const Slice& slice, const std::vector<uint32_t>&
     }
     s.lights.resize(cut.size());
     for (size_t j = 0; j < cut.size(); ++j) {
-        SliceRays::Light& l = s.lights[j];
         const CutColumns::Node n = columns ? columns->nodes[cut[j]] : CutColumns::of(c_.nodes[cut[j]]);
-        for (int c = 0; c < 3; ++c) l.b[c] = n.b[c], l.nb[c] = n.nb[c];
-        l.hasNb = (l.nb[0] * l.nb[0] + l.nb[1] * l.nb[1]) + l.nb[2] * l.nb[2] > 0;
-        l.eps = s_.rayEpsilon;
+        s.lights[j] = packetLight(n.b, n.nb, s_.rayEpsilon);
     }
     return s;
 }

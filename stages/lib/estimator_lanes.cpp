@@ -8,6 +8,7 @@ namespace amc {
 
 void ReceiverLanes::set(size_t k, const AmcReceiver& r, const AmcBsdfSide& s) {
     px[k] = r.pos[0], py[k] = r.pos[1], pz[k] = r.pos[2];
+    gx[k] = r.geomNormal[0], gy[k] = r.geomNormal[1], gz[k] = r.geomNormal[2];
     nx[k] = s.n.x, ny[k] = s.n.y, nz[k] = s.n.z;
     vx[k] = s.v.x, vy[k] = s.v.y, vz[k] = s.v.z;
     br[k] = s.baseColor.x, bg[k] = s.baseColor.y, bb[k] = s.baseColor.z;
@@ -17,7 +18,8 @@ void ReceiverLanes::set(size_t k, const AmcReceiver& r, const AmcBsdfSide& s) {
 
 void ReceiverLanes::pad() {
     for (size_t k = count; k < kEstimatorLanes; ++k) {
-        px[k] = px[0], py[k] = py[0], pz[k] = pz[0], nx[k] = nx[0], ny[k] = ny[0], nz[k] = nz[0];
+        px[k] = px[0], py[k] = py[0], pz[k] = pz[0], gx[k] = gx[0], gy[k] = gy[0], gz[k] = gz[0];
+        nx[k] = nx[0], ny[k] = ny[0], nz[k] = nz[0];
         vx[k] = vx[0], vy[k] = vy[0], vz[k] = vz[0], br[k] = br[0], bg[k] = bg[0], bb[k] = bb[0];
         f0r[k] = f0r[0], f0g[k] = f0g[0], f0b[k] = f0b[0];
         f90[k] = f90[0], fs[k] = fs[0], alpha[k] = alpha[0], kdv[k] = kdv[0], g1v[k] = g1v[0], cv[k] = cv[0];
@@ -138,12 +140,10 @@ void lanes(const ReceiverLanes& L, const AmcVpl& v, const AmcBsdfSide& vs, float
 }  // namespace
 
 void estimateLanes(const ReceiverLanes& L, const AmcVpl& v, const AmcBsdfSide& vs, float dmin, float* outR, float* outG, float* outB) {
-    alignas(64) float r[kEstimatorLanes], g[kEstimatorLanes], b[kEstimatorLanes];
-    if (v.kind == AMC_VPL_SPOT) lanes<Light::Spot>(L, v, vs, dmin, r, g, b);
-    else if (AMC_VPL_OMNI(v.kind)) lanes<Light::Omni>(L, v, vs, dmin, r, g, b);
-    else if (v.kind == AMC_VPL_AREA) lanes<Light::Area>(L, v, vs, dmin, r, g, b);
-    else lanes<Light::Surface>(L, v, vs, dmin, r, g, b);
-    for (size_t k = 0; k < L.count; ++k) outR[k] = r[k], outG[k] = g[k], outB[k] = b[k];
+    if (v.kind == AMC_VPL_SPOT) lanes<Light::Spot>(L, v, vs, dmin, outR, outG, outB);
+    else if (AMC_VPL_OMNI(v.kind)) lanes<Light::Omni>(L, v, vs, dmin, outR, outG, outB);
+    else if (v.kind == AMC_VPL_AREA) lanes<Light::Area>(L, v, vs, dmin, outR, outG, outB);
+    else lanes<Light::Surface>(L, v, vs, dmin, outR, outG, outB);
 }
 
 }  // namespace amc

@@ -4,6 +4,7 @@
 #pragma once
 
 #include <cstddef>
+#include <cstdint>
 
 #include "../../kernels/estimator.h"
 
@@ -11,9 +12,11 @@ namespace amc {
 
 constexpr size_t kEstimatorLanes = 16;
 
-// Up to 16 receivers' positions and BSDF terms (amcReceiverSide), field by field.
+// Up to 16 receivers' positions, geometric normals (their shadow rays' offsets, for
+// setupShadowPacket) and BSDF terms (amcReceiverSide), field by field.
 struct ReceiverLanes {
     alignas(64) float px[kEstimatorLanes], py[kEstimatorLanes], pz[kEstimatorLanes];
+    alignas(64) float gx[kEstimatorLanes], gy[kEstimatorLanes], gz[kEstimatorLanes];  // the geometric normal
     alignas(64) float nx[kEstimatorLanes], ny[kEstimatorLanes], nz[kEstimatorLanes];  // the normal (the side's n)
     alignas(64) float vx[kEstimatorLanes], vy[kEstimatorLanes], vz[kEstimatorLanes];  // wo (the side's v)
     alignas(64) float br[kEstimatorLanes], bg[kEstimatorLanes], bb[kEstimatorLanes];  // base colour
@@ -25,10 +28,25 @@ struct ReceiverLanes {
     void set(size_t lane, const AmcReceiver& r, const AmcBsdfSide& rs);
     // Lanes count to 15 repeat lane 0 (their results are computed and ignored).
     void pad();
+    // The receivers at(0), ..., at(n - 1) (n at most 16) that are not background, in that order,
+    // each with its side, the rest padded; taken[k] is lane k's q. Returns count.
+    template <class At>
+    size_t load(size_t n, At at, uint32_t* taken) {
+        count = 0;
+        for (size_t q = 0; q < n; ++q) {
+            const AmcReceiver& r = at(q);
+            if (r.flags & AMC_RCV_BACKGROUND) continue;
+            set(count, r, amcReceiverSide(&r));
+            taken[count++] = uint32_t(q);
+        }
+        if (count) pad();
+        return count;
+    }
 };
 
-// out{r,g,b}[k] = amcEstimateSides(receiver k, its side, v, vs, dmin), bit for bit, for the
-// lanes' count receivers (vs = amcVplSide(&v), read for surface VPLs only).
+// out{r,g,b}[k] = amcEstimateSides(receiver k, its side, v, vs, dmin), bit for bit, for all 16
+// lanes (each out array has room for 16; lanes from count on hold their padding's results; vs =
+// amcVplSide(&v), read for surface VPLs only).
 void estimateLanes(const ReceiverLanes& lanes, const AmcVpl& v, const AmcBsdfSide& vs, float dmin, float* outR, float* outG,
                    float* outB);
 

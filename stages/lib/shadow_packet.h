@@ -16,6 +16,16 @@ struct PacketLight {
     float eps;
 };
 
+// The light end at b, offset along nb unless nb is zero, by eps (hasNb as Scene::shadowRay's
+// test of nb, (x x + y y) + z z > 0).
+inline PacketLight packetLight(const float* b, const float* nb, float eps) {
+    PacketLight l;
+    for (int c = 0; c < 3; ++c) l.b[c] = b[c], l.nb[c] = nb[c];
+    l.hasNb = (nb[0] * nb[0] + nb[1] * nb[1]) + nb[2] * nb[2] > 0;
+    l.eps = eps;
+    return l;
+}
+
 // The lanes of a packet that setupShadowPacket leaves alone, set once for packets reused.
 void initShadowPacket(Scene::RayPacket16& p);
 

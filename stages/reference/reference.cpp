@@ -31,10 +31,8 @@ RadianceFile renderReference(const Scene& s, const VplFile& vpls, const Receiver
     for (size_t j = 0; j < vpls.vpls.size(); ++j) {
         const AmcVpl& v = vpls.vpls[j];
         vplSides[j] = amcVplSide(&v);
-        const bool oriented = orientedVpl(v);
-        for (int c = 0; c < 3; ++c) light[j].b[c] = v.pos[c], light[j].nb[c] = oriented ? v.normal[c] : 0.0f;
-        light[j].hasNb = (light[j].nb[0] * light[j].nb[0] + light[j].nb[1] * light[j].nb[1]) + light[j].nb[2] * light[j].nb[2] > 0;
-        light[j].eps = s.rayEpsilon;
+        const float none[3] = {0.0f, 0.0f, 0.0f};
+        light[j] = packetLight(v.pos, orientedVpl(v) ? v.normal : none, s.rayEpsilon);
     }
     Progress progress("receivers", rcv.receivers.size());
     // Blocks of kBlock receivers (consecutive in the file: neighbouring pixels and their samples)
@@ -48,53 +46,38 @@ RadianceFile renderReference(const Scene& s, const VplFile& vpls, const Receiver
     tbb::parallel_for(tbb::blocked_range<size_t>(0, blocks, 4), [&](const tbb::blocked_range<size_t>& blockRange) {
         const tbb::blocked_range<size_t> range(blockRange.begin() * kBlock, std::min(rcv.receivers.size(), blockRange.end() * kBlock));
         uint64_t localRays = 0;
-        uint32_t lane[kBlock];  // the block's receivers that are not background
-        ReceiverLanes L;        // their positions and BSDFs with w_out fixed
-        alignas(64) float gx[kBlock], gy[kBlock], gz[kBlock];  // and geometric normals (the rays' offsets)
+        uint32_t lane[kBlock];  // the block's receivers that are not background (offsets in the block)
+        ReceiverLanes L;        // their positions, normals and BSDFs with w_out fixed
         double sum[kBlock][3];
         alignas(64) float cr[kBlock], cg[kBlock], cb[kBlock];
         alignas(64) Scene::RayPacket16 p;
         alignas(64) int valid[kBlock];
+        bool lit[kBlock];
         initShadowPacket(p);
         for (size_t first = range.begin(); first < range.end(); first += kBlock) {
-            size_t m = 0;
-            for (size_t i = first; i < std::min(range.end(), first + kBlock); ++i) {
-                const AmcReceiver& r = rcv.receivers[i];
-                if (r.flags & AMC_RCV_BACKGROUND) continue;
-                lane[m] = uint32_t(i);
-                L.set(m, r, amcReceiverSide(&r));
-                gx[m] = r.geomNormal[0], gy[m] = r.geomNormal[1], gz[m] = r.geomNormal[2];
-                sum[m][0] = sum[m][1] = sum[m][2] = 0;
-                ++m;
-            }
-            if (!m) continue;
-            L.count = m;
-            L.pad();
-            for (size_t k = m; k < kBlock; ++k) gx[k] = gx[0], gy[k] = gy[0], gz[k] = gz[0];
-            for (size_t j = 0; j < vpls.vpls.size(); ++j) {
+            const size_t m = L.load(std::min(kBlock, range.end() - first), [&](size_t q) -> const AmcReceiver& { return rcv.receivers[first + q]; }, lane);
+            for (size_t k = 0; k < m; ++k) sum[k][0] = sum[k][1] = sum[k][2] = 0;
+            for (size_t j = 0; j < vpls.vpls.size() && m; ++j) {
                 const AmcVpl& v = vpls.vpls[j];
                 estimateLanes(L, v, vplSides[j], dmin, cr, cg, cb);  // amcEstimateSides, lane by lane
                 // The lanes with an unshadowed contribution, one ray each (pairShadowRay's floats;
                 // a segment too short to be blocked is left out of the packet, unblocked).
                 size_t n = 0;
-                for (size_t k = 0; k < m; ++k) n += (cr[k] > 0) | (cg[k] > 0) | (cb[k] > 0);
+                for (size_t k = 0; k < m; ++k) n += lit[k] = (cr[k] > 0) | (cg[k] > 0) | (cb[k] > 0);
                 if (!n) continue;
                 localRays += n;
-                setupShadowPacket(L.px, L.py, L.pz, gx, gy, gz, light[j], m, p, valid);
+                setupShadowPacket(L.px, L.py, L.pz, L.gx, L.gy, L.gz, light[j], m, p, valid);
                 int any = 0;
-                for (size_t k = 0; k < m; ++k) {
-                    valid[k] = (cr[k] > 0) | (cg[k] > 0) | (cb[k] > 0) ? valid[k] : 0;
-                    any |= valid[k];
-                }
+                for (size_t k = 0; k < m; ++k) any |= valid[k] = lit[k] ? valid[k] : 0;
                 if (any) s.occludedFirst(m, valid, p);
                 for (size_t k = 0; k < m; ++k) {
-                    if (!((cr[k] > 0) | (cg[k] > 0) | (cb[k] > 0)) || (valid[k] && p.tfar[k] < 0.0f)) continue;
+                    if (!lit[k] || (valid[k] && p.tfar[k] < 0.0f)) continue;
                     sum[k][0] += cr[k];
                     sum[k][1] += cg[k];
                     sum[k][2] += cb[k];
                 }
             }
-            for (size_t k = 0; k < m; ++k) out.radiance[lane[k]] = {float(sum[k][0]), float(sum[k][1]), float(sum[k][2])};
+            for (size_t k = 0; k < m; ++k) out.radiance[first + lane[k]] = {float(sum[k][0]), float(sum[k][1]), float(sum[k][2])};
         }
         rays += localRays;
         progress.add(range.size());

@@ -106,18 +106,11 @@ void shadeSliceHost(const ReceiverFile& rcv, const VplFile& vpls, const CutFile&
             uint32_t row[kEstimatorLanes];
             double sum[kEstimatorLanes][3];
             alignas(64) float cr[kEstimatorLanes], cg[kEstimatorLanes], cb[kEstimatorLanes];
-            size_t m = 0;
-            for (uint32_t i = b * uint32_t(kEstimatorLanes); i < std::min(vis.rows, (b + 1) * uint32_t(kEstimatorLanes)); ++i) {
-                const AmcReceiver& r = rcv.receivers[vis.receivers[i]];
-                if (r.flags & AMC_RCV_BACKGROUND) continue;
-                row[m] = i;
-                L.set(m, r, amcReceiverSide(&r));
-                sum[m][0] = sum[m][1] = sum[m][2] = 0;
-                ++m;
-            }
+            const uint32_t first = b * uint32_t(kEstimatorLanes);
+            const size_t m = L.load(std::min<size_t>(kEstimatorLanes, vis.rows - first),
+                                    [&](size_t q) -> const AmcReceiver& { return rcv.receivers[vis.receivers[first + q]]; }, row);
             if (!m) return;
-            L.count = m;
-            L.pad();
+            for (size_t k = 0; k < m; ++k) row[k] += first, sum[k][0] = sum[k][1] = sum[k][2] = 0;
             for (uint32_t j = 0; j < vis.cols; ++j) {
                 estimateLanes(L, lights[j], sides[j], dmin, cr, cg, cb);
                 for (size_t k = 0; k < m; ++k) {
