@@ -136,13 +136,101 @@ AMC_FN float amcHashUniform(amc_u32* state) {
     return (float)(*state >> 8) * (1.0f / 16777216.0f);
 }
 
-AMC_FN AmcV3 amcEstimateVsl(const AmcReceiver* r, const AmcBsdfSide* rs, const AmcVpl* v, const AmcBsdfSide* vs, float dmin,
-                            float radius, amc_u32 seed) {
+/* sin x and cos x for the directions of amcEstimateVsl (|x| up to about 1e4; NaN gives a finite
+ * value): Cody and Waite's reduction by multiples of pi/2 in three parts and Cephes' polynomials
+ * on [-pi/4, pi/4] (relative error about 1e-7), in float operations and selects alone. The C
+ * library's sinf and cosf differ from one library to another and do not vectorize: with this,
+ * the host's scalar and vector code (stages/lib/estimator_lanes.cpp) give the same floats on
+ * every machine. */
+AMC_FN void amcSinCos(float x, float* sinX, float* cosX) {
+    float ax = amcFmin(fabs(x), 1e6f);
+    int j = (int)(ax * 1.27323954473516f); /* x in units of pi/4, rounded up to an even number */
+    j = (j + 1) & ~1;
+    float y = (float)j;
+    float r = ((ax - y * 0.78515625f) - y * 2.4187564849853515625e-4f) - y * 3.77489497744594108e-8f;
+    float z = r * r;
+    float ps = ((-1.9515295891e-4f * z + 8.3321608736e-3f) * z - 1.6666654611e-1f) * z * r + r;
+    float pc = ((2.443315711809948e-5f * z - 1.388731625493765e-3f) * z + 4.166664568298827e-2f) * z * z - 0.5f * z + 1.0f;
+    int q = (j >> 1) & 3; /* ax = q pi/2 + r, modulo 2 pi */
+    float sv = (q & 1) ? pc : ps, cv = (q & 1) ? ps : pc;
+    sv = (q & 2) ? -sv : sv;
+    cv = ((q + 1) & 2) ? -cv : cv;
+    *sinX = x < 0.0f ? -sv : sv;
+    *cosX = cv;
+}
+
+/* What amcEstimateVsl reads of the receiver, the same for every light: its material, shading
+ * normal n, wo, n's frame (tn, bn: amcToWorld's), n.wo, the lobe probability of amcBsdfSample
+ * (0 where n.wo <= 0) and alpha, and amcVslSeed's terms of the receiver. Found once per receiver. */
+typedef struct AmcVslReceiver {
+    AmcMaterial m;
+    AmcV3 n, wo, tn, bn;
+    float co, ps, alpha;
+    amc_u32 pixelHash, sampleHash;
+} AmcVslReceiver;
+
+AMC_FN AmcVslReceiver amcVslReceiver(const AmcReceiver* r) {
+    AmcVslReceiver q;
+    q.m = amcReceiverMaterial(r);
+    q.n = amcLoad3(r->normal);
+    q.wo = amcLoad3(r->wo);
+    amcFrame(q.n, &q.tn, &q.bn);
+    q.co = amcDot(q.n, q.wo);
+    q.ps = q.co > 0.0f ? amcSpecularProbability(q.m, q.co) : 0.0f;
+    q.alpha = amcAlpha(q.m.roughness);
+    q.pixelHash = r->pixel * 0x9e3779b1u;
+    q.sampleHash = r->sample * 0x85ebca77u;
+    return q;
+}
+
+/* amcBsdfEvalFixed(s, u), and amcBsdfPdf(q->m, q->n, u, q->wo) into *pdf, at once: s is the
+ * receiver's side (amcReceiverSide: its n and v are q's n and wo), so the two share the half
+ * vector and D, found once. The same floats as the two calls. */
+AMC_FN AmcV3 amcVslBsdf(const AmcBsdfSide* s, const AmcVslReceiver* q, AmcV3 u, float* pdf) {
+    float cu = amcDot(s->n, u);
+    *pdf = 0.0f;
+    if (cu <= 0.0f || s->cv <= 0.0f) return amcV3(0.0f, 0.0f, 0.0f);
+    float kd = s->kdv * (1.0f - amcSchlick1(s->fs, s->f90, cu));
+    AmcV3 h = amcNormalize(amcAdd(u, s->v));
+    float ch = amcFmax(amcDot(s->n, h), 0.0f);
+    float vh = amcDot(s->v, h);
+    float oh = amcFmax(vh, 0.0f);
+    float dd = amcGgxD(ch, s->alpha);
+    float spec = dd * amcSmithG1(cu, s->alpha) * s->g1v / (4.0f * cu * s->cv);
+    float pSpec = vh > 0.0f ? dd * ch / (4.0f * vh) : 0.0f;
+    *pdf = q->ps * pSpec + (1.0f - q->ps) * cu * AMC_INV_PI;
+    float t = 1.0f - oh;
+    float t5 = t * t * t * t * t;
+    return amcV3(kd * s->baseColor.x + spec * (s->f0.x + (s->f90 - s->f0.x) * t5),
+                 kd * s->baseColor.y + spec * (s->f0.y + (s->f90 - s->f0.y) * t5),
+                 kd * s->baseColor.z + spec * (s->f0.z + (s->f90 - s->f0.z) * t5));
+}
+
+/* The direction amcBsdfSample draws from (u0, u1, u2) for the receiver q (q->co > 0), the same
+ * floats but for the angle's sine and cosine (amcSinCos); whether it lies above the surface is
+ * left to the caller. */
+AMC_FN AmcV3 amcVslSample(const AmcVslReceiver* q, float u0, float u1, float u2) {
+    float sp, cp;
+    amcSinCos(2.0f * AMC_PI * u2, &sp, &cp);
+    if (u0 < q->ps) {
+        float a2 = q->alpha * q->alpha;
+        float cosT = sqrt((1.0f - u1) / (1.0f + (a2 - 1.0f) * u1));
+        float sinT = sqrt(amcFmax(0.0f, 1.0f - cosT * cosT));
+        AmcV3 h = amcAdd(amcAdd(amcScale(q->tn, sinT * cp), amcScale(q->bn, sinT * sp)), amcScale(q->n, cosT));
+        float oh = amcDot(q->wo, h);
+        return amcSub(amcScale(h, 2.0f * oh), q->wo);
+    }
+    float rr = sqrt(u1);
+    return amcAdd(amcAdd(amcScale(q->tn, rr * cp), amcScale(q->bn, rr * sp)), amcScale(q->n, sqrt(amcFmax(0.0f, 1.0f - u1))));
+}
+
+/* rs = amcReceiverSide(r), q = amcVslReceiver(r), vs = amcVplSide(v). */
+AMC_FN AmcV3 amcEstimateVsl(const AmcReceiver* r, const AmcBsdfSide* rs, const AmcVslReceiver* q, const AmcVpl* v,
+                            const AmcBsdfSide* vs, float dmin, float radius, amc_u32 seed) {
     if (radius <= 0.0f || AMC_VPL_OMNI(v->kind)) return amcEstimateSides(r, rs, v, vs, dmin);
     AmcV3 zero = amcV3(0.0f, 0.0f, 0.0f), w;
     float d, cosI;
     if (!amcPairGeometry(r, v, &w, &d, &cosI)) return zero;
-    AmcV3 ni = amcLoad3(r->normal), wo = amcLoad3(r->wo);
     AmcV3 e = amcVplEmission(v, vs, amcScale(w, -1.0f));
     if (e.x <= 0.0f && e.y <= 0.0f && e.z <= 0.0f) return zero;
     float sinC = amcFmin(radius / d, 1.0f);
@@ -150,7 +238,6 @@ AMC_FN AmcV3 amcEstimateVsl(const AmcReceiver* r, const AmcBsdfSide* rs, const A
     float omega = 2.0f * AMC_PI * oneMinusCos;
     if (omega < 1e-7f) return amcEstimateSides(r, rs, v, vs, dmin);
     float cosC = 1.0f - oneMinusCos;
-    AmcMaterial mi = amcReceiverMaterial(r);
     AmcV3 t, b;
     amcFrame(w, &t, &b);
     amc_u32 state = seed;
@@ -163,16 +250,23 @@ AMC_FN AmcV3 amcEstimateVsl(const AmcReceiver* r, const AmcBsdfSide* rs, const A
         float cosT = 1.0f - u * oneMinusCos;
         float sinT = sqrt(amcFmax(0.0f, 1.0f - cosT * cosT));
         float phi = rot + 2.39996323f * (float)k;
-        AmcV3 wk = amcAdd(amcAdd(amcScale(t, sinT * cos(phi)), amcScale(b, sinT * sin(phi))), amcScale(w, cosT));
-        float pb = amcBsdfPdf(mi, ni, wk, wo);
-        sum = amcAdd(sum, amcScale(amcBsdfEvalFixed(rs, wk), 1.0f / (n * (pc + pb))));
+        float sp, cp;
+        amcSinCos(phi, &sp, &cp);
+        AmcV3 wk = amcAdd(amcAdd(amcScale(t, sinT * cp), amcScale(b, sinT * sp)), amcScale(w, cosT));
+        float pb;
+        AmcV3 f = amcVslBsdf(rs, q, wk, &pb);
+        sum = amcAdd(sum, amcScale(f, 1.0f / (n * (pc + pb))));
     }
-    for (int k = 0; k < AMC_VSL_SAMPLES; ++k) {
+    /* amcBsdfSample's directions, kept when they fall inside the cone (none where n.wo <= 0,
+     * where it samples nothing) */
+    for (int k = 0; k < AMC_VSL_SAMPLES && q->co > 0.0f; ++k) {
         float u0 = amcHashUniform(&state), u1 = amcHashUniform(&state), u2 = amcHashUniform(&state);
-        AmcV3 wk;
-        float pb = amcBsdfSample(mi, ni, wo, u0, u1, u2, &wk);
-        if (pb <= 0.0f || amcDot(wk, w) < cosC) continue;
-        sum = amcAdd(sum, amcScale(amcBsdfEvalFixed(rs, wk), 1.0f / (n * (pc + pb))));
+        AmcV3 wk = amcVslSample(q, u0, u1, u2);
+        if (amcDot(q->n, wk) <= 0.0f || amcDot(wk, w) < cosC) continue;
+        float pb;
+        AmcV3 f = amcVslBsdf(rs, q, wk, &pb);
+        if (pb <= 0.0f) continue;
+        sum = amcAdd(sum, amcScale(f, 1.0f / (n * (pc + pb))));
     }
     float dc = amcFmax(d, dmin);
     return amcScale(amcMul(amcMul(amcLoad3(v->power), e), sum), cosI * pc / (dc * dc));

@@ -221,28 +221,28 @@ AMC_FN void amcLaneEstimate(const AmcReceiver* r, const AmcBsdfSide* rs, __globa
 /* ---- Virtual spherical lights in lanes (amcEstimateVsl, estimator.h), for shadeLanesVsl: the
  * same directions, random numbers and sums lane by lane, every branch a select. */
 
-/* What amcEstimateVsl reads of the receiver, the same for every light: its material, shading
- * normal n, wo, n's frame (tn, bn: amcToWorld's), n.wo and the lobe probability of amcBsdfSample. */
-typedef struct AmcLaneReceiver {
-    AmcMaterial m;
-    AmcV3 n, wo, tn, bn;
-    float co, ps, alpha;
-    uint pixelHash, sampleHash; /* amcVslSeed's terms of the receiver */
-} AmcLaneReceiver;
-
-AMC_FN AmcLaneReceiver amcLaneReceiver(const AmcReceiver* r) {
-    AmcLaneReceiver q;
-    q.m = amcReceiverMaterial(r);
-    q.n = amcLoad3(r->normal);
-    q.wo = amcLoad3(r->wo);
-    amcFrame(q.n, &q.tn, &q.bn);
-    q.co = amcDot(q.n, q.wo);
-    q.ps = q.co > 0.0f ? amcSpecularProbability(q.m, q.co) : 0.0f;
-    q.alpha = amcAlpha(q.m.roughness);
-    q.pixelHash = r->pixel * 0x9e3779b1u;
-    q.sampleHash = r->sample * 0x85ebca77u;
-    return q;
+/* amcSinCos in lanes. */
+AMC_FN void amcLaneSinCos(AmcLane x, AmcLane* sinX, AmcLane* cosX) {
+    AmcLane ax = fmin(fabs(x), 1e6f);
+    int16 j = convert_int16(ax * 1.27323954473516f);
+    j = (j + 1) & ~1;
+    AmcLane y = convert_float16(j);
+    AmcLane r = ((ax - y * 0.78515625f) - y * 2.4187564849853515625e-4f) - y * 3.77489497744594108e-8f;
+    AmcLane z = r * r;
+    AmcLane ps = ((-1.9515295891e-4f * z + 8.3321608736e-3f) * z - 1.6666654611e-1f) * z * r + r;
+    AmcLane pc = ((2.443315711809948e-5f * z - 1.388731625493765e-3f) * z + 4.166664568298827e-2f) * z * z - 0.5f * z + 1.0f;
+    int16 q = (j >> 1) & 3;
+    AmcMask odd = (q & 1) != 0;
+    AmcLane sv = select(ps, pc, odd), cv = select(pc, ps, odd);
+    sv = select(sv, -sv, (q & 2) != 0);
+    cv = select(cv, -cv, ((q + 1) & 2) != 0);
+    *sinX = select(sv, -sv, x < 0.0f);
+    *cosX = cv;
 }
+
+/* What amcEstimateVsl reads of the receiver, the same for every light (estimator.h). */
+typedef AmcVslReceiver AmcLaneReceiver;
+#define amcLaneReceiver amcVslReceiver
 
 AMC_FN uint16 amcLaneHash(uint16 x) {
     AMC_HASH_STEPS(x);
@@ -253,27 +253,32 @@ AMC_FN AmcLane amcLaneHashUniform(uint16* state) {
     return convert_float16(*state >> 8) * (1.0f / 16777216.0f);
 }
 
-/* amcBsdfPdf of the receiver for wi (per lane), wo the receiver's. */
-AMC_FN AmcLane amcLanePdf(const AmcLaneReceiver* q, AmcLane wx, AmcLane wy, AmcLane wz) {
-    AmcLane ci = q->n.x * wx + q->n.y * wy + q->n.z * wz;
-    AmcLane hx = wx + q->wo.x, hy = wy + q->wo.y, hz = wz + q->wo.z;
-    amcLaneNormalize(&hx, &hy, &hz);
-    AmcLane ch = fmax(q->n.x * hx + q->n.y * hy + q->n.z * hz, 0.0f);
-    AmcLane oh = q->wo.x * hx + q->wo.y * hy + q->wo.z * hz;
-    float a2 = q->alpha * q->alpha;
-    AmcLane dd = ch * ch * (a2 - 1.0f) + 1.0f;
-    AmcLane pSpec = select(amcLaneZero, a2 / (AMC_PI * dd * dd) * ch / (4.0f * oh), oh > 0.0f);
-    AmcLane p = q->ps * pSpec + (1.0f - q->ps) * ci * AMC_INV_PI;
-    return select(amcLaneZero, p, (ci > 0.0f) & (AmcMask)(q->co > 0.0f ? -1 : 0));
-}
-
-/* The receiver's BSDF f(u, wo) for unit u (per lane), rs = amcReceiverSide(r). */
-AMC_FN void amcLaneReceiverBsdf(const AmcBsdfSide* rs, AmcLane ux, AmcLane uy, AmcLane uz, AmcLane* fr, AmcLane* fg, AmcLane* fb) {
+/* The receiver's BSDF f(u, wo) (amcLaneBsdf's floats) into (fr, fg, fb), and its amcBsdfPdf for
+ * u, at once, for unit u per lane (amcVslBsdf in lanes): the half vector and the GGX terms found
+ * once. rs = amcReceiverSide(r), q = amcLaneReceiver(r). Lanes where n.u <= 0 give 0 for both. */
+AMC_FN AmcLane amcLaneReceiverBsdfPdf(const AmcBsdfSide* rs, const AmcLaneReceiver* q, AmcLane ux, AmcLane uy, AmcLane uz, AmcLane* fr,
+                                      AmcLane* fg, AmcLane* fb) {
     AmcLane cu = rs->n.x * ux + rs->n.y * uy + rs->n.z * uz;
-    amcLaneBsdf((AmcLane)(rs->n.x), (AmcLane)(rs->n.y), (AmcLane)(rs->n.z), (AmcLane)(rs->v.x), (AmcLane)(rs->v.y),
-                (AmcLane)(rs->v.z), (AmcLane)(rs->baseColor.x), (AmcLane)(rs->baseColor.y), (AmcLane)(rs->baseColor.z),
-                (AmcLane)(rs->f0.x), (AmcLane)(rs->f0.y), (AmcLane)(rs->f0.z), (AmcLane)(rs->f90), (AmcLane)(rs->fs),
-                (AmcLane)(rs->alpha), (AmcLane)(rs->kdv), (AmcLane)(rs->g1v), (AmcLane)(rs->cv), ux, uy, uz, cu, fr, fg, fb);
+    AmcLane kd = rs->kdv * (1.0f - amcLaneSchlick1((AmcLane)(rs->fs), (AmcLane)(rs->f90), cu));
+    AmcLane hx = ux + rs->v.x, hy = uy + rs->v.y, hz = uz + rs->v.z;
+    amcLaneNormalize(&hx, &hy, &hz);
+    AmcLane ch = fmax(rs->n.x * hx + rs->n.y * hy + rs->n.z * hz, 0.0f);
+    AmcLane vh = rs->v.x * hx + rs->v.y * hy + rs->v.z * hz;
+    AmcLane oh = fmax(vh, 0.0f);
+    /* D(ch) G1(cu) g1v / (4 cu cv) with one division: D = a2 / (pi dd^2), G1(cu) = 2 cu / (cu + rt) */
+    float a2 = rs->alpha * rs->alpha;
+    AmcLane dd = ch * ch * (a2 - 1.0f) + 1.0f;
+    AmcLane rt = sqrt(a2 + (1.0f - a2) * cu * cu);
+    AmcLane spec = a2 * rs->g1v / ((2.0f * AMC_PI) * dd * dd * (cu + rt) * rs->cv);
+    AmcLane t = 1.0f - oh;
+    AmcLane t5 = t * t * t * t * t;
+    AmcMask ok = (cu > 0.0f) & (AmcMask)(rs->cv > 0.0f ? -1 : 0);
+    *fr = select(amcLaneZero, kd * rs->baseColor.x + spec * (rs->f0.x + (rs->f90 - rs->f0.x) * t5), ok);
+    *fg = select(amcLaneZero, kd * rs->baseColor.y + spec * (rs->f0.y + (rs->f90 - rs->f0.y) * t5), ok);
+    *fb = select(amcLaneZero, kd * rs->baseColor.z + spec * (rs->f0.z + (rs->f90 - rs->f0.z) * t5), ok);
+    AmcLane pSpec = select(amcLaneZero, a2 / (AMC_PI * dd * dd) * ch / (4.0f * vh), vh > 0.0f);
+    AmcLane p = q->ps * pSpec + (1.0f - q->ps) * cu * AMC_INV_PI;
+    return select(amcLaneZero, p, ok);
 }
 
 /* amcEstimateVsl for receiver r (rs = amcReceiverSide(r), rs.cv > 0; rq = amcLaneReceiver(r))
@@ -316,13 +321,13 @@ AMC_FN void amcLaneEstimateVsl(const AmcReceiver* r, const AmcBsdfSide* rs, cons
             AmcLane cosT = 1.0f - u * oneMinusCos;
             AmcLane sinT = sqrt(fmax(0.0f, 1.0f - cosT * cosT));
             AmcLane phi = rot + 2.39996323f * (float)s;
-            AmcLane cp = cos(phi), sp = sin(phi);
+            AmcLane cp, sp;
+            amcLaneSinCos(phi, &sp, &cp);
             AmcLane kx = tx * (sinT * cp) + bx * (sinT * sp) + wx * cosT;
             AmcLane ky = ty * (sinT * cp) + by * (sinT * sp) + wy * cosT;
             AmcLane kz = tz * (sinT * cp) + bz * (sinT * sp) + wz * cosT;
-            AmcLane pdf = amcLanePdf(rq, kx, ky, kz);
             AmcLane fr, fg, fb;
-            amcLaneReceiverBsdf(rs, kx, ky, kz, &fr, &fg, &fb);
+            AmcLane pdf = amcLaneReceiverBsdfPdf(rs, rq, kx, ky, kz, &fr, &fg, &fb);
             AmcLane wgt = 1.0f / (n * (pc + pdf));
             sr += fr * wgt;
             sgr += fg * wgt;
@@ -333,7 +338,8 @@ AMC_FN void amcLaneEstimateVsl(const AmcReceiver* r, const AmcBsdfSide* rs, cons
             for (int s = 0; s < AMC_VSL_SAMPLES; ++s) {
                 AmcLane u0 = amcLaneHashUniform(&state), u1 = amcLaneHashUniform(&state), u2 = amcLaneHashUniform(&state);
                 AmcLane phi = 2.0f * AMC_PI * u2;
-                AmcLane cp = cos(phi), sp = sin(phi);
+                AmcLane cp, sp;
+                amcLaneSinCos(phi, &sp, &cp);
                 /* the specular lobe: a half vector, reflected */
                 AmcLane cosT = sqrt((1.0f - u1) / (1.0f + (a2 - 1.0f) * u1));
                 AmcLane sinT = sqrt(fmax(0.0f, 1.0f - cosT * cosT));
@@ -350,10 +356,9 @@ AMC_FN void amcLaneEstimateVsl(const AmcReceiver* r, const AmcBsdfSide* rs, cons
                 AmcMask spec = u0 < rq->ps;
                 AmcLane kx = select(dx, sx, spec), ky = select(dy, sy, spec), kz = select(dz, sz, spec);
                 AmcLane above = rq->n.x * kx + rq->n.y * ky + rq->n.z * kz;
-                AmcLane pdf = select(amcLaneZero, amcLanePdf(rq, kx, ky, kz), above > 0.0f);
-                AmcMask keep = ~((pdf <= 0.0f) | (kx * wx + ky * wy + kz * wz < cosC));
                 AmcLane fr, fg, fb;
-                amcLaneReceiverBsdf(rs, kx, ky, kz, &fr, &fg, &fb);
+                AmcLane pdf = select(amcLaneZero, amcLaneReceiverBsdfPdf(rs, rq, kx, ky, kz, &fr, &fg, &fb), above > 0.0f);
+                AmcMask keep = ~((pdf <= 0.0f) | (kx * wx + ky * wy + kz * wz < cosC));
                 AmcLane wgt = 1.0f / (n * (pc + pdf));
                 sr += select(amcLaneZero, fr * wgt, keep);
                 sgr += select(amcLaneZero, fg * wgt, keep);

@@ -55,11 +55,12 @@ __kernel void shadeRows(__global const AmcReceiver* receivers, /* every receiver
     float sx = 0.0f, sy = 0.0f, sz = 0.0f;
     if ((r.flags & AMC_RCV_BACKGROUND) == 0) {
         AmcBsdfSide rs = amcReceiverSide(&r); /* once per receiver */
+        AmcVslReceiver q = amcVslReceiver(&r);
         for (uint j = 0; j < cols; ++j) {
             if ((b[(size_t)j * W] & m) == 0) continue;
             AmcVpl v = lights[first + j];
             AmcBsdfSide vs = lightSides[first + j];
-            AmcV3 c = vsl ? amcEstimateVsl(&r, &rs, &v, &vs, dmin, lightRadius[first + j], amcVslSeed(&r, lightColumn[first + j]))
+            AmcV3 c = vsl ? amcEstimateVsl(&r, &rs, &q, &v, &vs, dmin, lightRadius[first + j], amcVslSeed(&r, lightColumn[first + j]))
                           : amcEstimateSides(&r, &rs, &v, &vs, dmin);
             sx += c.x;
             sy += c.y;

@@ -1,6 +1,7 @@
-// The point-light estimator (kernels/estimator.h, amcEstimateSides) for up to 16 receivers
-// against one light at a time, on the host: the same floats, pair for pair, as the scalar
-// function, in a branch-free loop over the receivers that the compiler vectorizes.
+// The estimators of kernels/estimator.h (amcEstimateSides for points, amcEstimateVsl for virtual
+// spherical lights) for up to 16 receivers against one light at a time, on the host: the same
+// floats, pair for pair, as the scalar functions, in branch-free loops over the receivers that
+// the compiler vectorizes.
 #pragma once
 
 #include <cstddef>
@@ -49,5 +50,23 @@ struct ReceiverLanes {
 // amcVplSide(&v), read for surface VPLs only).
 void estimateLanes(const ReceiverLanes& lanes, const AmcVpl& v, const AmcBsdfSide& vs, float dmin, float* outR, float* outG,
                    float* outB);
+
+// What amcEstimateVsl reads of up to 16 receivers beyond ReceiverLanes (amcVslReceiver): the
+// frame of the normal (tn, bn), the lobe probability of amcBsdfSample and amcVslSeed's terms.
+struct VslLanes {
+    alignas(64) float tx[kEstimatorLanes], ty[kEstimatorLanes], tz[kEstimatorLanes];
+    alignas(64) float bx[kEstimatorLanes], by[kEstimatorLanes], bz[kEstimatorLanes];
+    alignas(64) float ps[kEstimatorLanes];
+    alignas(64) uint32_t pixelHash[kEstimatorLanes], sampleHash[kEstimatorLanes];
+    void set(size_t lane, const AmcVslReceiver& q);
+    // Lanes count to 15 repeat lane 0.
+    void pad(size_t count);
+};
+
+// out{r,g,b}[k] = amcEstimateVsl(receiver k, its side, its AmcVslReceiver, v, vs, dmin, radius,
+// amcVslSeed(receiver k, column)), bit for bit, for all 16 lanes (lanes from L.count on hold
+// their padding's results).
+void estimateVslLanes(const ReceiverLanes& L, const VslLanes& Q, const AmcVpl& v, const AmcBsdfSide& vs, float dmin, float radius,
+                      uint32_t column, float* outR, float* outG, float* outB);
 
 }  // namespace amc

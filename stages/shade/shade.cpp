@@ -97,46 +97,38 @@ void shadeSliceHost(const ReceiverFile& rcv, const VplFile& vpls, const CutFile&
     }
     const bool vsl = !vslRadius.empty();
     const float dmin = vpls.clampDistance;
-    if (!vsl) {
-        // Point lights: blocks of 16 rows against each column in turn, the estimator in lanes
-        // (the floats of amcEstimateSides); each receiver's sum still runs in column order.
-        const uint32_t blocks = (vis.rows + uint32_t(kEstimatorLanes) - 1) / uint32_t(kEstimatorLanes);
-        tbb::parallel_for(uint32_t(0), blocks, [&](uint32_t b) {
-            ReceiverLanes L;
-            uint32_t row[kEstimatorLanes];
-            double sum[kEstimatorLanes][3];
-            alignas(64) float cr[kEstimatorLanes], cg[kEstimatorLanes], cb[kEstimatorLanes];
-            const uint32_t first = b * uint32_t(kEstimatorLanes);
-            const size_t m = L.load(std::min<size_t>(kEstimatorLanes, vis.rows - first),
-                                    [&](size_t q) -> const AmcReceiver& { return rcv.receivers[vis.receivers[first + q]]; }, row);
-            if (!m) return;
-            for (size_t k = 0; k < m; ++k) row[k] += first, sum[k][0] = sum[k][1] = sum[k][2] = 0;
-            for (uint32_t j = 0; j < vis.cols; ++j) {
-                estimateLanes(L, lights[j], sides[j], dmin, cr, cg, cb);
-                for (size_t k = 0; k < m; ++k) {
-                    if (!vis.get(row[k], j)) continue;
-                    sum[k][0] += cr[k];
-                    sum[k][1] += cg[k];
-                    sum[k][2] += cb[k];
-                }
-            }
-            for (size_t k = 0; k < m; ++k) radiance[vis.receivers[row[k]]] = {float(sum[k][0]), float(sum[k][1]), float(sum[k][2])};
-        });
-        return;
-    }
-    tbb::parallel_for(uint32_t(0), vis.rows, [&](uint32_t i) {
-        const AmcReceiver& r = rcv.receivers[vis.receivers[i]];
-        if (r.flags & AMC_RCV_BACKGROUND) return;
-        const AmcBsdfSide rs = amcReceiverSide(&r);
-        double sum[3] = {0, 0, 0};
-        for (uint32_t j = 0; j < vis.cols; ++j) {
-            if (!vis.get(i, j)) continue;
-            AmcV3 c = amcEstimateVsl(&r, &rs, &lights[j], &sides[j], dmin, radius[j], amcVslSeed(&r, j));
-            sum[0] += c.x;
-            sum[1] += c.y;
-            sum[2] += c.z;
+    // Blocks of 16 rows against each column in turn, the estimator in lanes (the floats of
+    // amcEstimateSides, or of amcEstimateVsl); each receiver's sum still runs in column order.
+    const uint32_t blocks = (vis.rows + uint32_t(kEstimatorLanes) - 1) / uint32_t(kEstimatorLanes);
+    tbb::parallel_for(uint32_t(0), blocks, [&](uint32_t b) {
+        ReceiverLanes L;
+        VslLanes Q;
+        uint32_t row[kEstimatorLanes];
+        double sum[kEstimatorLanes][3];
+        alignas(64) float cr[kEstimatorLanes], cg[kEstimatorLanes], cb[kEstimatorLanes];
+        const uint32_t first = b * uint32_t(kEstimatorLanes);
+        auto receiver = [&](size_t q) -> const AmcReceiver& { return rcv.receivers[vis.receivers[first + q]]; };
+        const size_t m = L.load(std::min<size_t>(kEstimatorLanes, vis.rows - first), receiver, row);
+        if (!m) return;
+        if (vsl) {
+            for (size_t k = 0; k < m; ++k) Q.set(k, amcVslReceiver(&receiver(row[k])));
+            Q.pad(m);
         }
-        radiance[vis.receivers[i]] = {float(sum[0]), float(sum[1]), float(sum[2])};
+        for (size_t k = 0; k < m; ++k) row[k] += first, sum[k][0] = sum[k][1] = sum[k][2] = 0;
+        for (uint32_t j = 0; j < vis.cols; ++j) {
+            bool any = false;
+            for (size_t k = 0; k < m; ++k) any |= vis.get(row[k], j);
+            if (!any) continue;  // no receiver of the block sees the cluster
+            if (vsl) estimateVslLanes(L, Q, lights[j], sides[j], dmin, radius[j], j, cr, cg, cb);
+            else estimateLanes(L, lights[j], sides[j], dmin, cr, cg, cb);
+            for (size_t k = 0; k < m; ++k) {
+                if (!vis.get(row[k], j)) continue;
+                sum[k][0] += cr[k];
+                sum[k][1] += cg[k];
+                sum[k][2] += cb[k];
+            }
+        }
+        for (size_t k = 0; k < m; ++k) radiance[vis.receivers[row[k]]] = {float(sum[k][0]), float(sum[k][1]), float(sum[k][2])};
     });
 }
 

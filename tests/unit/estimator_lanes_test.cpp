@@ -120,6 +120,62 @@ TEST(EstimatorLanes, EqualsTheScalarEstimatorBitForBit) {
     }
 }
 
+// Lane k of estimateVslLanes is amcEstimateVsl of receiver k, bit for bit: surface VPLs and
+// area-emitter samples with spheres from vanishing (the point estimate) to larger than their
+// distance, points and spots (the point estimate), radius 0, any column (the seed), any number
+// of lanes in use.
+TEST(EstimatorLanes, VslEqualsTheScalarEstimatorBitForBit) {
+    Draw d;
+    const uint32_t kinds[] = {AMC_VPL_SURFACE, AMC_VPL_AREA, AMC_VPL_SURFACE, AMC_VPL_AREA, AMC_VPL_POINT, AMC_VPL_SPOT};
+    size_t compared = 0, mismatched = 0, spheres = 0, points = 0, dark = 0;
+    for (int trial = 0; trial < 3000; ++trial) {
+        const size_t count = 1 + size_t(d.below(16));
+        AmcReceiver r[kEstimatorLanes];
+        AmcBsdfSide rs[kEstimatorLanes];
+        AmcVslReceiver rq[kEstimatorLanes];
+        ReceiverLanes L;
+        VslLanes Q;
+        for (size_t k = 0; k < count; ++k) {
+            r[k] = drawReceiver(d);
+            r[k].pixel = uint32_t(d.below(1 << 20)), r[k].sample = uint32_t(d.below(16));
+            rs[k] = amcReceiverSide(&r[k]);
+            rq[k] = amcVslReceiver(&r[k]);
+            L.set(k, r[k], rs[k]);
+            Q.set(k, rq[k]);
+        }
+        L.count = count;
+        L.pad();
+        Q.pad(count);
+        const uint32_t kind = kinds[trial % 6];
+        const AmcVpl v = drawVpl(d, kind, d.below(50) == 0 ? &r[0] : nullptr);
+        const AmcBsdfSide vs = amcVplSide(&v);
+        const float dmin = d.below(3) ? 0.1f : 0.0f;
+        const int size = d.below(8);
+        const float radius = size == 0 ? 0.0f : size == 1 ? 1e-5f : size == 2 ? d.uniform(1.0f, 4.0f) : d.uniform(0.0f, 0.8f);
+        const uint32_t column = uint32_t(d.below(100000));
+        alignas(64) float cr[kEstimatorLanes], cg[kEstimatorLanes], cb[kEstimatorLanes];
+        estimateVslLanes(L, Q, v, vs, dmin, radius, column, cr, cg, cb);
+        for (size_t k = 0; k < count; ++k) {
+            const AmcV3 want = amcEstimateVsl(&r[k], &rs[k], &rq[k], &v, &vs, dmin, radius, amcVslSeed(&r[k], column));
+            ++compared;
+            const bool same = sameBits(cr[k], want.x) && sameBits(cg[k], want.y) && sameBits(cb[k], want.z);
+            if (!same && ++mismatched <= 5)
+                ADD_FAILURE() << "trial " << trial << " lane " << k << " kind " << kind << " radius " << radius << ": (" << cr[k] << ", "
+                              << cg[k] << ", " << cb[k] << ") against (" << want.x << ", " << want.y << ", " << want.z << ")";
+            const bool lit = want.x > 0 || want.y > 0 || want.z > 0;
+            const AmcV3 point = amcEstimateSides(&r[k], &rs[k], &v, &vs, dmin);
+            if (!lit) ++dark;
+            else if (sameBits(want.x, point.x) && sameBits(want.y, point.y) && sameBits(want.z, point.z)) ++points;
+            else ++spheres;
+        }
+    }
+    EXPECT_EQ(mismatched, 0u) << "of " << compared;
+    // every case was met: a sphere's estimate, the point estimate, no light
+    EXPECT_GT(spheres, 2000u);
+    EXPECT_GT(points, 2000u);
+    EXPECT_GT(dark, 2000u);
+}
+
 // The reference (blocks of receivers against each VPL, the estimator in lanes, packets of
 // shadow rays) against the brute force written out: per receiver, every VPL's amcEstimate and
 // a single traced ray (pairVisible), summed in VPL order. Embree may answer a ray differently in

@@ -42,6 +42,28 @@ AmcVpl surfaceVpl(float x, float y, float z) {
 
 // A regular grid of spacing s: an interior VPL's 10 nearest are 4 at s, 4 at s sqrt 2 and
 // 2 of the 4 at 2 s, so its radius is 2 x 2 s. Random points agree with brute force.
+// amcSinCos (the sample directions' angles) against the double-precision sine and cosine: within
+// 2.5e-7 over the angles amcEstimateVsl takes (up to 2 pi + 3 golden angles) and beyond, at
+// the quadrants' edges and on either side of 0; sin^2 + cos^2 = 1 to the same; NaN gives
+// finite values.
+TEST(Vsl, SinCosWithinFloatRoundingOfTheDoubleOnes) {
+    auto check = [&](float x) {
+        float s, c;
+        amcSinCos(x, &s, &c);
+        const double es = std::fabs(double(s) - std::sin(double(x))), ec = std::fabs(double(c) - std::cos(double(x)));
+        EXPECT_LE(es, 2.5e-7) << "sin " << x;
+        EXPECT_LE(ec, 2.5e-7) << "cos " << x;
+        EXPECT_NEAR(double(s) * s + double(c) * c, 1.0, 5e-7) << x;
+    };
+    for (int i = -200000; i <= 200000; ++i) check(float(i) * 1e-4f);  // [-20, 20]
+    for (int k = -64; k <= 64; ++k)
+        for (float e : {-1e-6f, 0.0f, 1e-6f}) check(float(k * M_PI / 4) + e);
+    for (float x : {0.0f, -0.0f, 1e-30f, 100.0f, 1000.5f}) check(x);
+    float s, c;
+    amcSinCos(NAN, &s, &c);
+    EXPECT_TRUE(std::isfinite(s) && std::isfinite(c));
+}
+
 TEST(Vsl, RadiusIsTwiceTheTenthNearestDistance) {
     VplFile f;
     const float s = 0.25f;
@@ -93,7 +115,8 @@ TEST(Vsl, ConeEstimatorMatchesQuadrature) {
         double mean = 0;
         const int seeds = 40000;
         AmcBsdfSide rs = amcReceiverSide(&r), vs = amcVplSide(&v);
-        for (int k = 0; k < seeds; ++k) mean += amcEstimateVsl(&r, &rs, &v, &vs, 0.0f, radius, amcHash(uint32_t(k))).y;
+        const AmcVslReceiver rq = amcVslReceiver(&r);
+        for (int k = 0; k < seeds; ++k) mean += amcEstimateVsl(&r, &rs, &rq, &v, &vs, 0.0f, radius, amcHash(uint32_t(k))).y;
         mean /= seeds;
         // quadrature: (1/Omega) int_cone f dw, uniform in cos(theta) and phi
         AmcV3 w = amcNormalize(amcV3(-0.6f, 0.8f, 0.0f)), t, b;
@@ -110,7 +133,7 @@ TEST(Vsl, ConeEstimatorMatchesQuadrature) {
         // times the receiver cosine and the VPL's emission toward the receiver, at the centre
         q *= amcDot(amcLoad3(r.normal), w) * amcVplEmission(&v, &vs, amcScale(w, -1.0f)).y / (double(nt) * np);
         EXPECT_NEAR(mean, q, 0.01 * q) << "roughness " << roughness;
-        AmcV3 point = amcEstimate(&r, &v, 0.0f), tiny = amcEstimateVsl(&r, &rs, &v, &vs, 0.0f, 1e-5f, 3);
+        AmcV3 point = amcEstimate(&r, &v, 0.0f), tiny = amcEstimateVsl(&r, &rs, &rq, &v, &vs, 0.0f, 1e-5f, 3);
         EXPECT_NEAR(tiny.y, point.y, 1e-3 * point.y) << "roughness " << roughness;
         // the point estimate of a narrow lobe is far above the cone mean: the spike VSL removes
         if (roughness < 0.2f) {
