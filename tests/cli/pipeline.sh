@@ -135,3 +135,33 @@ test_image_outputs_are_named_for_their_format() {
     "$BIN/inspect" --compare x.bmp a/image.png --json > c.json
     [ "$(json_get c.json max_error)" = 0.0 ] || { cat c.json; return 1; }
 }
+
+# pipelines/mask-grille (bench-vis's masked scene): a grille of one solid cell is an opaque
+# panel, one of 8 x 8 cells lets light through its holes. On the floor in front of the boxes
+# (the image's bottom rows, oiiotool's mean), brute force: the box, then the grille of holes
+# (about 0.6 of it), then the solid panel (about 0.13), by clear margins; the file names its
+# masked material; a bad input is refused with one line and no output.
+test_mask_grille_lets_light_through_its_holes() {
+    "$ROOT/pipelines/mask-grille" "$SCENE" holes.gltf 8
+    "$ROOT/pipelines/mask-grille" "$SCENE" solid.gltf 1
+    grep -q '"alphaMode": "MASK"' holes.gltf
+    local s n
+    for s in "$SCENE" holes.gltf solid.gltf; do
+        n=$(basename "$s" .gltf)
+        "$BIN/vplgen" "$s" -o $n.vpl --count 1000 -q
+        "$BIN/receivergen" "$s" -o $n.rcv --width 80 --height 60 --spp 1 -q
+        "$BIN/reference" "$s" $n.vpl $n.rcv -o $n.rad -q
+        "$BIN/combine" $n.rcv $n.rad -o $n.exr -q
+        oiiotool $n.exr --cut 80x8+0+52 --printstats > $n.stats
+        grep 'Stats Avg' $n.stats | awk '{ print $3 + $4 + $5 }' > $n.floor
+    done
+    python3 - <<'PY'
+m = {n: float(open(n + ".floor").read()) for n in ("cornell-box", "holes", "solid")}
+print(m)
+assert m["cornell-box"] > 1.3 * m["holes"], m
+assert m["holes"] > 3 * m["solid"], m
+assert m["solid"] > 0, m
+PY
+    if "$ROOT/pipelines/mask-grille" no-such.gltf out.gltf 2> err.txt; then echo "accepted a missing file"; return 1; fi
+    grep -q "^mask-grille: error: no-such.gltf" err.txt && [ "$(wc -l < err.txt)" = 1 ] && [ ! -e out.gltf ]
+}
