@@ -76,6 +76,15 @@ AMC_LANE_INLINE float either(bool a, float x, bool b, float y) {
     return r;
 }
 
+// amcNormalize(amcAdd(u, v)): the half vector of unit u and v (left as the sum where it is 0).
+AMC_LANE_INLINE void halfVector(float ux, float uy, float uz, float vx, float vy, float vz, float& hx, float& hy, float& hz) {
+    hx = ux + vx, hy = uy + vy, hz = uz + vz;
+    float l = std::sqrt(hx * hx + hy * hy + hz * hz);
+    float il = 1.0f / l;
+    bool ln = l > 0.0f;
+    hx = ln ? hx * il : hx, hy = ln ? hy * il : hy, hz = ln ? hz * il : hz;
+}
+
 // amcBsdfEvalFixed of side (n, v, terms) toward unit u: f, or 0 where cu <= 0 or cv <= 0.
 AMC_LANE_INLINE void evalFixed(float nx, float ny, float nz, float vx, float vy, float vz, float br, float bg, float bb, float f0r,
                                float f0g, float f0b, float f90, float fs, float alpha, float kdv, float g1v, float cv, float ux, float uy,
@@ -83,11 +92,8 @@ AMC_LANE_INLINE void evalFixed(float nx, float ny, float nz, float vx, float vy,
     float cu = nx * ux + ny * uy + nz * uz;
     bool on = !((cu <= 0.0f) | (cv <= 0.0f));
     float kd = kdv * (1.0f - amcSchlick1(fs, f90, cu));
-    float hx = ux + vx, hy = uy + vy, hz = uz + vz;
-    float l = std::sqrt(hx * hx + hy * hy + hz * hz);
-    float il = 1.0f / l;
-    bool ln = l > 0.0f;
-    hx = ln ? hx * il : hx, hy = ln ? hy * il : hy, hz = ln ? hz * il : hz;
+    float hx, hy, hz;
+    halfVector(ux, uy, uz, vx, vy, vz, hx, hy, hz);
     float ch = amcFmax(nx * hx + ny * hy + nz * hz, 0.0f);
     float oh = amcFmax(vx * hx + vy * hy + vz * hz, 0.0f);
     float spec = amcGgxD(ch, alpha) * amcSmithG1(cu, alpha) * g1v / (4.0f * cu * cv);
@@ -98,7 +104,44 @@ AMC_LANE_INLINE void evalFixed(float nx, float ny, float nz, float vx, float vy,
     fb = keep(on, kd * bb + spec * (f0b + (f90 - f0b) * t5));
 }
 
+// amcPairGeometry of lane k and the light at b: w, d and cosI; false where the pair exchanges no light.
+AMC_LANE_INLINE bool pairGeometry(const ReceiverLanes& L, size_t k, float bx, float by, float bz, float& wx, float& wy, float& wz, float& d,
+                                  float& cosI) {
+    float dx = bx - L.px[k], dy = by - L.py[k], dz = bz - L.pz[k];
+    float d2 = dx * dx + dy * dy + dz * dz;
+    bool on = !(d2 <= 0.0f);
+    d = std::sqrt(d2);
+    float id = 1.0f / d;
+    wx = dx * id, wy = dy * id, wz = dz * id;
+    cosI = L.nx[k] * wx + L.ny[k] * wy + L.nz[k] * wz;
+    return on & (cosI > 0.0f);
+}
+
+// amcBsdfEvalFixed of lane k's receiver side toward unit u.
+AMC_LANE_INLINE void receiverBsdf(const ReceiverLanes& L, size_t k, float ux, float uy, float uz, float& fr, float& fg, float& fb) {
+    evalFixed(L.nx[k], L.ny[k], L.nz[k], L.vx[k], L.vy[k], L.vz[k], L.br[k], L.bg[k], L.bb[k], L.f0r[k], L.f0g[k], L.f0b[k], L.f90[k],
+              L.fs[k], L.alpha[k], L.kdv[k], L.g1v[k], L.cv[k], ux, uy, uz, fr, fg, fb);
+}
+
 enum class Light { Omni, Spot, Surface, Area };
+
+// amcVplEmission of a surface VPL or an area-emitter sample (normal j, side vs) toward toR = -w.
+template <Light kind>
+AMC_LANE_INLINE void emission(float jx, float jy, float jz, const AmcBsdfSide& vs, float wx, float wy, float wz, float& er, float& eg,
+                              float& eb) {
+    float tx = wx * -1.0f, ty = wy * -1.0f, tz = wz * -1.0f;
+    float cj = jx * tx + jy * ty + jz * tz;
+    if (kind == Light::Area) {
+        const float ea = amcFmax(0.0f, cj) * AMC_INV_PI;
+        er = ea, eg = ea, eb = ea;
+    } else {
+        float sr, sg, sb;
+        evalFixed(vs.n.x, vs.n.y, vs.n.z, vs.v.x, vs.v.y, vs.v.z, vs.baseColor.x, vs.baseColor.y, vs.baseColor.z, vs.f0.x, vs.f0.y, vs.f0.z,
+                  vs.f90, vs.fs, vs.alpha, vs.kdv, vs.g1v, vs.cv, tx, ty, tz, sr, sg, sb);
+        float a = std::fabs(cj);
+        er = sr * a, eg = sg * a, eb = sb * a;
+    }
+}
 
 // One kind of light against every lane: amcEstimateSides with its returns as selects.
 template <Light kind>
@@ -113,18 +156,10 @@ void lanes(const ReceiverLanes& L, const AmcVpl& v, const AmcBsdfSide& vs, float
     const float cosInner = v.cosInner, cosOuter = v.cosOuter;
 #pragma GCC unroll 1  // a loop for the vectorizer, not 16 copies of its body
     for (size_t k = 0; k < kEstimatorLanes; ++k) {
-        // amcPairGeometry
-        float dx = bx - L.px[k], dy = by - L.py[k], dz = bz - L.pz[k];
-        float d2 = dx * dx + dy * dy + dz * dz;
-        bool on = !(d2 <= 0.0f);
-        float d = std::sqrt(d2);
-        float id = 1.0f / d;
-        float wx = dx * id, wy = dy * id, wz = dz * id;
-        float cosI = L.nx[k] * wx + L.ny[k] * wy + L.nz[k] * wz;
-        on = on & (cosI > 0.0f);
+        float wx, wy, wz, d, cosI;
+        bool on = pairGeometry(L, k, bx, by, bz, wx, wy, wz, d, cosI);
         float fr, fg, fb;
-        evalFixed(L.nx[k], L.ny[k], L.nz[k], L.vx[k], L.vy[k], L.vz[k], L.br[k], L.bg[k], L.bb[k], L.f0r[k], L.f0g[k], L.f0b[k],
-                  L.f90[k], L.fs[k], L.alpha[k], L.kdv[k], L.g1v[k], L.cv[k], wx, wy, wz, fr, fg, fb);
+        receiverBsdf(L, k, wx, wy, wz, fr, fg, fb);
         float cr, cg, cb;
         if (kind == Light::Omni || kind == Light::Spot) {
             float g = cosI / (d * d);
@@ -137,20 +172,8 @@ void lanes(const ReceiverLanes& L, const AmcVpl& v, const AmcBsdfSide& vs, float
             }
             cr = pr * fr * g, cg = pg * fg * g, cb = pb * fb * g;
         } else {
-            // amcVplEmission toward toR = -w
-            float tx = wx * -1.0f, ty = wy * -1.0f, tz = wz * -1.0f;
-            float cj = jx * tx + jy * ty + jz * tz;
             float er, eg, eb;
-            if (kind == Light::Area) {
-                const float ea = amcFmax(0.0f, cj) * AMC_INV_PI;
-                er = ea, eg = ea, eb = ea;
-            } else {
-                float sr, sg, sb;
-                evalFixed(vs.n.x, vs.n.y, vs.n.z, vs.v.x, vs.v.y, vs.v.z, vs.baseColor.x, vs.baseColor.y, vs.baseColor.z, vs.f0.x, vs.f0.y,
-                          vs.f0.z, vs.f90, vs.fs, vs.alpha, vs.kdv, vs.g1v, vs.cv, tx, ty, tz, sr, sg, sb);
-                float a = std::fabs(cj);
-                er = sr * a, eg = sg * a, eb = sb * a;
-            }
+            emission<kind>(jx, jy, jz, vs, wx, wy, wz, er, eg, eb);
             on = on & !((er <= 0.0f) & (eg <= 0.0f) & (eb <= 0.0f));
             float dc = amcFmax(d, dmin);
             float g = cosI / (dc * dc);
@@ -170,11 +193,8 @@ AMC_LANE_INLINE float vslBsdf(const ReceiverLanes& L, size_t k, float ps, float 
     float cu = nx * ux + ny * uy + nz * uz;
     bool on = !((cu <= 0.0f) | (cv <= 0.0f));
     float kd = L.kdv[k] * (1.0f - amcSchlick1(L.fs[k], f90, cu));
-    float hx = ux + vx, hy = uy + vy, hz = uz + vz;
-    float l = std::sqrt(hx * hx + hy * hy + hz * hz);
-    float il = 1.0f / l;
-    bool ln = l > 0.0f;
-    hx = ln ? hx * il : hx, hy = ln ? hy * il : hy, hz = ln ? hz * il : hz;
+    float hx, hy, hz;
+    halfVector(ux, uy, uz, vx, vy, vz, hx, hy, hz);
     float ch = amcFmax(nx * hx + ny * hy + nz * hz, 0.0f);
     float vh = vx * hx + vy * hy + vz * hz;
     float oh = amcFmax(vh, 0.0f);
@@ -228,30 +248,11 @@ void vslLanes(const ReceiverLanes& L, const VslLanes& Q, const AmcVpl& v, const 
     alignas(64) float phi[2 * kVsl][kEstimatorLanes];
 #pragma GCC unroll 1
     for (size_t k = 0; k < kEstimatorLanes; ++k) {
-        // amcPairGeometry
-        float dx = bx - L.px[k], dy = by - L.py[k], dz = bz - L.pz[k];
-        float d2 = dx * dx + dy * dy + dz * dz;
-        bool on = !(d2 <= 0.0f);
-        float d = std::sqrt(d2);
-        float id = 1.0f / d;
-        float x = dx * id, y = dy * id, z = dz * id;
-        float cosI = L.nx[k] * x + L.ny[k] * y + L.nz[k] * z;
-        on = on & (cosI > 0.0f);
+        float x, y, z, d, cosI;
+        bool on = pairGeometry(L, k, bx, by, bz, x, y, z, d, cosI);
         wx[k] = x, wy[k] = y, wz[k] = z;
-        // amcVplEmission toward toR = -w
-        float ux = x * -1.0f, uy = y * -1.0f, uz = z * -1.0f;
-        float cj = jx * ux + jy * uy + jz * uz;
         float r, g, b;
-        if (kind == Light::Area) {
-            const float ea = amcFmax(0.0f, cj) * AMC_INV_PI;
-            r = ea, g = ea, b = ea;
-        } else {
-            float fr, fg, fb;
-            evalFixed(vs.n.x, vs.n.y, vs.n.z, vs.v.x, vs.v.y, vs.v.z, vs.baseColor.x, vs.baseColor.y, vs.baseColor.z, vs.f0.x, vs.f0.y,
-                      vs.f0.z, vs.f90, vs.fs, vs.alpha, vs.kdv, vs.g1v, vs.cv, ux, uy, uz, fr, fg, fb);
-            float a = std::fabs(cj);
-            r = fr * a, g = fg * a, b = fb * a;
-        }
+        emission<kind>(jx, jy, jz, vs, x, y, z, r, g, b);
         er[k] = r, eg[k] = g, eb[k] = b;
         on = on & !((r <= 0.0f) & (g <= 0.0f) & (b <= 0.0f));
         float sinC = amcFmin(radius / d, 1.0f);
@@ -264,8 +265,7 @@ void vslLanes(const ReceiverLanes& L, const VslLanes& Q, const AmcVpl& v, const 
         scale[k] = cosI * pc[k] / (dc * dc);
         // the point estimate (amcEstimateSides, where the cone vanishes)
         float fr, fg, fb;
-        evalFixed(L.nx[k], L.ny[k], L.nz[k], L.vx[k], L.vy[k], L.vz[k], L.br[k], L.bg[k], L.bb[k], L.f0r[k], L.f0g[k], L.f0b[k],
-                  L.f90[k], L.fs[k], L.alpha[k], L.kdv[k], L.g1v[k], L.cv[k], x, y, z, fr, fg, fb);
+        receiverBsdf(L, k, x, y, z, fr, fg, fb);
         float gp = cosI / (dc * dc);
         qr[k] = pr * r * fr * gp, qg[k] = pg * g * fg * gp, qb[k] = pb * b * fb * gp;
         mode[k] = on ? (point ? 1u : 2u) : 0u;
