@@ -12,6 +12,26 @@ test_help_and_version_for_every_program() {
     done
 }
 
+# The scripts of pipelines/: --help prints what the script does (exit 0); the benchmarks refuse an
+# option, a second argument or a folder without the programs with one line (exit 2) before they
+# write anything, so bench/ keeps its last results.
+test_help_and_usage_errors_for_the_pipelines_scripts() {
+    for p in compare sweep subdivide mask-grille bench-vis bench-shade bench-sweep bench-paper; do
+        expect_exit 0 "$ROOT/pipelines/$p" --help
+        contains "$OUT_TEXT" "$p"
+        [ "$(printf '%s\n' "$OUT_TEXT" | wc -l)" -ge 2 ] || { echo "$p --help printed '$OUT_TEXT'"; return 1; }
+    done
+    local before
+    before=$(cd "$ROOT" && cat bench/*.md 2>/dev/null | md5sum)
+    for p in bench-vis bench-shade bench-sweep bench-paper; do
+        expect_error 2 "^$p: error: unknown option '--fast'" "$ROOT/pipelines/$p" --fast
+        expect_error 2 "^$p: error: too many arguments" "$ROOT/pipelines/$p" build/bin extra
+        expect_error 2 "^$p: error: no-such-dir/[a-z-]*: no such program" "$ROOT/pipelines/$p" no-such-dir
+    done
+    [ "$(cd "$ROOT" && cat bench/*.md 2>/dev/null | md5sum)" = "$before" ] || { echo "a refused benchmark changed bench/"; return 1; }
+    expect_exit 2 "$ROOT/pipelines/sweep" only-one-argument
+}
+
 test_unknown_option_is_a_usage_error() {
     s="$ROOT/scenes/cornell-box.gltf"
     expect_error 2 "^vplgen: error: .*--no-such-option" "$BIN/vplgen" "$s" -o v.vpl --no-such-option
