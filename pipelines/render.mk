@@ -40,6 +40,9 @@ EXPOSURE ?= 0
 PIPE ?=
 CROP ?=
 
+ifeq ($(wildcard $(SCENE)),)
+$(error SCENE=$(SCENE): no such file)
+endif
 ifeq ($(filter $(METHOD),reference full bamc amc gauss),)
 $(error METHOD=$(METHOD) is not available; use METHOD=bamc, full, amc, gauss or reference)
 endif

@@ -51,6 +51,10 @@ test_changed_alpha_reruns_complete_vis_and_after() {
     expect_exit 2 make --no-print-directory -s -C "$ROOT" -f pipelines/render.mk render BIN="$BIN" OUT="$PWD/bad" METHOD=nope
     contains "$ERR_TEXT" "METHOD=nope is not available"
     [ ! -e bad ]
+    # a scene that is not there: named, before any work
+    expect_exit 2 make --no-print-directory -s -C "$ROOT" -f pipelines/render.mk render BIN="$BIN" OUT="$PWD/bad" SCENE=no-such.gltf
+    contains "$ERR_TEXT" "SCENE=no-such.gltf: no such file"
+    [ ! -e bad ]
 }
 
 test_sweep_writes_one_row_per_method_and_cluster_count() {
