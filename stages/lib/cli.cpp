@@ -1,5 +1,7 @@
 #include "cli.h"
 
+#include <sys/stat.h>
+
 #include <atomic>
 #include <chrono>
 #include <cerrno>
@@ -90,6 +92,8 @@ int StageCli::run(int argc, char** argv, const std::function<void()>& body) {
 
 void requireWritableOutput(const std::string& path) {
     if (path == "-" || path.empty()) return;
+    struct stat st;
+    if (stat(path.c_str(), &st) == 0 && S_ISDIR(st.st_mode)) throw IoError(path, "is a folder, not a file to write");
     std::string probe = path + ".tmp." + std::to_string(getpid());
     FILE* f = fopen(probe.c_str(), "wb");
     if (!f) throw IoError(path, std::string("cannot create: ") + strerror(errno));

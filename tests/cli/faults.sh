@@ -73,3 +73,15 @@ test_output_directory_missing_gives_a_clear_error() {
     expect_error 1 "^vplgen: error: no/such/dir/v.vpl: cannot create: No such file or directory$" \
         "$BIN/vplgen" "$SCENE" -o no/such/dir/v.vpl --count 10
 }
+
+# An output that names a folder is refused before any work (it used to fail only at the end,
+# when the finished file was renamed onto the folder), and the folder is left as it was.
+test_output_naming_a_folder_gives_a_clear_error() {
+    mkdir out.vpl
+    expect_error 1 "^vplgen: error: out.vpl: is a folder, not a file to write$" "$BIN/vplgen" "$SCENE" -o out.vpl --count 10
+    [ -z "$(ls -A out.vpl)" ]
+    contains "$ERR_TEXT" "folder"
+    "$BIN/receivergen" "$SCENE" -o r.rcv --width 4 --height 3 -q
+    mkdir s.slc
+    expect_error 1 "^slice: error: s.slc: is a folder" "$BIN/slice" r.rcv -o s.slc
+}
