@@ -360,4 +360,20 @@ void estimateVslLanes(const ReceiverLanes& L, const VslLanes& Q, const AmcVpl& v
     else vslLanes<Light::Surface>(L, Q, v, vs, dmin, radius, column, outR, outG, outB);
 }
 
+#if defined(__GNUC__) && !defined(__clang__) && defined(__x86_64__)
+__attribute__((target_clones("arch=x86-64-v4", "arch=x86-64-v3", "default")))
+#endif
+void accumulateLanes(uint32_t bits, const uint32_t* __restrict shift, const float* __restrict r, const float* __restrict g,
+                     const float* __restrict b, double* __restrict sr, double* __restrict sg, double* __restrict sb) {
+    // Adding +0 where the bit is clear leaves the sum as it is: it starts at +0 and is never -0
+    // (x + y is -0 only when both are), so the sums are those of the branch, bit for bit.
+#pragma GCC unroll 1
+    for (size_t k = 0; k < kEstimatorLanes; ++k) {
+        const bool on = (bits >> shift[k]) & 1u;
+        sr[k] += on ? double(r[k]) : 0.0;
+        sg[k] += on ? double(g[k]) : 0.0;
+        sb[k] += on ? double(b[k]) : 0.0;
+    }
+}
+
 }  // namespace amc

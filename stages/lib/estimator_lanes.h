@@ -69,4 +69,10 @@ struct VslLanes {
 void estimateVslLanes(const ReceiverLanes& L, const VslLanes& Q, const AmcVpl& v, const AmcBsdfSide& vs, float dmin, float radius,
                       uint32_t column, float* outR, float* outG, float* outB);
 
+// A block's sums: lane k adds (r, g, b)[k], as doubles, to (sr, sg, sb)[k] where bit shift[k]
+// of bits is set (shift[k] < 32), as `if (bit) sum += value` one lane at a time would, to the bit:
+// each receiver's sum over the columns it sees, in the order of the calls.
+void accumulateLanes(uint32_t bits, const uint32_t* shift, const float* r, const float* g, const float* b, double* sr, double* sg,
+                     double* sb);
+
 }  // namespace amc

@@ -48,15 +48,17 @@ RadianceFile renderReference(const Scene& s, const VplFile& vpls, const Receiver
         uint64_t localRays = 0;
         uint32_t lane[kBlock];  // the block's receivers that are not background (offsets in the block)
         ReceiverLanes L;        // their positions, normals and BSDFs with w_out fixed
-        double sum[kBlock][3];
+        alignas(64) double sr[kBlock], sg[kBlock], sb[kBlock];
         alignas(64) float cr[kBlock], cg[kBlock], cb[kBlock];
+        uint32_t shift[kBlock];  // lane k's bit of the lanes seen: k
+        for (size_t k = 0; k < kBlock; ++k) shift[k] = uint32_t(k);
         alignas(64) Scene::RayPacket16 p;
         alignas(64) int valid[kBlock];
         bool lit[kBlock];
         initShadowPacket(p);
         for (size_t first = range.begin(); first < range.end(); first += kBlock) {
             const size_t m = L.load(std::min(kBlock, range.end() - first), [&](size_t q) -> const AmcReceiver& { return rcv.receivers[first + q]; }, lane);
-            for (size_t k = 0; k < m; ++k) sum[k][0] = sum[k][1] = sum[k][2] = 0;
+            for (size_t k = 0; k < kBlock; ++k) sr[k] = sg[k] = sb[k] = 0.0;
             for (size_t j = 0; j < vpls.vpls.size() && m; ++j) {
                 const AmcVpl& v = vpls.vpls[j];
                 estimateLanes(L, v, vplSides[j], dmin, cr, cg, cb);  // amcEstimateSides, lane by lane
@@ -70,14 +72,11 @@ RadianceFile renderReference(const Scene& s, const VplFile& vpls, const Receiver
                 int any = 0;
                 for (size_t k = 0; k < m; ++k) any |= valid[k] = lit[k] ? valid[k] : 0;
                 if (any) s.occludedFirst(m, valid, p);
-                for (size_t k = 0; k < m; ++k) {
-                    if (!lit[k] || (valid[k] && p.tfar[k] < 0.0f)) continue;
-                    sum[k][0] += cr[k];
-                    sum[k][1] += cg[k];
-                    sum[k][2] += cb[k];
-                }
+                uint32_t seen = 0;
+                for (size_t k = 0; k < m; ++k) seen |= uint32_t(lit[k] && !(valid[k] && p.tfar[k] < 0.0f)) << k;
+                accumulateLanes(seen, shift, cr, cg, cb, sr, sg, sb);
             }
-            for (size_t k = 0; k < m; ++k) out.radiance[first + lane[k]] = {float(sum[k][0]), float(sum[k][1]), float(sum[k][2])};
+            for (size_t k = 0; k < m; ++k) out.radiance[first + lane[k]] = {float(sr[k]), float(sg[k]), float(sb[k])};
         }
         rays += localRays;
         progress.add(range.size());

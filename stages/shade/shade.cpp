@@ -103,8 +103,8 @@ void shadeSliceHost(const ReceiverFile& rcv, const VplFile& vpls, const CutFile&
     tbb::parallel_for(uint32_t(0), blocks, [&](uint32_t b) {
         ReceiverLanes L;
         VslLanes Q;
-        uint32_t row[kEstimatorLanes];
-        double sum[kEstimatorLanes][3];
+        uint32_t row[kEstimatorLanes], shift[kEstimatorLanes];
+        alignas(64) double sr[kEstimatorLanes], sg[kEstimatorLanes], sb[kEstimatorLanes];
         alignas(64) float cr[kEstimatorLanes], cg[kEstimatorLanes], cb[kEstimatorLanes];
         const uint32_t first = b * uint32_t(kEstimatorLanes);
         auto receiver = [&](size_t q) -> const AmcReceiver& { return rcv.receivers[vis.receivers[first + q]]; };
@@ -114,21 +114,25 @@ void shadeSliceHost(const ReceiverFile& rcv, const VplFile& vpls, const CutFile&
             for (size_t k = 0; k < m; ++k) Q.set(k, amcVslReceiver(&receiver(row[k])));
             Q.pad(m);
         }
-        for (size_t k = 0; k < m; ++k) row[k] += first, sum[k][0] = sum[k][1] = sum[k][2] = 0;
+        // The block's rows are 16 consecutive bits of one word of each column (first is a multiple
+        // of 16; no bit is set past the last row): lane k's is bit shift[k] of them. The padding
+        // lanes take lane 0's bit; their sums are not kept.
+        uint32_t taken = 0;
+        for (size_t k = 0; k < kEstimatorLanes; ++k) {
+            shift[k] = k < m ? row[k] : row[0];
+            taken |= 1u << shift[k];
+            if (k < m) row[k] += first;
+            sr[k] = sg[k] = sb[k] = 0.0;
+        }
+        const uint32_t W = vis.wordsPerColumn();
         for (uint32_t j = 0; j < vis.cols; ++j) {
-            bool any = false;
-            for (size_t k = 0; k < m; ++k) any |= vis.get(row[k], j);
-            if (!any) continue;  // no receiver of the block sees the cluster
+            const uint32_t bits = uint32_t(vis.bits[size_t(j) * W + first / 64] >> (first % 64)) & 0xffffu;
+            if (!(bits & taken)) continue;  // no receiver of the block sees the cluster
             if (vsl) estimateVslLanes(L, Q, lights[j], sides[j], dmin, radius[j], j, cr, cg, cb);
             else estimateLanes(L, lights[j], sides[j], dmin, cr, cg, cb);
-            for (size_t k = 0; k < m; ++k) {
-                if (!vis.get(row[k], j)) continue;
-                sum[k][0] += cr[k];
-                sum[k][1] += cg[k];
-                sum[k][2] += cb[k];
-            }
+            accumulateLanes(bits, shift, cr, cg, cb, sr, sg, sb);
         }
-        for (size_t k = 0; k < m; ++k) radiance[vis.receivers[row[k]]] = {float(sum[k][0]), float(sum[k][1]), float(sum[k][2])};
+        for (size_t k = 0; k < m; ++k) radiance[vis.receivers[row[k]]] = {float(sr[k]), float(sg[k]), float(sb[k])};
     });
 }
 
