@@ -119,11 +119,11 @@ void shadeSliceHost(const ReceiverFile& rcv, const VplFile& vpls, const CutFile&
         // lanes take lane 0's bit; their sums are not kept.
         uint32_t taken = 0;
         for (size_t k = 0; k < kEstimatorLanes; ++k) {
-            shift[k] = k < m ? row[k] : row[0];
+            shift[k] = row[k < m ? k : 0];  // the lane's offset in the block, 0 to 15
             taken |= 1u << shift[k];
-            if (k < m) row[k] += first;
             sr[k] = sg[k] = sb[k] = 0.0;
         }
+        for (size_t k = 0; k < m; ++k) row[k] += first;
         const uint32_t W = vis.wordsPerColumn();
         for (uint32_t j = 0; j < vis.cols; ++j) {
             const uint32_t bits = uint32_t(vis.bits[size_t(j) * W + first / 64] >> (first % 64)) & 0xffffu;
