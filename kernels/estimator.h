@@ -159,34 +159,29 @@ AMC_FN void amcSinCos(float x, float* sinX, float* cosX) {
     *cosX = cv;
 }
 
-/* What amcEstimateVsl reads of the receiver, the same for every light: its material, shading
- * normal n, wo, n's frame (tn, bn: amcToWorld's), n.wo, the lobe probability of amcBsdfSample
- * (0 where n.wo <= 0) and alpha, and amcVslSeed's terms of the receiver. Found once per receiver. */
+/* What amcEstimateVsl reads of the receiver beyond its side rs = amcReceiverSide(r) (whose n, v =
+ * wo, cv = n.wo and alpha it uses too), the same for every light: the frame of n (tn, bn:
+ * amcToWorld's), the lobe probability of amcBsdfSample (0 where n.wo <= 0) and amcVslSeed's
+ * terms of the receiver. Found once per receiver. */
 typedef struct AmcVslReceiver {
-    AmcMaterial m;
-    AmcV3 n, wo, tn, bn;
-    float co, ps, alpha;
+    AmcV3 tn, bn;
+    float ps;
     amc_u32 pixelHash, sampleHash;
 } AmcVslReceiver;
 
-AMC_FN AmcVslReceiver amcVslReceiver(const AmcReceiver* r) {
+AMC_FN AmcVslReceiver amcVslReceiver(const AmcReceiver* r, const AmcBsdfSide* rs) {
     AmcVslReceiver q;
-    q.m = amcReceiverMaterial(r);
-    q.n = amcLoad3(r->normal);
-    q.wo = amcLoad3(r->wo);
-    amcFrame(q.n, &q.tn, &q.bn);
-    q.co = amcDot(q.n, q.wo);
-    q.ps = q.co > 0.0f ? amcSpecularProbability(q.m, q.co) : 0.0f;
-    q.alpha = amcAlpha(q.m.roughness);
+    amcFrame(rs->n, &q.tn, &q.bn);
+    q.ps = rs->cv > 0.0f ? amcSpecularProbability(amcReceiverMaterial(r), rs->cv) : 0.0f;
     q.pixelHash = r->pixel * 0x9e3779b1u;
     q.sampleHash = r->sample * 0x85ebca77u;
     return q;
 }
 
-/* amcBsdfEvalFixed(s, u), and amcBsdfPdf(q->m, q->n, u, q->wo) into *pdf, at once: s is the
- * receiver's side (amcReceiverSide: its n and v are q's n and wo), so the two share the half
+/* amcBsdfEvalFixed(s, u), and amcBsdfPdf of the receiver toward u (its material, n and wo, whose
+ * lobe probability is ps) into *pdf, at once: s is the receiver's side, so the two share the half
  * vector and D, found once. The same floats as the two calls. */
-AMC_FN AmcV3 amcVslBsdf(const AmcBsdfSide* s, const AmcVslReceiver* q, AmcV3 u, float* pdf) {
+AMC_FN AmcV3 amcVslBsdf(const AmcBsdfSide* s, float ps, AmcV3 u, float* pdf) {
     float cu = amcDot(s->n, u);
     *pdf = 0.0f;
     if (cu <= 0.0f || s->cv <= 0.0f) return amcV3(0.0f, 0.0f, 0.0f);
@@ -198,7 +193,7 @@ AMC_FN AmcV3 amcVslBsdf(const AmcBsdfSide* s, const AmcVslReceiver* q, AmcV3 u, 
     float dd = amcGgxD(ch, s->alpha);
     float spec = dd * amcSmithG1(cu, s->alpha) * s->g1v / (4.0f * cu * s->cv);
     float pSpec = vh > 0.0f ? dd * ch / (4.0f * vh) : 0.0f;
-    *pdf = q->ps * pSpec + (1.0f - q->ps) * cu * AMC_INV_PI;
+    *pdf = ps * pSpec + (1.0f - ps) * cu * AMC_INV_PI;
     float t = 1.0f - oh;
     float t5 = t * t * t * t * t;
     return amcV3(kd * s->baseColor.x + spec * (s->f0.x + (s->f90 - s->f0.x) * t5),
@@ -206,25 +201,25 @@ AMC_FN AmcV3 amcVslBsdf(const AmcBsdfSide* s, const AmcVslReceiver* q, AmcV3 u, 
                  kd * s->baseColor.z + spec * (s->f0.z + (s->f90 - s->f0.z) * t5));
 }
 
-/* The direction amcBsdfSample draws from (u0, u1, u2) for the receiver q (q->co > 0), the same
- * floats but for the angle's sine and cosine (amcSinCos); whether it lies above the surface is
- * left to the caller. */
-AMC_FN AmcV3 amcVslSample(const AmcVslReceiver* q, float u0, float u1, float u2) {
+/* The direction amcBsdfSample draws from (u0, u1, u2) for the receiver of side s and terms q
+ * (s->cv > 0), the same floats but for the angle's sine and cosine (amcSinCos); whether it lies
+ * above the surface is left to the caller. */
+AMC_FN AmcV3 amcVslSample(const AmcBsdfSide* s, const AmcVslReceiver* q, float u0, float u1, float u2) {
     float sp, cp;
     amcSinCos(2.0f * AMC_PI * u2, &sp, &cp);
     if (u0 < q->ps) {
-        float a2 = q->alpha * q->alpha;
+        float a2 = s->alpha * s->alpha;
         float cosT = sqrt((1.0f - u1) / (1.0f + (a2 - 1.0f) * u1));
         float sinT = sqrt(amcFmax(0.0f, 1.0f - cosT * cosT));
-        AmcV3 h = amcAdd(amcAdd(amcScale(q->tn, sinT * cp), amcScale(q->bn, sinT * sp)), amcScale(q->n, cosT));
-        float oh = amcDot(q->wo, h);
-        return amcSub(amcScale(h, 2.0f * oh), q->wo);
+        AmcV3 h = amcAdd(amcAdd(amcScale(q->tn, sinT * cp), amcScale(q->bn, sinT * sp)), amcScale(s->n, cosT));
+        float oh = amcDot(s->v, h);
+        return amcSub(amcScale(h, 2.0f * oh), s->v);
     }
     float rr = sqrt(u1);
-    return amcAdd(amcAdd(amcScale(q->tn, rr * cp), amcScale(q->bn, rr * sp)), amcScale(q->n, sqrt(amcFmax(0.0f, 1.0f - u1))));
+    return amcAdd(amcAdd(amcScale(q->tn, rr * cp), amcScale(q->bn, rr * sp)), amcScale(s->n, sqrt(amcFmax(0.0f, 1.0f - u1))));
 }
 
-/* rs = amcReceiverSide(r), q = amcVslReceiver(r), vs = amcVplSide(v). */
+/* rs = amcReceiverSide(r), q = amcVslReceiver(r, rs), vs = amcVplSide(v). */
 AMC_FN AmcV3 amcEstimateVsl(const AmcReceiver* r, const AmcBsdfSide* rs, const AmcVslReceiver* q, const AmcVpl* v,
                             const AmcBsdfSide* vs, float dmin, float radius, amc_u32 seed) {
     if (radius <= 0.0f || AMC_VPL_OMNI(v->kind)) return amcEstimateSides(r, rs, v, vs, dmin);
@@ -254,17 +249,17 @@ AMC_FN AmcV3 amcEstimateVsl(const AmcReceiver* r, const AmcBsdfSide* rs, const A
         amcSinCos(phi, &sp, &cp);
         AmcV3 wk = amcAdd(amcAdd(amcScale(t, sinT * cp), amcScale(b, sinT * sp)), amcScale(w, cosT));
         float pb;
-        AmcV3 f = amcVslBsdf(rs, q, wk, &pb);
+        AmcV3 f = amcVslBsdf(rs, q->ps, wk, &pb);
         sum = amcAdd(sum, amcScale(f, 1.0f / (n * (pc + pb))));
     }
     /* amcBsdfSample's directions, kept when they fall inside the cone (none where n.wo <= 0,
      * where it samples nothing) */
-    for (int k = 0; k < AMC_VSL_SAMPLES && q->co > 0.0f; ++k) {
+    for (int k = 0; k < AMC_VSL_SAMPLES && rs->cv > 0.0f; ++k) {
         float u0 = amcHashUniform(&state), u1 = amcHashUniform(&state), u2 = amcHashUniform(&state);
-        AmcV3 wk = amcVslSample(q, u0, u1, u2);
-        if (amcDot(q->n, wk) <= 0.0f || amcDot(wk, w) < cosC) continue;
+        AmcV3 wk = amcVslSample(rs, q, u0, u1, u2);
+        if (amcDot(rs->n, wk) <= 0.0f || amcDot(wk, w) < cosC) continue;
         float pb;
-        AmcV3 f = amcVslBsdf(rs, q, wk, &pb);
+        AmcV3 f = amcVslBsdf(rs, q->ps, wk, &pb);
         if (pb <= 0.0f) continue;
         sum = amcAdd(sum, amcScale(f, 1.0f / (n * (pc + pb))));
     }

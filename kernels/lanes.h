@@ -240,10 +240,6 @@ AMC_FN void amcLaneSinCos(AmcLane x, AmcLane* sinX, AmcLane* cosX) {
     *cosX = cv;
 }
 
-/* What amcEstimateVsl reads of the receiver, the same for every light (estimator.h). */
-typedef AmcVslReceiver AmcLaneReceiver;
-#define amcLaneReceiver amcVslReceiver
-
 AMC_FN uint16 amcLaneHash(uint16 x) {
     AMC_HASH_STEPS(x);
     return x;
@@ -255,8 +251,9 @@ AMC_FN AmcLane amcLaneHashUniform(uint16* state) {
 
 /* The receiver's BSDF f(u, wo) (amcLaneBsdf's floats) into (fr, fg, fb), and its amcBsdfPdf for
  * u, at once, for unit u per lane (amcVslBsdf in lanes): the half vector and the GGX terms found
- * once. rs = amcReceiverSide(r), q = amcLaneReceiver(r). Lanes where n.u <= 0 give 0 for both. */
-AMC_FN AmcLane amcLaneReceiverBsdfPdf(const AmcBsdfSide* rs, const AmcLaneReceiver* q, AmcLane ux, AmcLane uy, AmcLane uz, AmcLane* fr,
+ * once. rs = amcReceiverSide(r), ps its lobe probability (AmcVslReceiver). Lanes where n.u <= 0
+ * give 0 for both. */
+AMC_FN AmcLane amcLaneReceiverBsdfPdf(const AmcBsdfSide* rs, float ps, AmcLane ux, AmcLane uy, AmcLane uz, AmcLane* fr,
                                       AmcLane* fg, AmcLane* fb) {
     AmcLane cu = rs->n.x * ux + rs->n.y * uy + rs->n.z * uz;
     AmcLane kd = rs->kdv * (1.0f - amcLaneSchlick1((AmcLane)(rs->fs), (AmcLane)(rs->f90), cu));
@@ -277,14 +274,14 @@ AMC_FN AmcLane amcLaneReceiverBsdfPdf(const AmcBsdfSide* rs, const AmcLaneReceiv
     *fg = select(amcLaneZero, kd * rs->baseColor.y + spec * (rs->f0.y + (rs->f90 - rs->f0.y) * t5), ok);
     *fb = select(amcLaneZero, kd * rs->baseColor.z + spec * (rs->f0.z + (rs->f90 - rs->f0.z) * t5), ok);
     AmcLane pSpec = select(amcLaneZero, a2 / (AMC_PI * dd * dd) * ch / (4.0f * vh), vh > 0.0f);
-    AmcLane p = q->ps * pSpec + (1.0f - q->ps) * cu * AMC_INV_PI;
+    AmcLane p = ps * pSpec + (1.0f - ps) * cu * AMC_INV_PI;
     return select(amcLaneZero, p, ok);
 }
 
-/* amcEstimateVsl for receiver r (rs = amcReceiverSide(r), rs.cv > 0; rq = amcLaneReceiver(r))
+/* amcEstimateVsl for receiver r (rs = amcReceiverSide(r), rs.cv > 0; rq = amcVslReceiver(r, rs))
  * and the AMC_LANES lights at k of the table, each seeded by its column of the slice's cut
  * (AMC_LF_COLUMN); lanes outside vis give 0. Adds the result to (ar, ag, ab). */
-AMC_FN void amcLaneEstimateVsl(const AmcReceiver* r, const AmcBsdfSide* rs, const AmcLaneReceiver* rq, __global const float* t,
+AMC_FN void amcLaneEstimateVsl(const AmcReceiver* r, const AmcBsdfSide* rs, const AmcVslReceiver* rq, __global const float* t,
                                uint stride, uint k, AmcMask vis, float dmin, AmcLane* ar, AmcLane* ag, AmcLane* ab) {
     AmcLane pr, pg, pb;
     AmcLanePair q;
@@ -327,14 +324,14 @@ AMC_FN void amcLaneEstimateVsl(const AmcReceiver* r, const AmcBsdfSide* rs, cons
             AmcLane ky = ty * (sinT * cp) + by * (sinT * sp) + wy * cosT;
             AmcLane kz = tz * (sinT * cp) + bz * (sinT * sp) + wz * cosT;
             AmcLane fr, fg, fb;
-            AmcLane pdf = amcLaneReceiverBsdfPdf(rs, rq, kx, ky, kz, &fr, &fg, &fb);
+            AmcLane pdf = amcLaneReceiverBsdfPdf(rs, rq->ps, kx, ky, kz, &fr, &fg, &fb);
             AmcLane wgt = 1.0f / (n * (pc + pdf));
             sr += fr * wgt;
             sgr += fg * wgt;
             sb += fb * wgt;
         }
-        if (rq->co > 0.0f) { /* amcBsdfSample gives 0 for every sample otherwise */
-            float a2 = rq->alpha * rq->alpha;
+        if (rs->cv > 0.0f) { /* amcBsdfSample gives 0 for every sample otherwise */
+            float a2 = rs->alpha * rs->alpha;
             for (int s = 0; s < AMC_VSL_SAMPLES; ++s) {
                 AmcLane u0 = amcLaneHashUniform(&state), u1 = amcLaneHashUniform(&state), u2 = amcLaneHashUniform(&state);
                 AmcLane phi = 2.0f * AMC_PI * u2;
@@ -343,21 +340,21 @@ AMC_FN void amcLaneEstimateVsl(const AmcReceiver* r, const AmcBsdfSide* rs, cons
                 /* the specular lobe: a half vector, reflected */
                 AmcLane cosT = sqrt((1.0f - u1) / (1.0f + (a2 - 1.0f) * u1));
                 AmcLane sinT = sqrt(fmax(0.0f, 1.0f - cosT * cosT));
-                AmcLane hx = rq->tn.x * (sinT * cp) + rq->bn.x * (sinT * sp) + rq->n.x * cosT;
-                AmcLane hy = rq->tn.y * (sinT * cp) + rq->bn.y * (sinT * sp) + rq->n.y * cosT;
-                AmcLane hz = rq->tn.z * (sinT * cp) + rq->bn.z * (sinT * sp) + rq->n.z * cosT;
-                AmcLane oh = rq->wo.x * hx + rq->wo.y * hy + rq->wo.z * hz;
-                AmcLane sx = hx * (2.0f * oh) - rq->wo.x, sy = hy * (2.0f * oh) - rq->wo.y, sz = hz * (2.0f * oh) - rq->wo.z;
+                AmcLane hx = rq->tn.x * (sinT * cp) + rq->bn.x * (sinT * sp) + rs->n.x * cosT;
+                AmcLane hy = rq->tn.y * (sinT * cp) + rq->bn.y * (sinT * sp) + rs->n.y * cosT;
+                AmcLane hz = rq->tn.z * (sinT * cp) + rq->bn.z * (sinT * sp) + rs->n.z * cosT;
+                AmcLane oh = rs->v.x * hx + rs->v.y * hy + rs->v.z * hz;
+                AmcLane sx = hx * (2.0f * oh) - rs->v.x, sy = hy * (2.0f * oh) - rs->v.y, sz = hz * (2.0f * oh) - rs->v.z;
                 /* the diffuse lobe: cosine-weighted */
                 AmcLane rr = sqrt(u1), cz = sqrt(fmax(0.0f, 1.0f - u1));
-                AmcLane dx = rq->tn.x * (rr * cp) + rq->bn.x * (rr * sp) + rq->n.x * cz;
-                AmcLane dy = rq->tn.y * (rr * cp) + rq->bn.y * (rr * sp) + rq->n.y * cz;
-                AmcLane dz = rq->tn.z * (rr * cp) + rq->bn.z * (rr * sp) + rq->n.z * cz;
+                AmcLane dx = rq->tn.x * (rr * cp) + rq->bn.x * (rr * sp) + rs->n.x * cz;
+                AmcLane dy = rq->tn.y * (rr * cp) + rq->bn.y * (rr * sp) + rs->n.y * cz;
+                AmcLane dz = rq->tn.z * (rr * cp) + rq->bn.z * (rr * sp) + rs->n.z * cz;
                 AmcMask spec = u0 < rq->ps;
                 AmcLane kx = select(dx, sx, spec), ky = select(dy, sy, spec), kz = select(dz, sz, spec);
-                AmcLane above = rq->n.x * kx + rq->n.y * ky + rq->n.z * kz;
+                AmcLane above = rs->n.x * kx + rs->n.y * ky + rs->n.z * kz;
                 AmcLane fr, fg, fb;
-                AmcLane pdf = select(amcLaneZero, amcLaneReceiverBsdfPdf(rs, rq, kx, ky, kz, &fr, &fg, &fb), above > 0.0f);
+                AmcLane pdf = select(amcLaneZero, amcLaneReceiverBsdfPdf(rs, rq->ps, kx, ky, kz, &fr, &fg, &fb), above > 0.0f);
                 AmcMask keep = ~((pdf <= 0.0f) | (kx * wx + ky * wy + kz * wz < cosC));
                 AmcLane wgt = 1.0f / (n * (pc + pdf));
                 sr += select(amcLaneZero, fr * wgt, keep);

@@ -55,7 +55,8 @@ __kernel void shadeRows(__global const AmcReceiver* receivers, /* every receiver
     float sx = 0.0f, sy = 0.0f, sz = 0.0f;
     if ((r.flags & AMC_RCV_BACKGROUND) == 0) {
         AmcBsdfSide rs = amcReceiverSide(&r); /* once per receiver */
-        AmcVslReceiver q = amcVslReceiver(&r);
+        AmcVslReceiver q; /* vsl only */
+        if (vsl) q = amcVslReceiver(&r, &rs);
         for (uint j = 0; j < cols; ++j) {
             if ((b[(size_t)j * W] & m) == 0) continue;
             AmcVpl v = lights[first + j];
@@ -88,8 +89,8 @@ AMC_FN void amcShadeLanesRow(uint gid, __global const AmcReceiver* receivers, __
     if ((r.flags & AMC_RCV_BACKGROUND) == 0 && rs.cv > 0.0f) {
         AmcLane ax = amcLaneZero, ay = amcLaneZero, az = amcLaneZero;
         const uint16 lane = (uint16)(0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 12, 13, 14, 15);
-        AmcLaneReceiver rq; /* vsl only (vsl is a constant in each kernel: the branches fold away) */
-        if (vsl) rq = amcLaneReceiver(&r);
+        AmcVslReceiver rq; /* vsl only (vsl is a constant in each kernel: the branches fold away) */
+        if (vsl) rq = amcVslReceiver(&r, &rs);
         for (uint j0 = 0; j0 < cols; j0 += AMC_LANES) {
             uint m = (uint)(b[j0 / 64] >> (j0 % 64)) & 0xffffu; /* columns past cols are 0 */
             if (m == 0) continue;

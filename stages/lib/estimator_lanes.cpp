@@ -1,5 +1,6 @@
 #include "estimator_lanes.h"
 
+#include <algorithm>
 #include <cmath>
 #include <cstdint>
 #include <cstring>
@@ -241,6 +242,7 @@ void vslLanes(const ReceiverLanes& L, const VslLanes& Q, const AmcVpl& v, const 
     alignas(64) float sx[kEstimatorLanes], sy[kEstimatorLanes], sz[kEstimatorLanes];  // amcFrame(w)'s b
     alignas(64) float er[kEstimatorLanes], eg[kEstimatorLanes], eb[kEstimatorLanes];
     alignas(64) float oneMinusCos[kEstimatorLanes], pc[kEstimatorLanes], scale[kEstimatorLanes];
+    alignas(64) float gp[kEstimatorLanes];  // the point estimate's cosI / max(d, dmin)^2
     alignas(64) float qr[kEstimatorLanes], qg[kEstimatorLanes], qb[kEstimatorLanes];  // the point estimate
     alignas(64) uint32_t mode[kEstimatorLanes];  // 0: nothing, 1: the point estimate, 2: the sphere
     // The samples' random numbers and angles: cone sample s at s, BSDF sample s at kVsl + s.
@@ -263,11 +265,7 @@ void vslLanes(const ReceiverLanes& L, const VslLanes& Q, const AmcVpl& v, const 
         pc[k] = 1.0f / omega;
         float dc = amcFmax(d, dmin);
         scale[k] = cosI * pc[k] / (dc * dc);
-        // the point estimate (amcEstimateSides, where the cone vanishes)
-        float fr, fg, fb;
-        receiverBsdf(L, k, x, y, z, fr, fg, fb);
-        float gp = cosI / (dc * dc);
-        qr[k] = pr * r * fr * gp, qg[k] = pg * g * fg * gp, qb[k] = pb * b * fb * gp;
+        gp[k] = cosI / (dc * dc);
         mode[k] = on ? (point ? 1u : 2u) : 0u;
         // amcFrame(w)
         float sg = z >= 0.0f ? 1.0f : -1.0f;
@@ -287,6 +285,20 @@ void vslLanes(const ReceiverLanes& L, const VslLanes& Q, const AmcVpl& v, const 
             u1[s][k] = laneHashUniform(state);
             phi[kVsl + s][k] = 2.0f * AMC_PI * laneHashUniform(state);
         }
+    }
+    // The point estimate (amcEstimateSides) where the cone vanishes, a sphere far smaller than its
+    // distance: found only when some lane needs it.
+    bool anyPoint = false;
+    for (size_t k = 0; k < kEstimatorLanes; ++k) anyPoint |= mode[k] == 1u;
+    if (anyPoint) {
+#pragma GCC unroll 1
+        for (size_t k = 0; k < kEstimatorLanes; ++k) {
+            float fr, fg, fb;
+            receiverBsdf(L, k, wx[k], wy[k], wz[k], fr, fg, fb);
+            qr[k] = pr * er[k] * fr * gp[k], qg[k] = pg * eg[k] * fg * gp[k], qb[k] = pb * eb[k] * fb * gp[k];
+        }
+    } else {
+        std::fill(qr, qr + kEstimatorLanes, 0.0f), std::fill(qg, qg + kEstimatorLanes, 0.0f), std::fill(qb, qb + kEstimatorLanes, 0.0f);
     }
 #pragma GCC unroll 1
     for (size_t k = 0; k < kEstimatorLanes; ++k) {

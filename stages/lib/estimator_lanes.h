@@ -51,7 +51,7 @@ struct ReceiverLanes {
 void estimateLanes(const ReceiverLanes& lanes, const AmcVpl& v, const AmcBsdfSide& vs, float dmin, float* outR, float* outG,
                    float* outB);
 
-// What amcEstimateVsl reads of up to 16 receivers beyond ReceiverLanes (amcVslReceiver): the
+// What amcEstimateVsl reads of up to 16 receivers beyond ReceiverLanes (AmcVslReceiver): the
 // frame of the normal (tn, bn), the lobe probability of amcBsdfSample and amcVslSeed's terms.
 struct VslLanes {
     alignas(64) float tx[kEstimatorLanes], ty[kEstimatorLanes], tz[kEstimatorLanes];

@@ -111,7 +111,11 @@ void shadeSliceHost(const ReceiverFile& rcv, const VplFile& vpls, const CutFile&
         const size_t m = L.load(std::min<size_t>(kEstimatorLanes, vis.rows - first), receiver, row);
         if (!m) return;
         if (vsl) {
-            for (size_t k = 0; k < m; ++k) Q.set(k, amcVslReceiver(&receiver(row[k])));
+            for (size_t k = 0; k < m; ++k) {
+                const AmcReceiver& r = receiver(row[k]);
+                const AmcBsdfSide rs = amcReceiverSide(&r);
+                Q.set(k, amcVslReceiver(&r, &rs));
+            }
             Q.pad(m);
         }
         // The block's rows are 16 consecutive bits of one word of each column (first is a multiple

@@ -139,7 +139,7 @@ TEST(EstimatorLanes, VslEqualsTheScalarEstimatorBitForBit) {
             r[k] = drawReceiver(d);
             r[k].pixel = uint32_t(d.below(1 << 20)), r[k].sample = uint32_t(d.below(16));
             rs[k] = amcReceiverSide(&r[k]);
-            rq[k] = amcVslReceiver(&r[k]);
+            rq[k] = amcVslReceiver(&r[k], &rs[k]);
             L.set(k, r[k], rs[k]);
             Q.set(k, rq[k]);
         }

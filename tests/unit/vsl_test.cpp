@@ -115,7 +115,7 @@ TEST(Vsl, ConeEstimatorMatchesQuadrature) {
         double mean = 0;
         const int seeds = 40000;
         AmcBsdfSide rs = amcReceiverSide(&r), vs = amcVplSide(&v);
-        const AmcVslReceiver rq = amcVslReceiver(&r);
+        const AmcVslReceiver rq = amcVslReceiver(&r, &rs);
         for (int k = 0; k < seeds; ++k) mean += amcEstimateVsl(&r, &rs, &rq, &v, &vs, 0.0f, radius, amcHash(uint32_t(k))).y;
         mean /= seeds;
         // quadrature: (1/Omega) int_cone f dw, uniform in cos(theta) and phi
