@@ -211,15 +211,6 @@ AMC_LANE_INLINE float vslBsdf(const ReceiverLanes& L, size_t k, float ps, float 
     return keep(on, pdf);
 }
 
-AMC_LANE_INLINE uint32_t laneHash(uint32_t x) {
-    AMC_HASH_STEPS(x);
-    return x;
-}
-AMC_LANE_INLINE float laneHashUniform(uint32_t& state) {
-    state = laneHash(state + 0x9e3779b9u);
-    return float(state >> 8) * (1.0f / 16777216.0f);
-}
-
 constexpr int kVsl = AMC_VSL_SAMPLES;
 
 // A surface VPL's or an area-emitter sample's sphere against every lane: amcEstimateVsl with
@@ -234,9 +225,9 @@ void vslLanes(const ReceiverLanes& L, const VslLanes& Q, const AmcVpl& v, const 
     const float bx = v.pos[0], by = v.pos[1], bz = v.pos[2];
     const float jx = v.normal[0], jy = v.normal[1], jz = v.normal[2];
     const float pr = v.power[0], pg = v.power[1], pb = v.power[2];
-    const uint32_t columnHash = laneHash(column + 0x27d4eb2fu);
+    const uint32_t columnHash = amcHash(column + 0x27d4eb2fu);
     const float n = float(kVsl);
-    // Per lane: the pair (w, its frame, d, cosI), the emission, the cone, the point estimate.
+    // Per lane: the pair (w, its frame, d, cosI), the emission, the cone, the point estimate's factor.
     alignas(64) float wx[kEstimatorLanes], wy[kEstimatorLanes], wz[kEstimatorLanes];
     alignas(64) float tx[kEstimatorLanes], ty[kEstimatorLanes], tz[kEstimatorLanes];
     alignas(64) float sx[kEstimatorLanes], sy[kEstimatorLanes], sz[kEstimatorLanes];  // amcFrame(w)'s b
@@ -274,16 +265,16 @@ void vslLanes(const ReceiverLanes& L, const VslLanes& Q, const AmcVpl& v, const 
         tx[k] = 1.0f + sg * x * x * fa, ty[k] = sg * fc, tz[k] = -sg * x;
         sx[k] = fc, sy[k] = sg + y * y * fa, sz[k] = -y;
         // the random numbers, in amcEstimateVsl's order
-        uint32_t state = laneHash(Q.pixelHash[k] ^ laneHash(Q.sampleHash[k] ^ columnHash));
-        float rot = 2.0f * AMC_PI * laneHashUniform(state);
+        uint32_t state = amcHash(Q.pixelHash[k] ^ amcHash(Q.sampleHash[k] ^ columnHash));
+        float rot = 2.0f * AMC_PI * amcHashUniform(&state);
         for (int s = 0; s < kVsl; ++s) {
-            cone[s][k] = (float(s) + laneHashUniform(state)) / n;
+            cone[s][k] = (float(s) + amcHashUniform(&state)) / n;
             phi[s][k] = rot + 2.39996323f * float(s);
         }
         for (int s = 0; s < kVsl; ++s) {
-            u0[s][k] = laneHashUniform(state);
-            u1[s][k] = laneHashUniform(state);
-            phi[kVsl + s][k] = 2.0f * AMC_PI * laneHashUniform(state);
+            u0[s][k] = amcHashUniform(&state);
+            u1[s][k] = amcHashUniform(&state);
+            phi[kVsl + s][k] = 2.0f * AMC_PI * amcHashUniform(&state);
         }
     }
     // The point estimate (amcEstimateSides) where the cone vanishes, a sphere far smaller than its
