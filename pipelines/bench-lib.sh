@@ -25,3 +25,14 @@ bench_args() {
         exit 2
     fi
 }
+
+# bench_publish DIR FILE...: DIR's files into bench/ under the same names, all copied beside
+# their targets first and then renamed, so that bench/ holds either the last run's files or
+# this run's, never a mix or a partial file.
+bench_publish() {
+    local dir=$1 f
+    shift
+    mkdir -p bench
+    for f in "$@"; do cp "$dir/$f" "bench/$f.tmp"; done
+    for f in "$@"; do mv "bench/$f.tmp" "bench/$f"; done
+}
