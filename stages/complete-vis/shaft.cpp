@@ -546,23 +546,26 @@ bool ShaftCuller::hidesWith(uint32_t tri, const double apex[3], CornerTerms term
         for (int e = 0; e < o.edges; ++e)
             if (!(ia[e] + t[o.plane[e]] * (ic[e] - ia[e]) - o.off[e] > tol_)) return false;
     }
-    if (planes == 2) {
-        // The fold: c and f on opposite sides of the plane through the apex and a b, by the tolerance.
-        const Leaf& lx = leaves_[tri / kLeaf];
-        const Leaf& ly = leaves_[pa.tri / kLeaf];
-        const int kx = int(tri % kLeaf), ky = int(pa.tri % kLeaf);
-        double ea[3], eb[3], ec[3], ef[3], nab[3];
-        for (int c = 0; c < 3; ++c) {
-            ea[c] = lx.v[pa.edge][c][kx] - apex[c];
-            eb[c] = lx.v[(pa.edge + 1) % 3][c][kx] - apex[c];
-            ec[c] = lx.v[(pa.edge + 2) % 3][c][kx] - apex[c];
-            ef[c] = ly.v[(pa.partnerEdge + 2) % 3][c][ky] - apex[c];
-        }
-        cross3(ea, eb, nab);
-        const double l = std::sqrt(dot3(nab, nab)), sc = dot3(nab, ec), sf = dot3(nab, ef);
-        if (!(l > 0) || !((sc > tol_ * l && sf < -tol_ * l) || (sc < -tol_ * l && sf > tol_ * l))) return false;
+    return planes == 1 || folds(tri, apex);
+}
+
+// hidesWith's last test, for a triangle with a partner: c and f on opposite sides of the plane
+// through the apex and a b (the shared edge), by the tolerance.
+bool ShaftCuller::folds(uint32_t tri, const double apex[3]) const {
+    const Partner& pa = partners_[tri];
+    const Leaf& lx = leaves_[tri / kLeaf];
+    const Leaf& ly = leaves_[pa.tri / kLeaf];
+    const int kx = int(tri % kLeaf), ky = int(pa.tri % kLeaf);
+    double ea[3], eb[3], ec[3], ef[3], nab[3];
+    for (int c = 0; c < 3; ++c) {
+        ea[c] = lx.v[pa.edge][c][kx] - apex[c];
+        eb[c] = lx.v[(pa.edge + 1) % 3][c][kx] - apex[c];
+        ec[c] = lx.v[(pa.edge + 2) % 3][c][kx] - apex[c];
+        ef[c] = ly.v[(pa.partnerEdge + 2) % 3][c][ky] - apex[c];
     }
-    return true;
+    cross3(ea, eb, nab);
+    const double l = std::sqrt(dot3(nab, nab)), sc = dot3(nab, ec), sf = dot3(nab, ef);
+    return l > 0 && ((sc > tol_ * l && sf < -tol_ * l) || (sc < -tol_ * l && sf > tol_ * l));
 }
 
 // One box corner's terms for hidesWith: its signed distance to the triangle's plane (and its
@@ -600,6 +603,62 @@ bool ShaftCuller::hides(uint32_t tri, const HideTerms& h, const double apex[3]) 
         for (int q = 0; q < planes; ++q) sp[q] = h.sp[q][corner];
         for (int e = 0; e < o.edges; ++e) ic[e] = h.ic[e][corner];
     });
+}
+
+#if defined(__GNUC__) && defined(__x86_64__)
+// hides with the box's terms, the 8 corners side by side (HideTerms holds each term's 8 corners
+// in a row): the same products, sums, quotients and comparisons, lane by lane, as hidesWith's
+// corner loop, so the same answer (a lane that fails there ends the loop; here it clears its
+// bit, and the quotients of the lanes already failed are never read).
+__attribute__((target("avx512f"))) bool ShaftCuller::hidesAvx512(uint32_t tri, const HideTerms& h, const double apex[3]) const {
+    const Outline& o = outlines_[tri];
+    if (o.edges == 0) return false;
+    const Partner& pa = partners_[tri];
+    const int planes = pa.tri == ~0u ? 1 : 2;
+    const uint32_t tris[2] = {tri, pa.tri};
+    double sa[2];
+    for (int q = 0; q < planes; ++q) {
+        const Leaf& lf = leaves_[tris[q] / kLeaf];
+        const int k = int(tris[q] % kLeaf);
+        sa[q] = lf.n[0][k] * apex[0] + lf.n[1][k] * apex[1] + lf.n[2][k] * apex[2] - lf.d[k];
+        if (!(std::fabs(sa[q]) > eps_ + tol_)) return false;
+    }
+    const __m512d zero = _mm512_setzero_pd(), tol = _mm512_set1_pd(tol_);
+    __mmask8 ok = 0xff;
+    __m512d t[2];
+    for (int q = 0; q < planes; ++q) {
+        const __m512d sp = _mm512_loadu_pd(h.sp[q]), a = _mm512_set1_pd(sa[q]);
+        ok = _mm512_mask_cmp_pd_mask(ok, _mm512_mul_pd(sp, a), zero, _CMP_LT_OQ);
+        ok = _mm512_mask_cmp_pd_mask(ok, _mm512_abs_pd(sp), tol, _CMP_GT_OQ);
+        t[q] = _mm512_div_pd(a, _mm512_sub_pd(a, sp));
+    }
+    for (int e = 0; e < o.edges && ok; ++e) {
+        const double ia = dot3(o.in[e], apex);
+        const __m512d va = _mm512_set1_pd(ia), ic = _mm512_loadu_pd(h.ic[e]);
+        const __m512d x = _mm512_sub_pd(_mm512_add_pd(va, _mm512_mul_pd(t[o.plane[e]], _mm512_sub_pd(ic, va))), _mm512_set1_pd(o.off[e]));
+        ok = _mm512_mask_cmp_pd_mask(ok, x, tol, _CMP_GT_OQ);
+    }
+    if (ok != 0xff) return false;
+    return planes == 1 || folds(tri, apex);
+}
+#endif
+
+bool ShaftCuller::hidesCached(uint32_t tri, const HideTerms& h, const double apex[3], bool vector) const {
+#if defined(__GNUC__) && defined(__x86_64__)
+    static const bool avx512 = [] {
+        __builtin_cpu_init();
+        return bool(__builtin_cpu_supports("avx512f"));
+    }();
+    if (vector && avx512) return hidesAvx512(tri, h, apex);
+#endif
+    (void)vector;
+    return hides(tri, h, apex);
+}
+
+bool ShaftCuller::hiddenBy(uint32_t tri, const double (*corners)[3], const double apex[3], bool vector) const {
+    HideTerms h;
+    hideTerms(tri, corners, h);
+    return hidesCached(tri, h, apex, vector);
 }
 
 namespace {
@@ -1199,7 +1258,7 @@ void ShaftCuller::proveAll(const Receivers& r, const FarEnd* ends, uint32_t cols
                     terms.emplace_back();
                     hideTerms(t, r.group[g].corners[k], terms.back());
                 }
-                return hides(t, terms[size_t(slot)], apex);
+                return hidesCached(t, terms[size_t(slot)], apex, true);
             };
             const uint32_t last = r.lastOccluder[g];
             hidden = last < T && (m[g][last / 64] >> (last % 64) & 1u) && tries(last);

@@ -201,6 +201,11 @@ public:
     Partner partner(uint32_t tri) const { return tri < partners_.size() ? partners_[tri] : Partner{}; }
     // The scene's triangle at tri (leaf * kLeaf + lane); ~0u for an empty lane.
     uint32_t sceneTriangle(uint32_t tri) const { return tri < sceneTriangle_.size() ? sceneTriangle_[tri] : ~0u; }
+    // Whether triangle tri (leaf * kLeaf + lane) hides every segment from the box of the 8
+    // corners (world) to the apex, by the hidden test proveAll runs (the box's terms found first,
+    // as proveAll finds them once per box). vector false: the scalar path, which the vector path
+    // (taken where the CPU has AVX-512) answers the same as, bit for bit.
+    bool hiddenBy(uint32_t tri, const double (*corners)[3], const double apex[3], bool vector = true) const;
     // The outline the hidden test checks the hull's cross-section against (tri alone: its three
     // edges; with its partner: the quad's four outer ones), each edge in the plane of its own
     // triangle: inward unit normal there, offset, and which plane (0: tri's, 1: the partner's).
@@ -225,6 +230,10 @@ private:
     void cornerTerms(uint32_t tri, int planes, const double* corner, double* sp, double* ic) const;
     void hideTerms(uint32_t tri, const double (*corners)[3], HideTerms& h) const;
     bool hides(uint32_t tri, const HideTerms& h, const double apex[3]) const;
+    bool hidesAvx512(uint32_t tri, const HideTerms& h, const double apex[3]) const;
+    // hides with the box's terms: the vector path (hidesAvx512) where the CPU has it and vector is set.
+    bool hidesCached(uint32_t tri, const HideTerms& h, const double apex[3], bool vector) const;
+    bool folds(uint32_t tri, const double apex[3]) const;  // hidesWith's fold test (a triangle with a partner)
     // classify's first part: each group's box (0 front, 1 back) and far end; false when a
     // group's side is not certain (the column stays unproven).
     bool farEnds(const Receivers& r, const float b[3], const float nb[3], bool hasNb, int box[kGroups], double apex[kGroups][3]) const;

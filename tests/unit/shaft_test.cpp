@@ -431,6 +431,54 @@ TEST(Shaft, SmallSceneProofsAgreeWithShadowRays) {
     EXPECT_LE(lost, visibleClassify / 100);
 }
 
+// The hidden test's vector path (the 8 box corners side by side, where the CPU has AVX-512)
+// answers as the scalar one, for every triangle of a scene of quads (partners) and lone
+// triangles, boxes in random frames and random apexes, a share of them behind the wall (so that
+// both answers occur).
+TEST(Shaft, HiddenTestVectorPathAnswersAsTheScalarOne) {
+    TempDir d;
+    GltfBuilder b;
+    const int m = addFloorAndWall(b);
+    b.quad(m, {-6, 0, 4}, {-6, 2, 4}, {-4, 2, 4}, {-4, 0, 4});
+    b.tri(m, {5, 1, -4}, {5, 3, -1}, {5, 1, 2});    // lone triangles, facing x and at a slant
+    b.tri(m, {6, 0, 3}, {8, 3, 4}, {7, 1, 6});
+    auto scene = sceneFrom(d, b);
+    ShaftCuller sc(*scene);
+    std::vector<uint32_t> tris;
+    for (uint32_t t = 0; t < 64 * ShaftCuller::kLeaf; ++t)
+        if (sc.sceneTriangle(t) != ~0u) tris.push_back(t);
+    ASSERT_EQ(tris.size(), 8u);
+    std::mt19937 rng(11);
+    std::uniform_real_distribution<double> u01(0, 1);
+    int hidden = 0, tested = 0, partnered = 0;
+    for (int run = 0; run < 3000; ++run) {
+        double axis[3][3], lo[3], hi[3], corners[8][3], apex[3];
+        randomFrame(rng, axis);
+        const bool behind = run % 2 == 0;  // a box before the wall (x < 2), the apex behind it
+        double c[3] = {behind ? -2 + 3 * u01(rng) : -8 + 16 * u01(rng), 0.1 + 3 * u01(rng), -4 + 8 * u01(rng)};
+        for (int k = 0; k < 3; ++k) {
+            const double w = run % 5 == 0 ? 0.0 : 0.02 + 0.6 * u01(rng);  // some flat
+            const double cc = c[0] * axis[k][0] + c[1] * axis[k][1] + c[2] * axis[k][2];
+            lo[k] = cc - w, hi[k] = cc + w;
+        }
+        for (int q = 0; q < 8; ++q)
+            for (int k = 0; k < 3; ++k) {
+                corners[q][k] = 0;
+                for (int a = 0; a < 3; ++a) corners[q][k] += ((q >> a) & 1 ? hi[a] : lo[a]) * axis[a][k];
+            }
+        apex[0] = behind ? 2.5 + 5 * u01(rng) : -8 + 16 * u01(rng), apex[1] = 0.2 + 4 * u01(rng), apex[2] = -4 + 8 * u01(rng);
+        for (uint32_t t : tris) {
+            const bool scalar = sc.hiddenBy(t, corners, apex, false), vector = sc.hiddenBy(t, corners, apex, true);
+            ASSERT_EQ(vector, scalar) << "run " << run << ", triangle " << t;
+            ++tested, hidden += scalar, partnered += scalar && sc.partner(t).tri != ~0u;
+        }
+    }
+    std::printf("hidden test: %d of %d hidden (%d with a partner)\n", hidden, tested, partnered);
+    EXPECT_GT(hidden, 300);
+    EXPECT_GT(partnered, 100);
+    EXPECT_GT(tested - hidden, 10000);
+}
+
 // Partners: the two halves of each quad, and no triangle with one in another plane.
 TEST(Shaft, PartnersAreTheHalvesOfAQuad) {
     TempDir d;
