@@ -406,7 +406,7 @@ ShaftCuller::Receivers ShaftCuller::receivers(const ReceiverPoint* rows, size_t 
     return r;
 }
 
-bool ShaftCuller::farEnds(const Receivers& r, const float b[3], const float nb[3], bool hasNb, int box[kGroups], double apex[kGroups][3]) const {
+AMC_INLINE bool ShaftCuller::farEnds(const Receivers& r, const float b[3], const float nb[3], bool hasNb, int box[kGroups], double apex[kGroups][3]) const {
     if (r.groups == 0) return false;
     const int nk = hasNb ? unitAxis(nb) : -1;  // nb's axis, when nb is a unit axis (as normalAxis)
     for (int g = 0; g < r.groups; ++g) {
