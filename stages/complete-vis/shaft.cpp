@@ -517,20 +517,29 @@ ShaftCuller::Proof ShaftCuller::classify(const Receivers& r, const float b[3], c
 // The test itself, for the box's terms (sp: each corner's signed distance to the triangle's
 // plane and its partner's; ic: its dot product with each outline edge's inward normal) as
 // terms(corner, sp, ic) gives them: cached for a slice's box, or computed as the test goes.
-template <typename CornerTerms>
-bool ShaftCuller::hidesWith(uint32_t tri, const double apex[3], CornerTerms terms) const {
-    const Outline& o = outlines_[tri];
-    if (o.edges == 0) return false;  // degenerate
+// hidesWith's first step: the apex's signed distances to the triangle's plane and its partner's
+// (sa); the planes (1 or 2), or 0 when the triangle cannot hide it (degenerate, or the apex
+// within the ray offset and the tolerance of a plane).
+AMC_INLINE int ShaftCuller::apexSides(uint32_t tri, const double apex[3], double sa[2]) const {
+    if (outlines_[tri].edges == 0) return 0;  // degenerate
     const Partner& pa = partners_[tri];
     const int planes = pa.tri == ~0u ? 1 : 2;
     const uint32_t tris[2] = {tri, pa.tri};
-    double sa[2];
     for (int q = 0; q < planes; ++q) {
         const Leaf& lf = leaves_[tris[q] / kLeaf];
         const int k = int(tris[q] % kLeaf);
         sa[q] = lf.n[0][k] * apex[0] + lf.n[1][k] * apex[1] + lf.n[2][k] * apex[2] - lf.d[k];
-        if (!(std::fabs(sa[q]) > eps_ + tol_)) return false;
+        if (!(std::fabs(sa[q]) > eps_ + tol_)) return 0;
     }
+    return planes;
+}
+
+template <typename CornerTerms>
+bool ShaftCuller::hidesWith(uint32_t tri, const double apex[3], CornerTerms terms) const {
+    const Outline& o = outlines_[tri];
+    double sa[2];
+    const int planes = apexSides(tri, apex, sa);
+    if (planes == 0) return false;
     double ia[4];  // the apex's dot product with each edge's inward normal
     for (int e = 0; e < o.edges; ++e) ia[e] = dot3(o.in[e], apex);
     for (int corner = 0; corner < 8; ++corner) {
@@ -612,17 +621,9 @@ bool ShaftCuller::hides(uint32_t tri, const HideTerms& h, const double apex[3]) 
 // bit, and the quotients of the lanes already failed are never read).
 __attribute__((target("avx512f"))) bool ShaftCuller::hidesAvx512(uint32_t tri, const HideTerms& h, const double apex[3]) const {
     const Outline& o = outlines_[tri];
-    if (o.edges == 0) return false;
-    const Partner& pa = partners_[tri];
-    const int planes = pa.tri == ~0u ? 1 : 2;
-    const uint32_t tris[2] = {tri, pa.tri};
     double sa[2];
-    for (int q = 0; q < planes; ++q) {
-        const Leaf& lf = leaves_[tris[q] / kLeaf];
-        const int k = int(tris[q] % kLeaf);
-        sa[q] = lf.n[0][k] * apex[0] + lf.n[1][k] * apex[1] + lf.n[2][k] * apex[2] - lf.d[k];
-        if (!(std::fabs(sa[q]) > eps_ + tol_)) return false;
-    }
+    const int planes = apexSides(tri, apex, sa);
+    if (planes == 0) return false;
     const __m512d zero = _mm512_setzero_pd(), tol = _mm512_set1_pd(tol_);
     __mmask8 ok = 0xff;
     __m512d t[2];
