@@ -233,8 +233,8 @@ private:
     bool hidesAvx512(uint32_t tri, const HideTerms& h, const double apex[3]) const;
     // hides with the box's terms: the vector path (hidesAvx512) where the CPU has it and vector is set.
     bool hidesCached(uint32_t tri, const HideTerms& h, const double apex[3], bool vector) const;
-    bool folds(uint32_t tri, const double apex[3]) const;
-    int apexSides(uint32_t tri, const double apex[3], double sa[2]) const;  // hidesWith's first step  // hidesWith's fold test (a triangle with a partner)
+    bool folds(uint32_t tri, const double apex[3]) const;  // hidesWith's fold test (a triangle with a partner)
+    int apexSides(uint32_t tri, const double apex[3], double sa[2]) const;  // hidesWith's first step
     // classify's first part: each group's box (0 front, 1 back) and far end; false when a
     // group's side is not certain (the column stays unproven).
     bool farEnds(const Receivers& r, const float b[3], const float nb[3], bool hasNb, int box[kGroups], double apex[kGroups][3]) const;
