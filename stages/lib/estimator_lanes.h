@@ -30,18 +30,26 @@ struct ReceiverLanes {
     // Lanes count to 15 repeat lane 0 (their results are computed and ignored).
     void pad();
     // The receivers at(0), ..., at(n - 1) (n at most 16) that are not background, in that order,
-    // each with its side, the rest padded; taken[k] is lane k's q. Returns count.
-    template <class At>
-    size_t load(size_t n, At at, uint32_t* taken) {
+    // each with its side, the rest padded; taken[k] is lane k's q. Returns count. each(k, r, rs)
+    // is called for every lane k taken, with its receiver and side (for what else a caller keeps
+    // of them).
+    template <class At, class Each>
+    size_t load(size_t n, At at, uint32_t* taken, Each each) {
         count = 0;
         for (size_t q = 0; q < n; ++q) {
             const AmcReceiver& r = at(q);
             if (r.flags & AMC_RCV_BACKGROUND) continue;
-            set(count, r, amcReceiverSide(&r));
+            const AmcBsdfSide rs = amcReceiverSide(&r);
+            set(count, r, rs);
+            each(count, r, rs);
             taken[count++] = uint32_t(q);
         }
         if (count) pad();
         return count;
+    }
+    template <class At>
+    size_t load(size_t n, At at, uint32_t* taken) {
+        return load(n, at, taken, [](size_t, const AmcReceiver&, const AmcBsdfSide&) {});
     }
 };
 

@@ -108,16 +108,13 @@ void shadeSliceHost(const ReceiverFile& rcv, const VplFile& vpls, const CutFile&
         alignas(64) float cr[kEstimatorLanes], cg[kEstimatorLanes], cb[kEstimatorLanes];
         const uint32_t first = b * uint32_t(kEstimatorLanes);
         auto receiver = [&](size_t q) -> const AmcReceiver& { return rcv.receivers[vis.receivers[first + q]]; };
-        const size_t m = L.load(std::min<size_t>(kEstimatorLanes, vis.rows - first), receiver, row);
+        // With vsl, each receiver's terms beyond its side too, from the side load finds.
+        const size_t m = L.load(std::min<size_t>(kEstimatorLanes, vis.rows - first), receiver, row,
+                                [&](size_t k, const AmcReceiver& r, const AmcBsdfSide& rs) {
+                                    if (vsl) Q.set(k, amcVslReceiver(&r, &rs));
+                                });
         if (!m) return;
-        if (vsl) {
-            for (size_t k = 0; k < m; ++k) {
-                const AmcReceiver& r = receiver(row[k]);
-                const AmcBsdfSide rs = amcReceiverSide(&r);
-                Q.set(k, amcVslReceiver(&r, &rs));
-            }
-            Q.pad(m);
-        }
+        if (vsl) Q.pad(m);
         // The block's rows are 16 consecutive bits of one word of each column (first is a multiple
         // of 16; no bit is set past the last row): lane k's is bit shift[k] of them. The padding
         // lanes take lane 0's bit; their sums are not kept.
