@@ -21,6 +21,18 @@ namespace amc {
 
 namespace {
 
+// Whether the CPU has AVX-512F: the far ends' plane tests and the hidden test take their vector
+// paths then.
+bool cpuHasAvx512f() {
+#if defined(__GNUC__) && defined(__x86_64__)
+    __builtin_cpu_init();
+    return __builtin_cpu_supports("avx512f");
+#else
+    return false;
+#endif
+}
+const bool kAvx512f = cpuHasAvx512f();
+
 inline double dot3(const double* a, const double* b) { return a[0] * b[0] + a[1] * b[1] + a[2] * b[2]; }
 inline void cross3(const double* a, const double* b, double* out) {
     out[0] = a[1] * b[2] - a[2] * b[1];
@@ -646,11 +658,7 @@ __attribute__((target("avx512f"))) bool ShaftCuller::hidesAvx512(uint32_t tri, c
 
 bool ShaftCuller::hidesCached(uint32_t tri, const HideTerms& h, const double apex[3], bool vector) const {
 #if defined(__GNUC__) && defined(__x86_64__)
-    static const bool avx512 = [] {
-        __builtin_cpu_init();
-        return bool(__builtin_cpu_supports("avx512f"));
-    }();
-    if (vector && avx512) return hidesAvx512(tri, h, apex);
+    if (vector && kAvx512f) return hidesAvx512(tri, h, apex);
 #endif
     (void)vector;
     return hides(tri, h, apex);
@@ -1132,14 +1140,11 @@ __attribute__((target("avx512f"))) void meetPlanesAvx512(const SepPlane* planes,
 }
 #endif
 using MeetPlanes = void (*)(const SepPlane*, size_t, const float*, const float*, const float*, size_t, uint16_t*);
-MeetPlanes pickMeetPlanes() {
 #if defined(__GNUC__) && defined(__x86_64__)
-    __builtin_cpu_init();
-    if (__builtin_cpu_supports("avx512f")) return meetPlanesAvx512;
+const MeetPlanes meetPlanes = kAvx512f ? meetPlanesAvx512 : meetPlanesScalar;
+#else
+const MeetPlanes meetPlanes = meetPlanesScalar;
 #endif
-    return meetPlanesScalar;
-}
-const MeetPlanes meetPlanes = pickMeetPlanes();
 
 }  // namespace
 
