@@ -26,28 +26,40 @@ int main(int argc, char** argv) {
     cli.app.add_option("--beta", o.bamc.beta, "Verification rate and alpha's step on a failure")->capture_default_str()->check(CLI::Range(0.0, 1.0));
     auto* omegaOption = cli.app.add_option("--omega", o.bamc.omega, "Largest alpha (when not given and --alpha is above it: --alpha)")
                             ->capture_default_str()->check(CLI::Range(1e-6, 1.0));
-    cli.app.add_option("--min-rows", o.bamc.minRows,
+    auto* minRowsOption = cli.app.add_option("--min-rows", o.bamc.minRows,
                        "bamc: the fewest rows a column samples, and the fewest it verifies (every row left in a smaller slice; 0: "
                        "ceil(alpha x rows) and ceil(beta x rows) alone, the paper)")
         ->capture_default_str()->check(CLI::Range(0u, 1000000u));
     cli.app.add_option("--sampling", sampling, "Row sampling: importance (Algorithm 3) or uniform")
         ->capture_default_str()->check(CLI::IsMember({"importance", "uniform"}));
-    cli.app.add_option("--rate", rate, "Row rate: adaptive (raised on a failed verification, the paper), decay (also lowered by beta/8 after each verified match) or static")
+    auto* rateOption = cli.app.add_option("--rate", rate, "Row rate: adaptive (raised on a failed verification, the paper), decay (also lowered by beta/8 after each verified match) or static")
         ->capture_default_str()->check(CLI::IsMember({"adaptive", "decay", "static"}));
-    cli.app.add_option("--match", match, "Among several matching basis columns: random (the paper) or nearest (the one whose light is closest)")
+    auto* matchOption = cli.app.add_option("--match", match, "Among several matching basis columns: random (the paper) or nearest (the one whose light is closest)")
         ->capture_default_str()->check(CLI::IsMember({"random", "nearest"}));
-    cli.app.add_option("--basis", basis, "What a column with no matching basis column is matched against: constant (the column of all 1s or all 0s, also for a group's first column) or empty (nothing: traced fully, the paper)")
+    auto* basisOption = cli.app.add_option("--basis", basis, "What a column with no matching basis column is matched against: constant (the column of all 1s or all 0s, also for a group's first column) or empty (nothing: traced fully, the paper)")
         ->capture_default_str()->check(CLI::IsMember({"constant", "empty"}));
-    cli.app.add_option("--groups", groups, "Where a column's match is looked for: all (its own group's basis columns; when none matches and its sampled entries are not all equal, the slice's other groups') or own (its own group's only: the paper)")
+    auto* groupsOption = cli.app.add_option("--groups", groups, "Where a column's match is looked for: all (its own group's basis columns; when none matches and its sampled entries are not all equal, the slice's other groups') or own (its own group's only: the paper)")
         ->capture_default_str()->check(CLI::IsMember({"all", "own"}));
-    cli.app.add_option("--shaft", shaft, "bamc: prove columns visible (no triangle meets the hull of the slice's ray origins and the cluster's representative) or hidden (one triangle crosses every ray) with no ray traced (on), or trace every column's samples (off: the paper); auto: on in a scene of at most " + std::to_string(amc::ShaftCuller::kAutoTriangles) + " triangles, off in a larger one, where the tests cost about what they save")
+    auto* shaftOption = cli.app.add_option("--shaft", shaft, "bamc: prove columns visible (no triangle meets the hull of the slice's ray origins and the cluster's representative) or hidden (one triangle crosses every ray) with no ray traced (on), or trace every column's samples (off: the paper); auto: on in a scene of at most " + std::to_string(amc::ShaftCuller::kAutoTriangles) + " triangles, off in a larger one, where the tests cost about what they save")
         ->capture_default_str()->check(CLI::IsMember({"auto", "on", "off"}));
+    bool paper = false;
+    cli.app.add_flag("--paper", paper,
+                     "bamc as the paper describes it: --rate adaptive --match random --basis empty --groups own --shaft off "
+                     "--min-rows 0, each of them unless given too (--paper --shaft on: the paper's bamc with the shaft test)");
     cli.app.add_flag("--keep-mask", o.keepMask, "Also store which entries were traced");
     cli.addSeed();
     cli.addThreads();
     return cli.run(argc, argv, [&] {
         amc::requireWritableOutput(output);
         o.seed = cli.seed;
+        if (paper) {  // the paper's choices, where the command line names none (so recorded as if it had)
+            if (!rateOption->count()) rate = "adaptive";
+            if (!matchOption->count()) match = "random";
+            if (!basisOption->count()) basis = "empty";
+            if (!groupsOption->count()) groups = "own";
+            if (!shaftOption->count()) shaft = "off";
+            if (!minRowsOption->count()) o.bamc.minRows = 0;
+        }
         amc::parseMethod(method, &o.method);
         o.bamc.importance = sampling == "importance";
         o.bamc.constantColumn = basis == "constant";

@@ -117,6 +117,31 @@ test_bamc_byte_identical_on_1_and_2_threads_and_diff() {
     expect_error 1 "^inspect: error: other.vis: made from other cuts than full.vis" "$BIN/inspect" --diff full.vis other.vis
 }
 
+test_paper_preset_is_the_papers_options() {
+    make_inputs
+    "$BIN/cluster" v.vpl r.rcv s.slc -o c.cut --clusters 300 -q
+    paper="--rate adaptive --match random --basis empty --groups own --min-rows 0"
+    "$BIN/complete-vis" "$SCENE" r.rcv s.slc c.cut -o p.vis --paper -q
+    "$BIN/complete-vis" "$SCENE" r.rcv s.slc c.cut -o e.vis $paper --shaft off -q
+    cmp p.vis e.vis
+    "$BIN/inspect" p.vis --json > p.json
+    for kv in rate=adaptive match=random basis=empty groups=own shaft=False min_rows=0 alpha=0.025 sampling=importance; do
+        [ "$(json_get p.json parameters.${kv%%=*})" = "${kv#*=}" ] || { echo "$kv: $(json_get p.json parameters.${kv%%=*})"; return 1; }
+    done
+    # an option given with --paper wins over the paper's choice, whichever comes first
+    "$BIN/complete-vis" "$SCENE" r.rcv s.slc c.cut -o ps.vis --shaft on --paper --rate static -q
+    "$BIN/complete-vis" "$SCENE" r.rcv s.slc c.cut -o es.vis --rate static --match random --basis empty --groups own --min-rows 0 --shaft on -q
+    cmp ps.vis es.vis
+    "$BIN/inspect" ps.vis --json > ps.json
+    [ "$(json_get ps.json parameters.shaft)" = True ] && [ "$(json_get ps.json parameters.rate)" = static ]
+    [ "$(json_get ps.json counts.columns_proven)" -gt 0 ]
+    # the default is not the paper's
+    "$BIN/complete-vis" "$SCENE" r.rcv s.slc c.cut -o d.vis -q
+    ! cmp -s d.vis p.vis
+    "$BIN/inspect" d.vis --json > d.json
+    [ "$(json_get d.json id)" != "$(json_get p.json id)" ]
+}
+
 test_opencl_shade_with_every_cluster_matches_the_reference() {
     make_inputs
     "$BIN/cluster" v.vpl r.rcv s.slc -o c.cut --clusters 1500 -q
