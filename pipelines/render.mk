@@ -50,7 +50,8 @@ endif
 KERNELS := $(wildcard kernels/*.cl kernels/*.h)
 
 threads := $(if $(THREADS),--threads $(THREADS))
-vis_options := --method $(METHOD) --alpha $(ALPHA) --beta $(BETA) --omega $(OMEGA) --seed $(SEED) $(VIS_FLAGS)
+# Only the rates the method reads (complete-vis warns of the others): full none, amc and gauss alpha.
+vis_options := --method $(METHOD) $(if $(filter full,$(METHOD)),,--alpha $(ALPHA)) $(if $(filter bamc,$(METHOD)),--beta $(BETA) --omega $(OMEGA)) --seed $(SEED) $(VIS_FLAGS)
 .DELETE_ON_ERROR:
 .PHONY: render FORCE
 

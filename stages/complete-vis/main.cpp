@@ -22,15 +22,15 @@ int main(int argc, char** argv) {
                        "bamc: Boolean Adaptive Matrix Completion; full: every entry traced; amc: real-valued AMC with a "
                        "pseudo-inverse (Algorithm 1); gauss: boolean Gauss-Jordan completion")
         ->capture_default_str()->check(CLI::IsMember({"bamc", "full", "amc", "gauss"}));
-    cli.app.add_option("--alpha", o.bamc.alpha, "Initial row sample rate")->capture_default_str()->check(CLI::Range(1e-6, 1.0));
-    cli.app.add_option("--beta", o.bamc.beta, "Verification rate and alpha's step on a failure")->capture_default_str()->check(CLI::Range(0.0, 1.0));
+    auto* alphaOption = cli.app.add_option("--alpha", o.bamc.alpha, "Initial row sample rate")->capture_default_str()->check(CLI::Range(1e-6, 1.0));
+    auto* betaOption = cli.app.add_option("--beta", o.bamc.beta, "Verification rate and alpha's step on a failure")->capture_default_str()->check(CLI::Range(0.0, 1.0));
     auto* omegaOption = cli.app.add_option("--omega", o.bamc.omega, "Largest alpha (when not given and --alpha is above it: --alpha)")
                             ->capture_default_str()->check(CLI::Range(1e-6, 1.0));
     auto* minRowsOption = cli.app.add_option("--min-rows", o.bamc.minRows,
                        "bamc: the fewest rows a column samples, and the fewest it verifies (every row left in a smaller slice; 0: "
                        "ceil(alpha x rows) and ceil(beta x rows) alone, the paper)")
         ->capture_default_str()->check(CLI::Range(0u, 1000000u));
-    cli.app.add_option("--sampling", sampling, "Row sampling: importance (Algorithm 3) or uniform")
+    auto* samplingOption = cli.app.add_option("--sampling", sampling, "Row sampling: importance (Algorithm 3) or uniform")
         ->capture_default_str()->check(CLI::IsMember({"importance", "uniform"}));
     auto* rateOption = cli.app.add_option("--rate", rate, "Row rate: adaptive (raised on a failed verification, the paper), decay (also lowered by beta/8 after each verified match) or static")
         ->capture_default_str()->check(CLI::IsMember({"adaptive", "decay", "static"}));
@@ -43,7 +43,7 @@ int main(int argc, char** argv) {
     auto* shaftOption = cli.app.add_option("--shaft", shaft, "bamc: prove columns visible (no triangle meets the hull of the slice's ray origins and the cluster's representative) or hidden (one triangle crosses every ray) with no ray traced (on), or trace every column's samples (off: the paper); auto: on in a scene of at most " + std::to_string(amc::ShaftCuller::kAutoTriangles) + " triangles, off in a larger one, where the tests cost about what they save")
         ->capture_default_str()->check(CLI::IsMember({"auto", "on", "off"}));
     bool paper = false;
-    cli.app.add_flag("--paper", paper,
+    auto* paperOption = cli.app.add_flag("--paper", paper,
                      "bamc as the paper describes it: --rate adaptive --match random --basis empty --groups own --shaft off "
                      "--min-rows 0, each of them unless given too (--paper --shaft on: the paper's bamc with the shaft test)");
     cli.app.add_flag("--keep-mask", o.keepMask, "Also store which entries were traced");
@@ -61,6 +61,19 @@ int main(int argc, char** argv) {
             if (!minRowsOption->count()) o.bamc.minRows = 0;
         }
         amc::parseMethod(method, &o.method);
+        if (o.method != amc::VisMethod::Bamc) {
+            // Options the chosen method does not read: said once, not refused (the run is the
+            // one without them: the same file and lineage).
+            std::vector<CLI::Option*> unread = {betaOption, omegaOption, minRowsOption, samplingOption, rateOption, matchOption,
+                                                basisOption, groupsOption, shaftOption, paperOption};
+            if (o.method == amc::VisMethod::Full) unread.insert(unread.begin(), alphaOption);
+            std::string names;
+            for (CLI::Option* opt : unread)
+                if (opt->count()) names += (names.empty() ? "" : ", ") + opt->get_name();
+            if (!names.empty())
+                amc::warn(names + (names.find(',') == std::string::npos ? " is" : " are") + " not read by --method " + method +
+                          (o.method == amc::VisMethod::Full ? "" : " (it reads --alpha alone)") + ": ignored");
+        }
         o.bamc.importance = sampling == "importance";
         o.bamc.constantColumn = basis == "constant";
         o.bamc.otherGroups = groups == "all";

@@ -306,6 +306,25 @@ test_warns_when_completion_traces_most_entries() {
     ! grep -q "warning" s.log || return 1
 }
 
+# Options the chosen method does not read are named in one warning, and change nothing.
+test_options_the_method_does_not_read_are_named() {
+    make_inputs
+    "$BIN/cluster" v.vpl r.rcv s.slc -o c.cut --clusters 100 -q
+    "$BIN/complete-vis" "$SCENE" r.rcv s.slc c.cut -o f.vis --method full -q
+    "$BIN/complete-vis" "$SCENE" r.rcv s.slc c.cut -o fx.vis --method full --alpha 0.1 --rate static --paper 2> fx.log
+    cmp f.vis fx.vis
+    [ "$(grep -c warning fx.log)" = 1 ]
+    grep -q "^complete-vis: warning: --alpha, --rate, --paper are not read by --method full: ignored$" fx.log || { cat fx.log; return 1; }
+    "$BIN/complete-vis" "$SCENE" r.rcv s.slc c.cut -o g.vis --method gauss --alpha 0.1 -q
+    "$BIN/complete-vis" "$SCENE" r.rcv s.slc c.cut -o gx.vis --method gauss --alpha 0.1 --shaft on 2> gx.log
+    cmp g.vis gx.vis
+    grep -q "^complete-vis: warning: --shaft is not read by --method gauss (it reads --alpha alone): ignored$" gx.log || { cat gx.log; return 1; }
+    # what the method reads is not named
+    "$BIN/complete-vis" "$SCENE" r.rcv s.slc c.cut -o a.vis --method amc --alpha 0.1 --seed 3 --keep-mask 2> a.log
+    "$BIN/complete-vis" "$SCENE" r.rcv s.slc c.cut -o b.vis --alpha 0.1 --beta 0.05 --omega 0.5 --rate static --paper 2> b.log
+    ! grep -q "not read" a.log b.log || { cat a.log b.log; return 1; }
+}
+
 # --shaft on (the default) proves columns visible with no ray traced; off is the paper's bamc.
 test_shaft_option_reaches_the_file() {
     run_with_and_without shaft True False --shaft off
