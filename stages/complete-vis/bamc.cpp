@@ -8,6 +8,7 @@
 #include <x86intrin.h>
 #endif
 
+#include "../lib/cpu.h"
 #include "../lib/sampling.h"
 
 namespace amc {
@@ -178,12 +179,9 @@ __attribute__((target("avx512f,avx512bw,avx512vbmi2,popcnt"))) void fillAvx512(c
     }
 }
 
-bool hasAvx512(bool vbmi2) {
-    __builtin_cpu_init();
-    return __builtin_cpu_supports("avx512f") && (!vbmi2 || (__builtin_cpu_supports("avx512bw") && __builtin_cpu_supports("avx512vbmi2")));
-}
-const bool kUntracedAvx512 = hasAvx512(false);
-const bool kFillAvx512 = hasAvx512(true);
+const CpuFeatures kCpu = cpuFeatures();
+const bool kUntracedAvx512 = kCpu.avx512f;
+const bool kFillAvx512 = kCpu.avx512f && kCpu.avx512bw && kCpu.avx512vbmi2;
 #else
 const bool kUntracedAvx512 = false, kFillAvx512 = false;
 #endif

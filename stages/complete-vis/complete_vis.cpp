@@ -16,6 +16,7 @@
 #include <thread>
 
 #include "../lib/cli.h"
+#include "../lib/cpu.h"
 #include "../lib/pair_rays.h"
 #include "../lib/resources.h"
 #include "baselines.h"
@@ -134,8 +135,8 @@ __attribute__((target("avx512f,avx512vl"))) void gatherRowsAvx512(const Receiver
 using GatherRows = void (*)(const ReceiverPoint*, const uint32_t*, float*, float*, float*, float*, float*, float*);
 GatherRows pickGatherRows() {
 #if defined(__GNUC__) && defined(__x86_64__)
-    __builtin_cpu_init();
-    if (__builtin_cpu_supports("avx512f") && __builtin_cpu_supports("avx512vl")) return gatherRowsAvx512;
+    const CpuFeatures cpu = cpuFeatures();
+    if (cpu.avx512f && cpu.avx512vl) return gatherRowsAvx512;
 #endif
     return gatherRowsScalar;
 }

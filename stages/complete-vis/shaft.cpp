@@ -9,6 +9,8 @@
 #include <immintrin.h>
 #endif
 
+#include "../lib/cpu.h"
+
 // The traversal's helpers are inlined into each of its clones (else they would run the default
 // target's code).
 #if defined(__GNUC__)
@@ -23,15 +25,7 @@ namespace {
 
 // Whether the CPU has AVX-512F: the far ends' plane tests and the hidden test take their vector
 // paths then.
-bool cpuHasAvx512f() {
-#if defined(__GNUC__) && defined(__x86_64__)
-    __builtin_cpu_init();
-    return __builtin_cpu_supports("avx512f");
-#else
-    return false;
-#endif
-}
-const bool kAvx512f = cpuHasAvx512f();
+const bool kAvx512f = cpuFeatures().avx512f;
 
 inline double dot3(const double* a, const double* b) { return a[0] * b[0] + a[1] * b[1] + a[2] * b[2]; }
 inline void cross3(const double* a, const double* b, double* out) {
