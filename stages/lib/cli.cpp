@@ -12,6 +12,7 @@
 #include <unistd.h>
 
 #include <tbb/global_control.h>
+#include <tbb/task_arena.h>
 
 #include "../../formats/container.h"
 
@@ -69,9 +70,15 @@ int StageCli::run(int argc, char** argv, const std::function<void()>& body) {
         fprintf(stderr, "%s: options%s\n", gProgram, line.c_str());
     }
     try {
+        // --threads N: exactly N, more than the cores included (an arena of N slots; the global
+        // limit alone would cap the default arena at the cores).
         std::unique_ptr<tbb::global_control> gc;
-        if (threads > 0) gc.reset(new tbb::global_control(tbb::global_control::max_allowed_parallelism, size_t(threads)));
-        body();
+        if (threads > 0) {
+            gc.reset(new tbb::global_control(tbb::global_control::max_allowed_parallelism, size_t(threads)));
+            tbb::task_arena(threads).execute(body);
+        } else {
+            body();
+        }
     } catch (const UsageError& e) {
         fprintf(stderr, "%s: error: %s (see %s --help)\n", gProgram, e.what(), gProgram);
         return 2;

@@ -42,15 +42,23 @@ test_inspect_reports_visibility_totals() {
     grep -q "kind        cuts" both.txt
 }
 
-test_stage_outputs_byte_identical_on_1_and_2_threads() {
+# Every method of complete-vis too; 5 threads: more than the test machine's cores.
+test_stage_outputs_byte_identical_on_1_2_and_5_threads() {
     make_inputs
-    for t in 1 2; do
+    local t m f
+    for t in 1 2 5; do
         "$BIN/slice" r.rcv -o s$t.slc --size 400 --threads $t -q
         "$BIN/cluster" v.vpl r.rcv s.slc -o c$t.cut --clusters 200 --threads $t -q
         "$BIN/complete-vis" "$SCENE" r.rcv s.slc c1.cut -o v$t.vis --threads $t -q
+        for m in full amc gauss; do "$BIN/complete-vis" "$SCENE" r.rcv s.slc c1.cut -o $m$t.vis --method $m --threads $t -q; done
+        "$BIN/complete-vis" "$SCENE" r.rcv s.slc c1.cut -o paper$t.vis --paper --keep-mask --threads $t -q
         "$BIN/shade" r.rcv v.vpl c1.cut --vis v1.vis -o r$t.rad --threads $t -q
     done
-    cmp s1.slc s2.slc && cmp c1.cut c2.cut && cmp v1.vis v2.vis && cmp r1.rad r2.rad
+    for t in 2 5; do
+        for f in s$t.slc c$t.cut v$t.vis full$t.vis amc$t.vis gauss$t.vis paper$t.vis r$t.rad; do
+            cmp ${f/$t./1.} $f || { echo "$f differs from 1 thread's"; return 1; }
+        done
+    done
 }
 
 test_cuts_made_from_other_slices_are_refused() {

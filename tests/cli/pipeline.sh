@@ -11,11 +11,14 @@ run_pipeline() {
     "$BIN/combine" "$1/receivers.rcv" "$1/radiance.rad" -o "$1/image.exr" --png "$1/image.png" -q
 }
 
-test_cornell_byte_identical_on_1_and_2_threads() {
+# 5 threads: more than the test machine's cores, so the work is split and scheduled otherwise.
+test_cornell_byte_identical_on_1_2_and_5_threads() {
     run_pipeline one 1
-    run_pipeline two 2
-    for f in vpls.vpl receivers.rcv radiance.rad image.exr image.png; do
-        cmp one/$f two/$f || { echo "$f differs between 1 and 2 threads"; return 1; }
+    for t in 2 5; do
+        run_pipeline t$t $t
+        for f in vpls.vpl receivers.rcv radiance.rad image.exr image.png; do
+            cmp one/$f t$t/$f || { echo "$f differs between 1 and $t threads"; return 1; }
+        done
     done
     run_pipeline again 2
     for f in vpls.vpl receivers.rcv radiance.rad image.exr; do cmp one/$f again/$f; done
