@@ -96,7 +96,7 @@ $(OUT)/cuts.cut: $(BIN)/cluster $(OUT)/vpls.vpl $(OUT)/receivers.rcv $(OUT)/slic
 
 ifeq ($(PIPE),1)
 $(OUT)/radiance.rad: $(BIN)/complete-vis $(BIN)/shade $(KERNELS) $(SCENE) $(OUT)/receivers.rcv $(OUT)/vpls.vpl $(OUT)/slices.slc $(OUT)/cuts.cut $(OUT)/.complete-vis.params $(OUT)/.shade.params
-	$(call timed,complete-vis+shade,set -o pipefail; $(BIN)/complete-vis $(SCENE) $(OUT)/receivers.rcv $(OUT)/slices.slc $(OUT)/cuts.cut -o - $(vis_options) $(threads) | $(BIN)/shade $(OUT)/receivers.rcv $(OUT)/vpls.vpl $(OUT)/cuts.cut --vis - -o $@ $(SHADE_FLAGS))
+	$(call timed,complete-vis+shade,set -o pipefail; $(BIN)/complete-vis $(SCENE) $(OUT)/receivers.rcv $(OUT)/slices.slc $(OUT)/cuts.cut -o - $(vis_options) $(threads) | $(BIN)/shade $(OUT)/receivers.rcv $(OUT)/vpls.vpl $(OUT)/cuts.cut --vis - -o $@ $(SHADE_FLAGS) $(threads))
 else
 $(OUT)/vis.vis: $(BIN)/complete-vis $(SCENE) $(OUT)/receivers.rcv $(OUT)/slices.slc $(OUT)/cuts.cut $(OUT)/.complete-vis.params
 	$(call timed,complete-vis,$(BIN)/complete-vis $(SCENE) $(OUT)/receivers.rcv $(OUT)/slices.slc $(OUT)/cuts.cut -o $@ $(vis_options) $(threads))

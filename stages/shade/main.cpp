@@ -1,6 +1,7 @@
 // shade: radiance of every receiver from its slice's clusters and their visibility.
 #include <algorithm>
 #include <chrono>
+#include <cstdlib>
 
 #include "../lib/cli.h"
 #include "../lib/lineage.h"
@@ -40,12 +41,16 @@ int main(int argc, char** argv) {
         ->capture_default_str()->check(CLI::Range(uint64_t(1), uint64_t(1) << 40));
     cli.addThreads();
     return cli.run(argc, argv, [&] {
+        // --threads N also sizes PoCL's CPU device, whose threads are set when its platform
+        // starts (the first OpenCL call, below): N given wins over the environment's value.
+        if (cli.threads > 0) setenv("POCL_MAX_PTHREAD_COUNT", std::to_string(cli.threads).c_str(), 1);
         if (listDevices) {
             auto devs = amc::listClDevices();
             if (devs.empty()) printf("no OpenCL device found (--device host shades without OpenCL)\n");
             for (size_t i = 0; i < devs.size(); ++i)
-                printf("%zu  %d:%d  %s  [%s, %s, %s]\n", i, devs[i].platform, devs[i].device, devs[i].deviceName.c_str(),
-                       devs[i].platformName.c_str(), devs[i].type.c_str(), devs[i].version.c_str());
+                printf("%zu  %d:%d  %s  [%s, %s, %s, %u compute unit%s]\n", i, devs[i].platform, devs[i].device, devs[i].deviceName.c_str(),
+                       devs[i].platformName.c_str(), devs[i].type.c_str(), devs[i].version.c_str(), devs[i].computeUnits,
+                       devs[i].computeUnits == 1 ? "" : "s");
             printf("host  the C++ path (--device host)\n");
             return;
         }
@@ -87,8 +92,8 @@ int main(int argc, char** argv) {
             const auto t1 = std::chrono::steady_clock::now();
             cl.reset(new amc::ClShader(device, amc::parseClKernel(kernel)));
             amc::detail("OpenCL set up in " + std::to_string(amc::secondsSince(t1)) + " s");
-            amc::detail("OpenCL device " + cl->device().deviceName + " (" + cl->device().platformName + "), kernel " +
-                        cl->kernelName(vsl));
+            amc::detail("OpenCL device " + cl->device().deviceName + " (" + cl->device().platformName + ", " +
+                        std::to_string(cl->device().computeUnits) + (cl->device().computeUnits == 1 ? " compute unit" : " compute units") + "), kernel " + cl->kernelName(vsl));
         }
         amc::SliceVisibility sv;
         std::vector<amc::SliceVisibility> batch;

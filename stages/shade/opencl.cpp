@@ -67,12 +67,14 @@ std::vector<Found> enumerate() {
         for (cl_uint k = 0; k < nd; ++k) {
             cl_device_type t = 0;
             clGetDeviceInfo(ds[k], CL_DEVICE_TYPE, sizeof t, &t, nullptr);
+            cl_uint units = 0;
+            clGetDeviceInfo(ds[k], CL_DEVICE_MAX_COMPUTE_UNITS, sizeof units, &units, nullptr);
             Found f;
             f.platform = ps[i];
             f.device = ds[k];
             f.info = {int(i), int(k), platformString(ps[i], CL_PLATFORM_NAME), deviceString(ds[k], CL_DEVICE_NAME),
                       (t & CL_DEVICE_TYPE_GPU) ? "GPU" : (t & CL_DEVICE_TYPE_CPU) ? "CPU" : "other",
-                      deviceString(ds[k], CL_DEVICE_VERSION)};
+                      deviceString(ds[k], CL_DEVICE_VERSION), unsigned(units)};
             out.push_back(f);
         }
     }

@@ -16,6 +16,7 @@ inline std::string sliceCount(size_t n) { return std::to_string(n) + (n == 1 ? "
 struct ClDeviceInfo {
     int platform, device;
     std::string platformName, deviceName, type, version;
+    unsigned computeUnits = 0;  // CL_DEVICE_MAX_COMPUTE_UNITS (PoCL's CPU device: its threads)
 };
 std::vector<ClDeviceInfo> listClDevices();
 

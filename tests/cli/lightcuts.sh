@@ -160,6 +160,23 @@ test_opencl_shade_with_every_cluster_matches_the_reference() {
     idiff -q -fail 1e-4 -failrelative 1e-4 ref.exr cl.exr || { idiff ref.exr cl.exr; return 1; }
 }
 
+# --threads N sizes PoCL's CPU device too (its compute units are its threads), over the
+# environment's POCL_MAX_PTHREAD_COUNT; without --threads the environment's value stands.
+test_shade_threads_size_pocls_cpu_device() {
+    local pocl="Portable Computing Language, CPU"
+    expect_exit 0 "$BIN/shade" --list-devices --threads 3
+    printf '%s\n' "$OUT_TEXT" | grep -F "$pocl" | grep -q ", 3 compute units\]$" || { echo "$OUT_TEXT"; return 1; }
+    expect_exit 0 env POCL_MAX_PTHREAD_COUNT=1 "$BIN/shade" --list-devices --threads 3
+    printf '%s\n' "$OUT_TEXT" | grep -F "$pocl" | grep -q ", 3 compute units\]$" || { echo "$OUT_TEXT"; return 1; }
+    expect_exit 0 env POCL_MAX_PTHREAD_COUNT=1 "$BIN/shade" --list-devices
+    printf '%s\n' "$OUT_TEXT" | grep -F "$pocl" | grep -q ", 1 compute unit\]$" || { echo "$OUT_TEXT"; return 1; }
+    make_inputs
+    "$BIN/cluster" v.vpl r.rcv s.slc -o c.cut --clusters 100 -q
+    "$BIN/complete-vis" "$SCENE" r.rcv s.slc c.cut -o v.vis -q
+    "$BIN/shade" r.rcv v.vpl c.cut --vis v.vis -o a.rad --threads 3 -v 2> v.txt
+    grep -q "^shade: OpenCL device .*(Portable Computing Language, 3 compute units), kernel shadeLanes$" v.txt || { cat v.txt; return 1; }
+}
+
 test_shade_devices() {
     expect_exit 0 "$BIN/shade" --list-devices
     contains "$OUT_TEXT" "host"
