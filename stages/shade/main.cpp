@@ -43,7 +43,11 @@ int main(int argc, char** argv) {
     return cli.run(argc, argv, [&] {
         // --threads N also sizes PoCL's CPU device, whose threads are set when its platform
         // starts (the first OpenCL call, below): N given wins over the environment's value.
-        if (cli.threads > 0) setenv("POCL_MAX_PTHREAD_COUNT", std::to_string(cli.threads).c_str(), 1);
+        // PoCL 3 (Debian 12) reads the first name; later versions the other two, the CPU
+        // driver's own before the generic one.
+        if (cli.threads > 0)
+            for (const char* name : {"POCL_MAX_PTHREAD_COUNT", "POCL_CPU_MAX_CU_COUNT", "POCL_MAX_COMPUTE_UNITS"})
+                setenv(name, std::to_string(cli.threads).c_str(), 1);
         if (listDevices) {
             auto devs = amc::listClDevices();
             if (devs.empty()) printf("no OpenCL device found (--device host shades without OpenCL)\n");

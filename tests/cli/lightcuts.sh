@@ -161,7 +161,8 @@ test_opencl_shade_with_every_cluster_matches_the_reference() {
 }
 
 # --threads N sizes PoCL's CPU device too (its compute units are its threads), over the
-# environment's POCL_MAX_PTHREAD_COUNT; without --threads the environment's value stands.
+# environment's POCL_MAX_PTHREAD_COUNT (PoCL 3's name); without --threads the environment's value
+# stands.
 test_shade_threads_size_pocls_cpu_device() {
     local pocl="Portable Computing Language, CPU"
     expect_exit 0 "$BIN/shade" --list-devices --threads 3
