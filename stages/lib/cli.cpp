@@ -29,8 +29,8 @@ StageCli::StageCli(const char* program, const std::string& description) : app(de
     app.get_formatter()->column_width(32);
 }
 
-void StageCli::addThreads() {
-    app.add_option("--threads", threads, "Worker threads (default: all cores); results do not depend on it")
+void StageCli::addThreads(const std::string& also) {
+    app.add_option("--threads", threads, "Worker threads" + also + " (default: all cores; more than the cores runs that many); results do not depend on it")
         ->check(CLI::Range(0, 4096));
 }
 

@@ -28,7 +28,7 @@ struct StageCli {
     int threads = 0;  // 0: all cores
     uint64_t seed = 1;
     explicit StageCli(const char* program, const std::string& description);
-    void addThreads();
+    void addThreads(const std::string& also = "");  // also: what else the count sizes, for --help
     void addSeed();
     // Parses argv, then runs body inside the error wrapper; returns the exit code.
     int run(int argc, char** argv, const std::function<void()>& body);

@@ -39,7 +39,7 @@ int main(int argc, char** argv) {
                        "Most receiver-cluster pairs per kernel launch (fewer slices then, and a larger slice shaded in parts of "
                        "whole 64-row blocks): shorter launches, for a GPU that also drives a display; the radiance is the same")
         ->capture_default_str()->check(CLI::Range(uint64_t(1), uint64_t(1) << 40));
-    cli.addThreads();
+    cli.addThreads(", and those of PoCL's CPU device");
     return cli.run(argc, argv, [&] {
         // --threads N also sizes PoCL's CPU device, whose threads are set when its platform
         // starts (the first OpenCL call, below): N given wins over the environment's value.
