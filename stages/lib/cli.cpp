@@ -70,8 +70,9 @@ int StageCli::run(int argc, char** argv, const std::function<void()>& body) {
         fprintf(stderr, "%s: options%s\n", gProgram, line.c_str());
     }
     try {
-        // --threads N: exactly N, more than the cores included (an arena of N slots; the global
-        // limit alone would cap the default arena at the cores).
+        // --threads N: exactly N, more than the cores included. The arena of N slots runs the
+        // stage's work (the default arena has as many slots as cores); the global limit lets
+        // TBB start that many workers and bounds any TBB work started outside the arena.
         std::unique_ptr<tbb::global_control> gc;
         if (threads > 0) {
             gc.reset(new tbb::global_control(tbb::global_control::max_allowed_parallelism, size_t(threads)));

@@ -45,16 +45,17 @@ int main(int argc, char** argv) {
         // starts (the first OpenCL call, below): N given wins over the environment's value.
         // PoCL 3 (Debian 12) reads the first name; later versions the other two, the CPU
         // driver's own before the generic one.
-        if (cli.threads > 0)
-            for (const char* name : {"POCL_MAX_PTHREAD_COUNT", "POCL_CPU_MAX_CU_COUNT", "POCL_MAX_COMPUTE_UNITS"})
-                setenv(name, std::to_string(cli.threads).c_str(), 1);
+        if (cli.threads > 0) {
+            const std::string n = std::to_string(cli.threads);
+            for (const char* name : {"POCL_MAX_PTHREAD_COUNT", "POCL_CPU_MAX_CU_COUNT", "POCL_MAX_COMPUTE_UNITS"}) setenv(name, n.c_str(), 1);
+        }
         if (listDevices) {
             auto devs = amc::listClDevices();
             if (devs.empty()) printf("no OpenCL device found (--device host shades without OpenCL)\n");
             for (size_t i = 0; i < devs.size(); ++i)
-                printf("%zu  %d:%d  %s  [%s, %s, %s, %u compute unit%s]\n", i, devs[i].platform, devs[i].device, devs[i].deviceName.c_str(),
-                       devs[i].platformName.c_str(), devs[i].type.c_str(), devs[i].version.c_str(), devs[i].computeUnits,
-                       devs[i].computeUnits == 1 ? "" : "s");
+                printf("%zu  %d:%d  %s  [%s, %s, %s, %s]\n", i, devs[i].platform, devs[i].device, devs[i].deviceName.c_str(),
+                       devs[i].platformName.c_str(), devs[i].type.c_str(), devs[i].version.c_str(),
+                       amc::computeUnitCount(devs[i].computeUnits).c_str());
             printf("host  the C++ path (--device host)\n");
             return;
         }
@@ -97,7 +98,7 @@ int main(int argc, char** argv) {
             cl.reset(new amc::ClShader(device, amc::parseClKernel(kernel)));
             amc::detail("OpenCL set up in " + std::to_string(amc::secondsSince(t1)) + " s");
             amc::detail("OpenCL device " + cl->device().deviceName + " (" + cl->device().platformName + ", " +
-                        std::to_string(cl->device().computeUnits) + (cl->device().computeUnits == 1 ? " compute unit" : " compute units") + "), kernel " + cl->kernelName(vsl));
+                        amc::computeUnitCount(cl->device().computeUnits) + "), kernel " + cl->kernelName(vsl));
         }
         amc::SliceVisibility sv;
         std::vector<amc::SliceVisibility> batch;

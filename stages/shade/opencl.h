@@ -12,6 +12,7 @@ namespace amc {
 
 // "1 slice", "3 slices": a launch's whole slices, as -v's launch lines count them.
 inline std::string sliceCount(size_t n) { return std::to_string(n) + (n == 1 ? " slice" : " slices"); }
+inline std::string computeUnitCount(unsigned n) { return std::to_string(n) + (n == 1 ? " compute unit" : " compute units"); }
 
 struct ClDeviceInfo {
     int platform, device;
