@@ -68,7 +68,7 @@ BENCH_PROGRAMS := $(patsubst tests/bench/%.cpp,$(BIN)/%,$(BENCH_SRC))
 .PHONY: all deps test unit-tests render clean help fuzz fuzz-targets bench bench-cluster bench-vis bench-shade bench-sweep bench-paper
 .DELETE_ON_ERROR:
 
-all: $(PROGRAMS) $(BIN)/unit_tests
+all: $(PROGRAMS) $(BIN)/unit_tests $(BUILD)/lib/count_threads.so
 
 $(OBJ)/%.o: %.cpp
 	@mkdir -p $(@D)
@@ -109,6 +109,12 @@ $(foreach s,$(STAGES),$(eval $(call stage_rule,$(s))))
 $(BIN)/unit_tests: $(call obj,$(UNIT_SRC)) $(BUILD)/libamc.a
 	@mkdir -p $(@D)
 	$(CXX) $(LDFLAGS) $^ -o $@ $(LDLIBS) -lgtest -lgtest_main
+
+# The CLI tests' preload library that counts the threads a program starts (no sanitizer: it is
+# loaded before the program's own libraries).
+$(BUILD)/lib/count_threads.so: tests/cli/count_threads.c
+	@mkdir -p $(@D)
+	cc -std=c11 -O2 -Wall -Wextra -shared -fPIC $< -o $@ -ldl -pthread
 
 $(BIN)/fuzz_%: $(OBJ)/tests/fuzz/fuzz_%.o $(BUILD)/libamc.a
 	@mkdir -p $(@D)

@@ -4,8 +4,9 @@
 #include <algorithm>
 #include <cmath>
 #include <cstring>
-#include <future>
+#include <optional>
 
+#include "background.h"
 #include "files.h"
 
 namespace amc {
@@ -94,16 +95,22 @@ std::vector<T> readRecords(ContainerReader& r, uint32_t tag, uint64_t count, con
 // threads at once, for different indices (each thread's in increasing order); `reserve(n)` is
 // called (with no visit running) before the records up to index n are visited.
 //
-// A mapped file's chunks are used in place: each chunk's checksum is computed on a second thread
-// while its records are checked and visited, and the chunk is accepted only when both are done.
-// A stream's are read into two buffers: while one chunk is checked and visited on a second
-// thread, the next is read and its checksum verified.
+// A mapped file's chunks are used in place: each chunk's checksum is computed as a second task
+// (background.h: on a second thread where the arena has one free) while its records are checked
+// and visited, and the chunk is accepted only when both are done. A stream's are read into two
+// buffers: while one chunk is checked and visited as a second task, the next is read and its
+// checksum verified.
 template <class T, class Check, class Reserve, class Visit>
 void visitRecords(ContainerReader& r, uint32_t tag, uint64_t count, const char* what, Check check, Reserve reserve, Visit visit) {
     Chunk chunks[2];
-    std::future<void> pending;  // the previous chunk's checks and visits
+    std::optional<Background<void>> pending;  // the previous chunk's checks and visits
     auto settle = [&] {
-        if (pending.valid()) pending.get();  // rethrows its error
+        if (!pending) return;
+        struct Reset {
+            std::optional<Background<void>>& p;
+            ~Reset() { p.reset(); }
+        } reset{pending};
+        pending->get();  // rethrows its error
     };
     auto run = [&check, &visit](const Chunk& c, size_t from, size_t to, uint64_t base) {
         for (size_t i = from; i < to; ++i) {
@@ -130,7 +137,7 @@ void visitRecords(ContainerReader& r, uint32_t tag, uint64_t count, const char* 
             settle();
             reserve(seen + n);
             if (r.checksumPending()) {
-                std::future<uint64_t> sum = std::async(std::launch::async, [&c] { return ContainerReader::checksumOf(c); });
+                Background<uint64_t> sum([&c] { return ContainerReader::checksumOf(c); });
                 std::exception_ptr bad;
                 try {
                     run(c, 0, n, seen);
@@ -140,7 +147,7 @@ void visitRecords(ContainerReader& r, uint32_t tag, uint64_t count, const char* 
                 r.acceptChecksum(sum.get());  // a bad checksum before a bad record
                 if (bad) std::rethrow_exception(bad);
             } else {
-                pending = std::async(std::launch::async, [&run, &c, n, base = seen] { run(c, 0, n, base); });
+                pending.emplace([&run, &c, n, base = seen] { run(c, 0, n, base); });
             }
             seen += n;
         }

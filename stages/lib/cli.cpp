@@ -30,7 +30,7 @@ StageCli::StageCli(const char* program, const std::string& description) : app(de
 }
 
 void StageCli::addThreads(const std::string& also) {
-    app.add_option("--threads", threads, "Worker threads" + also + " (default: all cores; more than the cores runs that many); results do not depend on it")
+    app.add_option("--threads", threads, "Threads, the main one and the input readers' among them" + also + " (default: all cores; more than the cores runs that many); results do not depend on it")
         ->check(CLI::Range(0, 4096));
 }
 
@@ -71,7 +71,8 @@ int StageCli::run(int argc, char** argv, const std::function<void()>& body) {
     }
     try {
         // --threads N: exactly N, more than the cores included. The arena of N slots runs the
-        // stage's work (the default arena has as many slots as cores); the global limit lets
+        // stage's work (the default arena has as many slots as cores), its input readers too
+        // (background.h: tasks of the arena, not threads of their own); the global limit lets
         // TBB start that many workers and bounds any TBB work started outside the arena.
         std::unique_ptr<tbb::global_control> gc;
         if (threads > 0) {

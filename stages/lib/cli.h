@@ -6,11 +6,13 @@
 
 #include <cstdint>
 #include <functional>
-#include <future>
+#include <utility>
 #include <memory>
 #include <string>
 
 #include <CLI/CLI.hpp>
+
+#include "../../formats/background.h"
 
 namespace amc {
 
@@ -57,12 +59,13 @@ void requireWritableOutput(const std::string& path);
 
 double secondsSince(const std::chrono::steady_clock::time_point& t0);
 
-// Runs f on a thread of its own: a stage reads its independent input files side by side with
-// it. get() returns f's value or rethrows its exception; taking the results in the order of the
-// arguments reports, for several bad inputs, the error the one-after-the-other order would.
+// Runs f beside the caller (background.h: a task of the stage's arena, so within --threads): a
+// stage reads its independent input files side by side with it. get() returns f's value or
+// rethrows its exception; taking the results in the order of the arguments reports, for several
+// bad inputs, the error the one-after-the-other order would.
 template <class F>
 auto inBackground(F&& f) {
-    return std::async(std::launch::async, std::forward<F>(f));
+    return background(std::forward<F>(f));
 }
 
 }  // namespace amc
