@@ -2,6 +2,7 @@
 #pragma once
 
 #include <optional>
+#include <stdexcept>
 #include <type_traits>
 #include <utility>
 
@@ -30,17 +31,22 @@ public:
     }
     Background(const Background&) = delete;
     Background& operator=(const Background&) = delete;
-    // Not taken: waited for, its error dropped (an earlier error is already on its way).
+    // Not taken (an error on its way past it): f is cancelled where it has not started, else
+    // waited for, and its error dropped.
     ~Background() {
-        if (!taken_) try {
-                group_.wait();
-            } catch (...) {
-            }
+        if (taken_) return;
+        group_.cancel();
+        try {
+            group_.wait();
+        } catch (...) {
+        }
     }
 
     R get() {
         taken_ = true;
         group_.wait();  // runs f here when no other thread has taken it; rethrows its exception
+        // Cancelled with the work around it (that work's error is on its way): no value.
+        if (!value_) throw std::runtime_error("background work cancelled");
         if constexpr (!std::is_void_v<R>) return std::move(*value_);
     }
 
