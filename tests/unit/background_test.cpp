@@ -1,11 +1,13 @@
 // Background work (formats/background.h): its value or its error from get(), within the thread
 // count of the arena it runs in, and cancelled when it is dropped.
 #include <atomic>
+#include <chrono>
 #include <stdexcept>
 #include <string>
 #include <thread>
 
 #include <gtest/gtest.h>
+#include <tbb/global_control.h>
 #include <tbb/task_arena.h>
 
 #include "formats/background.h"
@@ -46,8 +48,10 @@ TEST(Background, OneSlotRunsTheWorkInGetOnTheCallersThread) {
     });
 }
 
-// Two slots: the work runs beside the caller, which waits here for it to begin.
+// Two slots: the work runs beside the caller, which waits here for it to begin (the global limit
+// lets TBB start the second thread on a machine of one core too).
 TEST(Background, TwoSlotsRunTheWorkBesideTheCaller) {
+    tbb::global_control limit(tbb::global_control::max_allowed_parallelism, 2);
     tbb::task_arena(2).execute([] {
         std::atomic<bool> started{false};
         auto b = background([&] {
