@@ -52,15 +52,25 @@ int main(int argc, char** argv) {
     return cli.run(argc, argv, [&] {
         amc::requireWritableOutput(output);
         o.seed = cli.seed;
+        // -v's options line shows the command line's values (the defaults where none is given):
+        // --paper's choices are said beside it, for bamc (the other methods do not read them).
+        std::string made;
         if (paper) {  // the paper's choices, where the command line names none (so recorded as if it had)
-            if (!rateOption->count()) rate = "adaptive";
-            if (!matchOption->count()) match = "random";
-            if (!basisOption->count()) basis = "empty";
-            if (!groupsOption->count()) groups = "own";
-            if (!shaftOption->count()) shaft = "off";
-            if (!minRowsOption->count()) o.bamc.minRows = 0;
+            auto choose = [&](CLI::Option* opt, auto& value, auto paperValue, const std::string& shown) {
+                if (opt->count()) return;
+                value = paperValue;
+                made += " " + opt->get_name() + "=" + shown;
+            };
+            choose(rateOption, rate, "adaptive", "adaptive");
+            choose(matchOption, match, "random", "random");
+            choose(basisOption, basis, "empty", "empty");
+            choose(groupsOption, groups, "own", "own");
+            choose(shaftOption, shaft, "off", "off");
+            choose(minRowsOption, o.bamc.minRows, 0, "0");
         }
         amc::parseMethod(method, &o.method);
+        if (paper && o.method == amc::VisMethod::Bamc)
+            amc::detail("--paper sets" + (made.empty() ? std::string(" nothing (every choice given)") : made));
         if (o.method != amc::VisMethod::Bamc) {
             // Options the chosen method does not read: said once, not refused (the run is the
             // one without them: the same file and lineage).

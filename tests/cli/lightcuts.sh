@@ -136,8 +136,13 @@ test_paper_preset_is_the_papers_options() {
     for kv in rate=adaptive match=random basis=empty groups=own shaft=False min_rows=0 alpha=0.025 sampling=importance; do
         [ "$(json_get p.json parameters.${kv%%=*})" = "${kv#*=}" ] || { echo "$kv: $(json_get p.json parameters.${kv%%=*})"; return 1; }
     done
+    # -v says the choices --paper made (its options line shows the command line's defaults)
+    "$BIN/complete-vis" "$SCENE" r.rcv s.slc c.cut -o pv.vis --paper -v 2> pv.txt
+    grep -qx "complete-vis: --paper sets --rate=adaptive --match=random --basis=empty --groups=own --shaft=off --min-rows=0" pv.txt || { cat pv.txt; return 1; }
+    cmp p.vis pv.vis
     # an option given with --paper wins over the paper's choice, whichever comes first
-    "$BIN/complete-vis" "$SCENE" r.rcv s.slc c.cut -o ps.vis --shaft on --paper --rate static -q
+    "$BIN/complete-vis" "$SCENE" r.rcv s.slc c.cut -o ps.vis --shaft on --paper --rate static -v 2> ps.txt
+    grep -qx "complete-vis: --paper sets --match=random --basis=empty --groups=own --min-rows=0" ps.txt || { cat ps.txt; return 1; }
     "$BIN/complete-vis" "$SCENE" r.rcv s.slc c.cut -o es.vis --rate static --match random --basis empty --groups own --min-rows 0 --shaft on -q
     cmp ps.vis es.vis
     "$BIN/inspect" ps.vis --json > ps.json
