@@ -13,7 +13,9 @@ namespace amc {
 // f() run as a task of the current TBB arena, so that a stage's --threads N bounds it like the
 // stage's other work: in an arena of N slots at most N threads run at once, readers included,
 // and in one of one slot f runs inside get(), on the caller's thread. get() returns f's value or
-// rethrows its exception. Not copyable nor movable (the task writes into the object): build it in
+// rethrows its exception: a stage reading its inputs side by side takes them in the order of its
+// arguments, so that for several bad inputs it reports the error the one-after-the-other order
+// would. Not copyable nor movable (the task writes into the object): build it in
 // place (`Background<T> b(f)`, `auto b = background(f)`, `std::optional::emplace`).
 template <class R>
 class Background {

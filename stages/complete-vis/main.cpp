@@ -1,4 +1,5 @@
 // complete-vis: per slice, the boolean visibility of receivers to cut clusters.
+#include "../../formats/background.h"
 #include "../lib/cli.h"
 #include "../lib/lineage.h"
 #include "complete_vis.h"
@@ -56,17 +57,20 @@ int main(int argc, char** argv) {
         // --paper's choices are said beside it, for bamc (the other methods do not read them).
         std::string made;
         if (paper) {  // the paper's choices, where the command line names none (so recorded as if it had)
-            auto choose = [&](CLI::Option* opt, auto& value, auto paperValue, const std::string& shown) {
+            auto choose = [&](CLI::Option* opt, auto& value, const auto& paperValue) {
                 if (opt->count()) return;
                 value = paperValue;
-                made += " " + opt->get_name() + "=" + shown;
+                if constexpr (std::is_arithmetic_v<std::decay_t<decltype(value)>>)
+                    made += " " + opt->get_name() + "=" + std::to_string(value);
+                else
+                    made += " " + opt->get_name() + "=" + value;
             };
-            choose(rateOption, rate, "adaptive", "adaptive");
-            choose(matchOption, match, "random", "random");
-            choose(basisOption, basis, "empty", "empty");
-            choose(groupsOption, groups, "own", "own");
-            choose(shaftOption, shaft, "off", "off");
-            choose(minRowsOption, o.bamc.minRows, 0, "0");
+            choose(rateOption, rate, "adaptive");
+            choose(matchOption, match, "random");
+            choose(basisOption, basis, "empty");
+            choose(groupsOption, groups, "own");
+            choose(shaftOption, shaft, "off");
+            choose(minRowsOption, o.bamc.minRows, 0u);
         }
         amc::parseMethod(method, &o.method);
         if (paper && o.method == amc::VisMethod::Bamc)
@@ -100,9 +104,9 @@ int main(int argc, char** argv) {
         amc::SceneOptions so;
         so.requireCamera = false;
         const auto t0 = std::chrono::steady_clock::now();
-        auto rcvF = amc::inBackground([&] { return amc::readReceiverPoints(rcvPath); });
-        auto slcF = amc::inBackground([&] { return amc::readSlices(slcPath); });
-        auto cutF = amc::inBackground([&] { return amc::readCuts(cutPath); });
+        auto rcvF = amc::background([&] { return amc::readReceiverPoints(rcvPath); });
+        auto slcF = amc::background([&] { return amc::readSlices(slcPath); });
+        auto cutF = amc::background([&] { return amc::readCuts(cutPath); });
         so.environmentTextures = false;  // its radiance is never asked here
         auto s = amc::loadScene(scene, so);
         if (shaft == "auto" && o.method == amc::VisMethod::Bamc) {

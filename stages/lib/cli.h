@@ -6,13 +6,10 @@
 
 #include <cstdint>
 #include <functional>
-#include <utility>
 #include <memory>
 #include <string>
 
 #include <CLI/CLI.hpp>
-
-#include "../../formats/background.h"
 
 namespace amc {
 
@@ -58,14 +55,5 @@ private:
 void requireWritableOutput(const std::string& path);
 
 double secondsSince(const std::chrono::steady_clock::time_point& t0);
-
-// Runs f beside the caller (background.h: a task of the stage's arena, so within --threads): a
-// stage reads its independent input files side by side with it. get() returns f's value or
-// rethrows its exception; taking the results in the order of the arguments reports, for several
-// bad inputs, the error the one-after-the-other order would.
-template <class F>
-auto inBackground(F&& f) {
-    return background(std::forward<F>(f));
-}
 
 }  // namespace amc

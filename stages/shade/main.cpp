@@ -3,6 +3,7 @@
 #include <chrono>
 #include <cstdlib>
 
+#include "../../formats/background.h"
 #include "../lib/cli.h"
 #include "../lib/lineage.h"
 #include "opencl.h"
@@ -65,9 +66,9 @@ int main(int argc, char** argv) {
         int stdinCount = (rcvPath == "-") + (vplPath == "-") + (cutPath == "-") + (visPath == "-");
         if (stdinCount > 1) throw amc::UsageError("only one input can be read from stdin");
         const auto t0 = std::chrono::steady_clock::now();
-        auto rcvF = amc::inBackground([&] { return amc::readReceivers(rcvPath); });
-        auto vplF = amc::inBackground([&] { return amc::readVpls(vplPath); });
-        auto cutF = amc::inBackground([&] { return amc::readCuts(cutPath); });
+        auto rcvF = amc::background([&] { return amc::readReceivers(rcvPath); });
+        auto vplF = amc::background([&] { return amc::readVpls(vplPath); });
+        auto cutF = amc::background([&] { return amc::readCuts(cutPath); });
         amc::ReceiverFile rcv = rcvF.get();
         amc::VplFile vpls = vplF.get();
         amc::CutFile cuts = cutF.get();

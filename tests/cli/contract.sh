@@ -78,7 +78,8 @@ test_file_of_another_type_is_refused() {
 # --threads N: every thread a stage starts counted (a preload library wraps pthread_create). With
 # N, the stage starts at most N - 1 (the main thread is the N-th), its input readers included:
 # with 1, none. shade on PoCL is counted on the host path, PoCL's own threads being sized by
-# --threads too (test_shade_threads_size_pocls_cpu_device). The outputs are those of 2 threads.
+# --threads too (test_shade_threads_size_pocls_cpu_device). The outputs are those of 2 threads
+# (whose run, the first, is counted too: at most 1 thread).
 test_threads_n_starts_at_most_n_minus_1_threads_in_every_stage() {
     local shim="$BIN/../lib/count_threads.so" SCENE="$ROOT/scenes/cornell-box.gltf"
     [ -f "$shim" ] || { echo "missing $shim (make all builds it)"; return 1; }
@@ -93,23 +94,16 @@ test_threads_n_starts_at_most_n_minus_1_threads_in_every_stage() {
         fi
         rm -f count
     }
-    "$BIN/vplgen" "$SCENE" -o v.vpl --count 1500 --threads 2 -q
-    "$BIN/receivergen" "$SCENE" -o r.rcv --width 48 --height 36 --threads 2 -q
-    "$BIN/slice" r.rcv -o s.slc --size 400 --threads 2 -q
-    "$BIN/cluster" v.vpl r.rcv s.slc -o c.cut --clusters 100 --threads 2 -q
-    "$BIN/complete-vis" "$SCENE" r.rcv s.slc c.cut -o v.vis --threads 2 -q
-    "$BIN/shade" r.rcv v.vpl c.cut --vis v.vis -o a.rad --device host --threads 2 -q
-    "$BIN/reference" "$SCENE" v.vpl r.rcv -o ref.rad --threads 2 -q
-    for n in 1 3; do
+    for n in 2 1 3; do  # 2 first: the files the others must give
         counted $n vplgen "$BIN/vplgen" "$SCENE" -o v$n.vpl --count 1500
         counted $n receivergen "$BIN/receivergen" "$SCENE" -o r$n.rcv --width 48 --height 36
-        counted $n slice "$BIN/slice" r.rcv -o s$n.slc --size 400
-        counted $n cluster "$BIN/cluster" v.vpl r.rcv s.slc -o c$n.cut --clusters 100
-        counted $n complete-vis "$BIN/complete-vis" "$SCENE" r.rcv s.slc c.cut -o v$n.vis
-        FROM=<(cat r.rcv) counted $n "complete-vis (receivers from a pipe)" "$BIN/complete-vis" "$SCENE" - s.slc c.cut -o p$n.vis
-        counted $n shade "$BIN/shade" r.rcv v.vpl c.cut --vis v.vis -o a$n.rad --device host
-        counted $n reference "$BIN/reference" "$SCENE" v.vpl r.rcv -o ref$n.rad
-        cmp v.vpl v$n.vpl && cmp r.rcv r$n.rcv && cmp s.slc s$n.slc && cmp c.cut c$n.cut
-        cmp v.vis v$n.vis && cmp v.vis p$n.vis && cmp a.rad a$n.rad && cmp ref.rad ref$n.rad
+        counted $n slice "$BIN/slice" r2.rcv -o s$n.slc --size 400
+        counted $n cluster "$BIN/cluster" v2.vpl r2.rcv s2.slc -o c$n.cut --clusters 100
+        counted $n complete-vis "$BIN/complete-vis" "$SCENE" r2.rcv s2.slc c2.cut -o v$n.vis
+        FROM=<(cat r2.rcv) counted $n "complete-vis (receivers from a pipe)" "$BIN/complete-vis" "$SCENE" - s2.slc c2.cut -o p$n.vis
+        counted $n shade "$BIN/shade" r2.rcv v2.vpl c2.cut --vis v2.vis -o a$n.rad --device host
+        counted $n reference "$BIN/reference" "$SCENE" v2.vpl r2.rcv -o ref$n.rad
+        cmp v2.vpl v$n.vpl && cmp r2.rcv r$n.rcv && cmp s2.slc s$n.slc && cmp c2.cut c$n.cut
+        cmp v2.vis v$n.vis && cmp v2.vis p$n.vis && cmp a2.rad a$n.rad && cmp ref2.rad ref$n.rad
     done
 }

@@ -3,6 +3,7 @@
 // Usage: COUNT_THREADS_OUT=f LD_PRELOAD=build/lib/count_threads.so PROGRAM ...
 #define _GNU_SOURCE
 #include <dlfcn.h>
+#include <errno.h>
 #include <pthread.h>
 #include <stdatomic.h>
 #include <stdio.h>
@@ -33,7 +34,7 @@ int pthread_create(pthread_t* t, const pthread_attr_t* attr, void* (*fn)(void*),
     static create_fn real;
     if (!real) real = (create_fn)dlsym(RTLD_NEXT, "pthread_create");
     struct start* s = malloc(sizeof *s);
-    if (!s) return 11;  // EAGAIN
+    if (!s) return EAGAIN;
     s->fn = fn;
     s->arg = arg;
     atomic_fetch_add(&started, 1);
