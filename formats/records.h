@@ -106,6 +106,8 @@ void visitRecords(ContainerReader& r, uint32_t tag, uint64_t count, const char* 
     std::optional<Background<void>> pending;  // the previous chunk's checks and visits
     auto settle = [&] {
         if (!pending) return;
+        // Dropped even when get() throws: the catch below settles again, and must not take the
+        // same task twice (a second get() would report it cancelled, not its error).
         struct Reset {
             std::optional<Background<void>>& p;
             ~Reset() { p.reset(); }
