@@ -325,8 +325,24 @@ void completeBamc(uint32_t rows, uint32_t cols, const std::vector<uint8_t>& grou
                 v.setColumnFrom(j, proven[j] == kProvenHidden ? SliceVisibility::kColumnZeros : SliceVisibility::kColumnOnes);
                 v.stats.columnsProven++;
             }
+    uint32_t completed = 0;               // columns completed so far (matched or traced fully)
+    std::vector<uint32_t> everyRow;       // 0 .. rows - 1, once the slice traces the rest fully
     for (uint32_t j : order) {
         if (!proven.empty() && proven[j] != kNotProven) continue;
+        if (everyRow.empty() && o.traceRest > 0 && completed >= BamcOptions::kTraceRestAfter &&
+            double(v.stats.columnsFull) >= o.traceRest * double(completed) && rows > 0) {
+            everyRow.resize(rows);
+            for (uint32_t i = 0; i < rows; ++i) everyRow[i] = i;
+        }
+        ++completed;
+        if (!everyRow.empty()) {  // the rest of the slice traced fully: every row, in row order
+            oracle(j, everyRow.data(), rows, col.data());
+            v.maskColumn(j);
+            v.stats.raysFull += rows;
+            v.stats.columnsFull++;
+            v.setColumn(j, col.data());
+            continue;
+        }
         Group& g = gs[groups[j] & 7];
         if (g.d.rows() != rows) g.d.reset(rows);
         ++stamp;
@@ -471,7 +487,7 @@ void completeBamc(uint32_t rows, uint32_t cols, const std::vector<uint8_t>& grou
         g.add(col, rows, j);
         if (o.importance) g.d.addColumnBits(v.bits.data() + size_t(j) * W);
     }
-    v.stats.finalAlpha = float(alpha);
+    v.stats.finalAlpha = everyRow.empty() ? float(alpha) : 1.0f;
 }
 
 }  // namespace amc

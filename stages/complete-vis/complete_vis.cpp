@@ -57,6 +57,7 @@ Json completeVisParameters(const CompleteVisOptions& o) {
         p["basis"] = o.bamc.constantColumn ? "constant" : "empty";
         p["groups"] = o.bamc.otherGroups ? "all" : "own";
         p["shaft"] = o.bamc.shaft;
+        p["trace_rest"] = o.bamc.traceRest;
     }
     return p;
 }

@@ -1,4 +1,6 @@
 // complete-vis: per slice, the boolean visibility of receivers to cut clusters.
+#include <sstream>
+
 #include "../../formats/background.h"
 #include "../lib/cli.h"
 #include "../lib/lineage.h"
@@ -43,10 +45,15 @@ int main(int argc, char** argv) {
         ->capture_default_str()->check(CLI::IsMember({"all", "own"}));
     auto* shaftOption = cli.app.add_option("--shaft", shaft, "bamc: prove columns visible (no triangle meets the hull of the slice's ray origins and the cluster's representative) or hidden (one triangle crosses every ray) with no ray traced (on), or trace every column's samples (off: the paper); auto: on in a scene of at most " + std::to_string(amc::ShaftCuller::kAutoTriangles) + " triangles, off in a larger one, where the tests cost about what they save")
         ->capture_default_str()->check(CLI::IsMember({"auto", "on", "off"}));
+    auto* traceRestOption = cli.app.add_option("--trace-rest", o.bamc.traceRest,
+                       "bamc: once at least " + std::to_string(amc::BamcOptions::kTraceRestAfter) +
+                       " of a slice's columns were completed (proven ones not counted) and at least this share of them was traced "
+                       "fully, trace the slice's other columns fully with no samples (its final alpha is then 1); 0: never (the paper)")
+        ->capture_default_str()->check(CLI::Range(0.0, 1.0));
     bool paper = false;
     auto* paperOption = cli.app.add_flag("--paper", paper,
                      "bamc as the paper describes it: --rate adaptive --match random --basis empty --groups own --shaft off "
-                     "--min-rows 0, each of them unless given too (--paper --shaft on: the paper's bamc with the shaft test)");
+                     "--min-rows 0 --trace-rest 0, each of them unless given too (--paper --shaft on: the paper's bamc with the shaft test)");
     cli.app.add_flag("--keep-mask", o.keepMask, "Also store which entries were traced");
     cli.addSeed();
     cli.addThreads();
@@ -60,7 +67,11 @@ int main(int argc, char** argv) {
             auto choose = [&](CLI::Option* opt, auto& value, const auto& paperValue) {
                 if (opt->count()) return;
                 value = paperValue;
-                if constexpr (std::is_arithmetic_v<std::decay_t<decltype(value)>>)
+                if constexpr (std::is_floating_point_v<std::decay_t<decltype(value)>>) {
+                    std::ostringstream text;
+                    text << value;
+                    made += " " + opt->get_name() + "=" + text.str();
+                } else if constexpr (std::is_arithmetic_v<std::decay_t<decltype(value)>>)
                     made += " " + opt->get_name() + "=" + std::to_string(value);
                 else
                     made += " " + opt->get_name() + "=" + value;
@@ -71,6 +82,7 @@ int main(int argc, char** argv) {
             choose(groupsOption, groups, "own");
             choose(shaftOption, shaft, "off");
             choose(minRowsOption, o.bamc.minRows, 0u);
+            choose(traceRestOption, o.bamc.traceRest, 0.0);
         }
         amc::parseMethod(method, &o.method);
         if (paper && o.method == amc::VisMethod::Bamc)
@@ -79,7 +91,7 @@ int main(int argc, char** argv) {
             // Options the chosen method does not read: said once, not refused (the run is the
             // one without them: the same file and lineage).
             std::vector<CLI::Option*> unread = {betaOption, omegaOption, minRowsOption, samplingOption, rateOption, matchOption,
-                                                basisOption, groupsOption, shaftOption, paperOption};
+                                                basisOption, groupsOption, shaftOption, traceRestOption, paperOption};
             if (o.method == amc::VisMethod::Full) unread.insert(unread.begin(), alphaOption);
             std::string names;
             for (CLI::Option* opt : unread)

@@ -128,22 +128,22 @@ test_bamc_byte_identical_on_1_and_2_threads_and_diff() {
 test_paper_preset_is_the_papers_options() {
     make_inputs
     "$BIN/cluster" v.vpl r.rcv s.slc -o c.cut --clusters 300 -q
-    paper="--rate adaptive --match random --basis empty --groups own --min-rows 0"
+    paper="--rate adaptive --match random --basis empty --groups own --min-rows 0 --trace-rest 0"
     "$BIN/complete-vis" "$SCENE" r.rcv s.slc c.cut -o p.vis --paper -q
     "$BIN/complete-vis" "$SCENE" r.rcv s.slc c.cut -o e.vis $paper --shaft off -q
     cmp p.vis e.vis
     "$BIN/inspect" p.vis --json > p.json
-    for kv in rate=adaptive match=random basis=empty groups=own shaft=False min_rows=0 alpha=0.025 sampling=importance; do
+    for kv in rate=adaptive match=random basis=empty groups=own shaft=False min_rows=0 trace_rest=0.0 alpha=0.025 sampling=importance; do
         [ "$(json_get p.json parameters.${kv%%=*})" = "${kv#*=}" ] || { echo "$kv: $(json_get p.json parameters.${kv%%=*})"; return 1; }
     done
     # -v says the choices --paper made (its options line shows the command line's defaults)
     "$BIN/complete-vis" "$SCENE" r.rcv s.slc c.cut -o pv.vis --paper -v 2> pv.txt
-    grep -qx "complete-vis: --paper sets --rate=adaptive --match=random --basis=empty --groups=own --shaft=off --min-rows=0" pv.txt || { cat pv.txt; return 1; }
+    grep -qx "complete-vis: --paper sets --rate=adaptive --match=random --basis=empty --groups=own --shaft=off --min-rows=0 --trace-rest=0" pv.txt || { cat pv.txt; return 1; }
     cmp p.vis pv.vis
     # an option given with --paper wins over the paper's choice, whichever comes first
     "$BIN/complete-vis" "$SCENE" r.rcv s.slc c.cut -o ps.vis --shaft on --paper --rate static -v 2> ps.txt
-    grep -qx "complete-vis: --paper sets --match=random --basis=empty --groups=own --min-rows=0" ps.txt || { cat ps.txt; return 1; }
-    "$BIN/complete-vis" "$SCENE" r.rcv s.slc c.cut -o es.vis --rate static --match random --basis empty --groups own --min-rows 0 --shaft on -q
+    grep -qx "complete-vis: --paper sets --match=random --basis=empty --groups=own --min-rows=0 --trace-rest=0" ps.txt || { cat ps.txt; return 1; }
+    "$BIN/complete-vis" "$SCENE" r.rcv s.slc c.cut -o es.vis --rate static --match random --basis empty --groups own --min-rows 0 --trace-rest 0 --shaft on -q
     cmp ps.vis es.vis
     "$BIN/inspect" ps.vis --json > ps.json
     [ "$(json_get ps.json parameters.shaft)" = True ] && [ "$(json_get ps.json parameters.rate)" = static ]
@@ -297,6 +297,49 @@ test_min_rows_option_reaches_the_file() {
     python3 -c "import json,sys; a=json.load(open('dk.json'))['mismatch_fraction']; b=json.load(open('de.json'))['mismatch_fraction']; sys.exit(0 if a < 0.005 and a * 3 < b else 1)" ||
         { echo "mismatch: min-rows 8 $(json_get dk.json mismatch_fraction), 0 $(json_get de.json mismatch_fraction)"; return 1; }
     expect_error 2 "min-rows" "$BIN/complete-vis" "$SCENE" r.rcv s.slc c.cut -o x.vis --min-rows some
+    [ ! -e x.vis ]
+}
+
+# --trace-rest 0.9 (the default): one slice of every receiver, whose columns hardly ever match,
+# traces its columns fully once 64 were completed and at least 90 % of those were traced fully:
+# its final alpha is 1, the file equals full visibility's, and the counters still add up. 0 keeps
+# bamc's matches there (the paper); another parameter, another lineage; a bad value is refused.
+test_trace_rest_of_a_slice_that_hardly_matches() {
+    make_inputs
+    "$BIN/slice" r.rcv -o one.slc --size 100000 -q
+    "$BIN/cluster" v.vpl r.rcv one.slc -o c.cut --clusters 300 -q
+    "$BIN/complete-vis" "$SCENE" r.rcv one.slc c.cut -o t.vis -q
+    "$BIN/complete-vis" "$SCENE" r.rcv one.slc c.cut -o n.vis --trace-rest 0 -q
+    "$BIN/complete-vis" "$SCENE" r.rcv one.slc c.cut -o full.vis --method full -q
+    "$BIN/inspect" t.vis --slices --json > ts.json
+    "$BIN/inspect" n.vis --slices --json > ns.json
+    [ "$(json_get ts.json slices.0.final_alpha)" = 1.0 ] || { echo "final alpha $(json_get ts.json slices.0.final_alpha)"; return 1; }
+    python3 - ts.json ns.json <<'PY'
+import json, sys
+t, n = (json.load(open(f))["slices"][0] for f in sys.argv[1:])
+for s in (t, n):
+    assert s["rays_traced"] == s["rays_sampled"] + s["rays_verification"] + s["rays_full"], s
+    assert s["columns_full"] + s["matches"] + s["columns_proven"] == s["cols"], s
+assert t["matches"] < 64 and t["columns_full"] > n["columns_full"], (t, n)
+assert n["final_alpha"] < 1 and n["matches"] > t["matches"], (t, n)
+assert n["rays_traced"] < t["rays_traced"] <= t["entries"], (t, n)
+PY
+    "$BIN/inspect" --diff full.vis t.vis --json > d.json
+    [ "$(json_get d.json mismatches)" = 0 ]
+    "$BIN/inspect" t.vis --json > t.json
+    "$BIN/inspect" n.vis --json > n.json
+    [ "$(json_get t.json parameters.trace_rest)" = 0.9 ] && [ "$(json_get n.json parameters.trace_rest)" = 0.0 ]
+    [ "$(json_get t.json id)" != "$(json_get n.json id)" ]
+    # the slices of 400 receivers match enough never to give up: the same file as with 0, but for the parameter
+    "$BIN/cluster" v.vpl r.rcv s.slc -o c4.cut --clusters 300 -q
+    "$BIN/complete-vis" "$SCENE" r.rcv s.slc c4.cut -o t4.vis -q
+    "$BIN/complete-vis" "$SCENE" r.rcv s.slc c4.cut -o n4.vis --trace-rest 0 -q
+    "$BIN/inspect" t4.vis --slices > t4.txt
+    "$BIN/inspect" n4.vis --slices > n4.txt
+    cmp t4.txt n4.txt
+    "$BIN/inspect" --diff n4.vis t4.vis --json > d4.json
+    [ "$(json_get d4.json mismatches)" = 0 ]
+    expect_error 2 "trace-rest" "$BIN/complete-vis" "$SCENE" r.rcv s.slc c4.cut -o x.vis --trace-rest 1.5
     [ ! -e x.vis ]
 }
 

@@ -366,8 +366,11 @@ TEST(Bamc, RateSamplingAndMatchAblations) {
         for (uint32_t i = at; i < at + 60; ++i) c[i] = !c[i];
         blocks.push_back(c);
     }
+    // Every column differs from the others: the slice would trace its rest fully (--trace-rest)
+    // once most of its columns fail their verification; the rates are measured without that.
     BamcOptions fixed;
     fixed.adaptive = false;
+    fixed.traceRest = 0;
     Result st = complete(blocks, fixed);
     expectCountersAddUp(st);
     EXPECT_GT(st.v.stats.verificationFailures, 0u) << "the matrix must make verifications fail";
@@ -375,6 +378,7 @@ TEST(Bamc, RateSamplingAndMatchAblations) {
 
     BamcOptions raise;
     raise.decay = false;
+    raise.traceRest = 0;
     Result ad = complete(blocks, raise);
     expectCountersAddUp(ad);
     ASSERT_GT(ad.v.stats.verificationFailures, 0u);
@@ -383,7 +387,9 @@ TEST(Bamc, RateSamplingAndMatchAblations) {
     EXPECT_EQ(ad.v.stats.finalAlpha, float(want));
     EXPECT_GT(ad.v.stats.raysSampled, st.v.stats.raysSampled) << "a raised alpha samples more rows";
 
-    Result dc = complete(blocks, BamcOptions{});
+    BamcOptions decay;
+    decay.traceRest = 0;
+    Result dc = complete(blocks, decay);
     expectCountersAddUp(dc);
     EXPECT_GE(dc.v.stats.finalAlpha, float(BamcOptions{}.alpha));
     EXPECT_LE(dc.v.stats.finalAlpha, ad.v.stats.finalAlpha);
@@ -430,6 +436,7 @@ TEST(Bamc, LargeBasisMatchedAcrossWords) {
     }
     BamcOptions o;
     o.nearestMatch = false;
+    o.traceRest = 0;  // the first 150 columns are all new: the default would trace the rest of the slice fully after 64
     Result r = complete(m, o);
     EXPECT_EQ(r.mismatches, 0u);
     // Each repeat is matched to its basis column, but for the few that also agree with another
@@ -440,6 +447,82 @@ TEST(Bamc, LargeBasisMatchedAcrossWords) {
     EXPECT_LE(r.v.stats.columnsFull, distinct + failures);
     EXPECT_GE(r.v.stats.matches + failures, 2 * distinct);
     expectCountersAddUp(r);
+}
+
+// --trace-rest: once at least BamcOptions::kTraceRestAfter columns were completed and at least
+// traceRest of them were traced fully, every later column is traced fully in one oracle call of
+// every row in row order, with no samples; the slice's final alpha is then 1. Columns of no
+// structure give up after exactly 64 columns; new columns alternating with copies of the one
+// before (half of them traced fully) give up at 0.5 and never at 0.6; copies of a few columns
+// never give up; 0 never does.
+TEST(Bamc, TraceRestOfAHopelessSlice) {
+    const uint32_t rows = 300, cols = 200;
+    std::mt19937 rng(23);
+    Matrix noise(cols, std::vector<uint8_t>(rows));
+    for (auto& c : noise)
+        for (auto& x : c) x = rng() & 1;
+    Matrix alternating = noise;
+    for (uint32_t j = 1; j < cols; j += 2) alternating[j] = alternating[j - 1];
+    const Matrix copies = copiesAndComplements(runColumns(rows, rng, 5, 3), cols, rng);
+    // Completes m; calls[j]: column j's oracle calls, wholeFrom: the first column traced in one
+    // call of every row in order (cols when none).
+    // minRows: enough sampled rows that a copy never matches another column by chance.
+    auto completeLogged = [&](const Matrix& m, double traceRest, std::vector<int>& calls, uint32_t& wholeFrom, uint32_t minRows = 8) {
+        calls.assign(cols, 0);
+        wholeFrom = cols;
+        BamcOptions o;
+        o.traceRest = traceRest;
+        o.minRows = minRows;
+        return run(m, [&](uint32_t n, const std::vector<uint8_t>& g, const std::vector<uint32_t>& order, const ColumnOracle& oracle,
+                          SliceVisibility& v) {
+            ColumnOracle logged = [&](uint32_t j, const uint32_t* rs, size_t k, uint8_t* out) {
+                calls[j]++;
+                bool inOrder = k == n;
+                for (size_t t = 0; t < k && inOrder; ++t) inOrder = rs[t] == t;
+                if (inOrder && calls[j] == 1) wholeFrom = std::min(wholeFrom, j);
+                oracle(j, rs, k, out);
+            };
+            completeBamc(n, cols, g, order, o, 1, 0, logged, v);
+        });
+    };
+    std::vector<int> calls;
+    uint32_t wholeFrom = 0;
+    Result r = completeLogged(noise, 0.9, calls, wholeFrom);
+    EXPECT_EQ(r.mismatches, 0u);
+    expectCountersAddUp(r);
+    EXPECT_EQ(wholeFrom, BamcOptions::kTraceRestAfter);
+    for (uint32_t j = 0; j < cols; ++j) EXPECT_EQ(calls[j], j < wholeFrom ? 2 : 1) << "column " << j;
+    EXPECT_EQ(r.v.stats.columnsFull, cols);
+    EXPECT_EQ(r.v.stats.rays(), uint64_t(rows) * cols) << "every entry traced once";
+    EXPECT_EQ(r.v.stats.finalAlpha, 1.0f);
+    for (uint32_t j = 0; j < cols; ++j) EXPECT_EQ(r.v.refs[j], SliceVisibility::kColumnStored);
+
+    Result never = completeLogged(noise, 0, calls, wholeFrom);
+    EXPECT_EQ(never.mismatches, 0u);
+    EXPECT_EQ(wholeFrom, uint32_t(cols));
+    EXPECT_EQ(never.v.stats.columnsFull, cols);
+    EXPECT_LT(never.v.stats.finalAlpha, 1.0f);
+    EXPECT_EQ(never.v.bits, r.v.bits);
+
+    Result half = completeLogged(alternating, 0.5, calls, wholeFrom, 32);
+    EXPECT_EQ(half.mismatches, 0u);
+    expectCountersAddUp(half);
+    EXPECT_EQ(wholeFrom, BamcOptions::kTraceRestAfter) << "32 of the first 64 traced fully";
+    EXPECT_EQ(half.v.stats.matches, BamcOptions::kTraceRestAfter / 2);
+    EXPECT_EQ(half.v.stats.finalAlpha, 1.0f);
+    Result more = completeLogged(alternating, 0.6, calls, wholeFrom, 32);
+    EXPECT_EQ(more.mismatches, 0u);
+    EXPECT_EQ(wholeFrom, uint32_t(cols));
+    EXPECT_EQ(more.v.stats.matches, cols / 2);
+    EXPECT_LT(more.v.stats.finalAlpha, 1.0f);
+
+    Result few = completeLogged(copies, 0.9, calls, wholeFrom);
+    EXPECT_EQ(wholeFrom, uint32_t(cols));
+    EXPECT_LT(few.v.stats.finalAlpha, 1.0f);
+    Result fewNever = completeLogged(copies, 0, calls, wholeFrom);
+    EXPECT_EQ(few.v.bits, fewNever.v.bits) << "a slice that never gives up is completed as without the rule";
+    EXPECT_EQ(few.v.refs, fewNever.v.refs);
+    EXPECT_EQ(few.v.stats.rays(), fewNever.v.stats.rays());
 }
 
 TEST(Bamc, AlphaOneIsExact) {
