@@ -302,13 +302,17 @@ test_min_rows_option_reaches_the_file() {
 
 # --trace-rest 0.9 (the default): one slice of every receiver, whose columns hardly ever match,
 # traces its columns fully once 64 were completed and at least 90 % of those were traced fully:
-# its final alpha is 1, the file equals full visibility's, and the counters still add up. 0 keeps
-# bamc's matches there (the paper); another parameter, another lineage; a bad value is refused.
+# its final alpha is 1, the file equals full visibility's (and is the same on 1, 2 and 3 threads),
+# and the counters still add up. 0 keeps bamc's matches there (the paper); another parameter,
+# another lineage; a bad value is refused.
 test_trace_rest_of_a_slice_that_hardly_matches() {
     make_inputs
     "$BIN/slice" r.rcv -o one.slc --size 100000 -q
     "$BIN/cluster" v.vpl r.rcv one.slc -o c.cut --clusters 300 -q
     "$BIN/complete-vis" "$SCENE" r.rcv one.slc c.cut -o t.vis -q
+    "$BIN/complete-vis" "$SCENE" r.rcv one.slc c.cut -o t1.vis --threads 1 -q
+    "$BIN/complete-vis" "$SCENE" r.rcv one.slc c.cut -o t3.vis --threads 3 -q
+    cmp t.vis t1.vis && cmp t.vis t3.vis  # the same file on any thread count (its long columns split over the threads)
     "$BIN/complete-vis" "$SCENE" r.rcv one.slc c.cut -o n.vis --trace-rest 0 -q
     "$BIN/complete-vis" "$SCENE" r.rcv one.slc c.cut -o full.vis --method full -q
     "$BIN/inspect" t.vis --slices --json > ts.json
