@@ -340,6 +340,7 @@ void completeBamc(uint32_t rows, uint32_t cols, const std::vector<uint8_t>& grou
             v.maskColumn(j);
             v.stats.raysFull += rows;
             v.stats.columnsFull++;
+            v.columnsTracedRest++;
             v.setColumn(j, col.data());
             continue;
         }

@@ -10,6 +10,13 @@
 // The share of the entries traced above which complete-vis warns that completion does not pay.
 constexpr double kWarnFraction = 2.0 / 3.0;
 
+// A number as a stream writes it (0.9, not std::to_string's 0.900000).
+static std::string shortText(double x) {
+    std::ostringstream text;
+    text << x;
+    return text.str();
+}
+
 int main(int argc, char** argv) {
     amc::StageCli cli("complete-vis", "Compute each slice's boolean visibility matrix (receivers x clusters of its cut).");
     amc::CompleteVisOptions o;
@@ -67,11 +74,9 @@ int main(int argc, char** argv) {
             auto choose = [&](CLI::Option* opt, auto& value, const auto& paperValue) {
                 if (opt->count()) return;
                 value = paperValue;
-                if constexpr (std::is_floating_point_v<std::decay_t<decltype(value)>>) {
-                    std::ostringstream text;
-                    text << value;
-                    made += " " + opt->get_name() + "=" + text.str();
-                } else if constexpr (std::is_arithmetic_v<std::decay_t<decltype(value)>>)
+                if constexpr (std::is_floating_point_v<std::decay_t<decltype(value)>>)
+                    made += " " + opt->get_name() + "=" + shortText(value);
+                else if constexpr (std::is_arithmetic_v<std::decay_t<decltype(value)>>)
                     made += " " + opt->get_name() + "=" + std::to_string(value);
                 else
                     made += " " + opt->get_name() + "=" + value;
@@ -143,6 +148,7 @@ int main(int argc, char** argv) {
         amc::VisibilityInfo info = amc::visibilityInfo(rcv, cuts, *s, o);
         amc::VisibilityWriter w(output, info);
         uint64_t rays = 0, entries = 0, sliced = 0, columns = 0, full = 0, matches = 0, constant = 0, failures = 0, proven = 0;
+        uint64_t gaveUp = 0, tracedRest = 0;  // slices that traced their rest fully (--trace-rest), and those columns
         amc::VisTiming timing;
         amc::completeVisibility(*s, rcv, slices, cuts, o, [&](const amc::SliceVisibility& v) {
             w.write(v);
@@ -154,6 +160,8 @@ int main(int argc, char** argv) {
             matches += v.stats.matches;
             failures += v.stats.verificationFailures;
             proven += v.stats.columnsProven;
+            gaveUp += v.columnsTracedRest > 0;
+            tracedRest += v.columnsTracedRest;
             for (uint32_t ref : v.refs) constant += amc::SliceVisibility::constantRef(ref);
         }, &timing, shaftCuller.get());
         const auto t1 = std::chrono::steady_clock::now();
@@ -180,6 +188,9 @@ int main(int argc, char** argv) {
         amc::detail(std::to_string(columns) + " columns: " + std::to_string(full) + " traced fully, " + std::to_string(matches) +
                     " matched (" + std::to_string(constant - proven) + " to the constant column), " + std::to_string(proven) +
                     " proven by the shaft test, " + std::to_string(failures) + " verifications failed");
+        if (o.method == amc::VisMethod::Bamc)
+            amc::detail("slices that traced their rest fully (--trace-rest " + shortText(o.bamc.traceRest) + "): " + std::to_string(gaveUp) +
+                        ", with " + std::to_string(tracedRest) + " of the " + std::to_string(full) + " columns traced fully");
         amc::detail("time in slices " + std::to_string(timing.sliceSeconds) + " s (thread time), of which ray tracing " +
                     std::to_string(timing.traceSeconds) + " s, outside ray tracing " +
                     std::to_string(timing.sliceSeconds > 0 ? 100.0 * (1.0 - timing.traceSeconds / timing.sliceSeconds) : 0.0) + " % (shaft tests " +

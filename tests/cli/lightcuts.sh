@@ -309,7 +309,9 @@ test_trace_rest_of_a_slice_that_hardly_matches() {
     make_inputs
     "$BIN/slice" r.rcv -o one.slc --size 100000 -q
     "$BIN/cluster" v.vpl r.rcv one.slc -o c.cut --clusters 300 -q
-    "$BIN/complete-vis" "$SCENE" r.rcv one.slc c.cut -o t.vis -q
+    "$BIN/complete-vis" "$SCENE" r.rcv one.slc c.cut -o t.vis -v 2> t.log
+    # -v counts the slices that gave up, and their columns traced so (the slice's 65th column on)
+    grep -qE "^complete-vis: slices that traced their rest fully \(--trace-rest 0.9\): 1, with [0-9]+ of the [0-9]+ columns traced fully$" t.log || { cat t.log; return 1; }
     "$BIN/complete-vis" "$SCENE" r.rcv one.slc c.cut -o t1.vis --threads 1 -q
     "$BIN/complete-vis" "$SCENE" r.rcv one.slc c.cut -o t3.vis --threads 3 -q
     cmp t.vis t1.vis && cmp t.vis t3.vis  # the same file on any thread count (its long columns split over the threads)
