@@ -325,8 +325,8 @@ void completeBamc(uint32_t rows, uint32_t cols, const std::vector<uint8_t>& grou
                 v.setColumnFrom(j, proven[j] == kProvenHidden ? SliceVisibility::kColumnZeros : SliceVisibility::kColumnOnes);
                 v.stats.columnsProven++;
             }
-    uint32_t completed = 0;               // columns completed so far (matched or traced fully)
-    std::vector<uint32_t> everyRow;       // 0 .. rows - 1, once the slice traces the rest fully
+    uint32_t completed = 0;          // columns completed so far (matched or traced fully)
+    std::vector<uint32_t> everyRow;  // 0 .. rows - 1, once the slice traces its rest fully (--trace-rest)
     for (uint32_t j : order) {
         if (!proven.empty() && proven[j] != kNotProven) continue;
         if (everyRow.empty() && o.traceRest > 0 && completed >= BamcOptions::kTraceRestAfter &&

@@ -33,7 +33,8 @@ struct BamcOptions {
     bool constantColumn = true;  // when no basis column matches (the group's first column included),
                                  // match the constant column (every entry 1, or every 0); false: the paper
     bool shaft = true;  // columns the shaft test proves visible or hidden (shaft.h) are all 1s or all 0s, with no ray traced;
-                        // false: the paper (complete-vis applies it; completeBamc takes the proofs)    // Once at least kTraceRestAfter of a slice's columns were completed (proven ones not counted)
+                        // false: the paper (complete-vis applies it; completeBamc takes the proofs)
+    // Once at least kTraceRestAfter of a slice's columns were completed (proven ones not counted)
     // and at least this share of them was traced fully, the slice's other columns are traced
     // fully straight away: no samples, no matching, no basis to keep (a slice whose columns
     // hardly ever match, where bamc's draws and bookkeeping cost more than the few rays a match
