@@ -325,20 +325,15 @@ void completeBamc(uint32_t rows, uint32_t cols, const std::vector<uint8_t>& grou
                 v.setColumnFrom(j, proven[j] == kProvenHidden ? SliceVisibility::kColumnZeros : SliceVisibility::kColumnOnes);
                 v.stats.columnsProven++;
             }
-    uint32_t completed = 0;          // columns completed so far (matched or traced fully)
-    std::vector<uint32_t> everyRow;  // 0 .. rows - 1, once the slice traces its rest fully (--trace-rest)
+    uint32_t completed = 0;    // columns completed so far (matched or traced fully)
+    bool tracingRest = false;  // the slice traces its other columns fully (--trace-rest)
     for (uint32_t j : order) {
         if (!proven.empty() && proven[j] != kNotProven) continue;
-        if (everyRow.empty() && o.traceRest > 0 && completed >= BamcOptions::kTraceRestAfter &&
-            double(v.stats.columnsFull) >= o.traceRest * double(completed) && rows > 0) {
-            everyRow.resize(rows);
-            for (uint32_t i = 0; i < rows; ++i) everyRow[i] = i;
-        }
+        tracingRest = tracingRest || (o.traceRest > 0 && completed >= BamcOptions::kTraceRestAfter &&
+                                      double(v.stats.columnsFull) >= o.traceRest * double(completed));
         ++completed;
-        if (!everyRow.empty()) {  // the rest of the slice traced fully: every row, in row order
-            oracle(j, everyRow.data(), rows, col.data());
-            v.maskColumn(j);
-            v.stats.raysFull += rows;
+        if (tracingRest) {  // every row, in row order; no basis or d kept up for the columns after
+            v.stats.raysFull += fullySample(j, nullptr);
             v.stats.columnsFull++;
             v.columnsTracedRest++;
             v.setColumn(j, col.data());
@@ -488,7 +483,7 @@ void completeBamc(uint32_t rows, uint32_t cols, const std::vector<uint8_t>& grou
         g.add(col, rows, j);
         if (o.importance) g.d.addColumnBits(v.bits.data() + size_t(j) * W);
     }
-    v.stats.finalAlpha = everyRow.empty() ? float(alpha) : 1.0f;
+    v.stats.finalAlpha = tracingRest ? 1.0f : float(alpha);
 }
 
 }  // namespace amc
