@@ -157,6 +157,9 @@ struct SliceStats {
     uint32_t columnsFull = 0, matches = 0, verificationFailures = 0;
     float finalAlpha = 0;
     uint32_t columnsProven = 0;  // proven constant with no ray traced (bamc's shaft test): all 1s or all 0s
+    // Columns bamc traced fully once the slice gave up completing (complete-vis --trace-rest), of
+    // columnsFull; a slice with any has a final alpha of 1.
+    uint32_t columnsTracedRest = 0;
     uint64_t rays() const { return raysSampled + raysVerification + raysFull; }
 };
 // n entries of 0 or 1 (each byte's low bit) into bits, entry i at bit i % 64 of words[i / 64]
@@ -166,9 +169,6 @@ void packBits(const uint8_t* bytes, uint32_t n, uint64_t* words);
 struct SliceVisibility {
     uint32_t slice = 0, rows = 0, cols = 0;
     SliceStats stats;
-    // Columns bamc traced fully once the slice gave up completing (complete-vis --trace-rest;
-    // counted in stats.columnsFull). Not stored: a file shows such a slice by its final alpha, 1.
-    uint32_t columnsTracedRest = 0;
     std::vector<uint32_t> receivers;  // the receiver index of each row (the slice's order)
     std::vector<uint64_t> bits;  // column-major: column j's rows in words [j*W, (j+1)*W), W = ceil(rows/64)
     std::vector<uint64_t> mask;  // same layout, traced entries; empty when not kept

@@ -81,7 +81,8 @@ Json summarize(const std::string& path, Header* header) {
     if (r.header().kind == Kind::Visibility) {
         VisibilityReader v(std::move(opened));
         SliceVisibility sv;
-        uint64_t entries = 0, rays = 0, ones = 0, sampled = 0, verification = 0, full = 0, columns = 0, referring = 0, constant = 0, proven = 0;
+        uint64_t entries = 0, rays = 0, ones = 0, sampled = 0, verification = 0, full = 0, columns = 0, referring = 0, constant = 0, proven = 0,
+                 gaveUp = 0, tracedRest = 0;
         Json perSlice = Json::array();
         while (v.next(sv)) {
             uint64_t e = uint64_t(sv.rows) * sv.cols;
@@ -93,6 +94,8 @@ Json summarize(const std::string& path, Header* header) {
             for (uint64_t w : sv.bits) ones += uint64_t(__builtin_popcountll(w));
             columns += sv.cols;
             proven += sv.stats.columnsProven;
+            gaveUp += sv.stats.columnsTracedRest > 0;
+            tracedRest += sv.stats.columnsTracedRest;
             for (uint32_t ref : sv.refs) {
                 referring += ref != SliceVisibility::kColumnStored;
                 constant += SliceVisibility::constantRef(ref);
@@ -111,6 +114,9 @@ Json summarize(const std::string& path, Header* header) {
         s["columns_stored_as_references"] = referring;
         s["columns_constant"] = constant - proven;  // matches to the constant column (all 1s or all 0s)
         s["columns_proven"] = proven;               // proven visible or hidden by the shaft test, no ray traced
+        // Slices that gave up completing (complete-vis --trace-rest), and the columns they traced fully after.
+        s["slices_traced_rest"] = gaveUp;
+        s["columns_traced_rest"] = tracedRest;
         s["sample_fraction"] = entries ? double(rays) / double(entries) : 0.0;
         s["slice_sample_fraction"] = perSlice;
         s["totals"] = v.totals();

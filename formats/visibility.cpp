@@ -13,6 +13,7 @@ Json visibilityTotals(const SliceStats& t, uint64_t entries) {
             {"rays_full", t.raysFull}, {"entries", entries}, {"sample_fraction", entries ? double(t.rays()) / double(entries) : 0.0},
             {"columns_full", t.columnsFull}, {"matches", t.matches}, {"verification_failures", t.verificationFailures}};
     if (t.columnsProven) j["columns_proven"] = t.columnsProven;  // only where a slice has the field
+    if (t.columnsTracedRest) j["columns_traced_rest"] = t.columnsTracedRest;  // the same
     return j;
 }
 
@@ -24,12 +25,13 @@ static void accumulate(SliceStats& sum, const SliceStats& s) {
     sum.matches += s.matches;
     sum.verificationFailures += s.verificationFailures;
     sum.columnsProven += s.columnsProven;
+    sum.columnsTracedRest += s.columnsTracedRest;
 }
-constexpr uint32_t kSliceHasMask = 1, kSliceHasRefs = 2, kSliceHasProven = 4;
+constexpr uint32_t kSliceHasMask = 1, kSliceHasRefs = 2, kSliceHasProven = 4, kSliceHasTracedRest = 8;
 
 // Per-slice chunk: u32 slice, rows, cols, flags; u64 raysSampled, raysVerification, raysFull;
 // u32 columnsFull, matches, verificationFailures; f32 finalAlpha; if flags&4, u32 columnsProven and
-// u32 0; u32 receivers[rows] (+ u32 0 when rows is
+// u32 0; if flags&8, u32 columnsTracedRest and u32 0; u32 receivers[rows] (+ u32 0 when rows is
 // odd, keeping the words 8-byte aligned); if flags&2, u32 refs[cols] (+ u32 0 when cols is odd);
 // u64 bits[stored*W] (every column, or with refs only the stored ones, in column order);
 // u64 mask[cols*W] if flags&1.
@@ -105,6 +107,8 @@ void VisibilityWriter::write(const SliceVisibility& s) {
     if (s.stats.columnsProven &&
         (s.refs.empty() || uint64_t(std::count_if(s.refs.begin(), s.refs.end(), SliceVisibility::constantRef)) < s.stats.columnsProven))
         throw std::logic_error("more columns proven constant than columns referring to a constant column");
+    if (s.stats.columnsTracedRest > s.stats.columnsFull || (s.stats.columnsTracedRest && s.stats.finalAlpha != 1.0f))
+        throw std::logic_error("columns traced after giving up must be fully traced ones of a slice whose final alpha is 1");
     // A reference must name a stored column (or a constant) and hold its words exactly.
     const uint64_t last = s.rows % 64 ? (uint64_t(1) << (s.rows % 64)) - 1 : ~uint64_t(0);
     for (uint32_t j = 0; j < s.refs.size(); ++j) {
@@ -132,7 +136,7 @@ void VisibilityWriter::write(const SliceVisibility& s) {
     b.put(s.rows);
     b.put(s.cols);
     b.put(uint32_t((s.mask.empty() ? 0 : kSliceHasMask) | (s.refs.empty() ? 0 : kSliceHasRefs) |
-                   (s.stats.columnsProven ? kSliceHasProven : 0)));
+                   (s.stats.columnsProven ? kSliceHasProven : 0) | (s.stats.columnsTracedRest ? kSliceHasTracedRest : 0)));
     b.put(s.stats.raysSampled);
     b.put(s.stats.raysVerification);
     b.put(s.stats.raysFull);
@@ -142,6 +146,10 @@ void VisibilityWriter::write(const SliceVisibility& s) {
     b.put(s.stats.finalAlpha);
     if (s.stats.columnsProven) {
         b.put(s.stats.columnsProven);
+        b.put(uint32_t(0));
+    }
+    if (s.stats.columnsTracedRest) {
+        b.put(s.stats.columnsTracedRest);
         b.put(uint32_t(0));
     }
     b.putBytes(s.receivers.data(), s.receivers.size() * 4);
@@ -218,7 +226,7 @@ bool VisibilityReader::next(SliceVisibility& s) {
     s.rows = b.get<uint32_t>("row count");
     s.cols = b.get<uint32_t>("column count");
     uint32_t flags = b.get<uint32_t>("flags");
-    if (flags & ~(kSliceHasMask | kSliceHasRefs | kSliceHasProven)) r.fail(c.offset + 12, "unknown slice flags");
+    if (flags & ~(kSliceHasMask | kSliceHasRefs | kSliceHasProven | kSliceHasTracedRest)) r.fail(c.offset + 12, "unknown slice flags");
     s.stats.raysSampled = b.get<uint64_t>("statistics");
     s.stats.raysVerification = b.get<uint64_t>("statistics");
     s.stats.raysFull = b.get<uint64_t>("statistics");
@@ -232,6 +240,16 @@ bool VisibilityReader::next(SliceVisibility& s) {
         if (b.get<uint32_t>("statistics") != 0) r.fail(c.offset + 60, "nonzero padding after the proven column count");
         if (s.stats.columnsProven == 0 || s.stats.columnsProven > s.cols)
             r.fail(c.offset + 56, "proven column count " + std::to_string(s.stats.columnsProven) + " out of [1, cols]");
+    }
+    s.stats.columnsTracedRest = 0;
+    if (flags & kSliceHasTracedRest) {
+        const uint64_t at = b.offset();
+        s.stats.columnsTracedRest = b.get<uint32_t>("statistics");
+        if (b.get<uint32_t>("statistics") != 0) r.fail(at + 4, "nonzero padding after the count of columns traced after giving up");
+        if (s.stats.columnsTracedRest == 0 || s.stats.columnsTracedRest > s.stats.columnsFull)
+            r.fail(at, "count of columns traced after giving up " + std::to_string(s.stats.columnsTracedRest) +
+                           " out of [1, fully traced columns " + std::to_string(s.stats.columnsFull) + "]");
+        if (s.stats.finalAlpha != 1.0f) r.fail(c.offset + 52, "a slice that gave up completing has a final alpha other than 1");
     }
     uint64_t entries = uint64_t(s.rows) * s.cols;
     if (s.rows == 0 || s.cols == 0) r.fail(c.offset + 4, "empty slice matrix");

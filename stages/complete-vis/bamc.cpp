@@ -335,7 +335,7 @@ void completeBamc(uint32_t rows, uint32_t cols, const std::vector<uint8_t>& grou
         if (tracingRest) {  // every row, in row order; no basis or d kept up for the columns after
             v.stats.raysFull += fullySample(j, nullptr);
             v.stats.columnsFull++;
-            v.columnsTracedRest++;
+            v.stats.columnsTracedRest++;
             v.setColumn(j, col.data());
             continue;
         }

@@ -160,8 +160,8 @@ int main(int argc, char** argv) {
             matches += v.stats.matches;
             failures += v.stats.verificationFailures;
             proven += v.stats.columnsProven;
-            gaveUp += v.columnsTracedRest > 0;
-            tracedRest += v.columnsTracedRest;
+            gaveUp += v.stats.columnsTracedRest > 0;
+            tracedRest += v.stats.columnsTracedRest;
             for (uint32_t ref : v.refs) constant += amc::SliceVisibility::constantRef(ref);
         }, &timing, shaftCuller.get());
         const auto t1 = std::chrono::steady_clock::now();

@@ -185,7 +185,8 @@ Json visibilitySlices(const std::string& path) {
         // The file's totals' keys, for this slice alone.
         Json j = visibilityTotals(v.stats, uint64_t(v.rows) * v.cols);
         j["slice"] = v.slice, j["rows"] = v.rows, j["cols"] = v.cols;
-        j["columns_proven"] = v.stats.columnsProven;  // the totals leave it out where it is 0
+        j["columns_proven"] = v.stats.columnsProven;  // the totals leave these out where they are 0
+        j["columns_traced_rest"] = v.stats.columnsTracedRest;
         j["final_alpha"] = v.stats.finalAlpha;
         out.push_back(std::move(j));
     }
@@ -195,18 +196,19 @@ Json visibilitySlices(const std::string& path) {
 std::string visibilitySlicesText(const Json& slices) {
     std::ostringstream o;
     char line[256];
-    snprintf(line, sizeof line, "%6s %6s %6s %9s %9s %9s %8s %6s %7s %6s %6s %7s\n", "slice", "rows", "cols", "sampled", "verified", "full",
-             "fraction", "full", "matched", "failed", "proven", "alpha");
+    snprintf(line, sizeof line, "%6s %6s %6s %9s %9s %9s %8s %6s %7s %6s %6s %6s %7s\n", "slice", "rows", "cols", "sampled", "verified",
+             "full", "fraction", "full", "matched", "failed", "proven", "rest", "alpha");
     o << line;
-    snprintf(line, sizeof line, "%6s %6s %6s %9s %9s %9s %8s %6s %7s %6s %6s %7s\n", "", "", "", "(rays)", "(rays)", "(rays)", "", "(cols)",
-             "(cols)", "", "(cols)", "final");
+    snprintf(line, sizeof line, "%6s %6s %6s %9s %9s %9s %8s %6s %7s %6s %6s %6s %7s\n", "", "", "", "(rays)", "(rays)", "(rays)", "",
+             "(cols)", "(cols)", "", "(cols)", "(cols)", "final");
     o << line;
     for (const Json& s : slices) {
-        snprintf(line, sizeof line, "%6u %6u %6u %9llu %9llu %9llu %7.2f%% %6u %7u %6u %6u %7.4f\n", s["slice"].get<unsigned>(),
+        snprintf(line, sizeof line, "%6u %6u %6u %9llu %9llu %9llu %7.2f%% %6u %7u %6u %6u %6u %7.4f\n", s["slice"].get<unsigned>(),
                  s["rows"].get<unsigned>(), s["cols"].get<unsigned>(), (unsigned long long)s["rays_sampled"].get<uint64_t>(),
                  (unsigned long long)s["rays_verification"].get<uint64_t>(), (unsigned long long)s["rays_full"].get<uint64_t>(),
                  100 * s["sample_fraction"].get<double>(), s["columns_full"].get<unsigned>(), s["matches"].get<unsigned>(),
-                 s["verification_failures"].get<unsigned>(), s["columns_proven"].get<unsigned>(), s["final_alpha"].get<double>());
+                 s["verification_failures"].get<unsigned>(), s["columns_proven"].get<unsigned>(),
+                 s["columns_traced_rest"].get<unsigned>(), s["final_alpha"].get<double>());
         o << line;
     }
     return o.str();

@@ -64,7 +64,8 @@ int main(int argc, char** argv) {
     cli.app.add_flag("--json", json, "Print JSON (one object per file, a JSON array when several)");
     cli.app.add_flag("--slices", perSlice, "A visibility file's statistics slice by slice: rays sampled, verified and in full "
                                            "columns, the sample fraction, columns traced fully, matched and proven, verification "
-                                           "failures, the final alpha");
+                                           "failures, columns traced after the slice gave up completing (--trace-rest), "
+                                           "the final alpha");
     cli.app.add_flag("--diff", diff, "Compare two visibility files of the same slices and cuts: fraction of entries that differ "
                                      "(with their receiver file and --heatmap, also where: each pixel's fraction)");
     cli.app.add_option("--ply", ply, "Write a PLY point cloud: of the VPL file (colour: power), of the receiver file (colour: "

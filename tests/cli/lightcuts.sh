@@ -329,13 +329,24 @@ for s in (t, n):
 assert t["matches"] < 64 and t["columns_full"] > n["columns_full"], (t, n)
 assert n["final_alpha"] < 1 and n["matches"] > t["matches"], (t, n)
 assert n["rays_traced"] < t["rays_traced"] <= t["entries"], (t, n)
+# the file keeps the columns traced after giving up: 64 or more completed first, none without giving up
+assert 0 < t["columns_traced_rest"] <= t["cols"] - t["columns_proven"] - 64, t
+assert t["columns_traced_rest"] <= t["columns_full"] and n["columns_traced_rest"] == 0, (t, n)
 PY
+    # -v's counts are the file's: inspect's counts and totals, and the --slices table's column
+    local rest; rest=$(json_get ts.json slices.0.columns_traced_rest)
+    grep -qE "^complete-vis: slices that traced their rest fully \(--trace-rest 0.9\): 1, with $rest of the [0-9]+ columns traced fully$" t.log || { cat t.log; return 1; }
+    "$BIN/inspect" t.vis --slices > ts.txt
+    head -1 ts.txt | grep -qE " rest +alpha$" && awk 'NR == 3 { exit !($12 == '"$rest"' && $13 == "1.0000") }' ts.txt || { cat ts.txt; return 1; }
     "$BIN/inspect" --diff full.vis t.vis --json > d.json
     [ "$(json_get d.json mismatches)" = 0 ]
     "$BIN/inspect" t.vis --json > t.json
     "$BIN/inspect" n.vis --json > n.json
     [ "$(json_get t.json parameters.trace_rest)" = 0.9 ] && [ "$(json_get n.json parameters.trace_rest)" = 0.0 ]
     [ "$(json_get t.json id)" != "$(json_get n.json id)" ]
+    [ "$(json_get t.json counts.slices_traced_rest)" = 1 ] && [ "$(json_get t.json counts.columns_traced_rest)" = "$rest" ]
+    [ "$(json_get t.json metadata.columns_traced_rest)" = "$rest" ]
+    [ "$(json_get n.json counts.slices_traced_rest)" = 0 ] && [ "$(json_get n.json counts.columns_traced_rest)" = 0 ]
     # the slices of 400 receivers match enough never to give up: the same file as with 0, but for the parameter
     "$BIN/cluster" v.vpl r.rcv s.slc -o c4.cut --clusters 300 -q
     "$BIN/complete-vis" "$SCENE" r.rcv s.slc c4.cut -o t4.vis -q

@@ -176,9 +176,15 @@ std::vector<SliceVisibility> sampleVis() {
 // A visibility file of one slice chunk written byte by byte (so that the reader's own checks,
 // not the writer's, meet a bad chunk): rows x cols, the given refs (none: every column stored)
 // and `stored` columns of words (all bits 0). proven >= 0: the proven column count follows
-// (flag bit 2), then provenPad.
+// (flag bit 2), then provenPad. rest >= 0: the count of columns traced after giving up follows
+// (flag bit 3), then restPad; columnsFull and alpha are the slice's statistics.
+struct RawRest {
+    int rest = -1;
+    uint32_t restPad = 0, columnsFull = 0;
+    float alpha = 0;
+};
 void writeRawVis(const std::string& path, uint32_t rows, uint32_t cols, const std::vector<uint32_t>& refs, uint32_t stored,
-                 int proven = -1, uint32_t provenPad = 0) {
+                 int proven = -1, uint32_t provenPad = 0, RawRest rr = {}) {
     VisibilityInfo v = sampleVisInfo();
     v.sliceCount = 1;
     Header h = makeHeader(Kind::Visibility, v.info);
@@ -190,13 +196,18 @@ void writeRawVis(const std::string& path, uint32_t rows, uint32_t cols, const st
     b.put(uint32_t(0));
     b.put(rows);
     b.put(cols);
-    b.put(uint32_t((refs.empty() ? 0 : 2) | (proven >= 0 ? 4 : 0)));
+    b.put(uint32_t((refs.empty() ? 0 : 2) | (proven >= 0 ? 4 : 0) | (rr.rest >= 0 ? 8 : 0)));
     for (int k = 0; k < 3; ++k) b.put(uint64_t(0));
-    for (int k = 0; k < 3; ++k) b.put(uint32_t(0));
-    b.put(0.0f);
+    b.put(rr.columnsFull);
+    for (int k = 0; k < 2; ++k) b.put(uint32_t(0));
+    b.put(rr.alpha);
     if (proven >= 0) {
         b.put(uint32_t(proven));
         b.put(provenPad);
+    }
+    if (rr.rest >= 0) {
+        b.put(uint32_t(rr.rest));
+        b.put(rr.restPad);
     }
     for (uint32_t i = 0; i < rows + rows % 2; ++i) b.put(uint32_t(0));
     for (uint32_t r : refs) b.put(r);
@@ -206,6 +217,8 @@ void writeRawVis(const std::string& path, uint32_t rows, uint32_t cols, const st
     w.writeChunk(fourcc("VSLC"), b.bytes.data(), b.bytes.size());
     SliceStats st;
     st.columnsProven = proven > 0 ? uint32_t(proven) : 0;
+    st.columnsFull = rr.columnsFull;
+    st.columnsTracedRest = rr.rest > 0 ? uint32_t(rr.rest) : 0;
     const std::string t = visibilityTotals(st, uint64_t(rows) * cols).dump();
     w.writeChunk(fourcc("VSUM"), t.data(), t.size());
     w.finish();
@@ -794,6 +807,96 @@ TEST(Formats, VisibilityProvenColumns) {
     EXPECT_NE(readError({O, S, S}, 2, 1, 7).find("nonzero padding"), std::string::npos);
     EXPECT_NE(readError({}, 3, 1, 0).find("columns proven constant but 0"), std::string::npos) << "proven without references";
     EXPECT_EQ(readError({SliceVisibility::kColumnZeros, S, O}, 1, 2, 0), "") << "proven hidden and visible";
+}
+
+// The count of columns a slice traced fully after giving up completing (complete-vis
+// --trace-rest): kept through a write and a read, with or without proven columns beside it; in
+// the totals and inspect's counts only where some slice has it; files without it unchanged; the
+// writer and the reader refuse more than the fully traced columns, a final alpha other than 1, a
+// zero count with the flag, and nonzero padding.
+TEST(Formats, VisibilityColumnsTracedRest) {
+    TempDir d;
+    VisibilityInfo info = sampleVisInfo();
+    info.sliceCount = 3;
+    std::vector<SliceVisibility> in(3);
+    for (uint32_t s = 0; s < 3; ++s) {
+        SliceVisibility& v = in[s];
+        v.slice = s;
+        v.resize(70, 4, false);
+        v.receivers.assign(70, s);
+        v.refs.assign(4, SliceVisibility::kColumnStored);
+        v.set(3, 0, true);
+        v.stats.columnsFull = 4;
+        v.stats.raysFull = 280;
+        v.stats.finalAlpha = 1.0f;
+    }
+    in[0].stats.columnsTracedRest = 3;  // gave up after its first column
+    in[1].setColumnFrom(1, SliceVisibility::kColumnOnes);
+    in[1].stats.columnsProven = 1, in[1].stats.columnsFull = 3, in[1].stats.raysFull = 210;
+    in[1].stats.columnsTracedRest = 2;  // a proven column beside it
+    in[2].stats.finalAlpha = 0.05f;     // completed as usual
+    auto writeAll = [&](const std::string& path, const std::vector<SliceVisibility>& slices) {
+        VisibilityWriter w(path, info);
+        for (const auto& v : slices) w.write(v);
+        w.finish();
+    };
+    writeAll(d.path("r.vis"), in);
+    VisibilityReader r(d.path("r.vis"));
+    SliceVisibility x;
+    for (uint32_t s = 0; s < 3; ++s) {
+        ASSERT_TRUE(r.next(x));
+        EXPECT_EQ(x.stats.columnsTracedRest, in[s].stats.columnsTracedRest) << s;
+        EXPECT_EQ(x.stats.columnsProven, in[s].stats.columnsProven) << s;
+        EXPECT_EQ(x.stats.columnsFull, in[s].stats.columnsFull) << s;
+        EXPECT_EQ(x.bits, in[s].bits) << s;
+    }
+    EXPECT_FALSE(r.next(x));
+    EXPECT_EQ(r.totals().at("columns_traced_rest"), 5);
+    Header h;
+    Json sum = summarize(d.path("r.vis"), &h);
+    EXPECT_EQ(sum.at("slices_traced_rest"), 2);
+    EXPECT_EQ(sum.at("columns_traced_rest"), 5);
+
+    // Without any, the totals hold no key and each slice's chunk is 8 bytes shorter: the file as before.
+    std::vector<SliceVisibility> none = in;
+    for (auto& v : none) v.stats.columnsTracedRest = 0;
+    writeAll(d.path("n.vis"), none);
+    VisibilityReader rn(d.path("n.vis"));
+    while (rn.next(x)) EXPECT_EQ(x.stats.columnsTracedRest, 0u);
+    EXPECT_FALSE(rn.totals().contains("columns_traced_rest"));
+    EXPECT_EQ(summarize(d.path("n.vis"), &h).at("slices_traced_rest"), 0);
+    // The two files differ by the two slices' counts (8 bytes each) and the totals' key alone.
+    const size_t key = std::string(",\"columns_traced_rest\":5").size();
+    EXPECT_EQ(readFileBytes(d.path("r.vis")).size(), readFileBytes(d.path("n.vis")).size() + 2 * 8 + key);
+
+    SliceVisibility bad = in[0];
+    VisibilityWriter w(d.path("bad.vis"), info);
+    bad.stats.columnsTracedRest = 5;
+    EXPECT_THROW(w.write(bad), std::logic_error) << "5 traced after giving up of 4 traced fully";
+    bad.stats.columnsTracedRest = 3, bad.stats.finalAlpha = 0.5f;
+    EXPECT_THROW(w.write(bad), std::logic_error) << "gave up, but a final alpha of 0.5";
+
+    auto readError = [&](int proven, RawRest rr) {
+        writeRawVis(d.path("raw.vis"), 10, 3, {SliceVisibility::kColumnOnes, SliceVisibility::kColumnStored, SliceVisibility::kColumnStored},
+                    2, proven, 0, rr);
+        try {
+            VisibilityReader rr2(d.path("raw.vis"));
+            while (rr2.next(x)) {
+            }
+        } catch (const FormatError& e) {
+            return std::string(e.what());
+        }
+        return std::string();
+    };
+    EXPECT_EQ(readError(-1, {2, 0, 2, 1.0f}), "") << "a well-formed slice";
+    EXPECT_EQ(readError(1, {2, 0, 2, 1.0f}), "") << "with a proven column before the count";
+    const std::string more = readError(-1, {3, 0, 2, 1.0f});
+    EXPECT_NE(more.find("count of columns traced after giving up 3 out of [1, fully traced columns 2]"), std::string::npos) << more;
+    EXPECT_NE(more.find("raw.vis"), std::string::npos) << more;
+    EXPECT_NE(readError(1, {0, 0, 2, 1.0f}).find("count of columns traced after giving up 0"), std::string::npos);
+    EXPECT_NE(readError(-1, {1, 9, 2, 1.0f}).find("nonzero padding after the count of columns traced after giving up"),
+              std::string::npos);
+    EXPECT_NE(readError(-1, {1, 0, 2, 0.5f}).find("gave up completing has a final alpha other than 1"), std::string::npos);
 }
 
 TEST(Formats, TruncationAtEveryByteIsRejected) {
