@@ -55,7 +55,7 @@ int main(int argc, char** argv) {
     auto* traceRestOption = cli.app.add_option("--trace-rest", o.bamc.traceRest,
                        "bamc: once at least " + std::to_string(amc::BamcOptions::kTraceRestAfter) +
                        " of a slice's columns were completed (proven ones not counted) and at least this share of them was traced "
-                       "fully, trace the slice's other columns fully with no samples (its final alpha is then 1); 0: never (the paper)")
+                       "fully, trace the slice's other columns fully with no samples (its final alpha is then 1, and the file counts those columns: inspect --slices); 0: never (the paper)")
         ->capture_default_str()->check(CLI::Range(0.0, 1.0));
     bool paper = false;
     auto* paperOption = cli.app.add_flag("--paper", paper,

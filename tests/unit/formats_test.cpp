@@ -224,6 +224,33 @@ void writeRawVis(const std::string& path, uint32_t rows, uint32_t cols, const st
     w.finish();
 }
 
+// What reading every slice of a visibility file throws: the error's message, or "" when it reads.
+std::string visReadError(const std::string& path) {
+    try {
+        VisibilityReader r(path);
+        SliceVisibility x;
+        while (r.next(x)) {
+        }
+    } catch (const FormatError& e) {
+        return std::string(e.what());
+    }
+    return std::string();
+}
+
+// n slices of 70 rows and 4 columns, each column stored (refs kept), entry (3, 0) set.
+std::vector<SliceVisibility> smallReferringSlices(uint32_t n) {
+    std::vector<SliceVisibility> in(n);
+    for (uint32_t s = 0; s < n; ++s) {
+        SliceVisibility& v = in[s];
+        v.slice = s;
+        v.resize(70, 4, false);
+        v.receivers.assign(70, s);
+        v.refs.assign(4, SliceVisibility::kColumnStored);
+        v.set(3, 0, true);
+    }
+    return in;
+}
+
 RadianceFile sampleRadiance() {
     RadianceFile f;
     f.info = testInfo("reference");
@@ -712,15 +739,7 @@ TEST(Formats, VisibilityColumnReferences) {
 
     auto readError = [&](uint32_t rows, uint32_t cols, const std::vector<uint32_t>& refs, uint32_t stored) {
         writeRawVis(d.path("raw.vis"), rows, cols, refs, stored);
-        try {
-            VisibilityReader rr(d.path("raw.vis"));
-            SliceVisibility x;
-            while (rr.next(x)) {
-            }
-        } catch (const FormatError& e) {
-            return std::string(e.what());
-        }
-        return std::string();
+        return visReadError(d.path("raw.vis"));
     };
     const uint32_t S = SliceVisibility::kColumnStored;
     EXPECT_EQ(readError(10, 3, {S, 0, 0 | SliceVisibility::kColumnComplement}, 1), "") << "a well-formed file";
@@ -740,14 +759,9 @@ TEST(Formats, VisibilityProvenColumns) {
     TempDir d;
     VisibilityInfo info = sampleVisInfo();
     info.sliceCount = 2;
-    std::vector<SliceVisibility> in(2);
+    std::vector<SliceVisibility> in = smallReferringSlices(2);
     for (uint32_t s = 0; s < 2; ++s) {
         SliceVisibility& v = in[s];
-        v.slice = s;
-        v.resize(70, 4, false);
-        v.receivers.assign(70, s);
-        v.refs.assign(4, SliceVisibility::kColumnStored);
-        v.set(3, 0, true);
         v.setColumnFrom(1, SliceVisibility::kColumnOnes);
         v.setColumnFrom(2, SliceVisibility::kColumnOnes);
         v.stats.columnsProven = s == 0 ? 2 : 0;  // slice 1: a constant match, nothing proven
@@ -789,14 +803,7 @@ TEST(Formats, VisibilityProvenColumns) {
 
     auto readError = [&](const std::vector<uint32_t>& refs, uint32_t stored, int proven, uint32_t pad) {
         writeRawVis(d.path("raw.vis"), 10, 3, refs, stored, proven, pad);
-        try {
-            VisibilityReader rr(d.path("raw.vis"));
-            while (rr.next(x)) {
-            }
-        } catch (const FormatError& e) {
-            return std::string(e.what());
-        }
-        return std::string();
+        return visReadError(d.path("raw.vis"));
     };
     const uint32_t S = SliceVisibility::kColumnStored, O = SliceVisibility::kColumnOnes;
     EXPECT_EQ(readError({O, S, O}, 1, 2, 0), "") << "a well-formed file";
@@ -818,14 +825,9 @@ TEST(Formats, VisibilityColumnsTracedRest) {
     TempDir d;
     VisibilityInfo info = sampleVisInfo();
     info.sliceCount = 3;
-    std::vector<SliceVisibility> in(3);
+    std::vector<SliceVisibility> in = smallReferringSlices(3);
     for (uint32_t s = 0; s < 3; ++s) {
         SliceVisibility& v = in[s];
-        v.slice = s;
-        v.resize(70, 4, false);
-        v.receivers.assign(70, s);
-        v.refs.assign(4, SliceVisibility::kColumnStored);
-        v.set(3, 0, true);
         v.stats.columnsFull = 4;
         v.stats.raysFull = 280;
         v.stats.finalAlpha = 1.0f;
@@ -879,14 +881,7 @@ TEST(Formats, VisibilityColumnsTracedRest) {
     auto readError = [&](int proven, RawRest rr) {
         writeRawVis(d.path("raw.vis"), 10, 3, {SliceVisibility::kColumnOnes, SliceVisibility::kColumnStored, SliceVisibility::kColumnStored},
                     2, proven, 0, rr);
-        try {
-            VisibilityReader rr2(d.path("raw.vis"));
-            while (rr2.next(x)) {
-            }
-        } catch (const FormatError& e) {
-            return std::string(e.what());
-        }
-        return std::string();
+        return visReadError(d.path("raw.vis"));
     };
     EXPECT_EQ(readError(-1, {2, 0, 2, 1.0f}), "") << "a well-formed slice";
     EXPECT_EQ(readError(1, {2, 0, 2, 1.0f}), "") << "with a proven column before the count";
