@@ -251,7 +251,8 @@ void sampleUniform(uint32_t rows, uint32_t used, uint32_t k, BlockRng& rng, std:
 
 void completeBamc(uint32_t rows, uint32_t cols, const std::vector<uint8_t>& groups, const std::vector<uint32_t>& order,
                   const BamcOptions& o, uint64_t seed, uint64_t stream, const ColumnOracle& oracle, SliceVisibility& v,
-                  const std::vector<std::array<float, 3>>& positions, const std::vector<uint8_t>& proven) {
+                  const std::vector<std::array<float, 3>>& positions, const std::vector<uint8_t>& proven,
+                  const WholeColumnOracle* whole) {
     const bool nearest = o.nearestMatch && !positions.empty();
     BlockRng rng(seed, stream);
     double alpha = o.alpha;
@@ -333,7 +334,13 @@ void completeBamc(uint32_t rows, uint32_t cols, const std::vector<uint8_t>& grou
                                       double(v.stats.columnsFull) >= o.traceRest * double(completed));
         ++completed;
         if (tracingRest) {  // every row, in row order; no basis or d kept up for the columns after
-            v.stats.raysFull += fullySample(j, nullptr);
+            if (whole) {
+                (*whole)(j, col.data());
+                v.maskColumn(j);
+                v.stats.raysFull += rows;
+            } else {
+                v.stats.raysFull += fullySample(j, nullptr);
+            }
             v.stats.columnsFull++;
             v.stats.columnsTracedRest++;
             v.setColumn(j, col.data());

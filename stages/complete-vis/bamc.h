@@ -49,6 +49,10 @@ enum ColumnProof : uint8_t { kNotProven = 0, kProvenVisible = 1, kProvenHidden =
 
 // Traces entries of one column: out[k] = V(rows[k], col), 1 when visible.
 using ColumnOracle = std::function<void(uint32_t col, const uint32_t* rows, size_t n, uint8_t* out)>;
+// Traces every row of one column, in row order: out[i] = V(i, col). What the oracle gives for
+// rows 0, 1, ..., rows - 1, entry for entry (complete-vis: from the slice's coordinate arrays, as
+// full visibility traces, instead of gathering each packet's rows).
+using WholeColumnOracle = std::function<void(uint32_t col, uint8_t* out)>;
 
 // Completes a rows x cols matrix. groups[j] is column j's group (octant); order[] lists the
 // columns brightest first (each group is processed in this order). Fills v.bits, v.stats and,
@@ -56,9 +60,12 @@ using ColumnOracle = std::function<void(uint32_t col, const uint32_t* rows, size
 // positions: each column's light position (used by nearestMatch; may be empty otherwise).
 // proven: each column's ColumnProof; a proven column is set with no ray traced and counted in
 // stats.columnsProven, whether or not order lists it. Empty: none proven.
+// whole: traces the columns a slice traces fully once it gave up completing (--trace-rest),
+// every row of each; null: the oracle, for rows 0, 1, ..., rows - 1.
 void completeBamc(uint32_t rows, uint32_t cols, const std::vector<uint8_t>& groups, const std::vector<uint32_t>& order,
                   const BamcOptions& o, uint64_t seed, uint64_t stream, const ColumnOracle& oracle, SliceVisibility& v,
-                  const std::vector<std::array<float, 3>>& positions = {}, const std::vector<uint8_t>& proven = {});
+                  const std::vector<std::array<float, 3>>& positions = {}, const std::vector<uint8_t>& proven = {},
+                  const WholeColumnOracle* whole = nullptr);
 
 // Rows a rate asks for: ceil(rate x rows), at most rows. A product a rounding error above an
 // integer counts as that integer (0.07 x 100 is 7.000000000000001 in binary: 7 rows, not 8).

@@ -197,20 +197,23 @@ SliceRays ColumnTracer::prepare(const Slice& slice, const std::vector<uint32_t>&
     SliceRays s;
     s.rows.resize(slice.receivers.size());
     for (size_t i = 0; i < s.rows.size(); ++i) s.rows[i] = r_.points[slice.receivers[i]];
-    if (allRows && !s.rows.empty()) {
-        s.stride = (s.rows.size() + 15) / 16 * 16;
-        s.coords.resize(6 * s.stride);
-        for (size_t i = 0; i < s.stride; ++i) {
-            const ReceiverPoint& r = s.rows[std::min(i, s.rows.size() - 1)];
-            for (int c = 0; c < 3; ++c) s.coords[c * s.stride + i] = r.pos[c], s.coords[(3 + c) * s.stride + i] = r.geomNormal[c];
-        }
-    }
+    if (allRows) addCoordinates(s);
     s.lights.resize(cut.size());
     for (size_t j = 0; j < cut.size(); ++j) {
         const CutColumns::Node n = columns ? columns->nodes[cut[j]] : CutColumns::of(c_.nodes[cut[j]]);
         s.lights[j] = packetLight(n.b, n.nb, s_.rayEpsilon);
     }
     return s;
+}
+
+void ColumnTracer::addCoordinates(SliceRays& s) {
+    if (s.rows.empty()) return;
+    s.stride = (s.rows.size() + 15) / 16 * 16;
+    s.coords.resize(6 * s.stride);
+    for (size_t i = 0; i < s.stride; ++i) {
+        const ReceiverPoint& r = s.rows[std::min(i, s.rows.size() - 1)];
+        for (int c = 0; c < 3; ++c) s.coords[c * s.stride + i] = r.pos[c], s.coords[(3 + c) * s.stride + i] = r.geomNormal[c];
+    }
 }
 
 void ColumnTracer::traceRows(const SliceRays& sr, const SliceRays::Light& light, const uint32_t* rows, size_t n, uint8_t* out) const {
@@ -418,10 +421,23 @@ SliceVisibility bamcSlice(const ColumnTracer& tracer, const Slice& slice, const 
     v.slice = index;
     v.resize(uint32_t(slice.receivers.size()), uint32_t(cut.size()), o.keepMask);
     v.receivers = slice.receivers;
-    const SliceRays rays = tracer.prepare(slice, cut, false, &columns);
+    SliceRays rays = tracer.prepare(slice, cut, false, &columns);
     ColumnOracle oracle = [&](uint32_t j, const uint32_t* rows, size_t n, uint8_t* out) {
         progress.column(j);
         tracer.trace(rays, j, rows, n, out);
+    };
+    // The columns of a slice that gave up completing (--trace-rest) are traced as full
+    // visibility traces its columns, from coordinate arrays made when the first is asked for
+    // (their time counted as the slice's set-up): the same packets, so the same entries, as the
+    // oracle's for every row in order.
+    WholeColumnOracle whole = [&](uint32_t j, uint8_t* out) {
+        if (rays.coords.empty()) {
+            const uint64_t t0 = TraceClock::now();
+            ColumnTracer::addCoordinates(rays);
+            setupTicks += TraceClock::now() - t0;
+        }
+        progress.column(j);
+        tracer.traceColumn(rays, j, out);
     };
     setupTicks = TraceClock::now() - start;
     std::vector<uint8_t> proven;  // bamc's shaft test's proofs (shaft: bamc only)
@@ -437,7 +453,7 @@ SliceVisibility bamcSlice(const ColumnTracer& tracer, const Slice& slice, const 
     setupTicks += TraceClock::now() - t0;
     if (o.method == VisMethod::Amc) completeAmc(v.rows, c.groups, c.order, o.bamc.alpha, o.seed, index, oracle, v);
     else if (o.method == VisMethod::Gauss) completeGauss(v.rows, c.groups, c.order, o.bamc.alpha, o.seed, index, oracle, v);
-    else completeBamc(v.rows, v.cols, c.groups, c.order, o.bamc, o.seed, index, oracle, v, c.positions, proven);
+    else completeBamc(v.rows, v.cols, c.groups, c.order, o.bamc, o.seed, index, oracle, v, c.positions, proven, &whole);
     tracer.finish(rays);
     return v;
 }

@@ -79,6 +79,8 @@ public:
     // allRows: also the coordinate arrays traceColumn reads.
     // columns: the cut file's nodes as CutColumns holds them (null: read from the cut file).
     SliceRays prepare(const Slice& slice, const std::vector<uint32_t>& cut, bool allRows = false, const CutColumns* columns = nullptr) const;
+    // The coordinate arrays of a slice prepared without allRows (those traceColumn reads), from its rows.
+    static void addCoordinates(SliceRays& slice);
     // column: the index in the slice's cut.
     void trace(const SliceRays& slice, uint32_t column, const uint32_t* rows, size_t n, uint8_t* out) const;
     // Every row of the column, in order (the packets trace's would be for rows 0, 1, ...), read

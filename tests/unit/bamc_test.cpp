@@ -516,6 +516,38 @@ TEST(Bamc, TraceRestOfAHopelessSlice) {
     EXPECT_EQ(more.v.stats.matches, cols / 2);
     EXPECT_LT(more.v.stats.finalAlpha, 1.0f);
 
+    // With a whole-column oracle given, the columns after giving up are its, one call each and
+    // none of the oracle's; the result, the mask and the counters are those above.
+    {
+        std::vector<int> wholeCalls(cols, 0), oracleCalls(cols, 0);
+        Result w = run(noise, [&](uint32_t n, const std::vector<uint8_t>& g, const std::vector<uint32_t>& order,
+                                  const ColumnOracle& oracle, SliceVisibility& v) {
+            ColumnOracle counted = [&](uint32_t j, const uint32_t* rs, size_t k, uint8_t* out) {
+                oracleCalls[j]++;
+                oracle(j, rs, k, out);
+            };
+            WholeColumnOracle whole = [&](uint32_t j, uint8_t* out) {
+                wholeCalls[j]++;
+                std::vector<uint32_t> all(n);
+                for (uint32_t i = 0; i < n; ++i) all[i] = i;
+                oracle(j, all.data(), n, out);
+            };
+            BamcOptions o;
+            completeBamc(n, cols, g, order, o, 1, 0, counted, v, {}, {}, &whole);
+        });
+        for (uint32_t j = 0; j < cols; ++j) {
+            EXPECT_EQ(wholeCalls[j], j < BamcOptions::kTraceRestAfter ? 0 : 1) << "column " << j;
+            EXPECT_EQ(oracleCalls[j], j < BamcOptions::kTraceRestAfter ? 2 : 0) << "column " << j;
+        }
+        EXPECT_EQ(w.v.bits, r.v.bits);
+        EXPECT_EQ(w.v.stats.rays(), r.v.stats.rays());
+        EXPECT_EQ(w.v.stats.raysFull, r.v.stats.raysFull);
+        EXPECT_EQ(w.v.stats.columnsTracedRest, cols - BamcOptions::kTraceRestAfter);
+        EXPECT_EQ(w.v.stats.finalAlpha, 1.0f);
+        EXPECT_EQ(w.v.mask, r.v.mask);
+        expectCountersAddUp(w);  // the whole columns' rays too, and the mask marking them
+    }
+
     Result few = completeLogged(copies, 0.9, calls, wholeFrom);
     EXPECT_EQ(wholeFrom, uint32_t(cols));
     EXPECT_LT(few.v.stats.finalAlpha, 1.0f);
