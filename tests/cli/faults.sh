@@ -31,9 +31,14 @@ for s in (signal.SIGINT, signal.SIGTERM, signal.SIGHUP): signal.signal(s, signal
 os.execv(sys.argv[1], sys.argv[1:])' "$BIN/complete-vis" "$SCENE" r.rcv s.slc c.cut -o f.vis --method full -q &
         pid=$!
         # complete-vis writes each slice as it is made: wait for the temporary file to appear
-        # (about 0.6 s after the start on the sanitizer build; up to 30 s on a machine this busy).
-        for _ in $(seq 600); do compgen -G 'f.vis.tmp.*' > /dev/null && break; sleep 0.05; done
-        compgen -G 'f.vis.tmp.*' > /dev/null || { echo "SIG$sig: no temporary output appeared in 30 s"; return 1; }
+        # (about 0.6 s after the start on the sanitizer build; once over 30 s on a busy machine,
+        # so up to 120 s), or for the run to end without it.
+        for _ in $(seq 2400); do
+            compgen -G 'f.vis.tmp.*' > /dev/null && break
+            kill -0 $pid 2> /dev/null || break
+            sleep 0.05
+        done
+        compgen -G 'f.vis.tmp.*' > /dev/null || { echo "SIG$sig: no temporary output appeared ($(kill -0 $pid 2> /dev/null && echo 'in 120 s' || echo 'the run ended first'))"; return 1; }
         kill -$sig $pid
         set +e; wait $pid; rc=$?; set -e
         [ "$rc" -eq $((128 + $(kill -l $sig))) ] || { echo "SIG$sig: exit $rc, not the signal's (the run ended first? make it longer)"; return 1; }
