@@ -18,8 +18,8 @@ Json inspectFile(const std::string& path);
 std::string inspectText(const Json& report);
 
 // Each slice's statistics of a visibility file, in slice order: the keys of the file's totals
-// (visibilityTotals) for the slice alone, columns_proven always, and "slice", "rows", "cols",
-// "final_alpha".
+// (visibilityTotals) for the slice alone, columns_proven and columns_traced_rest always, and
+// "slice", "rows", "cols", "final_alpha".
 Json visibilitySlices(const std::string& path);
 std::string visibilitySlicesText(const Json& slices);
 
