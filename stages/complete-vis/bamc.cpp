@@ -337,10 +337,10 @@ void completeBamc(uint32_t rows, uint32_t cols, const std::vector<uint8_t>& grou
             if (whole) {
                 (*whole)(j, col.data());
                 v.maskColumn(j);
-                v.stats.raysFull += rows;
             } else {
-                v.stats.raysFull += fullySample(j, nullptr);
+                fullySample(j, nullptr);  // no row traced before: every row
             }
+            v.stats.raysFull += rows;
             v.stats.columnsFull++;
             v.stats.columnsTracedRest++;
             v.setColumn(j, col.data());

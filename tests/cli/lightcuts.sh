@@ -310,8 +310,6 @@ test_trace_rest_of_a_slice_that_hardly_matches() {
     "$BIN/slice" r.rcv -o one.slc --size 100000 -q
     "$BIN/cluster" v.vpl r.rcv one.slc -o c.cut --clusters 300 -q
     "$BIN/complete-vis" "$SCENE" r.rcv one.slc c.cut -o t.vis -v 2> t.log
-    # -v counts the slices that gave up, and their columns traced so (the slice's 65th column on)
-    grep -qE "^complete-vis: slices that traced their rest fully \(--trace-rest 0.9\): 1, with [0-9]+ of the [0-9]+ columns traced fully$" t.log || { cat t.log; return 1; }
     "$BIN/complete-vis" "$SCENE" r.rcv one.slc c.cut -o t1.vis --threads 1 -q
     "$BIN/complete-vis" "$SCENE" r.rcv one.slc c.cut -o t3.vis --threads 3 -q
     cmp t.vis t1.vis && cmp t.vis t3.vis  # the same file on any thread count (its long columns split over the threads)
@@ -333,7 +331,8 @@ assert n["rays_traced"] < t["rays_traced"] <= t["entries"], (t, n)
 assert 0 < t["columns_traced_rest"] <= t["cols"] - t["columns_proven"] - 64, t
 assert t["columns_traced_rest"] <= t["columns_full"] and n["columns_traced_rest"] == 0, (t, n)
 PY
-    # -v's counts are the file's: inspect's counts and totals, and the --slices table's column
+    # -v counts the slices that gave up and their columns traced so, as the file does (inspect's
+    # counts and totals, and the --slices table's column)
     local rest; rest=$(json_get ts.json slices.0.columns_traced_rest)
     grep -qE "^complete-vis: slices that traced their rest fully \(--trace-rest 0.9\): 1, with $rest of the [0-9]+ columns traced fully$" t.log || { cat t.log; return 1; }
     "$BIN/inspect" t.vis --slices > ts.txt
